@@ -1,0 +1,374 @@
+//! `phyxel`: the command line of the DPCM engine.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use phyxel::bench::{self, BenchConfig};
+use phyxel::model::{presets, Coefficients, Model, Source};
+use phyxel::output::{ColorMap, FrameFormat, FrameWriter};
+use phyxel::pipeline::{marker_source, Run};
+use phyxel::{Backend, CpuSimulation};
+
+#[derive(Parser)]
+#[command(
+    name = "phyxel",
+    version,
+    about = "Real-time Dynamic Particle Coating Method: a screen of physical pins engraved by moving markers",
+    long_about = "phyxel simulates the Dynamic Particle Coating Method (Sillam, Evrard, Luciani 2007): a grid of \
+                  phyxels (masses tied to the ground and to their neighbours) engraved by moving markers.\n\n\
+                  Without a subcommand it runs the default preset headless and writes an animation into out/."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a preset headless and write deformation frames.
+    Run(RunArgs),
+    /// List the built-in presets.
+    Presets,
+    /// Print a preset's per-step coefficients and stability margin.
+    Check {
+        /// A built-in preset name or a TOML file.
+        preset: String,
+        /// Exit successfully even if the model is unstable.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Benchmark the paper's configuration (Table 1) against a bare stencil.
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// A built-in preset name (see `phyxel presets`) or a TOML file.
+    #[arg(long, default_value = presets::DEFAULT)]
+    preset: String,
+    /// Number of steps to simulate.
+    #[arg(long, default_value_t = 4000)]
+    steps: u64,
+    /// A CSV motion file `t,id,x,y[,z]` replacing the preset's scripted markers.
+    #[arg(long, value_name = "FILE.csv")]
+    markers: Option<PathBuf>,
+    /// Output folder (default: out/<preset>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Write a frame every K steps (default: 100 frames over the run).
+    #[arg(long, value_name = "K")]
+    every: Option<u64>,
+    /// Frame format: png (colour-mapped preview) or the raw deformation as png16, exr or npy.
+    #[arg(long, value_enum, default_value_t = Format::Png)]
+    format: Format,
+    /// Colour map of previews.
+    #[arg(long, value_enum, default_value_t = Map::Pinscreen)]
+    colormap: Map,
+    /// Fixed deformation range ±A (world units) for previews and png16; automatic by default.
+    #[arg(long, value_name = "A")]
+    range: Option<f32>,
+    /// Also write the previews as out/<preset>/animation.gif.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    gif: bool,
+    /// Grid size WxH overriding the preset's (paths and extent scale with it).
+    #[arg(long, value_name = "WxH", value_parser = parse_grid)]
+    grid: Option<[usize; 2]>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Run even if the model is unstable.
+    #[arg(long)]
+    force: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Format {
+    Png,
+    Png16,
+    Exr,
+    Npy,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Map {
+    Pinscreen,
+    Grey,
+    Viridis,
+    Magma,
+    Diverging,
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// Grid size WxH.
+    #[arg(long, default_value = "1100x1100", value_parser = parse_grid)]
+    grid: [usize; 2],
+    /// Marker counts, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1,20,50,100,300,1000,10000")]
+    markers: Vec<usize>,
+    /// Timed steps per row (after a warm-up of a tenth as many).
+    #[arg(long, default_value_t = 500)]
+    steps: usize,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Backend to measure (only cpu exists in this build).
+    #[arg(long, default_value = "cpu")]
+    backend: String,
+    /// Also write the results as JSON.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+}
+
+fn parse_grid(s: &str) -> Result<[usize; 2], String> {
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("expected WxH, like 1100x1100, got `{s}`"))?;
+    let p = |v: &str| v.trim().parse::<usize>().map_err(|_| format!("`{v}` is not a whole number of phyxels"));
+    let g = [p(w)?, p(h)?];
+    if g[0] < 3 || g[1] < 3 {
+        return Err(format!("a grid needs at least 3×3 phyxels, got {}x{}", g[0], g[1]));
+    }
+    Ok(g)
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("PHYXEL_LOG").unwrap_or_else(|_| "warn".into()))
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        None => run(default_run()),
+        Some(Command::Run(a)) => run(a),
+        Some(Command::Presets) => list_presets(),
+        Some(Command::Check { preset, force }) => check(&preset, force),
+        Some(Command::Bench(a)) => bench_cmd(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// What `phyxel` (and so `cargo run --release`) does with no arguments.
+fn default_run() -> RunArgs {
+    RunArgs {
+        preset: presets::DEFAULT.into(),
+        steps: 6000,
+        markers: None,
+        out: None,
+        every: Some(60),
+        format: Format::Png,
+        colormap: Map::Pinscreen,
+        range: None,
+        gif: true,
+        grid: None,
+        threads: None,
+        force: false,
+    }
+}
+
+fn load(preset: &str) -> Result<(Model, Source)> {
+    Ok(presets::resolve(preset)?)
+}
+
+fn run(a: RunArgs) -> Result<()> {
+    let (mut model, source) = load(&a.preset)?;
+    if let Some([w, h]) = a.grid {
+        model = model.resized(w, h);
+    }
+    let coef = Coefficients::new(&model, &source)?;
+    let stab = coef.stability();
+    if !stab.is_stable() {
+        if a.force {
+            eprintln!("warning: {} — running anyway (--force)", stab.refusal());
+        } else {
+            bail!("{}: {} (pass --force to run it anyway)", source, stab.refusal());
+        }
+    }
+    let every = a.every.unwrap_or((a.steps / 100).max(1)).max(1);
+    let out = a.out.clone().unwrap_or_else(|| Path::new("out").join(&model.name));
+    let format = match a.format {
+        Format::Png => FrameFormat::Png,
+        Format::Png16 => FrameFormat::Png16,
+        Format::Exr => FrameFormat::Exr,
+        Format::Npy => FrameFormat::Npy,
+    };
+    let colormap = ColorMap::from_name(a.colormap.to_possible_value().unwrap().get_name()).unwrap_or_default();
+    let mut writer = FrameWriter::new(&out, format, coef.width(), coef.height(), &model.name)?
+        .with_colormap(colormap)
+        .with_range(a.range)
+        .keep_previews(a.gif);
+    let source_markers = marker_source(&model, a.markers.as_deref())?;
+    let sim = CpuSimulation::with_threads(coef, a.threads);
+    println!(
+        "phyxel: {} ({}×{} phyxels, {} steps, {}), frames every {} steps into {}",
+        model.name,
+        model.grid.width(),
+        model.grid.height(),
+        a.steps,
+        sim.describe(),
+        every,
+        out.display()
+    );
+    let mut run = Run::new(sim, source_markers);
+    let bar = ProgressBar::new(a.steps);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40.cyan/blue} {pos}/{len} steps  {per_sec}  eta {eta}  {msg}")
+            .unwrap()
+            .progress_chars("█▉▊▋▌▍▎▏ "),
+    );
+    let mut u = Vec::new();
+    let mut frames = 0usize;
+    let mut sim_time = 0.0f64;
+    let started = Instant::now();
+    run.backend.read_deformation(&mut u);
+    writer.write(&u, 0, 0.0)?;
+    frames += 1;
+    let mut failure = None;
+    for n in 1..=a.steps {
+        let t0 = Instant::now();
+        let r = run.advance();
+        sim_time += t0.elapsed().as_secs_f64();
+        if let Err(e) = r {
+            failure = Some(e);
+            break;
+        }
+        if n % every == 0 || n == a.steps {
+            run.backend.read_deformation(&mut u);
+            writer.write(&u, n, run.time())?;
+            frames += 1;
+            bar.set_message(format!("{} markers", run.markers().len()));
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    if let Some(e) = failure {
+        // keep the last finite state on disk too
+        run.backend.read_deformation(&mut u);
+        let step = run.backend.steps_done();
+        writer.write(&u, step, run.time())?;
+        if a.gif {
+            writer.write_animation("animation.gif", 25)?;
+        }
+        bail!("{e}; frames up to step {step} are in {}", out.display());
+    }
+    let gif = if a.gif { writer.write_animation("animation.gif", 25)? } else { None };
+    let steps_done = run.backend.steps_done();
+    println!(
+        "done: {} steps in {:.2} s of simulation ({:.0} steps/s, {:.2} ns per phyxel-step); {} frames in {}{}",
+        steps_done,
+        sim_time,
+        steps_done as f64 / sim_time.max(1e-9),
+        sim_time * 1e9 / (steps_done as f64 * (model.grid.width() * model.grid.height()) as f64).max(1.0),
+        frames,
+        out.display(),
+        gif.map(|g| format!("; animation: {}", g.display())).unwrap_or_default()
+    );
+    tracing::debug!("wall time {:.2} s", started.elapsed().as_secs_f64());
+    Ok(())
+}
+
+fn list_presets() -> Result<()> {
+    for (name, _) in presets::BUILT_IN {
+        let m = presets::built_in(name)?;
+        let first = m.description.split(". ").next().unwrap_or("").trim_end_matches('.');
+        println!("{:<14} {}×{}  {}.", name, m.grid.width(), m.grid.height(), first);
+    }
+    Ok(())
+}
+
+fn check(preset: &str, force: bool) -> Result<()> {
+    let (model, source) = load(preset)?;
+    let c = Coefficients::new(&model, &source)?;
+    let s = c.stability();
+    println!("{} — {}", model.name, source);
+    println!("grid        {}×{} phyxels, pitch {:?}, origin {:?}, plane {}", c.width(), c.height(), c.placement.pitch, c.placement.origin, c.placement.plane);
+    println!("time step   {} s, mass {} kg", model.time.step, model.time.mass);
+    println!("per-step coefficients (K = k·Tech²/m, Z = b·Tech/m):");
+    println!("  ground     {:?}: K0 = {:.6}  Z0 = {:.6}  L0 = {}  S = {}  recovery = {}", c.ground.law, c.ground.k0, c.ground.z0, c.ground.rest_length, c.ground.threshold, c.ground.recovery);
+    println!(
+        "  neighbours {:?}, {} links (reach {}): Kn = {:.6}  Zn = {:.6}  slope = {}",
+        model.neighbours.topology,
+        c.links.stencil.links.len(),
+        c.links.stencil.reach(),
+        c.links.kn,
+        c.links.zn,
+        c.links.slope
+    );
+    println!("  markers    R = {}  Km = {:.6}  Zm = {:.6}  f = {}  2D height = {}", c.markers.radius, c.markers.km, c.markers.zm, c.markers.flattening, c.markers.height_2d);
+    println!("  boundary   {:?}", c.edge);
+    println!("stability (stable when λK + 2·λZ < 4):");
+    for (k, v) in &s.terms {
+        if *v > 0.0 {
+            println!("  {:<24} adds {:.6}", k, v);
+        }
+    }
+    println!("  λK = {:.6}  λZ = {:.6}  λK + 2·λZ = {:.6}  margin = {:.6}", s.lambda_k, s.lambda_z, s.lambda_k + 2.0 * s.lambda_z, s.margin);
+    if s.is_stable() {
+        println!("stable: {:.1}% of the limit used", 100.0 * (4.0 - s.margin) / 4.0);
+        Ok(())
+    } else if force {
+        println!("UNSTABLE: {} (accepted with --force)", s.refusal());
+        Ok(())
+    } else {
+        bail!("{}: {}", source, s.refusal())
+    }
+}
+
+fn bench_cmd(a: BenchArgs) -> Result<()> {
+    if a.backend != "cpu" && a.backend != "all" {
+        bail!("backend `{}` is not available in this build: only `cpu` (the GPU backend is not built yet)", a.backend);
+    }
+    anyhow::ensure!(a.steps > 0, "--steps must be at least 1");
+    let cfg = BenchConfig { grid: a.grid, markers: a.markers.clone(), steps: a.steps, warmup: (a.steps / 10).max(5), threads: a.threads };
+    let total = (cfg.steps * (cfg.markers.len() + 1)) as u64;
+    let bar = ProgressBar::new(total);
+    bar.set_style(ProgressStyle::with_template("bench {bar:40.cyan/blue} {pos}/{len} steps  eta {eta}").unwrap());
+    let report = bench::run(&cfg, &mut || bar.inc(1));
+    bar.finish_and_clear();
+    println!(
+        "phyxel bench — {}×{} phyxels, cpu ({}, {} threads), {} steps per row; moore topology, visco-elastic links, plastic ground, markers R = 10 phyxels on random paths",
+        report.grid[0], report.grid[1], report.isa, report.threads, cfg.steps
+    );
+    println!("bare stencil (8-neighbour visco-elastic, no plastic, no markers): {:.0} steps/s, {:.3} ns per phyxel-step", report.bare_steps_per_s, 1e9 / (report.bare_steps_per_s * (report.grid[0] * report.grid[1]) as f64));
+    println!("{:>8} {:>12} {:>16} {:>14} {:>14} {:>14}", "markers", "steps/s", "ns/phyxel-step", "of bare", "paper (Hz)", "vs paper");
+    let one = report.results.iter().find(|r| r.markers == 1).map(|r| r.steps_per_s);
+    for r in &report.results {
+        let paper = bench::paper_figure(r.markers);
+        println!(
+            "{:>8} {:>12.0} {:>16.3} {:>13.2}× {:>14} {:>14}",
+            r.markers,
+            r.steps_per_s,
+            r.ns_per_phyxel_step,
+            report.bare_steps_per_s / r.steps_per_s,
+            paper.map(|p| format!("{p:.0}")).unwrap_or_else(|| "—".into()),
+            paper.map(|p| format!("{:.0}×", r.steps_per_s / p)).unwrap_or_else(|| "—".into()),
+        );
+    }
+    if let (Some(one), Some(big)) = (one, report.results.iter().max_by_key(|r| r.markers)) {
+        if big.markers > 1 {
+            println!("{} markers cost {:.2}× one marker", big.markers, one / big.steps_per_s);
+        }
+    }
+    if let Some(path) = &a.json {
+        let json = serde_json::json!({
+            "grid": report.grid,
+            "backend": report.backend,
+            "threads": report.threads,
+            "isa": report.isa,
+            "bare_steps_per_s": report.bare_steps_per_s,
+            "results": report.results,
+        });
+        std::fs::write(path, serde_json::to_string_pretty(&json)?).with_context(|| format!("cannot write {}", path.display()))?;
+        println!("results written to {}", path.display());
+    }
+    Ok(())
+}

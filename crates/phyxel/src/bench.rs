@@ -1,0 +1,105 @@
+//! The benchmark of the paper's Table 1: steps per second of the full model
+//! for several marker counts, against a bare stencil on the same grid.
+
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::markers::script::{PathSpec, Script};
+use crate::markers::MarkerSource;
+use crate::model::{presets, Coefficients, GroundLaw, Model, Source};
+use crate::simulation::{Backend, CpuSimulation};
+
+/// Table 1 of the paper: markers → Hz on a GeForce 8800 GTX, 1100×1100.
+pub const PAPER_TABLE_1: [(usize, f64); 5] = [(1, 690.0), (20, 220.0), (50, 104.0), (100, 55.0), (300, 23.0)];
+
+pub fn paper_figure(markers: usize) -> Option<f64> {
+    PAPER_TABLE_1.iter().find(|r| r.0 == markers).map(|r| r.1)
+}
+
+#[derive(Debug, Clone)]
+pub struct BenchConfig {
+    pub grid: [usize; 2],
+    pub markers: Vec<usize>,
+    pub steps: usize,
+    pub warmup: usize,
+    pub threads: Option<usize>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchRow {
+    pub markers: usize,
+    pub steps_per_s: f64,
+    pub ns_per_phyxel_step: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchReport {
+    pub grid: [usize; 2],
+    pub backend: String,
+    pub threads: usize,
+    pub isa: String,
+    pub bare_steps_per_s: f64,
+    pub results: Vec<BenchRow>,
+}
+
+/// The benchmark model: the `bench` preset at the asked size.
+pub fn model(grid: [usize; 2]) -> Model {
+    presets::built_in("bench").expect("built-in bench preset").resized(grid[0], grid[1])
+}
+
+/// The bare stencil: the same grid with only the plain 8-neighbour
+/// visco-elastic update (no plastic, no markers).
+pub fn bare_model(grid: [usize; 2]) -> Model {
+    let mut m = model(grid);
+    m.ground.law = GroundLaw::ViscoElastic;
+    m.paths.clear();
+    m
+}
+
+/// Time `steps` steps of a model with `markers` markers on random paths
+/// (radius 10 phyxels); `tick` is called after each step.
+pub fn time_steps(model: &Model, markers: usize, cfg: &BenchConfig, tick: &mut dyn FnMut()) -> (f64, String, usize) {
+    let coef = Coefficients::new(model, &Source::BuiltIn(model.name.clone())).expect("bench model");
+    let mut sim = CpuSimulation::with_threads(coef.clone(), cfg.threads);
+    let e = coef.placement.extent();
+    let o = coef.placement.origin;
+    let area = [o, [o[0] + e[0], o[1] + e[1]]];
+    let r = 10.0 * coef.placement.pitch[0];
+    // markers cross the grid in about 2 s of simulated time
+    let speed = 0.5 * e[0].max(e[1]);
+    let paths: Vec<PathSpec> = (0..markers).map(|k| PathSpec::random_walk(1 + k as u64, area, speed, r)).collect();
+    let mut script = Script::new(&paths, area);
+    let mut buf = Vec::new();
+    let mut step = |sim: &mut CpuSimulation| {
+        script.markers_at(sim.steps_done() as f64 * coef.tech, &mut buf);
+        sim.set_markers(&buf);
+        sim.step().expect("the bench model is stable");
+    };
+    for _ in 0..cfg.warmup {
+        step(&mut sim);
+    }
+    let t0 = Instant::now();
+    for _ in 0..cfg.steps {
+        step(&mut sim);
+        tick();
+    }
+    let s = t0.elapsed().as_secs_f64();
+    (cfg.steps as f64 / s, sim.isa().name().to_string(), sim.threads())
+}
+
+/// Run the whole table.
+pub fn run(cfg: &BenchConfig, tick: &mut dyn FnMut()) -> BenchReport {
+    let full = model(cfg.grid);
+    let (bare, isa, threads) = time_steps(&bare_model(cfg.grid), 0, cfg, tick);
+    let phyxels = (cfg.grid[0] * cfg.grid[1]) as f64;
+    let results = cfg
+        .markers
+        .iter()
+        .map(|&m| {
+            let (sps, _, _) = time_steps(&full, m, cfg, tick);
+            BenchRow { markers: m, steps_per_s: sps, ns_per_phyxel_step: 1e9 / (sps * phyxels) }
+        })
+        .collect();
+    BenchReport { grid: cfg.grid, backend: "cpu".into(), threads, isa, bare_steps_per_s: bare, results }
+}

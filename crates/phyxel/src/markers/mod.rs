@@ -1,0 +1,112 @@
+//! The reading pass: markers, the set the engine keeps (positions at n and
+//! n−1, stable ids), and the sources that produce them without outside
+//! input (scripted paths, CSV motion files).
+
+pub mod csv;
+pub mod script;
+
+use crate::model::Coefficients;
+
+/// A marker as a source gives it, in world units. Per-marker parameters
+/// override the model's marker defaults (physical units).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Marker {
+    pub id: u32,
+    pub x: f32,
+    pub y: f32,
+    /// World height; `None` for a 2D marker, which takes `zp + L0 + zm`.
+    pub z: Option<f32>,
+    pub radius: Option<f32>,
+    pub stiffness: Option<f64>,
+    pub viscosity: Option<f64>,
+    pub flattening: Option<f32>,
+}
+
+impl Marker {
+    pub fn new_2d(id: u32, x: f32, y: f32) -> Marker {
+        Marker { id, x, y, z: None, radius: None, stiffness: None, viscosity: None, flattening: None }
+    }
+    pub fn new_3d(id: u32, x: f32, y: f32, z: f32) -> Marker {
+        Marker { z: Some(z), ..Marker::new_2d(id, x, y) }
+    }
+    pub fn with_radius(mut self, r: f32) -> Marker {
+        self.radius = Some(r);
+        self
+    }
+}
+
+/// A marker as the simulation pass sees it: position at n and n−1 and
+/// per-step coefficients.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActiveMarker {
+    pub id: u32,
+    pub p: [f32; 3],
+    pub prev: [f32; 3],
+    /// Distance threshold R (world units).
+    pub radius: f32,
+    /// Per-step stiffness Km.
+    pub km: f32,
+    /// Per-step viscosity Zm.
+    pub zm: f32,
+    /// Flattening f.
+    pub flattening: f32,
+}
+
+impl ActiveMarker {
+    /// The marker's height velocity, `z[n] − z[n−1]`.
+    pub fn dz(&self) -> f32 {
+        self.p[2] - self.prev[2]
+    }
+}
+
+/// The markers of the current step, sorted by id (the order in which every
+/// kernel sums their forces, so results do not depend on the source's order).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct MarkerSet {
+    markers: Vec<ActiveMarker>,
+}
+
+impl MarkerSet {
+    pub fn new() -> MarkerSet {
+        MarkerSet::default()
+    }
+
+    pub fn as_slice(&self) -> &[ActiveMarker] {
+        &self.markers
+    }
+
+    pub fn len(&self) -> usize {
+        self.markers.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.markers.is_empty()
+    }
+
+    /// Take the markers of a new step. A marker seen at the previous step
+    /// keeps its position there as n−1; a new one starts at rest (n−1 = n);
+    /// one no longer given vanishes. Of repeated ids the first is kept.
+    pub fn update(&mut self, input: &[Marker], coef: &Coefficients) {
+        let mut next: Vec<ActiveMarker> = input.iter().map(|m| coef.markers.resolve(m, coef)).collect();
+        next.sort_by_key(|m| m.id);
+        next.dedup_by_key(|m| m.id);
+        for m in &mut next {
+            if let Ok(k) = self.markers.binary_search_by_key(&m.id, |o| o.id) {
+                m.prev = self.markers[k].p;
+            }
+        }
+        self.markers = next;
+    }
+
+    /// Remove every marker (the next update starts them at rest).
+    pub fn clear(&mut self) {
+        self.markers.clear();
+    }
+}
+
+/// Anything that says where the markers are at a time: a script, a motion
+/// file, later a network source.
+pub trait MarkerSource {
+    /// The markers at time `t` (seconds since the start), into `out` (cleared first).
+    fn markers_at(&mut self, t: f64, out: &mut Vec<Marker>);
+}

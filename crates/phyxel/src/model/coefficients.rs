@@ -1,0 +1,333 @@
+//! Physical units → the dimensionless per-step coefficients of the
+//! CORDIS-ANIMA scheme (`K = k·Tech²/m`, `Z = b·Tech/m`), the per-phyxel
+//! fields from maps and boundaries, and the stability margin (SPEC §1).
+
+use std::path::Path;
+
+use super::{maps, Edge, GroundLaw, Model, ModelError, Source, TopologyKind};
+use crate::geometry::topology::stochastic_keep;
+use crate::geometry::{Placement, Stencil};
+use crate::markers::{ActiveMarker, Marker};
+
+/// Per-step ground coefficients (uniform part; maps live in [`Fields`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GroundCoefficients {
+    pub law: GroundLaw,
+    pub k0: f32,
+    pub z0: f32,
+    pub rest_length: f32,
+    pub threshold: f32,
+    pub recovery: f32,
+}
+
+/// Per-step neighbour coefficients and the stencil.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinkCoefficients {
+    pub kn: f32,
+    pub zn: f32,
+    /// Slope threshold (0: off).
+    pub slope: f32,
+    pub stencil: Stencil,
+    /// `(probability, seed)` of a stochastic topology.
+    pub stochastic: Option<(f32, u64)>,
+}
+
+/// Per-step defaults of the marker interaction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MarkerCoefficients {
+    pub radius: f32,
+    pub km: f32,
+    pub zm: f32,
+    pub flattening: f32,
+    /// World height given to 2D markers: `zp + L0 + zm`.
+    pub height_2d: f32,
+    /// `Tech²/m` and `Tech/m`, to convert per-marker overrides.
+    k_scale: f64,
+    z_scale: f64,
+}
+
+impl MarkerCoefficients {
+    /// A source's marker with the model's defaults filled in, per step.
+    pub fn resolve(&self, m: &Marker, _c: &Coefficients) -> ActiveMarker {
+        let p = [m.x, m.y, m.z.unwrap_or(self.height_2d)];
+        ActiveMarker {
+            id: m.id,
+            p,
+            prev: p,
+            radius: m.radius.unwrap_or(self.radius),
+            km: m.stiffness.map_or(self.km, |k| (k * self.k_scale) as f32),
+            zm: m.viscosity.map_or(self.zm, |b| (b * self.z_scale) as f32),
+            flattening: m.flattening.unwrap_or(self.flattening),
+        }
+    }
+}
+
+/// Per-phyxel fields (row-major, index `j·W + i`); `None` means uniform.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Fields {
+    /// Per-step K0 of each phyxel.
+    pub k0: Option<Vec<f32>>,
+    /// Per-step Z0 of each phyxel (maps and absorbing band).
+    pub z0: Option<Vec<f32>>,
+    /// Plastic threshold of each phyxel.
+    pub threshold: Option<Vec<f32>>,
+    /// 1 for a mobile phyxel, 0 for a solid one (mask).
+    pub mobile: Option<Vec<f32>>,
+    /// Per directed link of the stencil (same order): elastic and viscous
+    /// link weights at every phyxel (stochastic topology, Kn map).
+    pub link_k: Option<Vec<Vec<f32>>>,
+    pub link_z: Option<Vec<Vec<f32>>>,
+}
+
+impl Fields {
+    /// Whether the ground needs per-phyxel data.
+    pub fn ground_mapped(&self) -> bool {
+        self.k0.is_some() || self.z0.is_some() || self.threshold.is_some() || self.mobile.is_some()
+    }
+}
+
+/// Everything a kernel needs, per step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Coefficients {
+    pub placement: Placement,
+    /// Time step Tech in seconds.
+    pub tech: f64,
+    pub ground: GroundCoefficients,
+    pub links: LinkCoefficients,
+    pub markers: MarkerCoefficients,
+    pub edge: Edge,
+    pub fields: Fields,
+    /// Kn multiplier of each phyxel (for links to outside phyxels).
+    kn_map: Option<Vec<f32>>,
+    /// Largest marker stiffness and viscosity the preset's paths use.
+    max_marker: (f32, f32),
+}
+
+/// The stability margin of SPEC §1: stable when `λK + 2·λZ < 4`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stability {
+    pub lambda_k: f64,
+    pub lambda_z: f64,
+    /// `4 − (λK + 2·λZ)`: positive when stable.
+    pub margin: f64,
+    /// What each parameter adds to `λK + 2·λZ`, by its key in the model.
+    pub terms: Vec<(&'static str, f64)>,
+}
+
+impl Stability {
+    pub fn is_stable(&self) -> bool {
+        self.margin > 0.0
+    }
+    /// The parameter contributing most: the one to lower.
+    pub fn culprit(&self) -> &'static str {
+        self.terms.iter().max_by(|a, b| a.1.total_cmp(&b.1)).map_or("time.step", |t| t.0)
+    }
+    /// One sentence for a refused model.
+    pub fn refusal(&self) -> String {
+        format!(
+            "the model is unstable: λK + 2·λZ = {:.4} ≥ 4 (margin {:.4}); lower `{}` (it adds {:.4}) or `time.step` (every term scales with it)",
+            self.lambda_k + 2.0 * self.lambda_z,
+            self.margin,
+            self.culprit(),
+            self.terms.iter().find(|t| t.0 == self.culprit()).map_or(0.0, |t| t.1)
+        )
+    }
+}
+
+impl Coefficients {
+    /// Convert a validated model. `source` locates the map images.
+    pub fn new(model: &Model, source: &Source) -> Result<Coefficients, ModelError> {
+        let w = model.grid.width();
+        let h = model.grid.height();
+        let t = model.time.step;
+        let m = model.time.mass;
+        let k_scale = t * t / m;
+        let z_scale = t / m;
+        let kk = |k: f64| (k * k_scale) as f32;
+        let zz = |b: f64| (b * z_scale) as f32;
+        let g = &model.ground;
+        let (k0, z0) = match g.law {
+            GroundLaw::Elastic => (kk(g.stiffness), 0.0),
+            GroundLaw::Viscous => (0.0, zz(g.viscosity)),
+            GroundLaw::ViscoElastic | GroundLaw::Plastic => (kk(g.stiffness), zz(g.viscosity)),
+        };
+        let ground = GroundCoefficients {
+            law: g.law,
+            k0,
+            z0,
+            rest_length: g.rest_length,
+            threshold: if g.law == GroundLaw::Plastic { g.threshold } else { f32::INFINITY },
+            recovery: if g.law == GroundLaw::Plastic { g.recovery } else { 0.0 },
+        };
+        let n = &model.neighbours;
+        let stencil = Stencil::from_neighbours(n);
+        let links = LinkCoefficients {
+            kn: kk(n.stiffness),
+            zn: zz(n.viscosity),
+            slope: n.slope_threshold,
+            stencil,
+            stochastic: (n.topology == TopologyKind::Stochastic).then(|| (n.probability.unwrap_or(1.0), n.seed.unwrap_or(0))),
+        };
+        let mk = &model.markers;
+        let pitch = model.grid.pitch();
+        let placement = Placement { width: w, height: h, origin: model.grid.origin, pitch, plane: model.grid.plane };
+        let markers = MarkerCoefficients {
+            radius: mk.radius,
+            km: kk(mk.stiffness),
+            zm: zz(mk.viscosity),
+            flattening: mk.flattening,
+            height_2d: model.grid.plane + g.rest_length + mk.height_offset,
+            k_scale,
+            z_scale,
+        };
+        let max_marker = model.paths.iter().fold((markers.km, markers.zm), |acc, p| {
+            (acc.0.max(p.stiffness.map_or(0.0, kk)), acc.1.max(p.viscosity.map_or(0.0, zz)))
+        });
+
+        // maps and boundary fields
+        let src = source.to_string();
+        let load = |key: &str, rel: &str| -> Result<Vec<f32>, ModelError> {
+            let path = match source.base_dir() {
+                Some(d) => d.join(rel),
+                None => Path::new(rel).to_path_buf(),
+            };
+            maps::load_grey(&path, w, h).map_err(|message| ModelError::Map { source_name: src.clone(), key: key.into(), message })
+        };
+        let scaled = |key: &str, spec: &Option<super::MapSpec>, base: f32| -> Result<Option<Vec<f32>>, ModelError> {
+            match spec {
+                None => Ok(None),
+                Some(s) => Ok(Some(load(key, &s.image)?.into_iter().map(|g| base * (s.low + g * (s.high - s.low))).collect())),
+            }
+        };
+        let mut fields = Fields {
+            k0: scaled("maps.ground_stiffness", &model.maps.ground_stiffness, ground.k0)?,
+            z0: scaled("maps.ground_viscosity", &model.maps.ground_viscosity, ground.z0)?,
+            threshold: scaled("maps.threshold", &model.maps.threshold, ground.threshold)?,
+            mobile: match &model.maps.mask {
+                None => None,
+                Some(rel) => Some(load("maps.mask", rel)?.into_iter().map(|g| if g < 0.5 { 0.0 } else { 1.0 }).collect()),
+            },
+            link_k: None,
+            link_z: None,
+        };
+        let kn_map = scaled("maps.neighbour_stiffness", &model.maps.neighbour_stiffness, 1.0)?;
+        if model.boundary.edge == Edge::Absorbing {
+            let band = model.boundary.band;
+            let edge_z = model.boundary.band_viscosity.map_or(DEFAULT_BAND_Z, zz);
+            let z0f = fields.z0.get_or_insert_with(|| vec![ground.z0; w * h]);
+            for j in 0..h {
+                for i in 0..w {
+                    let d = i.min(j).min(w - 1 - i).min(h - 1 - j);
+                    if d < band {
+                        // smooth ramp: quadratic from 0 inside to edge_z at the edge
+                        let s = (band - d) as f32 / band as f32;
+                        z0f[j * w + i] += edge_z * s * s;
+                    }
+                }
+            }
+        }
+        let mut c = Coefficients { placement, tech: t, ground, links, markers, edge: model.boundary.edge, fields, kn_map, max_marker };
+        if c.links.stochastic.is_some() || c.kn_map.is_some() {
+            let nl = c.links.stencil.links.len();
+            let mut lk = vec![vec![0.0; w * h]; nl];
+            let mut lz = vec![vec![0.0; w * h]; nl];
+            for l in 0..nl {
+                for j in 0..h {
+                    for i in 0..w {
+                        let (a, b) = c.link_weight(l, i as i64, j as i64);
+                        lk[l][j * w + i] = a;
+                        lz[l][j * w + i] = b;
+                    }
+                }
+            }
+            c.fields.link_k = Some(lk);
+            c.fields.link_z = Some(lz);
+        }
+        Ok(c)
+    }
+
+    pub fn width(&self) -> usize {
+        self.placement.width
+    }
+    pub fn height(&self) -> usize {
+        self.placement.height
+    }
+
+    /// Elastic and viscous weight of directed link `l` of the stencil at
+    /// phyxel (i, j): the stencil weight, times the stochastic keep of the
+    /// undirected link, times (elastic only) the mean Kn multiplier of its
+    /// two ends. Symmetric by construction: both ends compute the same value.
+    pub fn link_weight(&self, l: usize, i: i64, j: i64) -> (f32, f32) {
+        let link = self.links.stencil.links[l];
+        let (w, h) = (self.width() as i64, self.height() as i64);
+        let (oi, oj) = (i + link.di as i64, j + link.dj as i64);
+        let mut wk = link.w;
+        let mut wz = link.w;
+        if let Some((p, seed)) = self.links.stochastic {
+            // the undirected link, named by its backward end and forward direction
+            let (mut fi, mut fj, di, dj) = if link.is_forward() { (i, j, link.di, link.dj) } else { (oi, oj, -link.di, -link.dj) };
+            if self.edge == Edge::Periodic {
+                fi = fi.rem_euclid(w);
+                fj = fj.rem_euclid(h);
+            }
+            if !stochastic_keep(seed, p, fi, fj, di, dj) {
+                return (0.0, 0.0);
+            }
+        }
+        if let Some(km) = &self.kn_map {
+            let at = |a: i64, b: i64| -> Option<f32> {
+                let (a, b) = if self.edge == Edge::Periodic { (a.rem_euclid(w), b.rem_euclid(h)) } else { (a, b) };
+                (a >= 0 && a < w && b >= 0 && b < h).then(|| km[(b * w + a) as usize])
+            };
+            let here = at(i, j).unwrap_or(1.0);
+            let there = at(oi, oj).unwrap_or(here);
+            wk *= 0.5 * (here + there);
+        }
+        let _ = &mut wz;
+        (wk, wz)
+    }
+
+    /// The stability margin of SPEC §1.
+    pub fn stability(&self) -> Stability {
+        let max_of = |f: &Option<Vec<f32>>, uniform: f32| -> f64 {
+            f.as_ref().map_or(uniform, |v| v.iter().copied().fold(0.0, f32::max)) as f64
+        };
+        let k0 = max_of(&self.fields.k0, self.ground.k0);
+        let z0_ground = max_of(&self.fields.z0, self.ground.z0);
+        let z0_map_free = self.ground.z0 as f64;
+        let band = (z0_ground - z0_map_free).max(0.0);
+        let kn_mul = self.kn_map.as_ref().map_or(1.0, |v| v.iter().copied().fold(0.0, f32::max)) as f64;
+        let (axis, diag, all) = self.links.stencil.weight_sums();
+        let full3x3 = self.links.stencil.reach() <= 1 && all == axis + diag;
+        let bound = |c: f64| -> f64 {
+            if full3x3 {
+                // the stiffest mode of a 3×3 stencil: K0 + max(8·Ke, 4·Ke + 8·Kd)
+                let dw = self.links.stencil.dir_weights();
+                let ke = c * dw[0].max(dw[2]) as f64;
+                let kd = c * dw[4].max(dw[6]) as f64;
+                (8.0 * ke).max(4.0 * ke + 8.0 * kd)
+            } else {
+                2.0 * c * all as f64 // Gershgorin
+            }
+        };
+        let links_k = bound(self.links.kn as f64 * kn_mul);
+        let links_z = bound(self.links.zn as f64);
+        let (km, zm) = self.max_marker;
+        let terms = vec![
+            ("ground.stiffness", k0),
+            ("ground.viscosity", 2.0 * z0_map_free),
+            ("boundary.band_viscosity", 2.0 * band),
+            ("neighbours.stiffness", links_k),
+            ("neighbours.viscosity", 2.0 * links_z),
+            ("markers.stiffness", km as f64),
+            ("markers.viscosity", 2.0 * zm as f64),
+        ];
+        let lambda_k = k0 + links_k + km as f64;
+        let lambda_z = z0_ground + links_z + zm as f64;
+        Stability { lambda_k, lambda_z, margin: 4.0 - (lambda_k + 2.0 * lambda_z), terms }
+    }
+}
+
+/// Per-step ground viscosity at the very edge of an absorbing band, unless
+/// the model gives one: strong enough to absorb, far from the limit of 4.
+const DEFAULT_BAND_Z: f32 = 0.3;

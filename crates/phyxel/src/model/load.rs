@@ -1,0 +1,258 @@
+//! Parsing and validating a model description, with errors that name the
+//! file, the key and the line.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use super::{Edge, GroundLaw, Model, TopologyKind};
+
+/// Where a model's text came from, for error messages and relative paths.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Source {
+    /// A built-in preset, by name.
+    BuiltIn(String),
+    /// A file on disk.
+    File(PathBuf),
+}
+
+impl Source {
+    /// The folder that relative map paths are resolved against.
+    pub fn base_dir(&self) -> Option<&Path> {
+        match self {
+            Source::BuiltIn(_) => None,
+            Source::File(p) => p.parent(),
+        }
+    }
+}
+
+impl fmt::Display for Source {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Source::BuiltIn(name) => write!(f, "built-in preset '{name}'"),
+            Source::File(p) => write!(f, "{}", p.display()),
+        }
+    }
+}
+
+/// A model that could not be read or is not valid.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error("cannot read {path}: {err}")]
+    Io { path: PathBuf, err: std::io::Error },
+    #[error("{source_name}:{line}: {message}")]
+    Syntax { source_name: String, line: usize, message: String },
+    #[error("{source_name}:{line}: `{key}` {message}")]
+    Invalid { source_name: String, line: usize, key: String, message: String },
+    #[error("{source_name}: map `{key}`: {message}")]
+    Map { source_name: String, key: String, message: String },
+    #[error("no built-in preset named '{0}' (run `phyxel presets` for the list)")]
+    UnknownPreset(String),
+}
+
+impl ModelError {
+    /// The key the error is about, if any.
+    pub fn key(&self) -> Option<&str> {
+        match self {
+            ModelError::Invalid { key, .. } | ModelError::Map { key, .. } => Some(key),
+            _ => None,
+        }
+    }
+    /// The 1-based line the error is about, if known.
+    pub fn line(&self) -> Option<usize> {
+        match self {
+            ModelError::Invalid { line, .. } | ModelError::Syntax { line, .. } => Some(*line),
+            _ => None,
+        }
+    }
+}
+
+/// One failed check: a dotted key path and what is wrong with it.
+struct Violation {
+    key: String,
+    message: String,
+}
+
+impl Model {
+    /// Parse and validate a model from TOML text.
+    pub fn from_toml(text: &str, source: &Source) -> Result<Model, ModelError> {
+        let mut model: Model = toml::from_str(text).map_err(|e| {
+            let line = e.span().map(|s| line_of(text, s.start)).unwrap_or(1);
+            ModelError::Syntax {
+                source_name: source.to_string(),
+                line,
+                message: e.message().trim().to_string(),
+            }
+        })?;
+        if model.name.is_empty() {
+            model.name = match source {
+                Source::BuiltIn(n) => n.clone(),
+                Source::File(p) => p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+            };
+        }
+        if let Some(v) = model.check().into_iter().next() {
+            let line = key_line(text, &v.key).unwrap_or(1);
+            return Err(ModelError::Invalid { source_name: source.to_string(), line, key: v.key, message: v.message });
+        }
+        Ok(model)
+    }
+
+    /// Read a model from a file.
+    pub fn from_file(path: &Path) -> Result<Model, ModelError> {
+        let text = std::fs::read_to_string(path).map_err(|err| ModelError::Io { path: path.to_path_buf(), err })?;
+        Model::from_toml(&text, &Source::File(path.to_path_buf()))
+    }
+
+    /// Validate ranges; returns every violation, in the order of the file's sections.
+    pub fn validate(&self) -> Result<(), String> {
+        match self.check().into_iter().next() {
+            None => Ok(()),
+            Some(v) => Err(format!("`{}` {}", v.key, v.message)),
+        }
+    }
+
+    fn check(&self) -> Vec<Violation> {
+        let mut v = Vec::new();
+        let mut bad = |key: &str, message: String| v.push(Violation { key: key.to_string(), message });
+        let g = &self.grid;
+        if g.size[0] < 3 || g.size[1] < 3 || g.size[0] > 65536 || g.size[1] > 65536 {
+            bad("grid.size", format!("must be between 3 and 65536 phyxels on each side, got {:?}", g.size));
+        }
+        if let Some(e) = g.extent {
+            if !(e[0] > 0.0 && e[1] > 0.0 && e[0].is_finite() && e[1].is_finite()) {
+                bad("grid.extent", format!("must be positive and finite, got {e:?}"));
+            }
+        }
+        if !g.plane.is_finite() || !g.origin.iter().all(|x| x.is_finite()) {
+            bad("grid.origin", "and grid.plane must be finite".into());
+        }
+        if !(self.time.step > 0.0 && self.time.step.is_finite()) {
+            bad("time.step", format!("must be a positive number of seconds, got {}", self.time.step));
+        }
+        if !(self.time.mass > 0.0 && self.time.mass.is_finite()) {
+            bad("time.mass", format!("must be a positive mass in kg, got {}", self.time.mass));
+        }
+        let gr = &self.ground;
+        non_negative(&mut bad, "ground.stiffness", gr.stiffness);
+        non_negative(&mut bad, "ground.viscosity", gr.viscosity);
+        if !gr.rest_length.is_finite() {
+            bad("ground.rest_length", "must be finite".into());
+        }
+        if gr.law == GroundLaw::Plastic && !(gr.threshold >= 0.0 && gr.threshold.is_finite()) {
+            bad("ground.threshold", format!("must be ≥ 0 for a plastic ground, got {}", gr.threshold));
+        }
+        if !(0.0..=1.0).contains(&gr.recovery) {
+            bad("ground.recovery", format!("must lie in [0, 1] (a fraction per step), got {}", gr.recovery));
+        }
+        let n = &self.neighbours;
+        non_negative(&mut bad, "neighbours.stiffness", n.stiffness);
+        non_negative(&mut bad, "neighbours.viscosity", n.viscosity);
+        if !(n.diagonal_weight >= 0.0 && n.diagonal_weight.is_finite()) {
+            bad("neighbours.diagonal_weight", format!("must be ≥ 0, got {}", n.diagonal_weight));
+        }
+        if !(n.slope_threshold >= 0.0 && n.slope_threshold.is_finite()) {
+            bad("neighbours.slope_threshold", format!("must be ≥ 0, got {}", n.slope_threshold));
+        }
+        match n.topology {
+            TopologyKind::Radius => match n.radius {
+                Some(r) if (1.0..=8.0).contains(&r) => {}
+                Some(r) => bad("neighbours.radius", format!("must lie in [1, 8] phyxels, got {r}")),
+                None => bad("neighbours.radius", "is required by the radius topology".into()),
+            },
+            TopologyKind::Stochastic => {
+                match n.probability {
+                    Some(p) if (0.0..=1.0).contains(&p) => {}
+                    Some(p) => bad("neighbours.probability", format!("must lie in [0, 1], got {p}")),
+                    None => bad("neighbours.probability", "is required by the stochastic topology".into()),
+                }
+                if !matches!(n.base, None | Some(TopologyKind::Axis | TopologyKind::Diagonal | TopologyKind::Moore)) {
+                    bad("neighbours.base", "must be axis, diagonal or moore".into());
+                }
+            }
+            TopologyKind::Custom => match &n.stencil {
+                None => bad("neighbours.stencil", "is required by the custom topology".into()),
+                Some(s) => {
+                    for e in s {
+                        let (di, dj, w) = (e[0], e[1], e[2]);
+                        if di.fract() != 0.0 || dj.fract() != 0.0 || di.abs() > 8.0 || dj.abs() > 8.0 || (di == 0.0 && dj == 0.0) {
+                            bad("neighbours.stencil", format!("offsets must be whole phyxels within 8, not (0, 0); got ({di}, {dj})"));
+                            break;
+                        }
+                        if !(w >= 0.0 && w.is_finite()) {
+                            bad("neighbours.stencil", format!("weights must be ≥ 0, got {w}"));
+                            break;
+                        }
+                    }
+                }
+            },
+            _ => {}
+        }
+        let m = &self.markers;
+        if !(m.radius > 0.0 && m.radius.is_finite()) {
+            bad("markers.radius", format!("must be positive, got {}", m.radius));
+        }
+        non_negative(&mut bad, "markers.stiffness", m.stiffness);
+        non_negative(&mut bad, "markers.viscosity", m.viscosity);
+        if !(m.flattening > 0.0 && m.flattening.is_finite()) {
+            bad("markers.flattening", format!("must be > 0 (1 = sphere), got {}", m.flattening));
+        }
+        if !m.height_offset.is_finite() {
+            bad("markers.height_offset", "must be finite".into());
+        }
+        let b = &self.boundary;
+        if b.edge == Edge::Absorbing {
+            if b.band == 0 || 2 * b.band >= g.size[0].min(g.size[1]) {
+                bad("boundary.band", format!("must be ≥ 1 and less than half the grid, got {}", b.band));
+            }
+            if let Some(z) = b.band_viscosity {
+                non_negative(&mut bad, "boundary.band_viscosity", z);
+            }
+        }
+        for (i, p) in self.paths.iter().enumerate() {
+            if let Err((field, msg)) = p.check() {
+                bad(&format!("path[{i}].{field}"), msg);
+            }
+        }
+        v
+    }
+}
+
+fn non_negative(bad: &mut impl FnMut(&str, String), key: &str, x: f64) {
+    if !(x >= 0.0 && x.is_finite()) {
+        bad(key, format!("must be ≥ 0 and finite, got {x}"));
+    }
+}
+
+/// 1-based line of a byte offset.
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].bytes().filter(|&b| b == b'\n').count() + 1
+}
+
+/// The line where a dotted key (`ground.stiffness`, `path[2].speed`) is
+/// written; falls back to its table, then to nothing.
+fn key_line(text: &str, key: &str) -> Option<usize> {
+    use toml::de::{DeTable, DeValue};
+    let doc = DeTable::parse(text).ok()?;
+    let mut table = doc.get_ref();
+    let mut best: Option<usize> = None;
+    for part in key.split('.') {
+        let (name, index) = match part.split_once('[') {
+            Some((n, rest)) => (n, rest.trim_end_matches(']').parse::<usize>().ok()),
+            None => (part, None),
+        };
+        // `path[i]` is written `[[path]]`
+        let (k, value) = table.iter().find(|(k, _)| k.get_ref().as_ref() == name)?;
+        best = Some(line_of(text, k.span().start));
+        let mut value = value;
+        if let Some(i) = index {
+            if let DeValue::Array(items) = value.get_ref() {
+                value = items.get(i)?;
+                best = Some(line_of(text, value.span().start));
+            }
+        }
+        match value.get_ref() {
+            DeValue::Table(t) => table = t,
+            _ => break,
+        }
+    }
+    best
+}

@@ -1,0 +1,7 @@
+//! Deformation frames out: colour maps and file formats.
+
+pub mod colormap;
+pub mod formats;
+
+pub use colormap::ColorMap;
+pub use formats::{FrameFormat, FrameWriter};

@@ -1,0 +1,78 @@
+//! The simulation pass: one model, several backends.
+//!
+//! [`CpuSimulation`] is the fast kernel (rayon over row bands, interior rows
+//! in loops the compiler vectorises, wide SIMD chosen at run time);
+//! [`ReferenceSimulation`] is the naive kernel, written for clarity, that the
+//! tests check it against. Both implement [`Backend`]; the GPU backend will too.
+
+mod cpu;
+pub mod law;
+mod reference;
+
+pub use cpu::{CpuSimulation, Isa};
+pub use reference::ReferenceSimulation;
+
+use crate::markers::{Marker, MarkerSet};
+use crate::model::Coefficients;
+
+/// A run stopped because a height stopped being finite. The backend keeps
+/// the last finite state (step `step − 1`).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("step {step}: phyxel ({i}, {j}) became {value} — the model is unstable there; the last finite state (step {last}) is kept", last = .step - 1)]
+pub struct SimulationError {
+    pub step: u64,
+    pub i: usize,
+    pub j: usize,
+    pub value: f32,
+}
+
+/// What every backend offers: take markers, step, read the state, reset.
+pub trait Backend {
+    fn coefficients(&self) -> &Coefficients;
+    /// The markers of the next step (positions at n; n−1 is remembered by id).
+    fn set_markers(&mut self, markers: &[Marker]);
+    /// Advance one step. On a non-finite height the state is left at the last finite step.
+    fn step(&mut self) -> Result<(), SimulationError>;
+    /// Steps taken since the rest state.
+    fn steps_done(&self) -> u64;
+    /// Heights `z` at step n, row-major (`j·W + i`).
+    fn read_heights(&self, out: &mut Vec<f32>);
+    /// Rest lengths `L` (the plastic memory).
+    fn read_rest_lengths(&self, out: &mut Vec<f32>);
+    /// Deformation `u = z − L0`, the rendered scalar.
+    fn read_deformation(&self, out: &mut Vec<f32>) {
+        self.read_heights(out);
+        let l0 = self.coefficients().ground.rest_length;
+        out.iter_mut().for_each(|z| *z -= l0);
+    }
+    /// Velocity `Δz = z[n] − z[n−1]` (per step).
+    fn read_velocity(&self, out: &mut Vec<f32>);
+    /// Back to the rest state (paper §4.2.4): `z = L = L0`, `Δz = 0`, no markers.
+    fn reset(&mut self);
+    /// A short name for reports ("cpu (avx512, 2 threads)").
+    fn describe(&self) -> String;
+}
+
+/// The state both backends keep, at rest.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct State {
+    pub z: Vec<f32>,
+    pub zp: Vec<f32>,
+    pub l: Vec<f32>,
+    pub markers: MarkerSet,
+    pub step: u64,
+}
+
+impl State {
+    pub fn at_rest(coef: &Coefficients) -> State {
+        let n = coef.width() * coef.height();
+        let l0 = coef.ground.rest_length;
+        State { z: vec![l0; n], zp: vec![l0; n], l: vec![l0; n], markers: MarkerSet::new(), step: 0 }
+    }
+}
+
+/// Energy-like diagnostics used by tests and reports: `Σ Δz²` (kinetic)
+/// and `Σ K0·(z − L)²` (ground potential), per step units.
+pub fn kinetic_energy(z: &[f32], zp: &[f32]) -> f64 {
+    z.iter().zip(zp).map(|(a, b)| ((a - b) as f64).powi(2)).sum::<f64>() * 0.5
+}

@@ -1,0 +1,132 @@
+//! The naive reference kernel: one phyxel at a time, every marker tested
+//! against every phyxel, the edge rule looked up for every link. Written to
+//! be read against SPEC §1, not to be fast; the tests hold the fast kernel to it.
+
+use super::law::{self, GroundAt};
+use super::{Backend, SimulationError, State};
+use crate::geometry::{neighbour, Neighbour};
+use crate::markers::Marker;
+use crate::model::{Coefficients, GroundLaw};
+
+pub struct ReferenceSimulation {
+    coef: Coefficients,
+    state: State,
+}
+
+impl ReferenceSimulation {
+    pub fn new(coef: Coefficients) -> ReferenceSimulation {
+        ReferenceSimulation { state: State::at_rest(&coef), coef }
+    }
+
+    pub fn heights(&self) -> &[f32] {
+        &self.state.z
+    }
+    pub fn rest_lengths(&self) -> &[f32] {
+        &self.state.l
+    }
+}
+
+impl Backend for ReferenceSimulation {
+    fn coefficients(&self) -> &Coefficients {
+        &self.coef
+    }
+
+    fn set_markers(&mut self, markers: &[Marker]) {
+        self.state.markers.update(markers, &self.coef);
+    }
+
+    fn step(&mut self) -> Result<(), SimulationError> {
+        let c = &self.coef;
+        let (w, h) = (c.width(), c.height());
+        let s = &self.state;
+        let l0 = c.ground.rest_length;
+        let mut z_next = vec![0.0f32; w * h];
+        let mut l_next = s.l.clone();
+        for j in 0..h {
+            for i in 0..w {
+                let p = j * w + i;
+                let (z, zp) = (s.z[p], s.zp[p]);
+                let dz = z - zp;
+
+                // 1. markers acting on the phyxel (unidirectional)
+                let mut marker_force = 0.0f32;
+                for m in s.markers.as_slice() {
+                    let dx = c.placement.x(i) - m.p[0];
+                    let dy = c.placement.y(j) - m.p[1];
+                    let dzm = c.placement.plane + z - m.p[2];
+                    marker_force += law::marker(dx, dy, dzm, m.flattening, m.radius, m.km, m.zm, dz, m.dz());
+                }
+
+                // 2. neighbours, in stencil order, with the edge rule
+                let mut acc = (0.0f32, 0.0f32);
+                for (li, link) in c.links.stencil.links.iter().enumerate() {
+                    let (zj, zpj) = match neighbour(c.edge, w, h, i, j, link.di, link.dj) {
+                        Neighbour::Phyxel(n) => (s.z[n], s.zp[n]),
+                        Neighbour::Rest => (l0, l0),
+                        Neighbour::Absent => continue,
+                    };
+                    let (wk, wz) = c.link_weight(li, i as i64, j as i64);
+                    if c.links.slope > 0.0 {
+                        law::link::<true>(z, dz, zj, zj - zpj, wk, wz, c.links.slope, &mut acc);
+                    } else {
+                        law::link::<false>(z, dz, zj, zj - zpj, wk, wz, c.links.slope, &mut acc);
+                    }
+                }
+
+                // 3. the ground
+                let f = &c.fields;
+                let g = GroundAt {
+                    k0: f.k0.as_ref().map_or(c.ground.k0, |v| v[p]),
+                    z0: f.z0.as_ref().map_or(c.ground.z0, |v| v[p]),
+                    threshold: f.threshold.as_ref().map_or(c.ground.threshold, |v| v[p]),
+                    mobile: f.mobile.as_ref().map_or(1.0, |v| v[p]),
+                };
+                let l = if c.ground.law == GroundLaw::Plastic {
+                    law::plastic(z, s.l[p], l0, g.threshold, c.ground.recovery)
+                } else {
+                    l0
+                };
+
+                // 4. the new height
+                let z1 = law::integrate(z, zp, l, g, c.links.kn, c.links.zn, acc, marker_force);
+                if !z1.is_finite() {
+                    return Err(SimulationError { step: s.step + 1, i, j, value: z1 });
+                }
+                z_next[p] = z1;
+                l_next[p] = l;
+            }
+        }
+        let s = &mut self.state;
+        s.zp = std::mem::replace(&mut s.z, z_next);
+        s.l = l_next;
+        s.step += 1;
+        Ok(())
+    }
+
+    fn steps_done(&self) -> u64 {
+        self.state.step
+    }
+
+    fn read_heights(&self, out: &mut Vec<f32>) {
+        out.clear();
+        out.extend_from_slice(&self.state.z);
+    }
+
+    fn read_rest_lengths(&self, out: &mut Vec<f32>) {
+        out.clear();
+        out.extend_from_slice(&self.state.l);
+    }
+
+    fn read_velocity(&self, out: &mut Vec<f32>) {
+        out.clear();
+        out.extend(self.state.z.iter().zip(&self.state.zp).map(|(a, b)| a - b));
+    }
+
+    fn reset(&mut self) {
+        self.state = State::at_rest(&self.coef);
+    }
+
+    fn describe(&self) -> String {
+        "reference (naive, 1 thread)".into()
+    }
+}
