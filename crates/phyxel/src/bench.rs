@@ -70,19 +70,32 @@ pub fn time_steps(model: &Model, markers: usize, cfg: &BenchConfig, tick: &mut d
     let speed = 0.5 * e[0].max(e[1]);
     let paths: Vec<PathSpec> = (0..markers).map(|k| PathSpec::random_walk(1 + k as u64, area, speed, r)).collect();
     let mut script = Script::new(&paths, area);
-    let mut buf = Vec::new();
-    let mut step = |sim: &mut CpuSimulation| {
-        script.markers_at(sim.steps_done() as f64 * coef.tech, &mut buf);
-        sim.set_markers(&buf);
-        sim.step().expect("the bench model is stable");
+    let block = sim.block_steps();
+    let mut frames: Vec<Vec<crate::markers::Marker>> = vec![Vec::new(); block];
+    // one block of steps: read the markers of each step, then simulate them
+    let mut advance = |sim: &mut CpuSimulation, n: usize| {
+        let t0 = sim.steps_done();
+        for (s, f) in frames[..n].iter_mut().enumerate() {
+            script.markers_at((t0 + s as u64) as f64 * coef.tech, f);
+        }
+        let refs: Vec<&[crate::markers::Marker]> = frames[..n].iter().map(Vec::as_slice).collect();
+        sim.step_many(&refs).expect("the bench model is stable");
     };
-    for _ in 0..cfg.warmup {
-        step(&mut sim);
+    let mut left = cfg.warmup;
+    while left > 0 {
+        let n = left.min(block);
+        advance(&mut sim, n);
+        left -= n;
     }
     let t0 = Instant::now();
-    for _ in 0..cfg.steps {
-        step(&mut sim);
-        tick();
+    let mut left = cfg.steps;
+    while left > 0 {
+        let n = left.min(block);
+        advance(&mut sim, n);
+        left -= n;
+        for _ in 0..n {
+            tick();
+        }
     }
     let s = t0.elapsed().as_secs_f64();
     (cfg.steps as f64 / s, sim.isa().name().to_string(), sim.threads())

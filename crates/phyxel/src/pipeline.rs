@@ -27,11 +27,12 @@ pub struct Run<B: Backend> {
     pub backend: B,
     source: Box<dyn MarkerSource + Send>,
     markers: Vec<Marker>,
+    frames: Vec<Vec<Marker>>,
 }
 
 impl<B: Backend> Run<B> {
     pub fn new(backend: B, source: Box<dyn MarkerSource + Send>) -> Run<B> {
-        Run { backend, source, markers: Vec::new() }
+        Run { backend, source, markers: Vec::new(), frames: Vec::new() }
     }
 
     /// Time of the step about to be taken (seconds).
@@ -45,6 +46,22 @@ impl<B: Backend> Run<B> {
         self.source.markers_at(t, &mut self.markers);
         self.backend.set_markers(&self.markers);
         self.backend.step()
+    }
+
+    /// Read the markers of the next `n` steps, then simulate them together
+    /// (a backend may block them in time; the result is the same).
+    pub fn advance_many(&mut self, n: usize) -> Result<(), SimulationError> {
+        let tech = self.backend.coefficients().tech;
+        let t0 = self.backend.steps_done();
+        self.frames.resize_with(n.max(self.frames.len()), Vec::new);
+        for (s, f) in self.frames[..n].iter_mut().enumerate() {
+            self.source.markers_at((t0 + s as u64) as f64 * tech, f);
+        }
+        if let Some(last) = self.frames[..n].last() {
+            self.markers.clone_from(last);
+        }
+        let refs: Vec<&[Marker]> = self.frames[..n].iter().map(Vec::as_slice).collect();
+        self.backend.step_many(&refs)
     }
 
     /// Markers of the last step read.

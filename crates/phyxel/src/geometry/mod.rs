@@ -21,12 +21,13 @@ impl Placement {
     /// see the same positions to the bit.
     #[inline(always)]
     pub fn x(&self, i: usize) -> f32 {
-        self.origin[0] + (i as f32 + 0.5) * self.pitch[0]
+        // through i32: exact for any grid (< 2^24 columns) and vectorisable
+        self.origin[0] + (i as i32 as f32 + 0.5) * self.pitch[0]
     }
     /// World y of row j.
     #[inline(always)]
     pub fn y(&self, j: usize) -> f32 {
-        self.origin[1] + (j as f32 + 0.5) * self.pitch[1]
+        self.origin[1] + (j as i32 as f32 + 0.5) * self.pitch[1]
     }
     /// Columns whose phyxel centre lies strictly within `half` of world x `cx`
     /// (clamped to the grid; empty when outside).
@@ -50,8 +51,9 @@ fn span(c: f32, half: f32, pitch: f32, n: usize) -> std::ops::Range<usize> {
     if !(c.is_finite() && half.is_finite()) || half <= 0.0 {
         return 0..0;
     }
-    let lo = ((c - half) / pitch - 0.5).floor() as i64 - 1;
-    let hi = ((c + half) / pitch - 0.5).ceil() as i64 + 2;
+    // truncation instead of floor/ceil: the one-phyxel widening covers it
+    let lo = ((c - half) / pitch - 0.5) as i64 - 1;
+    let hi = ((c + half) / pitch - 0.5) as i64 + 2;
     let lo = lo.clamp(0, n as i64) as usize;
     let hi = hi.clamp(0, n as i64) as usize;
     lo..hi.max(lo)

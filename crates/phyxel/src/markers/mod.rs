@@ -61,9 +61,11 @@ impl ActiveMarker {
 
 /// The markers of the current step, sorted by id (the order in which every
 /// kernel sums their forces, so results do not depend on the source's order).
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default)]
 pub struct MarkerSet {
     markers: Vec<ActiveMarker>,
+    /// The previous step's markers, kept to reuse its allocation.
+    spare: Vec<ActiveMarker>,
 }
 
 impl MarkerSet {
@@ -87,18 +89,29 @@ impl MarkerSet {
     /// keeps its position there as n−1; a new one starts at rest (n−1 = n);
     /// one no longer given vanishes. Of repeated ids the first is kept.
     pub fn update(&mut self, input: &[Marker], coef: &Coefficients) {
-        let mut next: Vec<ActiveMarker> = input.iter().map(|m| coef.markers.resolve(m, coef)).collect();
-        next.sort_by_key(|m| m.id);
-        next.dedup_by_key(|m| m.id);
+        let mut next = std::mem::take(&mut self.spare);
+        next.clear();
+        next.extend(input.iter().map(|m| coef.markers.resolve(m, coef)));
+        // sources usually send markers in id order already: then this is one pass
+        if !next.windows(2).all(|p| p[0].id < p[1].id) {
+            next.sort_by_key(|m| m.id);
+            next.dedup_by_key(|m| m.id);
+        }
+        // both lists are sorted by id: carry n−1 over in one merge
+        let mut k = 0;
         for m in &mut next {
-            if let Ok(k) = self.markers.binary_search_by_key(&m.id, |o| o.id) {
+            while k < self.markers.len() && self.markers[k].id < m.id {
+                k += 1;
+            }
+            if k < self.markers.len() && self.markers[k].id == m.id {
                 m.prev = self.markers[k].p;
             }
         }
-        self.markers = next;
+        self.spare = std::mem::replace(&mut self.markers, next);
     }
 
     /// Remove every marker (the next update starts them at rest).
+    #[allow(clippy::len_zero)]
     pub fn clear(&mut self) {
         self.markers.clear();
     }

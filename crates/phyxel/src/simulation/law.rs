@@ -25,6 +25,31 @@ pub fn link<const SLOPE: bool>(zi: f32, dzi: f32, zj: f32, dzj: f32, wk: f32, wz
     acc.1 += wz * (dzj - dzi);
 }
 
+/// The link "potential" of a phyxel for uniform links: `y = Kn·z + Zn·Δz`.
+/// With uniform weights a link's force is `w·(y_j − y_i)` (its elastic and
+/// viscous terms together), so a kernel can compute `y` once per phyxel and
+/// sum it over the stencil.
+#[inline(always)]
+pub fn potential(kn: f32, zn: f32, z: f32, dz: f32) -> f32 {
+    kn * z + zn * dz
+}
+
+/// The force of four links of weight `w` from the pairwise sum of their
+/// potentials `s = (y_a + y_b) + (y_c + y_d)`: `w·(s − 4·y_i)`. At rest
+/// every potential is the same number, each pairwise sum is exactly four
+/// times it and the force is exactly 0, so the rest state stays at rest to
+/// the bit (SPEC §1, the paper's Fig. 6).
+#[inline(always)]
+pub fn group4(s: f32, yi4: f32, w: f32) -> f32 {
+    w * (s - yi4)
+}
+
+/// The neighbour force from the link sums of [`link`].
+#[inline(always)]
+pub fn neighbours(kn: f32, zn: f32, acc: (f32, f32)) -> f32 {
+    kn * acc.0 + zn * acc.1
+}
+
 /// Per-phyxel ground parameters: K0, Z0, plastic threshold S, mobility
 /// (1 mobile, 0 solid).
 #[derive(Debug, Clone, Copy)]
@@ -35,33 +60,44 @@ pub struct GroundAt {
     pub mobile: f32,
 }
 
-/// The plastic update of the rest length, then recovery toward `L0`.
+/// The plastic update of the rest length, `L ← L + sign(e)·(|e| − S)` when
+/// `|e| = |z − L| > S`: the rest length follows the phyxel so that it stays
+/// exactly S away, i.e. `L` clamped to `[z − S, z + S]` (the form computed,
+/// two comparisons). Then, when `RECOVERY`, recovery toward `L0`; with
+/// `recovery = 0` both forms give the same bits.
 #[inline(always)]
-pub fn plastic(z: f32, l: f32, l0: f32, threshold: f32, recovery: f32) -> f32 {
-    let e = z - l;
-    let over = e.abs() - threshold;
-    let l = if over > 0.0 { l + over.copysign(e) } else { l };
-    l + recovery * (l0 - l)
+pub fn plastic<const RECOVERY: bool>(z: f32, l: f32, l0: f32, threshold: f32, recovery: f32) -> f32 {
+    let (lo, hi) = (z - threshold, z + threshold);
+    let l = if l < lo { lo } else { l };
+    let l = if l > hi { hi } else { l };
+    if RECOVERY {
+        l + recovery * (l0 - l)
+    } else {
+        l
+    }
 }
 
-/// Ground force, the neighbour sums scaled by Kn and Zn, the marker force,
-/// then the explicit step `z[n+1] = 2·z[n] − z[n−1] + F`. Returns
-/// `(z[n+1], L)`; `l` must already be the plastic-updated rest length.
+/// Ground force, plus the neighbour and marker forces, then the explicit
+/// step `z[n+1] = 2·z[n] − z[n−1] + F`; `l` must already be the
+/// plastic-updated rest length. `MASKED`: multiply F by the mobility (0 on
+/// solid phyxels); without a mask the mobility is 1 and the product is skipped.
 #[inline(always)]
-pub fn integrate(z: f32, zp: f32, l: f32, g: GroundAt, kn: f32, zn: f32, acc: (f32, f32), marker: f32) -> f32 {
+pub fn integrate<const MASKED: bool>(z: f32, zp: f32, l: f32, g: GroundAt, neighbour: f32, marker: f32) -> f32 {
     let dz = z - zp;
     let ground = -g.k0 * (z - l) - g.z0 * dz;
-    let f = (ground + (kn * acc.0 + zn * acc.1) + marker) * g.mobile;
-    2.0 * z - zp + f
+    let f = ground + neighbour + marker;
+    let f = if MASKED { f * g.mobile } else { f };
+    (z + dz) + f
 }
 
 /// The force of one marker on a phyxel tip at horizontal offset (dx, dy)
 /// and height offset `dz = q.z − p.z`, or 0 beyond its radius:
-/// `s·Km·(R − d) − Zm·(Δz_phyxel − Δz_marker)`, `s = sign(dz)` (−1 at 0).
+/// `s·Km·(R − d) − Zm·(Δz_phyxel − Δz_marker)`, `s = sign(dz)` (−1 at 0),
+/// `d = |(dx, dy, dz/f)|`. Takes `1/f` (a product, not a division per phyxel).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub fn marker(dx: f32, dy: f32, dz: f32, flattening: f32, radius: f32, km: f32, zm: f32, dz_phyxel: f32, dz_marker: f32) -> f32 {
-    let t = dz / flattening;
+pub fn marker(dx: f32, dy: f32, dz: f32, inv_flattening: f32, radius: f32, km: f32, zm: f32, dz_phyxel: f32, dz_marker: f32) -> f32 {
+    let t = dz * inv_flattening;
     let d = (dx * dx + dy * dy + t * t).sqrt();
     let s = if dz > 0.0 { 1.0 } else { -1.0 };
     if d < radius {

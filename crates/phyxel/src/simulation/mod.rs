@@ -33,6 +33,16 @@ pub trait Backend {
     fn set_markers(&mut self, markers: &[Marker]);
     /// Advance one step. On a non-finite height the state is left at the last finite step.
     fn step(&mut self) -> Result<(), SimulationError>;
+    /// Advance one step per frame of markers. Backends may take several
+    /// steps at once (the CPU's temporal blocking); the result is the same
+    /// as `set_markers` + `step` for each frame.
+    fn step_many(&mut self, frames: &[&[Marker]]) -> Result<(), SimulationError> {
+        for f in frames {
+            self.set_markers(f);
+            self.step()?;
+        }
+        Ok(())
+    }
     /// Steps taken since the rest state.
     fn steps_done(&self) -> u64;
     /// Heights `z` at step n, row-major (`j·W + i`).
@@ -54,7 +64,7 @@ pub trait Backend {
 }
 
 /// The state both backends keep, at rest.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub(crate) struct State {
     pub z: Vec<f32>,
     pub zp: Vec<f32>,

@@ -54,7 +54,7 @@ impl Backend for ReferenceSimulation {
                     let dx = c.placement.x(i) - m.p[0];
                     let dy = c.placement.y(j) - m.p[1];
                     let dzm = c.placement.plane + z - m.p[2];
-                    marker_force += law::marker(dx, dy, dzm, m.flattening, m.radius, m.km, m.zm, dz, m.dz());
+                    marker_force += law::marker(dx, dy, dzm, 1.0 / m.flattening, m.radius, m.km, m.zm, dz, m.dz());
                 }
 
                 // 2. neighbours, in stencil order, with the edge rule
@@ -82,13 +82,14 @@ impl Backend for ReferenceSimulation {
                     mobile: f.mobile.as_ref().map_or(1.0, |v| v[p]),
                 };
                 let l = if c.ground.law == GroundLaw::Plastic {
-                    law::plastic(z, s.l[p], l0, g.threshold, c.ground.recovery)
+                    law::plastic::<true>(z, s.l[p], l0, g.threshold, c.ground.recovery)
                 } else {
                     l0
                 };
 
                 // 4. the new height
-                let z1 = law::integrate(z, zp, l, g, c.links.kn, c.links.zn, acc, marker_force);
+                let nb = law::neighbours(c.links.kn, c.links.zn, acc);
+                let z1 = law::integrate::<true>(z, zp, l, g, nb, marker_force);
                 if !z1.is_finite() {
                     return Err(SimulationError { step: s.step + 1, i, j, value: z1 });
                 }

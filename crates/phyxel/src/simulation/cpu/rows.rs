@@ -13,10 +13,13 @@ use crate::markers::ActiveMarker;
 use crate::model::Edge;
 use crate::simulation::law::{self, GroundAt};
 
-/// The read-only inputs of one step.
+/// The read-only inputs of one step. The state slices may be a window of
+/// rows starting at global row `row0` (temporal blocking); the fields are
+/// always whole-grid. Rows are always named by their global index.
 pub(super) struct Ctx<'a> {
     pub w: usize,
     pub h: usize,
+    pub row0: usize,
     pub z: &'a [f32],
     pub zp: &'a [f32],
     pub l: &'a [f32],
@@ -44,6 +47,14 @@ pub(super) struct Params {
     pub reach: usize,
     /// Whole-grid ground fields `[k0, z0, threshold, mobile]`, when any map is set.
     pub ground_fields: Option<[Vec<f32>; 4]>,
+}
+
+impl Ctx<'_> {
+    /// Offset of global row j in the state slices.
+    #[inline(always)]
+    fn state(&self, j: usize) -> usize {
+        (j - self.row0) * self.w
+    }
 }
 
 impl Params {
@@ -82,6 +93,8 @@ impl Params {
 
 /// Ground parameters of one row: uniform, or read from the fields.
 pub(super) trait GroundRow<'a>: Copy {
+    /// Whether some phyxels may be solid (mobility read per phyxel).
+    const MASKED: bool;
     fn new(ctx: &Ctx<'a>, off: usize) -> Self;
     fn at(&self, i: usize) -> GroundAt;
 }
@@ -90,6 +103,7 @@ pub(super) trait GroundRow<'a>: Copy {
 pub(super) struct UniformGround(pub GroundAt);
 
 impl<'a> GroundRow<'a> for UniformGround {
+    const MASKED: bool = false;
     #[inline(always)]
     fn new(ctx: &Ctx<'a>, _: usize) -> Self {
         UniformGround(ctx.p.ground)
@@ -109,6 +123,7 @@ pub(super) struct MappedGround<'a> {
 }
 
 impl<'a> GroundRow<'a> for MappedGround<'a> {
+    const MASKED: bool = true;
     #[inline(always)]
     fn new(ctx: &Ctx<'a>, off: usize) -> Self {
         let [k0, z0, th, mob] = ctx.p.ground_fields.as_ref().expect("mapped ground without fields");
@@ -178,66 +193,124 @@ impl<'a> LinkRow<'a> for PerLinks<'a> {
 /// all the way down so that each instance is compiled inside the caller's
 /// `#[target_feature]` (AVX-512, AVX2 or baseline).
 #[inline(always)]
-pub(super) fn band(ctx: &Ctx, j0: usize, out_z: &mut [f32], out_l: &mut [f32], bin: &[u32]) -> Option<usize> {
+pub(super) fn band(ctx: &Ctx, j0: usize, out_z: &mut [f32], out_l: &mut [f32], bin: &[u32], sc: &mut Scratch) -> Option<usize> {
     match ctx.p.mask {
-        0x0F => by_plastic::<0x0F>(ctx, j0, out_z, out_l, bin),
-        0xF0 => by_plastic::<0xF0>(ctx, j0, out_z, out_l, bin),
-        0xFF => by_plastic::<0xFF>(ctx, j0, out_z, out_l, bin),
-        _ => by_plastic::<0>(ctx, j0, out_z, out_l, bin),
+        0x0F => by_plastic::<0x0F>(ctx, j0, out_z, out_l, bin, sc),
+        0xF0 => by_plastic::<0xF0>(ctx, j0, out_z, out_l, bin, sc),
+        0xFF => by_plastic::<0xFF>(ctx, j0, out_z, out_l, bin, sc),
+        _ => by_plastic::<0>(ctx, j0, out_z, out_l, bin, sc),
     }
 }
 
 #[inline(always)]
-fn by_plastic<const M: u8>(ctx: &Ctx, j0: usize, oz: &mut [f32], ol: &mut [f32], bin: &[u32]) -> Option<usize> {
-    match (ctx.p.plastic, ctx.p.slope > 0.0) {
-        (true, true) => by_ground::<M, true, true>(ctx, j0, oz, ol, bin),
-        (true, false) => by_ground::<M, true, false>(ctx, j0, oz, ol, bin),
-        (false, true) => by_ground::<M, false, true>(ctx, j0, oz, ol, bin),
-        (false, false) => by_ground::<M, false, false>(ctx, j0, oz, ol, bin),
+fn by_plastic<const M: u8>(ctx: &Ctx, j0: usize, oz: &mut [f32], ol: &mut [f32], bin: &[u32], sc: &mut Scratch) -> Option<usize> {
+    // ground mode: 0 not plastic, 1 plastic, 2 plastic with recovery
+    let mode = if !ctx.p.plastic { 0 } else if ctx.p.recovery > 0.0 { 2 } else { 1 };
+    match (mode, ctx.p.slope > 0.0) {
+        (0, false) => by_ground::<M, 0, false>(ctx, j0, oz, ol, bin, sc),
+        (0, true) => by_ground::<M, 0, true>(ctx, j0, oz, ol, bin, sc),
+        (1, false) => by_ground::<M, 1, false>(ctx, j0, oz, ol, bin, sc),
+        (1, true) => by_ground::<M, 1, true>(ctx, j0, oz, ol, bin, sc),
+        (_, false) => by_ground::<M, 2, false>(ctx, j0, oz, ol, bin, sc),
+        (_, true) => by_ground::<M, 2, true>(ctx, j0, oz, ol, bin, sc),
     }
 }
 
 #[inline(always)]
-fn by_ground<const M: u8, const P: bool, const S: bool>(ctx: &Ctx, j0: usize, oz: &mut [f32], ol: &mut [f32], bin: &[u32]) -> Option<usize> {
+fn by_ground<const M: u8, const P: u8, const S: bool>(
+    ctx: &Ctx,
+    j0: usize,
+    oz: &mut [f32],
+    ol: &mut [f32],
+    bin: &[u32],
+    sc: &mut Scratch,
+) -> Option<usize> {
     let mapped = ctx.p.ground_fields.is_some();
     let per_link = ctx.fields.link_k.is_some();
     match (mapped, per_link) {
-        (false, false) => band_impl::<M, P, S, UniformGround, UniformLinks>(ctx, j0, oz, ol, bin),
-        (false, true) => band_impl::<M, P, S, UniformGround, PerLinks>(ctx, j0, oz, ol, bin),
-        (true, false) => band_impl::<M, P, S, MappedGround, UniformLinks>(ctx, j0, oz, ol, bin),
-        (true, true) => band_impl::<M, P, S, MappedGround, PerLinks>(ctx, j0, oz, ol, bin),
+        (false, false) => band_impl::<M, P, S, UniformGround, UniformLinks>(ctx, j0, oz, ol, bin, sc),
+        (false, true) => band_impl::<M, P, S, UniformGround, PerLinks>(ctx, j0, oz, ol, bin, sc),
+        (true, false) => band_impl::<M, P, S, MappedGround, UniformLinks>(ctx, j0, oz, ol, bin, sc),
+        (true, true) => band_impl::<M, P, S, MappedGround, PerLinks>(ctx, j0, oz, ol, bin, sc),
     }
 }
 
 /// Compute rows `j0 ..` (as many as `out_z` holds). Returns the index (in
 /// the band) of the first non-finite result, if any.
 #[inline(always)]
-fn band_impl<'a, const M: u8, const PLASTIC: bool, const SLOPE: bool, G: GroundRow<'a>, L: LinkRow<'a>>(
+fn band_impl<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, L: LinkRow<'a>>(
     ctx: &Ctx<'a>,
     j0: usize,
     out_z: &mut [f32],
     out_l: &mut [f32],
     bin: &[u32],
+    scratch: &mut Scratch,
+) -> Option<usize> {
+    band_rows::<M, P, SLOPE, G, L>(ctx, j0, out_z, out_l, bin, scratch)
+}
+
+/// A worker thread's buffers for one band, kept between calls so that a
+/// step allocates nothing.
+#[derive(Default)]
+pub(super) struct Scratch {
+    force: Vec<f32>,
+    lists: splat::RowLists,
+    acc: Vec<(f32, f32)>,
+    ring: Ring,
+}
+
+#[inline(always)]
+fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, L: LinkRow<'a>>(
+    ctx: &Ctx<'a>,
+    j0: usize,
+    out_z: &mut [f32],
+    out_l: &mut [f32],
+    bin: &[u32],
+    scratch: &mut Scratch,
 ) -> Option<usize> {
     let w = ctx.w;
     let rows = out_z.len() / w;
     let r = ctx.p.reach;
-    let mut force = vec![0.0f32; w];
-    let mut acc = if M == 0 { vec![(0.0f32, 0.0f32); w] } else { Vec::new() };
+    let plastic = P != 0;
+    let grouped = M != 0 && !SLOPE && !L::PER_LINK;
+    let Scratch { force, lists, acc, ring } = scratch;
+    force.clear();
+    force.resize(w, 0.0);
+    let mut dirty = false;
+    lists.build(ctx.markers, ctx.placement, bin, j0, rows);
+    if M == 0 {
+        acc.resize(w, (0.0, 0.0));
+    }
+    // grouped path: potentials y and their horizontal pair sums of rows j−1, j, j+1, by j mod 3
+    if grouped {
+        ring.reset(w);
+        for jj in j0.saturating_sub(1)..(j0 + 1).min(ctx.h) {
+            ring.fill(ctx, jj);
+        }
+    }
     for jr in 0..rows {
         let j = j0 + jr;
         let off = j * w;
+        let so = ctx.state(j);
         let oz = &mut out_z[jr * w..(jr + 1) * w];
-        let ol: &mut [f32] = if PLASTIC { &mut out_l[jr * w..(jr + 1) * w] } else { &mut [] };
-        splat::row_forces(&mut force, &ctx.z[off..off + w], &ctx.zp[off..off + w], j, ctx.placement, ctx.markers, bin);
+        let ol: &mut [f32] = if plastic { &mut out_l[jr * w..(jr + 1) * w] } else { &mut [] };
+        if dirty {
+            force.fill(0.0);
+        }
+        dirty = splat::row_forces(force, &ctx.z[so..so + w], &ctx.zp[so..so + w], j, ctx.placement, ctx.markers, lists.row(jr));
+        if grouped && j + 1 < ctx.h {
+            ring.fill(ctx, j + 1);
+        }
         let interior_row = j >= r && j + r < ctx.h;
         let mut bad = false;
         if interior_row && w > 2 * r {
             let g = G::new(ctx, off);
-            if M != 0 {
-                bad |= fused_row::<M, PLASTIC, SLOPE, G, L>(ctx, j, &force, g, L::new(ctx, off), oz, ol);
+            if grouped {
+                bad |= grouped_row::<M, P, G>(ctx, j, force, g, L::new(ctx, off), ring, oz, ol);
+            } else if M != 0 {
+                bad |= fused_row::<M, P, SLOPE, G, L>(ctx, j, force, g, L::new(ctx, off), oz, ol);
             } else {
-                bad |= general_row::<PLASTIC, SLOPE, G>(ctx, j, &force, g, L::PER_LINK, &mut acc, oz, ol);
+                bad |= general_row::<P, SLOPE, G>(ctx, j, force, g, L::PER_LINK, acc, oz, ol);
             }
             for i in (0..r).chain(w - r..w) {
                 bad |= border_phyxel(ctx, i, j, force[i], &mut oz[i], ol.get_mut(i));
@@ -255,12 +328,117 @@ fn band_impl<'a, const M: u8, const PLASTIC: bool, const SLOPE: bool, G: GroundR
     None
 }
 
-/// Interior of a row with a 3×3 stencil: one fused loop over i, every
-/// neighbour read through a slice pre-shifted to line up with the centre,
-/// all of one known length, so the compiler drops the bounds checks and
-/// vectorises the loop.
+/// Link potentials `y` ([`law::potential`]) and their horizontal pair sums
+/// `y[i−1] + y[i+1]` for three consecutive rows, each computed once and
+/// read by the three rows around it.
+#[derive(Default)]
+struct Ring {
+    y: Vec<f32>,
+    pairs: Vec<f32>,
+    w: usize,
+}
+
+impl Ring {
+    fn reset(&mut self, w: usize) {
+        self.w = w;
+        self.y.resize(3 * w, 0.0);
+        self.pairs.resize(3 * w, 0.0);
+    }
+
+    #[inline(always)]
+    fn fill(&mut self, ctx: &Ctx, j: usize) {
+        let w = self.w;
+        let slot = (j % 3) * w;
+        let so = ctx.state(j);
+        let (z, zp) = (&ctx.z[so..so + w], &ctx.zp[so..so + w]);
+        let y = &mut self.y[slot..slot + w];
+        let (kn, zn) = (ctx.p.kn, ctx.p.zn);
+        for ((y, &z), &zp) in y.iter_mut().zip(z).zip(zp) {
+            *y = law::potential(kn, zn, z, z - zp);
+        }
+        let pairs = &mut self.pairs[slot + 1..slot + w - 1];
+        for (x, p) in pairs.iter_mut().enumerate() {
+            *p = y[x] + y[x + 2];
+        }
+    }
+
+    /// Potentials and pair sums of row j, for the interior columns 1..w−1.
+    #[inline(always)]
+    fn row(&self, j: usize) -> (&[f32], &[f32]) {
+        let slot = (j % 3) * self.w;
+        (&self.y[slot + 1..slot + self.w - 1], &self.pairs[slot + 1..slot + self.w - 1])
+    }
+}
+
+/// Interior of a row with uniform axis, diagonal or Moore links and no
+/// slope threshold: the links summed from the potentials of the ring,
+/// pairwise, in the grouped form of [`law::group4`].
 #[inline(always)]
-fn fused_row<'a, const M: u8, const PLASTIC: bool, const SLOPE: bool, G: GroundRow<'a>, L: LinkRow<'a>>(
+#[allow(clippy::too_many_arguments)]
+fn grouped_row<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
+    ctx: &Ctx<'a>,
+    j: usize,
+    force: &[f32],
+    g: G,
+    links: impl LinkRow<'a>,
+    ring: &Ring,
+    oz: &mut [f32],
+    ol: &mut [f32],
+) -> bool {
+    let w = ctx.w;
+    let n = w - 2;
+    let so = ctx.state(j) + 1;
+    let (zc, pc) = (&ctx.z[so..so + n], &ctx.zp[so..so + n]);
+    let lr = if P != 0 { &ctx.l[so..so + n] } else { &[][..] };
+    let (ys, hs) = ring.row(j - 1);
+    let (yc, hc) = ring.row(j);
+    let (yn, hn) = ring.row(j + 1);
+    let (ys, hs, yc, hc, yn, hn) = (&ys[..n], &hs[..n], &yc[..n], &hc[..n], &yn[..n], &hn[..n]);
+    let p = ctx.p;
+    let (l0, rec) = (p.l0, p.recovery);
+    let (wa, wd) = (links.at(0, 0).0, links.at(if M & 0x0F != 0 { 4 } else { 0 }, 0).0);
+    let oz = &mut oz[1..1 + n];
+    let force = &force[1..1 + n];
+    let ol = if P != 0 { &mut ol[1..1 + n] } else { &mut [][..] };
+    let mut bad = false;
+    for x in 0..n {
+        let i = x + 1;
+        let (zi, zpi) = (zc[x], pc[x]);
+        let yi4 = 4.0 * yc[x];
+        // axis: (E + W) + (N + S); diagonal: (NE + NW) + (SE + SW)
+        let axis = law::group4(hc[x] + (yn[x] + ys[x]), yi4, wa);
+        let diagonal = law::group4(hn[x] + hs[x], yi4, wd);
+        let nb = match M {
+            0x0F => axis,
+            0xF0 => diagonal,
+            _ => axis + diagonal,
+        };
+        let ga = g.at(i);
+        let l = match P {
+            0 => l0,
+            1 => law::plastic::<false>(zi, lr[x], l0, ga.threshold, rec),
+            _ => law::plastic::<true>(zi, lr[x], l0, ga.threshold, rec),
+        };
+        let z1 = if G::MASKED {
+            law::integrate::<true>(zi, zpi, l, ga, nb, force[x])
+        } else {
+            law::integrate::<false>(zi, zpi, l, ga, nb, force[x])
+        };
+        oz[x] = z1;
+        if P != 0 {
+            ol[x] = l;
+        }
+        bad |= z1 - z1 != 0.0;
+    }
+    bad
+}
+
+/// Interior of a row with a 3×3 stencil and per-link weights or a slope
+/// threshold: one fused loop over i, the neighbours read through slices
+/// pre-shifted to line up with the centre, all of one known length, so the
+/// compiler drops the bounds checks and vectorises the loop.
+#[inline(always)]
+fn fused_row<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, L: LinkRow<'a>>(
     ctx: &Ctx<'a>,
     j: usize,
     force: &[f32],
@@ -271,44 +449,59 @@ fn fused_row<'a, const M: u8, const PLASTIC: bool, const SLOPE: bool, G: GroundR
 ) -> bool {
     let w = ctx.w;
     let n = w - 2;
-    // the slice of row j + dj starting at column 1 + di, n long
-    let at = |b: &'a [f32], di: i32, dj: i32| -> &'a [f32] {
-        let o = (j as i64 + dj as i64) as usize * w + (1 + di) as usize;
+    // row j + dj shifted by di: element x is phyxel (x + 1 + di, j + dj); all n long
+    let at = |b: &'a [f32], di: usize, dj: i32| -> &'a [f32] {
+        let o = ((j as i64 + dj as i64) as usize - ctx.row0) * w + di;
         &b[o..o + n]
     };
-    let dirs = Stencil::DIRS;
-    let nz: [&[f32]; 8] = std::array::from_fn(|k| at(ctx.z, dirs[k].0, dirs[k].1));
-    let np: [&[f32]; 8] = std::array::from_fn(|k| at(ctx.zp, dirs[k].0, dirs[k].1));
-    let zc = at(ctx.z, 0, 0);
-    let pc = at(ctx.zp, 0, 0);
-    let lr = if PLASTIC { at(ctx.l, 0, 0) } else { &[][..] };
+    let (zsw, zs, zse) = (at(ctx.z, 0, -1), at(ctx.z, 1, -1), at(ctx.z, 2, -1));
+    let (zw, zc, ze) = (at(ctx.z, 0, 0), at(ctx.z, 1, 0), at(ctx.z, 2, 0));
+    let (znw, zn, zne) = (at(ctx.z, 0, 1), at(ctx.z, 1, 1), at(ctx.z, 2, 1));
+    let (psw, ps, pse) = (at(ctx.zp, 0, -1), at(ctx.zp, 1, -1), at(ctx.zp, 2, -1));
+    let (pw, pc, pe) = (at(ctx.zp, 0, 0), at(ctx.zp, 1, 0), at(ctx.zp, 2, 0));
+    let (pnw, pn, pne) = (at(ctx.zp, 0, 1), at(ctx.zp, 1, 1), at(ctx.zp, 2, 1));
+    // in the order of Stencil::DIRS: E, W, N, S, NE, SW, NW, SE
+    let nz = [ze, zw, zn, zs, zne, zsw, znw, zse];
+    let np = [pe, pw, pn, ps, pne, psw, pnw, pse];
+    let lr = if P != 0 { at(ctx.l, 1, 0) } else { &[][..] };
     let p = ctx.p;
-    let (kn, zn, slope, l0, rec) = (p.kn, p.zn, p.slope, p.l0, p.recovery);
+    let (slope, l0, rec) = (p.slope, p.l0, p.recovery);
     let oz = &mut oz[1..1 + n];
-    let ol = if PLASTIC { &mut ol[1..1 + n] } else { &mut [][..] };
     let force = &force[1..1 + n];
+    let ol = if P != 0 { &mut ol[1..1 + n] } else { &mut [][..] };
     let mut bad = false;
     for x in 0..n {
         let i = x + 1;
         let zi = zc[x];
         let zpi = pc[x];
         let dzi = zi - zpi;
-        let mut acc = (0.0f32, 0.0f32);
-        let mut rank = 0;
-        for k in 0..8 {
-            if M & (1 << k) != 0 {
-                let zj = nz[k][x];
-                let dzj = zj - np[k][x];
-                let (wk, wz) = links.at(rank, i);
-                law::link::<SLOPE>(zi, dzi, zj, dzj, wk, wz, slope, &mut acc);
-                rank += 1;
+        let nb = {
+            let mut acc = (0.0f32, 0.0f32);
+            let mut rank = 0;
+            for k in 0..8 {
+                if M & (1 << k) != 0 {
+                    let zj = nz[k][x];
+                    let dzj = zj - np[k][x];
+                    let (wk, wz) = links.at(rank, i);
+                    law::link::<SLOPE>(zi, dzi, zj, dzj, wk, wz, slope, &mut acc);
+                    rank += 1;
+                }
             }
-        }
+            law::neighbours(p.kn, p.zn, acc)
+        };
         let ga = g.at(i);
-        let l = if PLASTIC { law::plastic(zi, lr[x], l0, ga.threshold, rec) } else { l0 };
-        let z1 = law::integrate(zi, zpi, l, ga, kn, zn, acc, force[x]);
+        let l = match P {
+            0 => l0,
+            1 => law::plastic::<false>(zi, lr[x], l0, ga.threshold, rec),
+            _ => law::plastic::<true>(zi, lr[x], l0, ga.threshold, rec),
+        };
+        let z1 = if G::MASKED {
+            law::integrate::<true>(zi, zpi, l, ga, nb, force[x])
+        } else {
+            law::integrate::<false>(zi, zpi, l, ga, nb, force[x])
+        };
         oz[x] = z1;
-        if PLASTIC {
+        if P != 0 {
             ol[x] = l;
         }
         bad |= z1 - z1 != 0.0;
@@ -320,7 +513,7 @@ fn fused_row<'a, const M: u8, const PLASTIC: bool, const SLOPE: bool, G: GroundR
 /// accumulating into `acc`, then one pass for ground, markers and the step.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn general_row<'a, const PLASTIC: bool, const SLOPE: bool, G: GroundRow<'a>>(
+fn general_row<'a, const P: u8, const SLOPE: bool, G: GroundRow<'a>>(
     ctx: &Ctx<'a>,
     j: usize,
     force: &[f32],
@@ -332,12 +525,13 @@ fn general_row<'a, const PLASTIC: bool, const SLOPE: bool, G: GroundRow<'a>>(
 ) -> bool {
     let (w, r) = (ctx.w, ctx.p.reach);
     let off = j * w;
-    let (zc, pc) = (&ctx.z[off..off + w], &ctx.zp[off..off + w]);
+    let so = ctx.state(j);
+    let (zc, pc) = (&ctx.z[so..so + w], &ctx.zp[so..so + w]);
     let acc = &mut acc[r..w - r];
     acc.fill((0.0, 0.0));
     let slope = ctx.p.slope;
     for (li, link) in ctx.p.links.iter().enumerate() {
-        let o = ((j as i64 + link.dj as i64) as usize) * w;
+        let o = ((j as i64 + link.dj as i64) as usize - ctx.row0) * w;
         let s = (r as i64 + link.di as i64) as usize;
         let zn = &ctx.z[o + s..o + s + acc.len()];
         let pn = &ctx.zp[o + s..o + s + acc.len()];
@@ -355,14 +549,23 @@ fn general_row<'a, const PLASTIC: bool, const SLOPE: bool, G: GroundRow<'a>>(
         }
     }
     let p = ctx.p;
-    let lr = if PLASTIC { &ctx.l[off..off + w] } else { &[][..] };
+    let lr = if P != 0 { &ctx.l[so..so + w] } else { &[][..] };
     let mut bad = false;
     for i in r..w - r {
         let ga = g.at(i);
-        let l = if PLASTIC { law::plastic(zc[i], lr[i], p.l0, ga.threshold, p.recovery) } else { p.l0 };
-        let zn1 = law::integrate(zc[i], pc[i], l, ga, p.kn, p.zn, acc[i - r], force[i]);
+        let l = match P {
+            0 => p.l0,
+            1 => law::plastic::<false>(zc[i], lr[i], p.l0, ga.threshold, p.recovery),
+            _ => law::plastic::<true>(zc[i], lr[i], p.l0, ga.threshold, p.recovery),
+        };
+        let nb = law::neighbours(p.kn, p.zn, acc[i - r]);
+        let zn1 = if G::MASKED {
+            law::integrate::<true>(zc[i], pc[i], l, ga, nb, force[i])
+        } else {
+            law::integrate::<false>(zc[i], pc[i], l, ga, nb, force[i])
+        };
         oz[i] = zn1;
-        if PLASTIC {
+        if P != 0 {
             ol[i] = l;
         }
         bad |= zn1 - zn1 != 0.0;
@@ -375,12 +578,13 @@ fn general_row<'a, const PLASTIC: bool, const SLOPE: bool, G: GroundRow<'a>>(
 pub(super) fn border_phyxel(ctx: &Ctx, i: usize, j: usize, force: f32, out_z: &mut f32, out_l: Option<&mut f32>) -> bool {
     let p = ctx.p;
     let idx = j * ctx.w + i;
-    let (zi, zpi) = (ctx.z[idx], ctx.zp[idx]);
+    let sidx = ctx.state(j) + i;
+    let (zi, zpi) = (ctx.z[sidx], ctx.zp[sidx]);
     let dzi = zi - zpi;
     let mut acc = (0.0f32, 0.0f32);
     for (li, link) in p.links.iter().enumerate() {
         let (zj, zpj) = match neighbour(p.edge, ctx.w, ctx.h, i, j, link.di, link.dj) {
-            Neighbour::Phyxel(n) => (ctx.z[n], ctx.zp[n]),
+            Neighbour::Phyxel(n) => (ctx.z[n - ctx.row0 * ctx.w], ctx.zp[n - ctx.row0 * ctx.w]),
             Neighbour::Rest => (p.l0, p.l0),
             Neighbour::Absent => continue,
         };
@@ -398,8 +602,8 @@ pub(super) fn border_phyxel(ctx: &Ctx, i: usize, j: usize, force: f32, out_z: &m
         Some([k0, z0, th, mob]) => GroundAt { k0: k0[idx], z0: z0[idx], threshold: th[idx], mobile: mob[idx] },
         None => p.ground,
     };
-    let l = if p.plastic { law::plastic(zi, ctx.l[idx], p.l0, g.threshold, p.recovery) } else { p.l0 };
-    let z1 = law::integrate(zi, zpi, l, g, p.kn, p.zn, acc, force);
+    let l = if p.plastic { law::plastic::<true>(zi, ctx.l[sidx], p.l0, g.threshold, p.recovery) } else { p.l0 };
+    let z1 = law::integrate::<true>(zi, zpi, l, g, law::neighbours(p.kn, p.zn, acc), force);
     *out_z = z1;
     if let Some(ol) = out_l {
         *ol = l;
