@@ -66,9 +66,9 @@ struct RunArgs {
     /// Frame format: png (colour-mapped preview) or the raw deformation as png16, exr or npy.
     #[arg(long, value_enum, default_value_t = Format::Png)]
     format: Format,
-    /// Colour map of previews.
-    #[arg(long, value_enum, default_value_t = Map::Pinscreen)]
-    colormap: Map,
+    /// Colour map of previews (default: the preset's, else pinscreen).
+    #[arg(long, value_enum)]
+    colormap: Option<Map>,
     /// Fixed deformation range ±A (world units) for previews and png16; automatic by default.
     #[arg(long, value_name = "A")]
     range: Option<f32>,
@@ -109,7 +109,11 @@ struct BenchArgs {
     #[arg(long, default_value = "1100x1100", value_parser = parse_grid)]
     grid: [usize; 2],
     /// Marker counts, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "1,20,50,100,300,1000,10000")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "1,20,50,100,300,1000,10000"
+    )]
     markers: Vec<usize>,
     /// Timed steps per row (after a warm-up of a tenth as many).
     #[arg(long, default_value_t = 500)]
@@ -126,18 +130,30 @@ struct BenchArgs {
 }
 
 fn parse_grid(s: &str) -> Result<[usize; 2], String> {
-    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("expected WxH, like 1100x1100, got `{s}`"))?;
-    let p = |v: &str| v.trim().parse::<usize>().map_err(|_| format!("`{v}` is not a whole number of phyxels"));
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("expected WxH, like 1100x1100, got `{s}`"))?;
+    let p = |v: &str| {
+        v.trim()
+            .parse::<usize>()
+            .map_err(|_| format!("`{v}` is not a whole number of phyxels"))
+    };
     let g = [p(w)?, p(h)?];
     if g[0] < 3 || g[1] < 3 {
-        return Err(format!("a grid needs at least 3×3 phyxels, got {}x{}", g[0], g[1]));
+        return Err(format!(
+            "a grid needs at least 3×3 phyxels, got {}x{}",
+            g[0], g[1]
+        ));
     }
     Ok(g)
 }
 
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("PHYXEL_LOG").unwrap_or_else(|_| "warn".into()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("PHYXEL_LOG")
+                .unwrap_or_else(|_| "warn".into()),
+        )
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
@@ -166,7 +182,7 @@ fn default_run() -> RunArgs {
         out: None,
         every: Some(60),
         format: Format::Png,
-        colormap: Map::Pinscreen,
+        colormap: None,
         range: None,
         gif: true,
         grid: None,
@@ -190,21 +206,36 @@ fn run(a: RunArgs) -> Result<()> {
         if a.force {
             eprintln!("warning: {} — running anyway (--force)", stab.refusal());
         } else {
-            bail!("{}: {} (pass --force to run it anyway)", source, stab.refusal());
+            bail!(
+                "{}: {} (pass --force to run it anyway)",
+                source,
+                stab.refusal()
+            );
         }
     }
     let every = a.every.unwrap_or((a.steps / 100).max(1)).max(1);
-    let out = a.out.clone().unwrap_or_else(|| Path::new("out").join(&model.name));
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("out").join(&model.name));
     let format = match a.format {
         Format::Png => FrameFormat::Png,
         Format::Png16 => FrameFormat::Png16,
         Format::Exr => FrameFormat::Exr,
         Format::Npy => FrameFormat::Npy,
     };
-    let colormap = ColorMap::from_name(a.colormap.to_possible_value().unwrap().get_name()).unwrap_or_default();
+    let colormap = match a.colormap {
+        Some(c) => ColorMap::from_name(c.to_possible_value().unwrap().get_name()),
+        None => model
+            .preview
+            .colormap
+            .as_deref()
+            .and_then(ColorMap::from_name),
+    }
+    .unwrap_or_default();
     let mut writer = FrameWriter::new(&out, format, coef.width(), coef.height(), &model.name)?
         .with_colormap(colormap)
-        .with_range(a.range)
+        .with_range(a.range.or(model.preview.range))
         .keep_previews(a.gif);
     let source_markers = marker_source(&model, a.markers.as_deref())?;
     let sim = CpuSimulation::with_threads(coef, a.threads);
@@ -221,9 +252,11 @@ fn run(a: RunArgs) -> Result<()> {
     let mut run = Run::new(sim, source_markers);
     let bar = ProgressBar::new(a.steps);
     bar.set_style(
-        ProgressStyle::with_template("{bar:40.cyan/blue} {pos}/{len} steps  {per_sec}  eta {eta}  {msg}")
-            .unwrap()
-            .progress_chars("█▉▊▋▌▍▎▏ "),
+        ProgressStyle::with_template(
+            "{bar:40.cyan/blue} {pos}/{len} steps  {per_sec}  eta {eta}  {msg}",
+        )
+        .unwrap()
+        .progress_chars("█▉▊▋▌▍▎▏ "),
     );
     let mut u = Vec::new();
     let mut frames = 0usize;
@@ -233,21 +266,23 @@ fn run(a: RunArgs) -> Result<()> {
     writer.write(&u, 0, 0.0)?;
     frames += 1;
     let mut failure = None;
-    for n in 1..=a.steps {
+    // step from frame to frame in one call, so the backend can block steps in time
+    let mut n = 0u64;
+    while n < a.steps {
+        let chunk = (every - n % every).min(a.steps - n);
         let t0 = Instant::now();
-        let r = run.advance();
+        let r = run.advance_many(chunk as usize);
         sim_time += t0.elapsed().as_secs_f64();
         if let Err(e) = r {
             failure = Some(e);
             break;
         }
-        if n % every == 0 || n == a.steps {
-            run.backend.read_deformation(&mut u);
-            writer.write(&u, n, run.time())?;
-            frames += 1;
-            bar.set_message(format!("{} markers", run.markers().len()));
-        }
-        bar.inc(1);
+        n += chunk;
+        run.backend.read_deformation(&mut u);
+        writer.write(&u, n, run.time())?;
+        frames += 1;
+        bar.set_message(format!("{} markers", run.markers().len()));
+        bar.set_position(n);
     }
     bar.finish_and_clear();
     if let Some(e) = failure {
@@ -260,7 +295,11 @@ fn run(a: RunArgs) -> Result<()> {
         }
         bail!("{e}; frames up to step {step} are in {}", out.display());
     }
-    let gif = if a.gif { writer.write_animation("animation.gif", 25)? } else { None };
+    let gif = if a.gif {
+        writer.write_animation("animation.gif", 25)?
+    } else {
+        None
+    };
     let steps_done = run.backend.steps_done();
     println!(
         "done: {} steps in {:.2} s of simulation ({:.0} steps/s, {:.2} ns per phyxel-step); {} frames in {}{}",
@@ -279,8 +318,19 @@ fn run(a: RunArgs) -> Result<()> {
 fn list_presets() -> Result<()> {
     for (name, _) in presets::BUILT_IN {
         let m = presets::built_in(name)?;
-        let first = m.description.split(". ").next().unwrap_or("").trim_end_matches('.');
-        println!("{:<14} {}×{}  {}.", name, m.grid.width(), m.grid.height(), first);
+        let first = m
+            .description
+            .split(". ")
+            .next()
+            .unwrap_or("")
+            .trim_end_matches('.');
+        println!(
+            "{:<14} {}×{}  {}.",
+            name,
+            m.grid.width(),
+            m.grid.height(),
+            first
+        );
     }
     Ok(())
 }
@@ -290,10 +340,28 @@ fn check(preset: &str, force: bool) -> Result<()> {
     let c = Coefficients::new(&model, &source)?;
     let s = c.stability();
     println!("{} — {}", model.name, source);
-    println!("grid        {}×{} phyxels, pitch {:?}, origin {:?}, plane {}", c.width(), c.height(), c.placement.pitch, c.placement.origin, c.placement.plane);
-    println!("time step   {} s, mass {} kg", model.time.step, model.time.mass);
+    println!(
+        "grid        {}×{} phyxels, pitch {:?}, origin {:?}, plane {}",
+        c.width(),
+        c.height(),
+        c.placement.pitch,
+        c.placement.origin,
+        c.placement.plane
+    );
+    println!(
+        "time step   {} s, mass {} kg",
+        model.time.step, model.time.mass
+    );
     println!("per-step coefficients (K = k·Tech²/m, Z = b·Tech/m):");
-    println!("  ground     {:?}: K0 = {:.6}  Z0 = {:.6}  L0 = {}  S = {}  recovery = {}", c.ground.law, c.ground.k0, c.ground.z0, c.ground.rest_length, c.ground.threshold, c.ground.recovery);
+    println!(
+        "  ground     {:?}: K0 = {:.6}  Z0 = {:.6}  L0 = {}  S = {}  recovery = {}",
+        c.ground.law,
+        c.ground.k0,
+        c.ground.z0,
+        c.ground.rest_length,
+        c.ground.threshold,
+        c.ground.recovery
+    );
     println!(
         "  neighbours {:?}, {} links (reach {}): Kn = {:.6}  Zn = {:.6}  slope = {}",
         model.neighbours.topology,
@@ -303,7 +371,10 @@ fn check(preset: &str, force: bool) -> Result<()> {
         c.links.zn,
         c.links.slope
     );
-    println!("  markers    R = {}  Km = {:.6}  Zm = {:.6}  f = {}  2D height = {}", c.markers.radius, c.markers.km, c.markers.zm, c.markers.flattening, c.markers.height_2d);
+    println!(
+        "  markers    R = {}  Km = {:.6}  Zm = {:.6}  f = {}  2D height = {}",
+        c.markers.radius, c.markers.km, c.markers.zm, c.markers.flattening, c.markers.height_2d
+    );
     println!("  boundary   {:?}", c.edge);
     println!("stability (stable when λK + 2·λZ < 4):");
     for (k, v) in &s.terms {
@@ -311,9 +382,18 @@ fn check(preset: &str, force: bool) -> Result<()> {
             println!("  {:<24} adds {:.6}", k, v);
         }
     }
-    println!("  λK = {:.6}  λZ = {:.6}  λK + 2·λZ = {:.6}  margin = {:.6}", s.lambda_k, s.lambda_z, s.lambda_k + 2.0 * s.lambda_z, s.margin);
+    println!(
+        "  λK = {:.6}  λZ = {:.6}  λK + 2·λZ = {:.6}  margin = {:.6}",
+        s.lambda_k,
+        s.lambda_z,
+        s.lambda_k + 2.0 * s.lambda_z,
+        s.margin
+    );
     if s.is_stable() {
-        println!("stable: {:.1}% of the limit used", 100.0 * (4.0 - s.margin) / 4.0);
+        println!(
+            "stable: {:.1}% of the limit used",
+            100.0 * (4.0 - s.margin) / 4.0
+        );
         Ok(())
     } else if force {
         println!("UNSTABLE: {} (accepted with --force)", s.refusal());
@@ -328,10 +408,19 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
         bail!("backend `{}` is not available in this build: only `cpu` (the GPU backend is not built yet)", a.backend);
     }
     anyhow::ensure!(a.steps > 0, "--steps must be at least 1");
-    let cfg = BenchConfig { grid: a.grid, markers: a.markers.clone(), steps: a.steps, warmup: (a.steps / 10).max(5), threads: a.threads };
+    let cfg = BenchConfig {
+        grid: a.grid,
+        markers: a.markers.clone(),
+        steps: a.steps,
+        warmup: (a.steps / 10).max(5),
+        threads: a.threads,
+    };
     let total = (cfg.steps * (cfg.markers.len() + 1)) as u64;
     let bar = ProgressBar::new(total);
-    bar.set_style(ProgressStyle::with_template("bench {bar:40.cyan/blue} {pos}/{len} steps  eta {eta}").unwrap());
+    bar.set_style(
+        ProgressStyle::with_template("bench {bar:40.cyan/blue} {pos}/{len} steps  eta {eta}")
+            .unwrap(),
+    );
     let report = bench::run(&cfg, &mut || bar.inc(1));
     bar.finish_and_clear();
     println!(
@@ -339,8 +428,15 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
         report.grid[0], report.grid[1], report.isa, report.threads, cfg.steps
     );
     println!("bare stencil (8-neighbour visco-elastic, no plastic, no markers): {:.0} steps/s, {:.3} ns per phyxel-step", report.bare_steps_per_s, 1e9 / (report.bare_steps_per_s * (report.grid[0] * report.grid[1]) as f64));
-    println!("{:>8} {:>12} {:>16} {:>14} {:>14} {:>14}", "markers", "steps/s", "ns/phyxel-step", "of bare", "paper (Hz)", "vs paper");
-    let one = report.results.iter().find(|r| r.markers == 1).map(|r| r.steps_per_s);
+    println!(
+        "{:>8} {:>12} {:>16} {:>14} {:>14} {:>14}",
+        "markers", "steps/s", "ns/phyxel-step", "of bare", "paper (Hz)", "vs paper"
+    );
+    let one = report
+        .results
+        .iter()
+        .find(|r| r.markers == 1)
+        .map(|r| r.steps_per_s);
     for r in &report.results {
         let paper = bench::paper_figure(r.markers);
         println!(
@@ -349,13 +445,21 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
             r.steps_per_s,
             r.ns_per_phyxel_step,
             report.bare_steps_per_s / r.steps_per_s,
-            paper.map(|p| format!("{p:.0}")).unwrap_or_else(|| "—".into()),
-            paper.map(|p| format!("{:.0}×", r.steps_per_s / p)).unwrap_or_else(|| "—".into()),
+            paper
+                .map(|p| format!("{p:.0}"))
+                .unwrap_or_else(|| "—".into()),
+            paper
+                .map(|p| format!("{:.0}×", r.steps_per_s / p))
+                .unwrap_or_else(|| "—".into()),
         );
     }
     if let (Some(one), Some(big)) = (one, report.results.iter().max_by_key(|r| r.markers)) {
         if big.markers > 1 {
-            println!("{} markers cost {:.2}× one marker", big.markers, one / big.steps_per_s);
+            println!(
+                "{} markers cost {:.2}× one marker",
+                big.markers,
+                one / big.steps_per_s
+            );
         }
     }
     if let Some(path) = &a.json {
@@ -367,7 +471,8 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
             "bare_steps_per_s": report.bare_steps_per_s,
             "results": report.results,
         });
-        std::fs::write(path, serde_json::to_string_pretty(&json)?).with_context(|| format!("cannot write {}", path.display()))?;
+        std::fs::write(path, serde_json::to_string_pretty(&json)?)
+            .with_context(|| format!("cannot write {}", path.display()))?;
         println!("results written to {}", path.display());
     }
     Ok(())

@@ -24,6 +24,6 @@ pub mod simulation;
 
 pub use markers::{Marker, MarkerSet};
 pub use model::{Coefficients, Model};
-pub use simulation::{Backend, CpuSimulation, ReferenceSimulation, SimulationError};
+pub use simulation::{Backend, CpuSimulation, Isa, ReferenceSimulation, SimulationError};
 pub mod bench;
 pub mod pipeline;

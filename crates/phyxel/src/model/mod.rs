@@ -10,7 +10,9 @@ mod load;
 pub mod maps;
 pub mod presets;
 
-pub use coefficients::{Coefficients, Fields, GroundCoefficients, LinkCoefficients, MarkerCoefficients, Stability};
+pub use coefficients::{
+    Coefficients, Fields, GroundCoefficients, LinkCoefficients, MarkerCoefficients, Stability,
+};
 pub use load::{ModelError, Source};
 
 use serde::{Deserialize, Serialize};
@@ -41,6 +43,9 @@ pub struct Model {
     pub boundary: Boundary,
     #[serde(default)]
     pub maps: Maps,
+    /// How previews of this preset look best (the CLI's defaults).
+    #[serde(default)]
+    pub preview: Preview,
     /// Scripted marker paths, so a preset runs without outside input.
     #[serde(default, rename = "path", skip_serializing_if = "Vec::is_empty")]
     pub paths: Vec<PathSpec>,
@@ -72,7 +77,8 @@ impl Grid {
         self.size[1]
     }
     pub fn extent(&self) -> [f32; 2] {
-        self.extent.unwrap_or([self.size[0] as f32, self.size[1] as f32])
+        self.extent
+            .unwrap_or([self.size[0] as f32, self.size[1] as f32])
     }
     /// Phyxel pitch `(dx, dy)` in world units.
     pub fn pitch(&self) -> [f32; 2] {
@@ -95,7 +101,10 @@ pub struct Time {
 
 impl Default for Time {
     fn default() -> Self {
-        Time { step: default_step(), mass: 1.0 }
+        Time {
+            step: default_step(),
+            mass: 1.0,
+        }
     }
 }
 
@@ -254,7 +263,13 @@ pub struct MarkerDefaults {
 
 impl Default for MarkerDefaults {
     fn default() -> Self {
-        MarkerDefaults { radius: 1.0, stiffness: 0.0, viscosity: 0.0, flattening: 1.0, height_offset: 0.0 }
+        MarkerDefaults {
+            radius: 1.0,
+            stiffness: 0.0,
+            viscosity: 0.0,
+            flattening: 1.0,
+            height_offset: 0.0,
+        }
     }
 }
 
@@ -291,8 +306,25 @@ fn default_band() -> usize {
 
 impl Default for Boundary {
     fn default() -> Self {
-        Boundary { edge: Edge::Fixed, band: default_band(), band_viscosity: None }
+        Boundary {
+            edge: Edge::Fixed,
+            band: default_band(),
+            band_viscosity: None,
+        }
     }
+}
+
+/// Preview hints of a preset: the deformation range and colour map that
+/// show it best (command-line options override them).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Preview {
+    /// Symmetric range ±A (world units); automatic when absent.
+    #[serde(default)]
+    pub range: Option<f32>,
+    /// A named colour map: pinscreen, grey, viridis, magma, diverging.
+    #[serde(default)]
+    pub colormap: Option<String>,
 }
 
 /// A greyscale image resampled onto the grid. Grey 0 maps to `low`, 255 to `high`.

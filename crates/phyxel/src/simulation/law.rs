@@ -8,7 +8,16 @@
 /// threshold `s` when `SLOPE` (`Δh − sign(Δh)·s` beyond it, 0 within), and
 /// the viscous term. `d = z_j − z_i` so that the sums are the forces on i.
 #[inline(always)]
-pub fn link<const SLOPE: bool>(zi: f32, dzi: f32, zj: f32, dzj: f32, wk: f32, wz: f32, slope: f32, acc: &mut (f32, f32)) {
+pub fn link<const SLOPE: bool>(
+    zi: f32,
+    dzi: f32,
+    zj: f32,
+    dzj: f32,
+    wk: f32,
+    wz: f32,
+    slope: f32,
+    acc: &mut (f32, f32),
+) {
     let d = zj - zi;
     let e = if SLOPE {
         if d > slope {
@@ -66,7 +75,13 @@ pub struct GroundAt {
 /// two comparisons). Then, when `RECOVERY`, recovery toward `L0`; with
 /// `recovery = 0` both forms give the same bits.
 #[inline(always)]
-pub fn plastic<const RECOVERY: bool>(z: f32, l: f32, l0: f32, threshold: f32, recovery: f32) -> f32 {
+pub fn plastic<const RECOVERY: bool>(
+    z: f32,
+    l: f32,
+    l0: f32,
+    threshold: f32,
+    recovery: f32,
+) -> f32 {
     let (lo, hi) = (z - threshold, z + threshold);
     let l = if l < lo { lo } else { l };
     let l = if l > hi { hi } else { l };
@@ -82,7 +97,14 @@ pub fn plastic<const RECOVERY: bool>(z: f32, l: f32, l0: f32, threshold: f32, re
 /// plastic-updated rest length. `MASKED`: multiply F by the mobility (0 on
 /// solid phyxels); without a mask the mobility is 1 and the product is skipped.
 #[inline(always)]
-pub fn integrate<const MASKED: bool>(z: f32, zp: f32, l: f32, g: GroundAt, neighbour: f32, marker: f32) -> f32 {
+pub fn integrate<const MASKED: bool>(
+    z: f32,
+    zp: f32,
+    l: f32,
+    g: GroundAt,
+    neighbour: f32,
+    marker: f32,
+) -> f32 {
     let dz = z - zp;
     let ground = -g.k0 * (z - l) - g.z0 * dz;
     let f = ground + neighbour + marker;
@@ -96,7 +118,17 @@ pub fn integrate<const MASKED: bool>(z: f32, zp: f32, l: f32, g: GroundAt, neigh
 /// `d = |(dx, dy, dz/f)|`. Takes `1/f` (a product, not a division per phyxel).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub fn marker(dx: f32, dy: f32, dz: f32, inv_flattening: f32, radius: f32, km: f32, zm: f32, dz_phyxel: f32, dz_marker: f32) -> f32 {
+pub fn marker(
+    dx: f32,
+    dy: f32,
+    dz: f32,
+    inv_flattening: f32,
+    radius: f32,
+    km: f32,
+    zm: f32,
+    dz_phyxel: f32,
+    dz_marker: f32,
+) -> f32 {
     let t = dz * inv_flattening;
     let d = (dx * dx + dy * dy + t * t).sqrt();
     let s = if dz > 0.0 { 1.0 } else { -1.0 };

@@ -61,9 +61,22 @@ impl Params {
     pub fn new(c: &crate::model::Coefficients) -> Params {
         let st: &Stencil = &c.links.stencil;
         let dirs: Vec<(i32, i32)> = st.links.iter().map(|l| (l.di, l.dj)).collect();
-        let want = |m: u8| -> Vec<(i32, i32)> { (0..8).filter(|k| m & (1 << k) != 0).map(|k| Stencil::DIRS[k]).collect() };
-        let mask = [0x0Fu8, 0xF0, 0xFF].into_iter().find(|&m| want(m) == dirs).unwrap_or(0);
-        let g = GroundAt { k0: c.ground.k0, z0: c.ground.z0, threshold: c.ground.threshold, mobile: 1.0 };
+        let want = |m: u8| -> Vec<(i32, i32)> {
+            (0..8)
+                .filter(|k| m & (1 << k) != 0)
+                .map(|k| Stencil::DIRS[k])
+                .collect()
+        };
+        let mask = [0x0Fu8, 0xF0, 0xFF]
+            .into_iter()
+            .find(|&m| want(m) == dirs)
+            .unwrap_or(0);
+        let g = GroundAt {
+            k0: c.ground.k0,
+            z0: c.ground.z0,
+            threshold: c.ground.threshold,
+            mobile: 1.0,
+        };
         let n = c.width() * c.height();
         let f = &c.fields;
         let ground_fields = f.ground_mapped().then(|| {
@@ -126,13 +139,27 @@ impl<'a> GroundRow<'a> for MappedGround<'a> {
     const MASKED: bool = true;
     #[inline(always)]
     fn new(ctx: &Ctx<'a>, off: usize) -> Self {
-        let [k0, z0, th, mob] = ctx.p.ground_fields.as_ref().expect("mapped ground without fields");
+        let [k0, z0, th, mob] = ctx
+            .p
+            .ground_fields
+            .as_ref()
+            .expect("mapped ground without fields");
         let w = ctx.w;
-        MappedGround { k0: &k0[off..off + w], z0: &z0[off..off + w], th: &th[off..off + w], mobile: &mob[off..off + w] }
+        MappedGround {
+            k0: &k0[off..off + w],
+            z0: &z0[off..off + w],
+            th: &th[off..off + w],
+            mobile: &mob[off..off + w],
+        }
     }
     #[inline(always)]
     fn at(&self, i: usize) -> GroundAt {
-        GroundAt { k0: self.k0[i], z0: self.z0[i], threshold: self.th[i], mobile: self.mobile[i] }
+        GroundAt {
+            k0: self.k0[i],
+            z0: self.z0[i],
+            threshold: self.th[i],
+            mobile: self.mobile[i],
+        }
     }
 }
 
@@ -193,7 +220,14 @@ impl<'a> LinkRow<'a> for PerLinks<'a> {
 /// all the way down so that each instance is compiled inside the caller's
 /// `#[target_feature]` (AVX-512, AVX2 or baseline).
 #[inline(always)]
-pub(super) fn band(ctx: &Ctx, j0: usize, out_z: &mut [f32], out_l: &mut [f32], bin: &[u32], sc: &mut Scratch) -> Option<usize> {
+pub(super) fn band(
+    ctx: &Ctx,
+    j0: usize,
+    out_z: &mut [f32],
+    out_l: &mut [f32],
+    bin: &[u32],
+    sc: &mut Scratch,
+) -> Option<usize> {
     match ctx.p.mask {
         0x0F => by_plastic::<0x0F>(ctx, j0, out_z, out_l, bin, sc),
         0xF0 => by_plastic::<0xF0>(ctx, j0, out_z, out_l, bin, sc),
@@ -203,9 +237,22 @@ pub(super) fn band(ctx: &Ctx, j0: usize, out_z: &mut [f32], out_l: &mut [f32], b
 }
 
 #[inline(always)]
-fn by_plastic<const M: u8>(ctx: &Ctx, j0: usize, oz: &mut [f32], ol: &mut [f32], bin: &[u32], sc: &mut Scratch) -> Option<usize> {
+fn by_plastic<const M: u8>(
+    ctx: &Ctx,
+    j0: usize,
+    oz: &mut [f32],
+    ol: &mut [f32],
+    bin: &[u32],
+    sc: &mut Scratch,
+) -> Option<usize> {
     // ground mode: 0 not plastic, 1 plastic, 2 plastic with recovery
-    let mode = if !ctx.p.plastic { 0 } else if ctx.p.recovery > 0.0 { 2 } else { 1 };
+    let mode = if !ctx.p.plastic {
+        0
+    } else if ctx.p.recovery > 0.0 {
+        2
+    } else {
+        1
+    };
     match (mode, ctx.p.slope > 0.0) {
         (0, false) => by_ground::<M, 0, false>(ctx, j0, oz, ol, bin, sc),
         (0, true) => by_ground::<M, 0, true>(ctx, j0, oz, ol, bin, sc),
@@ -228,7 +275,9 @@ fn by_ground<const M: u8, const P: u8, const S: bool>(
     let mapped = ctx.p.ground_fields.is_some();
     let per_link = ctx.fields.link_k.is_some();
     match (mapped, per_link) {
-        (false, false) => band_impl::<M, P, S, UniformGround, UniformLinks>(ctx, j0, oz, ol, bin, sc),
+        (false, false) => {
+            band_impl::<M, P, S, UniformGround, UniformLinks>(ctx, j0, oz, ol, bin, sc)
+        }
         (false, true) => band_impl::<M, P, S, UniformGround, PerLinks>(ctx, j0, oz, ol, bin, sc),
         (true, false) => band_impl::<M, P, S, MappedGround, UniformLinks>(ctx, j0, oz, ol, bin, sc),
         (true, true) => band_impl::<M, P, S, MappedGround, PerLinks>(ctx, j0, oz, ol, bin, sc),
@@ -273,7 +322,12 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
     let r = ctx.p.reach;
     let plastic = P != 0;
     let grouped = M != 0 && !SLOPE && !L::PER_LINK;
-    let Scratch { force, lists, acc, ring } = scratch;
+    let Scratch {
+        force,
+        lists,
+        acc,
+        ring,
+    } = scratch;
     force.clear();
     force.resize(w, 0.0);
     let mut dirty = false;
@@ -293,11 +347,23 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
         let off = j * w;
         let so = ctx.state(j);
         let oz = &mut out_z[jr * w..(jr + 1) * w];
-        let ol: &mut [f32] = if plastic { &mut out_l[jr * w..(jr + 1) * w] } else { &mut [] };
+        let ol: &mut [f32] = if plastic {
+            &mut out_l[jr * w..(jr + 1) * w]
+        } else {
+            &mut []
+        };
         if dirty {
             force.fill(0.0);
         }
-        dirty = splat::row_forces(force, &ctx.z[so..so + w], &ctx.zp[so..so + w], j, ctx.placement, ctx.markers, lists.row(jr));
+        dirty = splat::row_forces(
+            force,
+            &ctx.z[so..so + w],
+            &ctx.zp[so..so + w],
+            j,
+            ctx.placement,
+            ctx.markers,
+            lists.row(jr),
+        );
         if grouped && j + 1 < ctx.h {
             ring.fill(ctx, j + 1);
         }
@@ -366,7 +432,10 @@ impl Ring {
     #[inline(always)]
     fn row(&self, j: usize) -> (&[f32], &[f32]) {
         let slot = (j % 3) * self.w;
-        (&self.y[slot + 1..slot + self.w - 1], &self.pairs[slot + 1..slot + self.w - 1])
+        (
+            &self.y[slot + 1..slot + self.w - 1],
+            &self.pairs[slot + 1..slot + self.w - 1],
+        )
     }
 }
 
@@ -396,10 +465,17 @@ fn grouped_row<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
     let (ys, hs, yc, hc, yn, hn) = (&ys[..n], &hs[..n], &yc[..n], &hc[..n], &yn[..n], &hn[..n]);
     let p = ctx.p;
     let (l0, rec) = (p.l0, p.recovery);
-    let (wa, wd) = (links.at(0, 0).0, links.at(if M & 0x0F != 0 { 4 } else { 0 }, 0).0);
+    let (wa, wd) = (
+        links.at(0, 0).0,
+        links.at(if M & 0x0F != 0 { 4 } else { 0 }, 0).0,
+    );
     let oz = &mut oz[1..1 + n];
     let force = &force[1..1 + n];
-    let ol = if P != 0 { &mut ol[1..1 + n] } else { &mut [][..] };
+    let ol = if P != 0 {
+        &mut ol[1..1 + n]
+    } else {
+        &mut [][..]
+    };
     let mut bad = false;
     for x in 0..n {
         let i = x + 1;
@@ -468,7 +544,11 @@ fn fused_row<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
     let (slope, l0, rec) = (p.slope, p.l0, p.recovery);
     let oz = &mut oz[1..1 + n];
     let force = &force[1..1 + n];
-    let ol = if P != 0 { &mut ol[1..1 + n] } else { &mut [][..] };
+    let ol = if P != 0 {
+        &mut ol[1..1 + n]
+    } else {
+        &mut [][..]
+    };
     let mut bad = false;
     for x in 0..n {
         let i = x + 1;
@@ -540,11 +620,29 @@ fn general_row<'a, const P: u8, const SLOPE: bool, G: GroundRow<'a>>(
             let wk = &ctx.fields.link_k.as_ref().unwrap()[li][off + r..off + w - r];
             let wz = &ctx.fields.link_z.as_ref().unwrap()[li][off + r..off + w - r];
             for x in 0..acc.len() {
-                law::link::<SLOPE>(zi[x], zi[x] - pi[x], zn[x], zn[x] - pn[x], wk[x], wz[x], slope, &mut acc[x]);
+                law::link::<SLOPE>(
+                    zi[x],
+                    zi[x] - pi[x],
+                    zn[x],
+                    zn[x] - pn[x],
+                    wk[x],
+                    wz[x],
+                    slope,
+                    &mut acc[x],
+                );
             }
         } else {
             for x in 0..acc.len() {
-                law::link::<SLOPE>(zi[x], zi[x] - pi[x], zn[x], zn[x] - pn[x], link.w, link.w, slope, &mut acc[x]);
+                law::link::<SLOPE>(
+                    zi[x],
+                    zi[x] - pi[x],
+                    zn[x],
+                    zn[x] - pn[x],
+                    link.w,
+                    link.w,
+                    slope,
+                    &mut acc[x],
+                );
             }
         }
     }
@@ -575,7 +673,14 @@ fn general_row<'a, const P: u8, const SLOPE: bool, G: GroundRow<'a>>(
 
 /// One phyxel with the edge rules, for the border ring (and rows too close
 /// to the edge for the interior loops). Returns whether it is non-finite.
-pub(super) fn border_phyxel(ctx: &Ctx, i: usize, j: usize, force: f32, out_z: &mut f32, out_l: Option<&mut f32>) -> bool {
+pub(super) fn border_phyxel(
+    ctx: &Ctx,
+    i: usize,
+    j: usize,
+    force: f32,
+    out_z: &mut f32,
+    out_l: Option<&mut f32>,
+) -> bool {
     let p = ctx.p;
     let idx = j * ctx.w + i;
     let sidx = ctx.state(j) + i;
@@ -599,10 +704,19 @@ pub(super) fn border_phyxel(ctx: &Ctx, i: usize, j: usize, force: f32, out_z: &m
         }
     }
     let g = match &p.ground_fields {
-        Some([k0, z0, th, mob]) => GroundAt { k0: k0[idx], z0: z0[idx], threshold: th[idx], mobile: mob[idx] },
+        Some([k0, z0, th, mob]) => GroundAt {
+            k0: k0[idx],
+            z0: z0[idx],
+            threshold: th[idx],
+            mobile: mob[idx],
+        },
         None => p.ground,
     };
-    let l = if p.plastic { law::plastic::<true>(zi, ctx.l[sidx], p.l0, g.threshold, p.recovery) } else { p.l0 };
+    let l = if p.plastic {
+        law::plastic::<true>(zi, ctx.l[sidx], p.l0, g.threshold, p.recovery)
+    } else {
+        p.l0
+    };
     let z1 = law::integrate::<true>(zi, zpi, l, g, law::neighbours(p.kn, p.zn, acc), force);
     *out_z = z1;
     if let Some(ol) = out_l {

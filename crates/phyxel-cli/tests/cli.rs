@@ -1,0 +1,233 @@
+//! The `phyxel` command line as a user runs it.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn phyxel(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_phyxel"))
+        .args(args)
+        .output()
+        .expect("run phyxel")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("phyxel-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn help_lists_every_subcommand() {
+    let o = phyxel(&["--help"]);
+    assert!(o.status.success());
+    let t = text(&o);
+    for sub in ["run", "presets", "check", "bench"] {
+        assert!(t.contains(sub), "{t}");
+    }
+    for sub in ["run", "check", "bench"] {
+        assert!(phyxel(&[sub, "--help"]).status.success());
+    }
+}
+
+#[test]
+fn presets_lists_the_built_ins() {
+    let o = phyxel(&["presets"]);
+    assert!(o.status.success());
+    let t = text(&o);
+    for name in ["ripples", "tracks", "sand", "bench"] {
+        assert!(t.lines().any(|l| l.starts_with(name)), "{t}");
+    }
+}
+
+#[test]
+fn check_explains_stability() {
+    let o = phyxel(&["check", "ripples"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let t = text(&o);
+    assert!(
+        t.contains("K0 =") && t.contains("margin =") && t.contains("stable"),
+        "{t}"
+    );
+}
+
+#[test]
+fn check_refuses_an_unstable_preset_naming_the_parameter() {
+    let d = tmp("unstable");
+    let f = d.join("stiff.toml");
+    std::fs::write(
+        &f,
+        "[grid]\nsize = [16, 16]\n[time]\nstep = 1.0\n[neighbours]\nstiffness = 0.6\n",
+    )
+    .unwrap();
+    let o = phyxel(&["check", f.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o).contains("lower `neighbours.stiffness`"),
+        "{}",
+        text(&o)
+    );
+    assert!(phyxel(&["check", f.to_str().unwrap(), "--force"])
+        .status
+        .success());
+    let o = phyxel(&[
+        "run",
+        "--preset",
+        f.to_str().unwrap(),
+        "--steps",
+        "5",
+        "--out",
+        d.join("o").to_str().unwrap(),
+    ]);
+    assert!(
+        !o.status.success() && text(&o).contains("--force"),
+        "{}",
+        text(&o)
+    );
+}
+
+#[test]
+fn malformed_preset_names_the_key_and_line() {
+    let d = tmp("bad");
+    let f = d.join("bad.toml");
+    std::fs::write(
+        &f,
+        "[grid]\nsize = [16, 16]\n\n[ground]\nlaw = \"plastic\"\nthreshhold = 0.1\n",
+    )
+    .unwrap();
+    let o = phyxel(&["check", f.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let t = text(&o);
+    assert!(t.contains("bad.toml:6") && t.contains("threshhold"), "{t}");
+}
+
+#[test]
+fn run_writes_frames_index_and_animation() {
+    let d = tmp("run");
+    let out = d.join("frames");
+    let o = phyxel(&[
+        "run",
+        "--preset",
+        "tracks",
+        "--grid",
+        "64x64",
+        "--steps",
+        "200",
+        "--every",
+        "50",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("steps/s"), "{}", text(&o));
+    for step in [0, 50, 100, 150, 200] {
+        assert!(
+            out.join(format!("frame_{step:06}.png")).exists(),
+            "frame {step}"
+        );
+    }
+    assert!(out.join("index.json").exists() && out.join("animation.gif").exists());
+    for fmt in ["png16", "exr", "npy"] {
+        let o = phyxel(&[
+            "run",
+            "--preset",
+            "ripples",
+            "--grid",
+            "32x32",
+            "--steps",
+            "20",
+            "--every",
+            "10",
+            "--format",
+            fmt,
+            "--gif",
+            "false",
+            "--out",
+            d.join(fmt).to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{fmt}: {}", text(&o));
+    }
+    assert!(d.join("npy/frame_000020.npy").exists());
+}
+
+#[test]
+fn run_takes_a_csv_motion_file_and_reports_its_errors() {
+    let d = tmp("csv");
+    let good = d.join("m.csv");
+    std::fs::write(
+        &good,
+        "t,id,x,y\n0,1,0.3,0.3\n0.01,1,0.31,0.3\n0.02,1,0.32,0.31\n",
+    )
+    .unwrap();
+    let o = phyxel(&[
+        "run",
+        "--preset",
+        "tracks",
+        "--grid",
+        "48x48",
+        "--steps",
+        "30",
+        "--markers",
+        good.to_str().unwrap(),
+        "--out",
+        d.join("o").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let bad = d.join("bad.csv");
+    std::fs::write(&bad, "t,id,x,y\n0,1,0.3,0.3\n0.01,one,0.3,0.3\n").unwrap();
+    let o = phyxel(&[
+        "run",
+        "--preset",
+        "tracks",
+        "--steps",
+        "3",
+        "--markers",
+        bad.to_str().unwrap(),
+        "--out",
+        d.join("p").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("bad.csv:3"), "{}", text(&o));
+}
+
+#[test]
+fn bench_prints_the_table_and_writes_json() {
+    let d = tmp("bench");
+    let j = d.join("b.json");
+    let o = phyxel(&[
+        "bench",
+        "--grid",
+        "64x48",
+        "--markers",
+        "1,20",
+        "--steps",
+        "10",
+        "--threads",
+        "1",
+        "--json",
+        j.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let t = text(&o);
+    assert!(t.contains("bare stencil") && t.contains("220"), "{t}");
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&j).unwrap()).unwrap();
+    assert_eq!(v["grid"], serde_json::json!([64, 48]));
+    assert_eq!(v["backend"], "cpu");
+    assert_eq!(v["threads"], 1);
+    assert!(v["bare_steps_per_s"].as_f64().unwrap() > 0.0);
+    let r = v["results"].as_array().unwrap();
+    assert_eq!(r.len(), 2);
+    assert_eq!(r[1]["markers"], 20);
+    assert!(
+        r[0]["steps_per_s"].as_f64().unwrap() > 0.0
+            && r[0]["ns_per_phyxel_step"].as_f64().unwrap() > 0.0
+    );
+}

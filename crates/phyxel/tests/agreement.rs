@@ -1,0 +1,120 @@
+//! The fast kernel against the naive reference kernel (issue: core engine,
+//! item 5): every built-in preset, small grid, moving markers, 1000 steps:
+//! the largest difference stays within 1e-5 of the field's amplitude.
+//! Also the instruction sets against each other (they must give the same bits).
+
+mod common;
+
+use common::*;
+use phyxel::markers::script::PathSpec;
+use phyxel::model::presets;
+use phyxel::{Backend, CpuSimulation, Isa, Marker};
+
+fn frames(m: &phyxel::Model, steps: usize) -> Vec<Vec<Marker>> {
+    let mut m = m.clone();
+    if m.paths.is_empty() {
+        // the bench preset carries no path: give it two wandering markers
+        let e = m.grid.extent();
+        let r = 6.0 * m.grid.pitch()[0];
+        m.paths = (0..2)
+            .map(|k| PathSpec::random_walk(k, [[0.0, 0.0], e], 0.3 * e[0], r))
+            .collect();
+    }
+    let mut src = phyxel::pipeline::marker_source(&m, None).unwrap();
+    (0..steps)
+        .map(|n| {
+            let mut f = Vec::new();
+            src.markers_at(n as f64 * m.time.step, &mut f);
+            f
+        })
+        .collect()
+}
+
+#[test]
+fn fast_kernel_agrees_with_reference_on_every_preset() {
+    for (name, _) in presets::BUILT_IN {
+        let m = presets::built_in(name).unwrap().resized(48, 40);
+        let fr = frames(&m, 1000);
+        assert!(fr.iter().any(|f| !f.is_empty()), "{name}: no marker moves");
+        let mut fast = cpu(&m);
+        let mut slow = reference(&m);
+        let refs: Vec<&[Marker]> = fr.iter().map(Vec::as_slice).collect();
+        fast.step_many(&refs).unwrap();
+        slow.step_many(&refs).unwrap();
+        let (a, b) = (deformation(&fast), deformation(&slow));
+        let amp = amplitude(&b);
+        assert!(amp > 0.0, "{name}: the reference did not move");
+        let diff = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f32, f32::max);
+        assert!(
+            diff <= 1e-5 * amp,
+            "{name}: fast and reference differ by {diff} (amplitude {amp})"
+        );
+        let (la, lb) = (fast.rest_lengths(), slow.rest_lengths());
+        let ldiff = la
+            .iter()
+            .zip(lb)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f32, f32::max);
+        assert!(
+            ldiff <= 1e-5 * amp,
+            "{name}: rest lengths differ by {ldiff}"
+        );
+    }
+}
+
+#[test]
+fn instruction_sets_give_the_same_bits() {
+    for name in ["ripples", "sand", "oil-painting", "wide-waves", "pinscreen"] {
+        let m = presets::built_in(name).unwrap().resized(64, 48);
+        let fr = frames(&m, 200);
+        let refs: Vec<&[Marker]> = fr.iter().map(Vec::as_slice).collect();
+        let run = |isa: Isa| {
+            let mut s = CpuSimulation::new(coef(&m));
+            s.set_isa(isa);
+            s.step_many(&refs).unwrap();
+            s.heights().to_vec()
+        };
+        let base = run(Isa::Baseline);
+        for isa in [Isa::Avx2, Isa::Avx512] {
+            let other = run(isa);
+            assert!(
+                base.iter()
+                    .zip(&other)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "{name}: {isa:?} differs from the baseline"
+            );
+        }
+    }
+}
+
+/// Any order of the markers in a frame gives the same heights, bit for bit
+/// (forces are summed in id order, whatever the source sent).
+mod order {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(12))]
+        #[test]
+        fn marker_order_does_not_matter(seed in 0u64..1000, n in 2usize..12) {
+            let m = water(32, 32, "moore", "fixed", 0.01);
+            let mut rng = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+            let mut next = || { rng ^= rng << 13; rng ^= rng >> 7; rng ^= rng << 17; (rng >> 40) as f32 / (1u64 << 24) as f32 };
+            let markers: Vec<Marker> = (0..n).map(|k| Marker::new_2d(k as u32 * 7 + 1, 4.0 + 24.0 * next(), 4.0 + 24.0 * next())).collect();
+            let mut shuffled = markers.clone();
+            shuffled.reverse();
+            shuffled.rotate_left(n / 2);
+            let run = |ms: &[Marker]| {
+                let mut s = cpu(&m);
+                for _ in 0..30 { s.set_markers(ms); s.step().unwrap(); }
+                s.heights().to_vec()
+            };
+            let (a, b) = (run(&markers), run(&shuffled));
+            prop_assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+        }
+    }
+}
