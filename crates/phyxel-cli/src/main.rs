@@ -109,11 +109,7 @@ struct BenchArgs {
     #[arg(long, default_value = "1100x1100", value_parser = parse_grid)]
     grid: [usize; 2],
     /// Marker counts, comma-separated.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "1,20,50,100,300,1000,10000"
-    )]
+    #[arg(long, value_delimiter = ',', default_value = "1,20,50,100,300,1000,10000")]
     markers: Vec<usize>,
     /// Timed steps per row (after a warm-up of a tenth as many).
     #[arg(long, default_value_t = 500)]
@@ -130,30 +126,18 @@ struct BenchArgs {
 }
 
 fn parse_grid(s: &str) -> Result<[usize; 2], String> {
-    let (w, h) = s
-        .split_once(['x', 'X'])
-        .ok_or_else(|| format!("expected WxH, like 1100x1100, got `{s}`"))?;
-    let p = |v: &str| {
-        v.trim()
-            .parse::<usize>()
-            .map_err(|_| format!("`{v}` is not a whole number of phyxels"))
-    };
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("expected WxH, like 1100x1100, got `{s}`"))?;
+    let p = |v: &str| v.trim().parse::<usize>().map_err(|_| format!("`{v}` is not a whole number of phyxels"));
     let g = [p(w)?, p(h)?];
     if g[0] < 3 || g[1] < 3 {
-        return Err(format!(
-            "a grid needs at least 3×3 phyxels, got {}x{}",
-            g[0], g[1]
-        ));
+        return Err(format!("a grid needs at least 3×3 phyxels, got {}x{}", g[0], g[1]));
     }
     Ok(g)
 }
 
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_env("PHYXEL_LOG")
-                .unwrap_or_else(|_| "warn".into()),
-        )
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("PHYXEL_LOG").unwrap_or_else(|_| "warn".into()))
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
@@ -206,18 +190,11 @@ fn run(a: RunArgs) -> Result<()> {
         if a.force {
             eprintln!("warning: {} — running anyway (--force)", stab.refusal());
         } else {
-            bail!(
-                "{}: {} (pass --force to run it anyway)",
-                source,
-                stab.refusal()
-            );
+            bail!("{}: {} (pass --force to run it anyway)", source, stab.refusal());
         }
     }
     let every = a.every.unwrap_or((a.steps / 100).max(1)).max(1);
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| Path::new("out").join(&model.name));
+    let out = a.out.clone().unwrap_or_else(|| Path::new("out").join(&model.name));
     let format = match a.format {
         Format::Png => FrameFormat::Png,
         Format::Png16 => FrameFormat::Png16,
@@ -226,11 +203,7 @@ fn run(a: RunArgs) -> Result<()> {
     };
     let colormap = match a.colormap {
         Some(c) => ColorMap::from_name(c.to_possible_value().unwrap().get_name()),
-        None => model
-            .preview
-            .colormap
-            .as_deref()
-            .and_then(ColorMap::from_name),
+        None => model.preview.colormap.as_deref().and_then(ColorMap::from_name),
     }
     .unwrap_or_default();
     let mut writer = FrameWriter::new(&out, format, coef.width(), coef.height(), &model.name)?
@@ -252,11 +225,9 @@ fn run(a: RunArgs) -> Result<()> {
     let mut run = Run::new(sim, source_markers);
     let bar = ProgressBar::new(a.steps);
     bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:40.cyan/blue} {pos}/{len} steps  {per_sec}  eta {eta}  {msg}",
-        )
-        .unwrap()
-        .progress_chars("█▉▊▋▌▍▎▏ "),
+        ProgressStyle::with_template("{bar:40.cyan/blue} {pos}/{len} steps  {per_sec}  eta {eta}  {msg}")
+            .unwrap()
+            .progress_chars("█▉▊▋▌▍▎▏ "),
     );
     let mut u = Vec::new();
     let mut frames = 0usize;
@@ -295,11 +266,7 @@ fn run(a: RunArgs) -> Result<()> {
         }
         bail!("{e}; frames up to step {step} are in {}", out.display());
     }
-    let gif = if a.gif {
-        writer.write_animation("animation.gif", 25)?
-    } else {
-        None
-    };
+    let gif = if a.gif { writer.write_animation("animation.gif", 25)? } else { None };
     let steps_done = run.backend.steps_done();
     println!(
         "done: {} steps in {:.2} s of simulation ({:.0} steps/s, {:.2} ns per phyxel-step); {} frames in {}{}",
@@ -318,19 +285,8 @@ fn run(a: RunArgs) -> Result<()> {
 fn list_presets() -> Result<()> {
     for (name, _) in presets::BUILT_IN {
         let m = presets::built_in(name)?;
-        let first = m
-            .description
-            .split(". ")
-            .next()
-            .unwrap_or("")
-            .trim_end_matches('.');
-        println!(
-            "{:<14} {}×{}  {}.",
-            name,
-            m.grid.width(),
-            m.grid.height(),
-            first
-        );
+        let first = m.description.split(". ").next().unwrap_or("").trim_end_matches('.');
+        println!("{:<14} {}×{}  {}.", name, m.grid.width(), m.grid.height(), first);
     }
     Ok(())
 }
@@ -348,19 +304,11 @@ fn check(preset: &str, force: bool) -> Result<()> {
         c.placement.origin,
         c.placement.plane
     );
-    println!(
-        "time step   {} s, mass {} kg",
-        model.time.step, model.time.mass
-    );
+    println!("time step   {} s, mass {} kg", model.time.step, model.time.mass);
     println!("per-step coefficients (K = k·Tech²/m, Z = b·Tech/m):");
     println!(
         "  ground     {:?}: K0 = {:.6}  Z0 = {:.6}  L0 = {}  S = {}  recovery = {}",
-        c.ground.law,
-        c.ground.k0,
-        c.ground.z0,
-        c.ground.rest_length,
-        c.ground.threshold,
-        c.ground.recovery
+        c.ground.law, c.ground.k0, c.ground.z0, c.ground.rest_length, c.ground.threshold, c.ground.recovery
     );
     println!(
         "  neighbours {:?}, {} links (reach {}): Kn = {:.6}  Zn = {:.6}  slope = {}",
@@ -390,10 +338,7 @@ fn check(preset: &str, force: bool) -> Result<()> {
         s.margin
     );
     if s.is_stable() {
-        println!(
-            "stable: {:.1}% of the limit used",
-            100.0 * (4.0 - s.margin) / 4.0
-        );
+        println!("stable: {:.1}% of the limit used", 100.0 * (4.0 - s.margin) / 4.0);
         Ok(())
     } else if force {
         println!("UNSTABLE: {} (accepted with --force)", s.refusal());
@@ -417,26 +362,23 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
     };
     let total = (cfg.steps * (cfg.markers.len() + 1)) as u64;
     let bar = ProgressBar::new(total);
-    bar.set_style(
-        ProgressStyle::with_template("bench {bar:40.cyan/blue} {pos}/{len} steps  eta {eta}")
-            .unwrap(),
-    );
+    bar.set_style(ProgressStyle::with_template("bench {bar:40.cyan/blue} {pos}/{len} steps  eta {eta}").unwrap());
     let report = bench::run(&cfg, &mut || bar.inc(1));
     bar.finish_and_clear();
     println!(
         "phyxel bench — {}×{} phyxels, cpu ({}, {} threads), {} steps per row; moore topology, visco-elastic links, plastic ground, markers R = 10 phyxels on random paths",
         report.grid[0], report.grid[1], report.isa, report.threads, cfg.steps
     );
-    println!("bare stencil (8-neighbour visco-elastic, no plastic, no markers): {:.0} steps/s, {:.3} ns per phyxel-step", report.bare_steps_per_s, 1e9 / (report.bare_steps_per_s * (report.grid[0] * report.grid[1]) as f64));
+    println!(
+        "bare stencil (8-neighbour visco-elastic, no plastic, no markers): {:.0} steps/s, {:.3} ns per phyxel-step",
+        report.bare_steps_per_s,
+        1e9 / (report.bare_steps_per_s * (report.grid[0] * report.grid[1]) as f64)
+    );
     println!(
         "{:>8} {:>12} {:>16} {:>14} {:>14} {:>14}",
         "markers", "steps/s", "ns/phyxel-step", "of bare", "paper (Hz)", "vs paper"
     );
-    let one = report
-        .results
-        .iter()
-        .find(|r| r.markers == 1)
-        .map(|r| r.steps_per_s);
+    let one = report.results.iter().find(|r| r.markers == 1).map(|r| r.steps_per_s);
     for r in &report.results {
         let paper = bench::paper_figure(r.markers);
         println!(
@@ -445,21 +387,13 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
             r.steps_per_s,
             r.ns_per_phyxel_step,
             report.bare_steps_per_s / r.steps_per_s,
-            paper
-                .map(|p| format!("{p:.0}"))
-                .unwrap_or_else(|| "—".into()),
-            paper
-                .map(|p| format!("{:.0}×", r.steps_per_s / p))
-                .unwrap_or_else(|| "—".into()),
+            paper.map(|p| format!("{p:.0}")).unwrap_or_else(|| "—".into()),
+            paper.map(|p| format!("{:.0}×", r.steps_per_s / p)).unwrap_or_else(|| "—".into()),
         );
     }
     if let (Some(one), Some(big)) = (one, report.results.iter().max_by_key(|r| r.markers)) {
         if big.markers > 1 {
-            println!(
-                "{} markers cost {:.2}× one marker",
-                big.markers,
-                one / big.steps_per_s
-            );
+            println!("{} markers cost {:.2}× one marker", big.markers, one / big.steps_per_s);
         }
     }
     if let Some(path) = &a.json {

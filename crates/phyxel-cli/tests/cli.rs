@@ -4,18 +4,11 @@ use std::path::PathBuf;
 use std::process::{Command, Output};
 
 fn phyxel(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_phyxel"))
-        .args(args)
-        .output()
-        .expect("run phyxel")
+    Command::new(env!("CARGO_BIN_EXE_phyxel")).args(args).output().expect("run phyxel")
 }
 
 fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -53,56 +46,27 @@ fn check_explains_stability() {
     let o = phyxel(&["check", "ripples"]);
     assert!(o.status.success(), "{}", text(&o));
     let t = text(&o);
-    assert!(
-        t.contains("K0 =") && t.contains("margin =") && t.contains("stable"),
-        "{t}"
-    );
+    assert!(t.contains("K0 =") && t.contains("margin =") && t.contains("stable"), "{t}");
 }
 
 #[test]
 fn check_refuses_an_unstable_preset_naming_the_parameter() {
     let d = tmp("unstable");
     let f = d.join("stiff.toml");
-    std::fs::write(
-        &f,
-        "[grid]\nsize = [16, 16]\n[time]\nstep = 1.0\n[neighbours]\nstiffness = 0.6\n",
-    )
-    .unwrap();
+    std::fs::write(&f, "[grid]\nsize = [16, 16]\n[time]\nstep = 1.0\n[neighbours]\nstiffness = 0.6\n").unwrap();
     let o = phyxel(&["check", f.to_str().unwrap()]);
     assert!(!o.status.success());
-    assert!(
-        text(&o).contains("lower `neighbours.stiffness`"),
-        "{}",
-        text(&o)
-    );
-    assert!(phyxel(&["check", f.to_str().unwrap(), "--force"])
-        .status
-        .success());
-    let o = phyxel(&[
-        "run",
-        "--preset",
-        f.to_str().unwrap(),
-        "--steps",
-        "5",
-        "--out",
-        d.join("o").to_str().unwrap(),
-    ]);
-    assert!(
-        !o.status.success() && text(&o).contains("--force"),
-        "{}",
-        text(&o)
-    );
+    assert!(text(&o).contains("lower `neighbours.stiffness`"), "{}", text(&o));
+    assert!(phyxel(&["check", f.to_str().unwrap(), "--force"]).status.success());
+    let o = phyxel(&["run", "--preset", f.to_str().unwrap(), "--steps", "5", "--out", d.join("o").to_str().unwrap()]);
+    assert!(!o.status.success() && text(&o).contains("--force"), "{}", text(&o));
 }
 
 #[test]
 fn malformed_preset_names_the_key_and_line() {
     let d = tmp("bad");
     let f = d.join("bad.toml");
-    std::fs::write(
-        &f,
-        "[grid]\nsize = [16, 16]\n\n[ground]\nlaw = \"plastic\"\nthreshhold = 0.1\n",
-    )
-    .unwrap();
+    std::fs::write(&f, "[grid]\nsize = [16, 16]\n\n[ground]\nlaw = \"plastic\"\nthreshhold = 0.1\n").unwrap();
     let o = phyxel(&["check", f.to_str().unwrap()]);
     assert!(!o.status.success());
     let t = text(&o);
@@ -129,10 +93,7 @@ fn run_writes_frames_index_and_animation() {
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("steps/s"), "{}", text(&o));
     for step in [0, 50, 100, 150, 200] {
-        assert!(
-            out.join(format!("frame_{step:06}.png")).exists(),
-            "frame {step}"
-        );
+        assert!(out.join(format!("frame_{step:06}.png")).exists(), "frame {step}");
     }
     assert!(out.join("index.json").exists() && out.join("animation.gif").exists());
     for fmt in ["png16", "exr", "npy"] {
@@ -162,11 +123,7 @@ fn run_writes_frames_index_and_animation() {
 fn run_takes_a_csv_motion_file_and_reports_its_errors() {
     let d = tmp("csv");
     let good = d.join("m.csv");
-    std::fs::write(
-        &good,
-        "t,id,x,y\n0,1,0.3,0.3\n0.01,1,0.31,0.3\n0.02,1,0.32,0.31\n",
-    )
-    .unwrap();
+    std::fs::write(&good, "t,id,x,y\n0,1,0.3,0.3\n0.01,1,0.31,0.3\n0.02,1,0.32,0.31\n").unwrap();
     let o = phyxel(&[
         "run",
         "--preset",
@@ -226,8 +183,5 @@ fn bench_prints_the_table_and_writes_json() {
     let r = v["results"].as_array().unwrap();
     assert_eq!(r.len(), 2);
     assert_eq!(r[1]["markers"], 20);
-    assert!(
-        r[0]["steps_per_s"].as_f64().unwrap() > 0.0
-            && r[0]["ns_per_phyxel_step"].as_f64().unwrap() > 0.0
-    );
+    assert!(r[0]["steps_per_s"].as_f64().unwrap() > 0.0 && r[0]["ns_per_phyxel_step"].as_f64().unwrap() > 0.0);
 }

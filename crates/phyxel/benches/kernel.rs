@@ -13,9 +13,7 @@ fn step(c: &mut Criterion) {
     for markers in [0usize, 100] {
         let mut sim = CpuSimulation::new(coef.clone());
         let e = coef.placement.extent();
-        let paths: Vec<_> = (0..markers)
-            .map(|k| PathSpec::random_walk(k as u64, [[0.0, 0.0], e], 0.3, 0.01))
-            .collect();
+        let paths: Vec<_> = (0..markers).map(|k| PathSpec::random_walk(k as u64, [[0.0, 0.0], e], 0.3, 0.01)).collect();
         let mut script = Script::new(&paths, [[0.0, 0.0], e]);
         let mut buf = Vec::new();
         let mut t = 0.0;

@@ -11,13 +11,7 @@ use crate::model::{presets, Coefficients, GroundLaw, Model, Source};
 use crate::simulation::{Backend, CpuSimulation};
 
 /// Table 1 of the paper: markers → Hz on a GeForce 8800 GTX, 1100×1100.
-pub const PAPER_TABLE_1: [(usize, f64); 5] = [
-    (1, 690.0),
-    (20, 220.0),
-    (50, 104.0),
-    (100, 55.0),
-    (300, 23.0),
-];
+pub const PAPER_TABLE_1: [(usize, f64); 5] = [(1, 690.0), (20, 220.0), (50, 104.0), (100, 55.0), (300, 23.0)];
 
 pub fn paper_figure(markers: usize) -> Option<f64> {
     PAPER_TABLE_1.iter().find(|r| r.0 == markers).map(|r| r.1)
@@ -51,9 +45,7 @@ pub struct BenchReport {
 
 /// The benchmark model: the `bench` preset at the asked size.
 pub fn model(grid: [usize; 2]) -> Model {
-    presets::built_in("bench")
-        .expect("built-in bench preset")
-        .resized(grid[0], grid[1])
+    presets::built_in("bench").expect("built-in bench preset").resized(grid[0], grid[1])
 }
 
 /// The bare stencil: the same grid with only the plain 8-neighbour
@@ -67,12 +59,7 @@ pub fn bare_model(grid: [usize; 2]) -> Model {
 
 /// Time `steps` steps of a model with `markers` markers on random paths
 /// (radius 10 phyxels); `tick` is called after each step.
-pub fn time_steps(
-    model: &Model,
-    markers: usize,
-    cfg: &BenchConfig,
-    tick: &mut dyn FnMut(),
-) -> (f64, String, usize) {
+pub fn time_steps(model: &Model, markers: usize, cfg: &BenchConfig, tick: &mut dyn FnMut()) -> (f64, String, usize) {
     let coef = Coefficients::new(model, &Source::BuiltIn(model.name.clone())).expect("bench model");
     let mut sim = CpuSimulation::with_threads(coef.clone(), cfg.threads);
     let e = coef.placement.extent();
@@ -81,9 +68,7 @@ pub fn time_steps(
     let r = 10.0 * coef.placement.pitch[0];
     // markers cross the grid in about 2 s of simulated time
     let speed = 0.5 * e[0].max(e[1]);
-    let paths: Vec<PathSpec> = (0..markers)
-        .map(|k| PathSpec::random_walk(1 + k as u64, area, speed, r))
-        .collect();
+    let paths: Vec<PathSpec> = (0..markers).map(|k| PathSpec::random_walk(1 + k as u64, area, speed, r)).collect();
     let mut script = Script::new(&paths, area);
     let block = sim.block_steps();
     let mut frames: Vec<Vec<crate::markers::Marker>> = vec![Vec::new(); block];
@@ -113,11 +98,7 @@ pub fn time_steps(
         }
     }
     let s = t0.elapsed().as_secs_f64();
-    (
-        cfg.steps as f64 / s,
-        sim.isa().name().to_string(),
-        sim.threads(),
-    )
+    (cfg.steps as f64 / s, sim.isa().name().to_string(), sim.threads())
 }
 
 /// Run the whole table.
@@ -130,19 +111,8 @@ pub fn run(cfg: &BenchConfig, tick: &mut dyn FnMut()) -> BenchReport {
         .iter()
         .map(|&m| {
             let (sps, _, _) = time_steps(&full, m, cfg, tick);
-            BenchRow {
-                markers: m,
-                steps_per_s: sps,
-                ns_per_phyxel_step: 1e9 / (sps * phyxels),
-            }
+            BenchRow { markers: m, steps_per_s: sps, ns_per_phyxel_step: 1e9 / (sps * phyxels) }
         })
         .collect();
-    BenchReport {
-        grid: cfg.grid,
-        backend: "cpu".into(),
-        threads,
-        isa,
-        bare_steps_per_s: bare,
-        results,
-    }
+    BenchReport { grid: cfg.grid, backend: "cpu".into(), threads, isa, bare_steps_per_s: bare, results }
 }

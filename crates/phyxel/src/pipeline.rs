@@ -11,19 +11,13 @@ use crate::simulation::{Backend, SimulationError};
 
 /// The marker source of a model: the CSV file if one is given, else the
 /// preset's scripted paths.
-pub fn marker_source(
-    model: &Model,
-    csv: Option<&Path>,
-) -> Result<Box<dyn MarkerSource + Send>, CsvError> {
+pub fn marker_source(model: &Model, csv: Option<&Path>) -> Result<Box<dyn MarkerSource + Send>, CsvError> {
     match csv {
         Some(p) => Ok(Box::new(CsvMotion::from_file(p)?)),
         None => {
             let o = model.grid.origin;
             let e = model.grid.extent();
-            Ok(Box::new(Script::new(
-                &model.paths,
-                [o, [o[0] + e[0], o[1] + e[1]]],
-            )))
+            Ok(Box::new(Script::new(&model.paths, [o, [o[0] + e[0], o[1] + e[1]]])))
         }
     }
 }
@@ -38,12 +32,7 @@ pub struct Run<B: Backend> {
 
 impl<B: Backend> Run<B> {
     pub fn new(backend: B, source: Box<dyn MarkerSource + Send>) -> Run<B> {
-        Run {
-            backend,
-            source,
-            markers: Vec::new(),
-            frames: Vec::new(),
-        }
+        Run { backend, source, markers: Vec::new(), frames: Vec::new() }
     }
 
     /// Time of the step about to be taken (seconds).

@@ -16,9 +16,7 @@ fn frames(m: &phyxel::Model, steps: usize) -> Vec<Vec<Marker>> {
         // the bench preset carries no path: give it two wandering markers
         let e = m.grid.extent();
         let r = 6.0 * m.grid.pitch()[0];
-        m.paths = (0..2)
-            .map(|k| PathSpec::random_walk(k, [[0.0, 0.0], e], 0.3 * e[0], r))
-            .collect();
+        m.paths = (0..2).map(|k| PathSpec::random_walk(k, [[0.0, 0.0], e], 0.3 * e[0], r)).collect();
     }
     let mut src = phyxel::pipeline::marker_source(&m, None).unwrap();
     (0..steps)
@@ -44,25 +42,11 @@ fn fast_kernel_agrees_with_reference_on_every_preset() {
         let (a, b) = (deformation(&fast), deformation(&slow));
         let amp = amplitude(&b);
         assert!(amp > 0.0, "{name}: the reference did not move");
-        let diff = a
-            .iter()
-            .zip(&b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0f32, f32::max);
-        assert!(
-            diff <= 1e-5 * amp,
-            "{name}: fast and reference differ by {diff} (amplitude {amp})"
-        );
+        let diff = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        assert!(diff <= 1e-5 * amp, "{name}: fast and reference differ by {diff} (amplitude {amp})");
         let (la, lb) = (fast.rest_lengths(), slow.rest_lengths());
-        let ldiff = la
-            .iter()
-            .zip(lb)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0f32, f32::max);
-        assert!(
-            ldiff <= 1e-5 * amp,
-            "{name}: rest lengths differ by {ldiff}"
-        );
+        let ldiff = la.iter().zip(lb).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        assert!(ldiff <= 1e-5 * amp, "{name}: rest lengths differ by {ldiff}");
     }
 }
 
@@ -82,9 +66,7 @@ fn instruction_sets_give_the_same_bits() {
         for isa in [Isa::Avx2, Isa::Avx512] {
             let other = run(isa);
             assert!(
-                base.iter()
-                    .zip(&other)
-                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                base.iter().zip(&other).all(|(a, b)| a.to_bits() == b.to_bits()),
                 "{name}: {isa:?} differs from the baseline"
             );
         }

@@ -34,12 +34,9 @@ fn out_of_range_value_names_the_key_file_and_line() {
     let e = err("[grid]\nsize = [8, 8]\n[markers]\nradius = 2.0\nflattening = -1.0\n");
     assert_eq!(e.key(), Some("markers.flattening"));
     assert_eq!(e.line(), Some(5));
-    assert!(
-        e.to_string()
-            .starts_with("scene.toml:5: `markers.flattening`"),
-        "{e}"
-    );
-    let e = err("[grid]\nsize = [8, 8]\n\n[[path]]\nkind = \"line\"\npoints = [[0.0, 0.0], [1.0, 1.0]]\nspeed = -3.0\n");
+    assert!(e.to_string().starts_with("scene.toml:5: `markers.flattening`"), "{e}");
+    let e =
+        err("[grid]\nsize = [8, 8]\n\n[[path]]\nkind = \"line\"\npoints = [[0.0, 0.0], [1.0, 1.0]]\nspeed = -3.0\n");
     assert_eq!(e.key(), Some("path[0].speed"));
     assert_eq!(e.line(), Some(7), "{e}");
 }
@@ -52,17 +49,11 @@ fn wrong_type_names_the_line() {
 
 #[test]
 fn unstable_model_is_refused_naming_the_parameter() {
-    let m = common::model(
-        "[grid]\nsize = [16, 16]\n[time]\nstep = 1.0\n[neighbours]\nstiffness = 0.6\n",
-    );
+    let m = common::model("[grid]\nsize = [16, 16]\n[time]\nstep = 1.0\n[neighbours]\nstiffness = 0.6\n");
     let s = common::coef(&m).stability();
     assert!(!s.is_stable());
     assert_eq!(s.culprit(), "neighbours.stiffness");
-    assert!(
-        s.refusal().contains("neighbours.stiffness"),
-        "{}",
-        s.refusal()
-    );
+    assert!(s.refusal().contains("neighbours.stiffness"), "{}", s.refusal());
     // the spec's bound for Moore: λK = K0 + max(8·Ke, 4·Ke + 8·Kd) = 12·0.6
     assert!((s.lambda_k - 7.2).abs() < 1e-5, "{}", s.lambda_k);
 }
@@ -85,11 +76,7 @@ fn non_finite_height_stops_with_step_and_phyxel() {
     assert_eq!(sim.steps_done(), e.step - 1);
     assert!(sim.heights().iter().all(|z| z.is_finite()));
     assert!(e.i < 24 && e.j < 24);
-    assert!(
-        e.to_string()
-            .contains(&format!("phyxel ({}, {})", e.i, e.j)),
-        "{e}"
-    );
+    assert!(e.to_string().contains(&format!("phyxel ({}, {})", e.i, e.j)), "{e}");
 }
 
 #[test]
@@ -100,9 +87,5 @@ fn reset_returns_to_the_rest_state() {
     assert!(common::amplitude(&common::deformation(&sim)) > 0.0);
     sim.reset();
     assert_eq!(sim.steps_done(), 0);
-    assert!(sim
-        .heights()
-        .iter()
-        .chain(sim.rest_lengths())
-        .all(|&z| z == 0.0));
+    assert!(sim.heights().iter().chain(sim.rest_lengths()).all(|&z| z == 0.0));
 }

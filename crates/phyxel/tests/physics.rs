@@ -12,32 +12,15 @@ use phyxel::{Backend, CpuSimulation, Marker};
 #[test]
 fn rest_state_stays_exactly_at_rest() {
     for (name, _) in phyxel::model::presets::BUILT_IN {
-        let mut m = phyxel::model::presets::built_in(name)
-            .unwrap()
-            .resized(40, 40);
+        let mut m = phyxel::model::presets::built_in(name).unwrap().resized(40, 40);
         m.paths.clear();
         m.ground.rest_length = 0.37;
         let mut sim = cpu(&m);
         let frames: Vec<&[Marker]> = vec![&[]; 10_000];
         sim.step_many(&frames).unwrap();
-        assert!(
-            sim.heights()
-                .iter()
-                .all(|&z| z.to_bits() == 0.37f32.to_bits()),
-            "{name}: rest state drifted"
-        );
-        assert!(
-            sim.previous_heights()
-                .iter()
-                .all(|&z| z.to_bits() == 0.37f32.to_bits()),
-            "{name}"
-        );
-        assert!(
-            sim.rest_lengths()
-                .iter()
-                .all(|&z| z.to_bits() == 0.37f32.to_bits()),
-            "{name}"
-        );
+        assert!(sim.heights().iter().all(|&z| z.to_bits() == 0.37f32.to_bits()), "{name}: rest state drifted");
+        assert!(sim.previous_heights().iter().all(|&z| z.to_bits() == 0.37f32.to_bits()), "{name}");
+        assert!(sim.rest_lengths().iter().all(|&z| z.to_bits() == 0.37f32.to_bits()), "{name}");
     }
 }
 
@@ -60,10 +43,7 @@ fn diagonal_topology_spreads_faster_than_axis() {
     let (axis, diagonal) = (reach("axis"), reach("diagonal"));
     eprintln!("front after 30 steps: axis {axis:.1}, diagonal {diagonal:.1} phyxels");
     // √2 per hop against 1: well over 1.2 times as far
-    assert!(
-        diagonal > 1.2 * axis,
-        "diagonal front {diagonal} vs axis front {axis}"
-    );
+    assert!(diagonal > 1.2 * axis, "diagonal front {diagonal} vs axis front {axis}");
 }
 
 fn imprint_after_leaving(law: &str) -> (f32, f32) {
@@ -183,19 +163,12 @@ fn stiff_marker_imprints_its_sphere() {
     for j in 0..48 {
         for i in 0..48 {
             let rho2 = (i as f32 + 0.5 - px).powi(2) + (j as f32 + 0.5 - py).powi(2);
-            let sphere = if rho2 < r * r {
-                -(r * r - rho2).sqrt()
-            } else {
-                0.0
-            };
+            let sphere = if rho2 < r * r { -(r * r - rho2).sqrt() } else { 0.0 };
             worst = worst.max((u[j * 48 + i] - sphere).abs());
         }
     }
     eprintln!("largest distance of the imprint from the sphere: {worst:.4} (R = {r})");
-    assert!(
-        worst <= 0.02 * r,
-        "imprint differs from the sphere by {worst} (R = {r})"
-    );
+    assert!(worst <= 0.02 * r, "imprint differs from the sphere by {worst} (R = {r})");
 }
 
 /// With viscosity the energy of a pulse decays; without, the explicit
@@ -218,10 +191,7 @@ fn damped_energy_decays_undamped_stays_bounded() {
             assert!(e1 < 1e-3 * e0, "damped energy went from {e0} to {e1}");
         } else {
             // no growth: the discrete energy oscillates within a few percent
-            assert!(
-                peak < 1.5 * e0 && e1 > 0.5 * e0,
-                "undamped energy {e0} → {e1}, peak {peak}"
-            );
+            assert!(peak < 1.5 * e0 && e1 > 0.5 * e0, "undamped energy {e0} → {e1}, peak {peak}");
         }
     }
 }
@@ -240,10 +210,7 @@ fn symmetric_input_gives_symmetric_field() {
         for i in 0..40 {
             let v = u[j * 40 + i];
             for w in [u[j * 40 + (39 - i)], u[(39 - j) * 40 + i], u[i * 40 + j]] {
-                assert!(
-                    (v - w).abs() <= 1e-5 * a,
-                    "asymmetry at ({i}, {j}): {v} vs {w}"
-                );
+                assert!((v - w).abs() <= 1e-5 * a, "asymmetry at ({i}, {j}): {v} vs {w}");
             }
         }
     }
@@ -253,9 +220,7 @@ fn symmetric_input_gives_symmetric_field() {
 #[test]
 fn thread_count_and_blocking_do_not_change_bits() {
     for name in ["ripples", "sand", "oil-painting", "wide-waves", "tracks"] {
-        let m = phyxel::model::presets::built_in(name)
-            .unwrap()
-            .resized(96, 80);
+        let m = phyxel::model::presets::built_in(name).unwrap().resized(96, 80);
         let run = |threads: usize, block: usize| {
             let mut sim = CpuSimulation::with_threads(coef(&m), Some(threads));
             sim.set_block_steps(block);
@@ -273,17 +238,11 @@ fn thread_count_and_blocking_do_not_change_bits() {
         for (t, b) in [(2, 1), (1, 8), (2, 8), (2, 5)] {
             let other = run(t, b);
             assert!(
-                one.0
-                    .iter()
-                    .zip(&other.0)
-                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                one.0.iter().zip(&other.0).all(|(a, b)| a.to_bits() == b.to_bits()),
                 "{name}: {t} threads, blocks of {b}"
             );
             assert!(
-                one.1
-                    .iter()
-                    .zip(&other.1)
-                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                one.1.iter().zip(&other.1).all(|(a, b)| a.to_bits() == b.to_bits()),
                 "{name}: rest lengths, {t} threads"
             );
         }
@@ -297,11 +256,7 @@ fn solid_mask_phyxels_never_move() {
     std::fs::create_dir_all(&dir).unwrap();
     // a 32×32 mask: a solid square "island" in the middle (rows 10–21 from the top)
     let img = image::GrayImage::from_fn(32, 32, |x, y| {
-        image::Luma([if (10..22).contains(&x) && (10..22).contains(&y) {
-            0
-        } else {
-            255
-        }])
+        image::Luma([if (10..22).contains(&x) && (10..22).contains(&y) { 0 } else { 255 }])
     });
     img.save(dir.join("island.png")).unwrap();
     let text = r#"
@@ -332,10 +287,7 @@ fn solid_mask_phyxels_never_move() {
     let c = phyxel::Coefficients::new(&m, &phyxel::model::Source::File(file)).unwrap();
     let mobile = c.fields.mobile.clone().expect("the mask is loaded");
     assert_eq!(mobile.iter().filter(|&&v| v == 0.0).count(), 144);
-    let mut run = phyxel::pipeline::Run::new(
-        CpuSimulation::new(c),
-        phyxel::pipeline::marker_source(&m, None).unwrap(),
-    );
+    let mut run = phyxel::pipeline::Run::new(CpuSimulation::new(c), phyxel::pipeline::marker_source(&m, None).unwrap());
     let mut moved_elsewhere = false;
     for _ in 0..400 {
         run.advance().unwrap();
@@ -369,14 +321,8 @@ fn absorbing_band_reflects_far_less_than_a_fixed_edge() {
     };
     let (fixed, absorbing) = (remaining("fixed"), remaining("absorbing"));
     eprintln!("energy left inside: fixed edge {fixed:.3}, absorbing band {absorbing:.4}");
-    assert!(
-        fixed > 0.2,
-        "a fixed edge should send the wave back ({fixed})"
-    );
-    assert!(
-        absorbing < 0.25 * fixed,
-        "absorbing kept {absorbing}, fixed {fixed}"
-    );
+    assert!(fixed > 0.2, "a fixed edge should send the wave back ({fixed})");
+    assert!(absorbing < 0.25 * fixed, "absorbing kept {absorbing}, fixed {fixed}");
 }
 
 /// Periodic edges wrap: a pulse next to the left edge reaches the right
@@ -391,10 +337,7 @@ fn periodic_edges_wrap() {
     // column 2 is the source; 5 columns to its left (through the wrap) is column 45
     let (left, right) = (u[16 * 48 + 45], u[16 * 48 + 7]);
     assert!(left.abs() > 1e-3 * a, "nothing came through the wrap");
-    assert!(
-        (left - right).abs() <= 1e-5 * a,
-        "wrap not symmetric: {left} vs {right}"
-    );
+    assert!((left - right).abs() <= 1e-5 * a, "wrap not symmetric: {left} vs {right}");
     // with a fixed edge the same column stays almost still
     let mut fixed = cpu(&water(48, 32, "axis", "fixed", 0.0));
     pulse(&mut fixed, 2.5, 16.5, 6, 10);

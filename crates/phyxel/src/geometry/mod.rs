@@ -40,10 +40,7 @@ impl Placement {
     }
     /// World extent `[width, height]`.
     pub fn extent(&self) -> [f32; 2] {
-        [
-            self.pitch[0] * self.width as f32,
-            self.pitch[1] * self.height as f32,
-        ]
+        [self.pitch[0] * self.width as f32, self.pitch[1] * self.height as f32]
     }
 }
 
@@ -77,24 +74,14 @@ pub enum Neighbour {
 
 /// The neighbour of (i, j) at offset (di, dj) on a `w × h` grid.
 #[inline]
-pub fn neighbour(
-    edge: Edge,
-    w: usize,
-    h: usize,
-    i: usize,
-    j: usize,
-    di: i32,
-    dj: i32,
-) -> Neighbour {
+pub fn neighbour(edge: Edge, w: usize, h: usize, i: usize, j: usize, di: i32, dj: i32) -> Neighbour {
     let (x, y) = (i as i64 + di as i64, j as i64 + dj as i64);
     let (wi, hi) = (w as i64, h as i64);
     if x >= 0 && x < wi && y >= 0 && y < hi {
         return Neighbour::Phyxel(y as usize * w + x as usize);
     }
     match edge {
-        Edge::Periodic => {
-            Neighbour::Phyxel(y.rem_euclid(hi) as usize * w + x.rem_euclid(wi) as usize)
-        }
+        Edge::Periodic => Neighbour::Phyxel(y.rem_euclid(hi) as usize * w + x.rem_euclid(wi) as usize),
         Edge::Fixed | Edge::Absorbing => Neighbour::Rest,
         Edge::Free => Neighbour::Absent,
     }

@@ -30,16 +30,7 @@ pub struct Stencil {
 impl Stencil {
     /// The eight directions of a 3×3 stencil: E, W, N, S, NE, SW, NW, SE.
     /// Even indices are forward, `k + 1` is the reverse of `k`.
-    pub const DIRS: [(i32, i32); 8] = [
-        (1, 0),
-        (-1, 0),
-        (0, 1),
-        (0, -1),
-        (1, 1),
-        (-1, -1),
-        (-1, 1),
-        (1, -1),
-    ];
+    pub const DIRS: [(i32, i32); 8] = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (-1, -1), (-1, 1), (1, -1)];
 
     /// Build the stencil of a neighbour description.
     pub fn from_neighbours(n: &Neighbours) -> Stencil {
@@ -50,10 +41,7 @@ impl Stencil {
             TopologyKind::Diagonal => Stencil::dirs3x3([0.0, wd]),
             TopologyKind::Moore => Stencil::dirs3x3([1.0, wd]),
             TopologyKind::Stochastic => {
-                let base = Neighbours {
-                    topology: n.base.unwrap_or(TopologyKind::Moore),
-                    ..n.clone()
-                };
+                let base = Neighbours { topology: n.base.unwrap_or(TopologyKind::Moore), ..n.clone() };
                 Stencil::from_neighbours(&base)
             }
             TopologyKind::Radius => {
@@ -70,11 +58,7 @@ impl Stencil {
                         links.push(Link {
                             di,
                             dj,
-                            w: if diagonal && di.abs() == 1 && dj.abs() == 1 {
-                                wd
-                            } else {
-                                1.0
-                            },
+                            w: if diagonal && di.abs() == 1 && dj.abs() == 1 { wd } else { 1.0 },
                         });
                     }
                 }
@@ -83,20 +67,9 @@ impl Stencil {
             TopologyKind::Custom => {
                 let mut links: Vec<Link> = Vec::new();
                 for e in n.stencil.as_deref().unwrap_or(&[]) {
-                    let l = Link {
-                        di: e[0] as i32,
-                        dj: e[1] as i32,
-                        w: e[2],
-                    };
+                    let l = Link { di: e[0] as i32, dj: e[1] as i32, w: e[2] };
                     // mirror, keeping the larger weight if both were given
-                    for m in [
-                        l,
-                        Link {
-                            di: -l.di,
-                            dj: -l.dj,
-                            w: l.w,
-                        },
-                    ] {
+                    for m in [l, Link { di: -l.di, dj: -l.dj, w: l.w }] {
                         match links.iter_mut().find(|x| x.di == m.di && x.dj == m.dj) {
                             Some(x) => x.w = x.w.max(m.w),
                             None => links.push(m),
@@ -112,11 +85,7 @@ impl Stencil {
     fn dirs3x3(w: [f32; 2]) -> Stencil {
         let links = Self::DIRS
             .iter()
-            .map(|&(di, dj)| Link {
-                di,
-                dj,
-                w: if di != 0 && dj != 0 { w[1] } else { w[0] },
-            })
+            .map(|&(di, dj)| Link { di, dj, w: if di != 0 && dj != 0 { w[1] } else { w[0] } })
             .filter(|l| l.w > 0.0)
             .collect();
         Stencil::canonical(links)
@@ -128,15 +97,8 @@ impl Stencil {
     fn canonical(mut links: Vec<Link>) -> Stencil {
         links.retain(|l| l.w > 0.0);
         let key = |l: &Link| {
-            let dir = Self::DIRS
-                .iter()
-                .position(|&d| d == (l.di, l.dj))
-                .unwrap_or(8);
-            let (fi, fj) = if l.is_forward() {
-                (l.di, l.dj)
-            } else {
-                (-l.di, -l.dj)
-            };
+            let dir = Self::DIRS.iter().position(|&d| d == (l.di, l.dj)).unwrap_or(8);
+            let (fi, fj) = if l.is_forward() { (l.di, l.dj) } else { (-l.di, -l.dj) };
             (dir, fi * fi + fj * fj, fj, fi, !l.is_forward())
         };
         links.sort_by_key(key);
@@ -145,11 +107,7 @@ impl Stencil {
 
     /// The largest |di| or |dj|.
     pub fn reach(&self) -> usize {
-        self.links
-            .iter()
-            .map(|l| l.di.unsigned_abs().max(l.dj.unsigned_abs()) as usize)
-            .max()
-            .unwrap_or(0)
+        self.links.iter().map(|l| l.di.unsigned_abs().max(l.dj.unsigned_abs()) as usize).max().unwrap_or(0)
     }
 
     /// Weight of each of the eight `DIRS` (0 where absent), for stencils of reach ≤ 1.
@@ -212,18 +170,11 @@ mod tests {
 
     #[test]
     fn radius_two_has_twelve_links() {
-        let n = Neighbours {
-            topology: TopologyKind::Radius,
-            radius: Some(2.0),
-            ..Default::default()
-        };
+        let n = Neighbours { topology: TopologyKind::Radius, radius: Some(2.0), ..Default::default() };
         let s = Stencil::from_neighbours(&n);
         assert_eq!(s.links.len(), 12);
         for l in &s.links {
-            assert!(s
-                .links
-                .iter()
-                .any(|m| m.di == -l.di && m.dj == -l.dj && m.w == l.w));
+            assert!(s.links.iter().any(|m| m.di == -l.di && m.dj == -l.dj && m.w == l.w));
         }
         assert_eq!(s.reach(), 2);
     }

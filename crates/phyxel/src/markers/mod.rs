@@ -24,22 +24,10 @@ pub struct Marker {
 
 impl Marker {
     pub fn new_2d(id: u32, x: f32, y: f32) -> Marker {
-        Marker {
-            id,
-            x,
-            y,
-            z: None,
-            radius: None,
-            stiffness: None,
-            viscosity: None,
-            flattening: None,
-        }
+        Marker { id, x, y, z: None, radius: None, stiffness: None, viscosity: None, flattening: None }
     }
     pub fn new_3d(id: u32, x: f32, y: f32, z: f32) -> Marker {
-        Marker {
-            z: Some(z),
-            ..Marker::new_2d(id, x, y)
-        }
+        Marker { z: Some(z), ..Marker::new_2d(id, x, y) }
     }
     pub fn with_radius(mut self, r: f32) -> Marker {
         self.radius = Some(r);

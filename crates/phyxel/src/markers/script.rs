@@ -127,25 +127,13 @@ impl PathSpec {
         let finite2 = |p: &[f32; 2]| p[0].is_finite() && p[1].is_finite();
         match self.kind {
             PathKind::Line if self.points.len() != 2 => {
-                return Err((
-                    "points",
-                    format!("a line needs exactly 2 points, got {}", self.points.len()),
-                ))
+                return Err(("points", format!("a line needs exactly 2 points, got {}", self.points.len())))
             }
             PathKind::Polyline if self.points.len() < 2 => {
-                return Err((
-                    "points",
-                    format!(
-                        "a polyline needs at least 2 points, got {}",
-                        self.points.len()
-                    ),
-                ))
+                return Err(("points", format!("a polyline needs at least 2 points, got {}", self.points.len())))
             }
             PathKind::Circle if !(self.amplitude[0] > 0.0) => {
-                return Err((
-                    "amplitude",
-                    "a circle needs amplitude = [r, r] with r > 0".into(),
-                ))
+                return Err(("amplitude", "a circle needs amplitude = [r, r] with r > 0".into()))
             }
             _ => {}
         }
@@ -155,10 +143,8 @@ impl PathSpec {
         if !(self.speed >= 0.0 && self.speed.is_finite()) {
             return Err(("speed", format!("must be ≥ 0, got {}", self.speed)));
         }
-        if matches!(
-            self.kind,
-            PathKind::Line | PathKind::Polyline | PathKind::RandomWalk | PathKind::Circle
-        ) && self.speed == 0.0
+        if matches!(self.kind, PathKind::Line | PathKind::Polyline | PathKind::RandomWalk | PathKind::Circle)
+            && self.speed == 0.0
         {
             return Err(("speed", "must be > 0 for this kind of path".into()));
         }
@@ -167,17 +153,11 @@ impl PathSpec {
                 return Err(("bob", "needs the marker's height `z` to bob around".into()));
             }
             if !(a.is_finite() && f.is_finite() && f >= 0.0) {
-                return Err((
-                    "bob",
-                    format!("must be [amplitude, frequency ≥ 0], got [{a}, {f}]"),
-                ));
+                return Err(("bob", format!("must be [amplitude, frequency ≥ 0], got [{a}, {f}]")));
             }
         }
         if self.count == 0 || self.count > 100_000 {
-            return Err((
-                "count",
-                format!("must lie in [1, 100000], got {}", self.count),
-            ));
+            return Err(("count", format!("must lie in [1, 100000], got {}", self.count)));
         }
         if let Some(r) = self.radius {
             if !(r > 0.0 && r.is_finite()) {
@@ -194,12 +174,7 @@ impl PathSpec {
 
     /// Move the path with its grid when the grid is resized about `origin`.
     pub fn rescale(&mut self, origin: [f32; 2], s: [f32; 2]) {
-        let map = |p: [f32; 2]| {
-            [
-                origin[0] + (p[0] - origin[0]) * s[0],
-                origin[1] + (p[1] - origin[1]) * s[1],
-            ]
-        };
+        let map = |p: [f32; 2]| [origin[0] + (p[0] - origin[0]) * s[0], origin[1] + (p[1] - origin[1]) * s[1]];
         for p in &mut self.points {
             *p = map(*p);
         }
@@ -239,9 +214,7 @@ impl Script {
                 next_id = first_id + spec.count;
                 let vertices = match spec.kind {
                     PathKind::Line | PathKind::Polyline => spec.points.clone(),
-                    PathKind::RandomWalk => {
-                        random_waypoints(spec.seed, spec.area.unwrap_or(grid_area))
-                    }
+                    PathKind::RandomWalk => random_waypoints(spec.seed, spec.area.unwrap_or(grid_area)),
                     _ => vec![],
                 };
                 let mut arc = vec![0.0f32];
@@ -249,12 +222,7 @@ impl Script {
                     let d = ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt();
                     arc.push(arc.last().unwrap() + d);
                 }
-                Track {
-                    spec: spec.clone(),
-                    first_id,
-                    vertices,
-                    arc,
-                }
+                Track { spec: spec.clone(), first_id, vertices, arc }
             })
             .collect();
         Script { tracks }
@@ -332,10 +300,7 @@ impl Track {
                     PathEnd::Once if d > total => return None,
                     PathEnd::Once => {}
                 }
-                let k = self
-                    .arc
-                    .partition_point(|&a| a <= d)
-                    .clamp(1, self.arc.len() - 1);
+                let k = self.arc.partition_point(|&a| a <= d).clamp(1, self.arc.len() - 1);
                 let (a0, a1) = (self.arc[k - 1], self.arc[k]);
                 let f = if a1 > a0 { (d - a0) / (a1 - a0) } else { 0.0 };
                 let (p, q) = (self.vertices[k - 1], self.vertices[k]);
@@ -362,11 +327,7 @@ fn random_waypoints(seed: u64, area: [[f32; 2]; 2]) -> Vec<[f32; 2]> {
             let (l, h) = (lo[a].min(hi[a]), lo[a].max(hi[a]));
             if q[a] < l || q[a] > h {
                 q[a] = q[a].clamp(l, h);
-                heading = if a == 0 {
-                    std::f32::consts::PI - heading
-                } else {
-                    -heading
-                };
+                heading = if a == 0 { std::f32::consts::PI - heading } else { -heading };
             }
         }
         pts.push(q);
@@ -418,10 +379,7 @@ mod tests {
 
     #[test]
     fn random_walk_stays_in_area() {
-        let mut s = Script::new(
-            &[PathSpec::random_walk(7, [[0.0, 0.0], [4.0, 3.0]], 2.0, 1.0)],
-            [[0.0; 2]; 2],
-        );
+        let mut s = Script::new(&[PathSpec::random_walk(7, [[0.0, 0.0], [4.0, 3.0]], 2.0, 1.0)], [[0.0; 2]; 2]);
         let mut out = vec![];
         for k in 0..500 {
             s.markers_at(k as f64 * 0.05, &mut out);

@@ -120,10 +120,7 @@ impl Stability {
     }
     /// The parameter contributing most: the one to lower.
     pub fn culprit(&self) -> &'static str {
-        self.terms
-            .iter()
-            .max_by(|a, b| a.1.total_cmp(&b.1))
-            .map_or("time.step", |t| t.0)
+        self.terms.iter().max_by(|a, b| a.1.total_cmp(&b.1)).map_or("time.step", |t| t.0)
     }
     /// One sentence for a refused model.
     pub fn refusal(&self) -> String {
@@ -159,16 +156,8 @@ impl Coefficients {
             k0,
             z0,
             rest_length: g.rest_length,
-            threshold: if g.law == GroundLaw::Plastic {
-                g.threshold
-            } else {
-                f32::INFINITY
-            },
-            recovery: if g.law == GroundLaw::Plastic {
-                g.recovery
-            } else {
-                0.0
-            },
+            threshold: if g.law == GroundLaw::Plastic { g.threshold } else { f32::INFINITY },
+            recovery: if g.law == GroundLaw::Plastic { g.recovery } else { 0.0 },
         };
         let n = &model.neighbours;
         let stencil = Stencil::from_neighbours(n);
@@ -182,13 +171,7 @@ impl Coefficients {
         };
         let mk = &model.markers;
         let pitch = model.grid.pitch();
-        let placement = Placement {
-            width: w,
-            height: h,
-            origin: model.grid.origin,
-            pitch,
-            plane: model.grid.plane,
-        };
+        let placement = Placement { width: w, height: h, origin: model.grid.origin, pitch, plane: model.grid.plane };
         let markers = MarkerCoefficients {
             radius: mk.radius,
             km: kk(mk.stiffness),
@@ -199,10 +182,7 @@ impl Coefficients {
             z_scale,
         };
         let max_marker = model.paths.iter().fold((markers.km, markers.zm), |acc, p| {
-            (
-                acc.0.max(p.stiffness.map_or(0.0, kk)),
-                acc.1.max(p.viscosity.map_or(0.0, zz)),
-            )
+            (acc.0.max(p.stiffness.map_or(0.0, kk)), acc.1.max(p.viscosity.map_or(0.0, zz)))
         });
 
         // maps and boundary fields
@@ -218,49 +198,28 @@ impl Coefficients {
                 message,
             })
         };
-        let scaled = |key: &str,
-                      spec: &Option<super::MapSpec>,
-                      base: f32|
-         -> Result<Option<Vec<f32>>, ModelError> {
+        let scaled = |key: &str, spec: &Option<super::MapSpec>, base: f32| -> Result<Option<Vec<f32>>, ModelError> {
             match spec {
                 None => Ok(None),
-                Some(s) => Ok(Some(
-                    load(key, &s.image)?
-                        .into_iter()
-                        .map(|g| base * (s.low + g * (s.high - s.low)))
-                        .collect(),
-                )),
+                Some(s) => {
+                    Ok(Some(load(key, &s.image)?.into_iter().map(|g| base * (s.low + g * (s.high - s.low))).collect()))
+                }
             }
         };
         let mut fields = Fields {
-            k0: scaled(
-                "maps.ground_stiffness",
-                &model.maps.ground_stiffness,
-                ground.k0,
-            )?,
-            z0: scaled(
-                "maps.ground_viscosity",
-                &model.maps.ground_viscosity,
-                ground.z0,
-            )?,
+            k0: scaled("maps.ground_stiffness", &model.maps.ground_stiffness, ground.k0)?,
+            z0: scaled("maps.ground_viscosity", &model.maps.ground_viscosity, ground.z0)?,
             threshold: scaled("maps.threshold", &model.maps.threshold, ground.threshold)?,
             mobile: match &model.maps.mask {
                 None => None,
-                Some(rel) => Some(
-                    load("maps.mask", rel)?
-                        .into_iter()
-                        .map(|g| if g < 0.5 { 0.0 } else { 1.0 })
-                        .collect(),
-                ),
+                Some(rel) => {
+                    Some(load("maps.mask", rel)?.into_iter().map(|g| if g < 0.5 { 0.0 } else { 1.0 }).collect())
+                }
             },
             link_k: None,
             link_z: None,
         };
-        let kn_map = scaled(
-            "maps.neighbour_stiffness",
-            &model.maps.neighbour_stiffness,
-            1.0,
-        )?;
+        let kn_map = scaled("maps.neighbour_stiffness", &model.maps.neighbour_stiffness, 1.0)?;
         if model.boundary.edge == Edge::Absorbing {
             let band = model.boundary.band;
             let edge_z = model.boundary.band_viscosity.map_or(DEFAULT_BAND_Z, zz);
@@ -325,11 +284,8 @@ impl Coefficients {
         let mut wz = link.w;
         if let Some((p, seed)) = self.links.stochastic {
             // the undirected link, named by its backward end and forward direction
-            let (mut fi, mut fj, di, dj) = if link.is_forward() {
-                (i, j, link.di, link.dj)
-            } else {
-                (oi, oj, -link.di, -link.dj)
-            };
+            let (mut fi, mut fj, di, dj) =
+                if link.is_forward() { (i, j, link.di, link.dj) } else { (oi, oj, -link.di, -link.dj) };
             if self.edge == Edge::Periodic {
                 fi = fi.rem_euclid(w);
                 fj = fj.rem_euclid(h);
@@ -340,11 +296,7 @@ impl Coefficients {
         }
         if let Some(km) = &self.kn_map {
             let at = |a: i64, b: i64| -> Option<f32> {
-                let (a, b) = if self.edge == Edge::Periodic {
-                    (a.rem_euclid(w), b.rem_euclid(h))
-                } else {
-                    (a, b)
-                };
+                let (a, b) = if self.edge == Edge::Periodic { (a.rem_euclid(w), b.rem_euclid(h)) } else { (a, b) };
                 (a >= 0 && a < w && b >= 0 && b < h).then(|| km[(b * w + a) as usize])
             };
             let here = at(i, j).unwrap_or(1.0);
@@ -358,17 +310,13 @@ impl Coefficients {
     /// The stability margin of SPEC §1.
     pub fn stability(&self) -> Stability {
         let max_of = |f: &Option<Vec<f32>>, uniform: f32| -> f64 {
-            f.as_ref()
-                .map_or(uniform, |v| v.iter().copied().fold(0.0, f32::max)) as f64
+            f.as_ref().map_or(uniform, |v| v.iter().copied().fold(0.0, f32::max)) as f64
         };
         let k0 = max_of(&self.fields.k0, self.ground.k0);
         let z0_ground = max_of(&self.fields.z0, self.ground.z0);
         let z0_map_free = self.ground.z0 as f64;
         let band = (z0_ground - z0_map_free).max(0.0);
-        let kn_mul = self
-            .kn_map
-            .as_ref()
-            .map_or(1.0, |v| v.iter().copied().fold(0.0, f32::max)) as f64;
+        let kn_mul = self.kn_map.as_ref().map_or(1.0, |v| v.iter().copied().fold(0.0, f32::max)) as f64;
         let (axis, diag, all) = self.links.stencil.weight_sums();
         let full3x3 = self.links.stencil.reach() <= 1 && all == axis + diag;
         let bound = |c: f64| -> f64 {
@@ -396,12 +344,7 @@ impl Coefficients {
         ];
         let lambda_k = k0 + links_k + km as f64;
         let lambda_z = z0_ground + links_z + zm as f64;
-        Stability {
-            lambda_k,
-            lambda_z,
-            margin: 4.0 - (lambda_k + 2.0 * lambda_z),
-            terms,
-        }
+        Stability { lambda_k, lambda_z, margin: 4.0 - (lambda_k + 2.0 * lambda_z), terms }
     }
 }
 

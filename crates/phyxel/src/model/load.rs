@@ -40,24 +40,11 @@ pub enum ModelError {
     #[error("cannot read {path}: {err}")]
     Io { path: PathBuf, err: std::io::Error },
     #[error("{source_name}:{line}: {message}")]
-    Syntax {
-        source_name: String,
-        line: usize,
-        message: String,
-    },
+    Syntax { source_name: String, line: usize, message: String },
     #[error("{source_name}:{line}: `{key}` {message}")]
-    Invalid {
-        source_name: String,
-        line: usize,
-        key: String,
-        message: String,
-    },
+    Invalid { source_name: String, line: usize, key: String, message: String },
     #[error("{source_name}: map `{key}`: {message}")]
-    Map {
-        source_name: String,
-        key: String,
-        message: String,
-    },
+    Map { source_name: String, key: String, message: String },
     #[error("no built-in preset named '{0}' (run `phyxel presets` for the list)")]
     UnknownPreset(String),
 }
@@ -90,39 +77,24 @@ impl Model {
     pub fn from_toml(text: &str, source: &Source) -> Result<Model, ModelError> {
         let mut model: Model = toml::from_str(text).map_err(|e| {
             let line = e.span().map(|s| line_of(text, s.start)).unwrap_or(1);
-            ModelError::Syntax {
-                source_name: source.to_string(),
-                line,
-                message: e.message().trim().to_string(),
-            }
+            ModelError::Syntax { source_name: source.to_string(), line, message: e.message().trim().to_string() }
         })?;
         if model.name.is_empty() {
             model.name = match source {
                 Source::BuiltIn(n) => n.clone(),
-                Source::File(p) => p
-                    .file_stem()
-                    .map(|s| s.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
+                Source::File(p) => p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
             };
         }
         if let Some(v) = model.check().into_iter().next() {
             let line = key_line(text, &v.key).unwrap_or(1);
-            return Err(ModelError::Invalid {
-                source_name: source.to_string(),
-                line,
-                key: v.key,
-                message: v.message,
-            });
+            return Err(ModelError::Invalid { source_name: source.to_string(), line, key: v.key, message: v.message });
         }
         Ok(model)
     }
 
     /// Read a model from a file.
     pub fn from_file(path: &Path) -> Result<Model, ModelError> {
-        let text = std::fs::read_to_string(path).map_err(|err| ModelError::Io {
-            path: path.to_path_buf(),
-            err,
-        })?;
+        let text = std::fs::read_to_string(path).map_err(|err| ModelError::Io { path: path.to_path_buf(), err })?;
         Model::from_toml(&text, &Source::File(path.to_path_buf()))
     }
 
@@ -136,47 +108,24 @@ impl Model {
 
     fn check(&self) -> Vec<Violation> {
         let mut v = Vec::new();
-        let mut bad = |key: &str, message: String| {
-            v.push(Violation {
-                key: key.to_string(),
-                message,
-            })
-        };
+        let mut bad = |key: &str, message: String| v.push(Violation { key: key.to_string(), message });
         let g = &self.grid;
         if g.size[0] < 3 || g.size[1] < 3 || g.size[0] > 65536 || g.size[1] > 65536 {
-            bad(
-                "grid.size",
-                format!(
-                    "must be between 3 and 65536 phyxels on each side, got {:?}",
-                    g.size
-                ),
-            );
+            bad("grid.size", format!("must be between 3 and 65536 phyxels on each side, got {:?}", g.size));
         }
         if let Some(e) = g.extent {
             if !(e[0] > 0.0 && e[1] > 0.0 && e[0].is_finite() && e[1].is_finite()) {
-                bad(
-                    "grid.extent",
-                    format!("must be positive and finite, got {e:?}"),
-                );
+                bad("grid.extent", format!("must be positive and finite, got {e:?}"));
             }
         }
         if !g.plane.is_finite() || !g.origin.iter().all(|x| x.is_finite()) {
             bad("grid.origin", "and grid.plane must be finite".into());
         }
         if !(self.time.step > 0.0 && self.time.step.is_finite()) {
-            bad(
-                "time.step",
-                format!(
-                    "must be a positive number of seconds, got {}",
-                    self.time.step
-                ),
-            );
+            bad("time.step", format!("must be a positive number of seconds, got {}", self.time.step));
         }
         if !(self.time.mass > 0.0 && self.time.mass.is_finite()) {
-            bad(
-                "time.mass",
-                format!("must be a positive mass in kg, got {}", self.time.mass),
-            );
+            bad("time.mass", format!("must be a positive mass in kg, got {}", self.time.mass));
         }
         let gr = &self.ground;
         non_negative(&mut bad, "ground.stiffness", gr.stiffness);
@@ -185,71 +134,38 @@ impl Model {
             bad("ground.rest_length", "must be finite".into());
         }
         if gr.law == GroundLaw::Plastic && !(gr.threshold >= 0.0 && gr.threshold.is_finite()) {
-            bad(
-                "ground.threshold",
-                format!("must be ≥ 0 for a plastic ground, got {}", gr.threshold),
-            );
+            bad("ground.threshold", format!("must be ≥ 0 for a plastic ground, got {}", gr.threshold));
         }
         if !(0.0..=1.0).contains(&gr.recovery) {
-            bad(
-                "ground.recovery",
-                format!(
-                    "must lie in [0, 1] (a fraction per step), got {}",
-                    gr.recovery
-                ),
-            );
+            bad("ground.recovery", format!("must lie in [0, 1] (a fraction per step), got {}", gr.recovery));
         }
         let n = &self.neighbours;
         non_negative(&mut bad, "neighbours.stiffness", n.stiffness);
         non_negative(&mut bad, "neighbours.viscosity", n.viscosity);
         if !(n.diagonal_weight >= 0.0 && n.diagonal_weight.is_finite()) {
-            bad(
-                "neighbours.diagonal_weight",
-                format!("must be ≥ 0, got {}", n.diagonal_weight),
-            );
+            bad("neighbours.diagonal_weight", format!("must be ≥ 0, got {}", n.diagonal_weight));
         }
         if !(n.slope_threshold >= 0.0 && n.slope_threshold.is_finite()) {
-            bad(
-                "neighbours.slope_threshold",
-                format!("must be ≥ 0, got {}", n.slope_threshold),
-            );
+            bad("neighbours.slope_threshold", format!("must be ≥ 0, got {}", n.slope_threshold));
         }
         match n.topology {
             TopologyKind::Radius => match n.radius {
                 Some(r) if (1.0..=8.0).contains(&r) => {}
-                Some(r) => bad(
-                    "neighbours.radius",
-                    format!("must lie in [1, 8] phyxels, got {r}"),
-                ),
-                None => bad(
-                    "neighbours.radius",
-                    "is required by the radius topology".into(),
-                ),
+                Some(r) => bad("neighbours.radius", format!("must lie in [1, 8] phyxels, got {r}")),
+                None => bad("neighbours.radius", "is required by the radius topology".into()),
             },
             TopologyKind::Stochastic => {
                 match n.probability {
                     Some(p) if (0.0..=1.0).contains(&p) => {}
-                    Some(p) => bad(
-                        "neighbours.probability",
-                        format!("must lie in [0, 1], got {p}"),
-                    ),
-                    None => bad(
-                        "neighbours.probability",
-                        "is required by the stochastic topology".into(),
-                    ),
+                    Some(p) => bad("neighbours.probability", format!("must lie in [0, 1], got {p}")),
+                    None => bad("neighbours.probability", "is required by the stochastic topology".into()),
                 }
-                if !matches!(
-                    n.base,
-                    None | Some(TopologyKind::Axis | TopologyKind::Diagonal | TopologyKind::Moore)
-                ) {
+                if !matches!(n.base, None | Some(TopologyKind::Axis | TopologyKind::Diagonal | TopologyKind::Moore)) {
                     bad("neighbours.base", "must be axis, diagonal or moore".into());
                 }
             }
             TopologyKind::Custom => match &n.stencil {
-                None => bad(
-                    "neighbours.stencil",
-                    "is required by the custom topology".into(),
-                ),
+                None => bad("neighbours.stencil", "is required by the custom topology".into()),
                 Some(s) => {
                     for e in s {
                         let (di, dj, w) = (e[0], e[1], e[2]);
@@ -259,14 +175,14 @@ impl Model {
                             || dj.abs() > 8.0
                             || (di == 0.0 && dj == 0.0)
                         {
-                            bad("neighbours.stencil", format!("offsets must be whole phyxels within 8, not (0, 0); got ({di}, {dj})"));
+                            bad(
+                                "neighbours.stencil",
+                                format!("offsets must be whole phyxels within 8, not (0, 0); got ({di}, {dj})"),
+                            );
                             break;
                         }
                         if !(w >= 0.0 && w.is_finite()) {
-                            bad(
-                                "neighbours.stencil",
-                                format!("weights must be ≥ 0, got {w}"),
-                            );
+                            bad("neighbours.stencil", format!("weights must be ≥ 0, got {w}"));
                             break;
                         }
                     }
@@ -276,18 +192,12 @@ impl Model {
         }
         let m = &self.markers;
         if !(m.radius > 0.0 && m.radius.is_finite()) {
-            bad(
-                "markers.radius",
-                format!("must be positive, got {}", m.radius),
-            );
+            bad("markers.radius", format!("must be positive, got {}", m.radius));
         }
         non_negative(&mut bad, "markers.stiffness", m.stiffness);
         non_negative(&mut bad, "markers.viscosity", m.viscosity);
         if !(m.flattening > 0.0 && m.flattening.is_finite()) {
-            bad(
-                "markers.flattening",
-                format!("must be > 0 (1 = sphere), got {}", m.flattening),
-            );
+            bad("markers.flattening", format!("must be > 0 (1 = sphere), got {}", m.flattening));
         }
         if !m.height_offset.is_finite() {
             bad("markers.height_offset", "must be finite".into());
@@ -295,10 +205,7 @@ impl Model {
         let b = &self.boundary;
         if b.edge == Edge::Absorbing {
             if b.band == 0 || 2 * b.band >= g.size[0].min(g.size[1]) {
-                bad(
-                    "boundary.band",
-                    format!("must be ≥ 1 and less than half the grid, got {}", b.band),
-                );
+                bad("boundary.band", format!("must be ≥ 1 and less than half the grid, got {}", b.band));
             }
             if let Some(z) = b.band_viscosity {
                 non_negative(&mut bad, "boundary.band_viscosity", z);
@@ -311,10 +218,7 @@ impl Model {
         }
         if let Some(c) = &self.preview.colormap {
             if crate::output::ColorMap::from_name(c).is_none() {
-                bad(
-                    "preview.colormap",
-                    format!("`{c}` is not one of pinscreen, grey, viridis, magma, diverging"),
-                );
+                bad("preview.colormap", format!("`{c}` is not one of pinscreen, grey, viridis, magma, diverging"));
             }
         }
         for (i, p) in self.paths.iter().enumerate() {
@@ -334,11 +238,7 @@ fn non_negative(bad: &mut impl FnMut(&str, String), key: &str, x: f64) {
 
 /// 1-based line of a byte offset.
 fn line_of(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())]
-        .bytes()
-        .filter(|&b| b == b'\n')
-        .count()
-        + 1
+    text[..offset.min(text.len())].bytes().filter(|&b| b == b'\n').count() + 1
 }
 
 /// The line where a dotted key (`ground.stiffness`, `path[2].speed`) is

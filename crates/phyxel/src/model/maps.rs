@@ -8,16 +8,9 @@ use std::path::Path;
 /// Read a greyscale (or colour, converted to luma) image and resample it
 /// bilinearly to `width × height` phyxels, values in [0, 1], row-major by j.
 pub fn load_grey(path: &Path, width: usize, height: usize) -> Result<Vec<f32>, String> {
-    let img =
-        image::open(path).map_err(|e| format!("cannot read image {}: {e}", path.display()))?;
+    let img = image::open(path).map_err(|e| format!("cannot read image {}: {e}", path.display()))?;
     let g = img.to_luma32f();
-    Ok(resample(
-        g.as_raw(),
-        g.width() as usize,
-        g.height() as usize,
-        width,
-        height,
-    ))
+    Ok(resample(g.as_raw(), g.width() as usize, g.height() as usize, width, height))
 }
 
 /// Bilinear resampling of a row-major image (top row first) onto a grid (j = 0 at the bottom).

@@ -10,9 +10,7 @@ mod load;
 pub mod maps;
 pub mod presets;
 
-pub use coefficients::{
-    Coefficients, Fields, GroundCoefficients, LinkCoefficients, MarkerCoefficients, Stability,
-};
+pub use coefficients::{Coefficients, Fields, GroundCoefficients, LinkCoefficients, MarkerCoefficients, Stability};
 pub use load::{ModelError, Source};
 
 use serde::{Deserialize, Serialize};
@@ -77,8 +75,7 @@ impl Grid {
         self.size[1]
     }
     pub fn extent(&self) -> [f32; 2] {
-        self.extent
-            .unwrap_or([self.size[0] as f32, self.size[1] as f32])
+        self.extent.unwrap_or([self.size[0] as f32, self.size[1] as f32])
     }
     /// Phyxel pitch `(dx, dy)` in world units.
     pub fn pitch(&self) -> [f32; 2] {
@@ -101,10 +98,7 @@ pub struct Time {
 
 impl Default for Time {
     fn default() -> Self {
-        Time {
-            step: default_step(),
-            mass: 1.0,
-        }
+        Time { step: default_step(), mass: 1.0 }
     }
 }
 
@@ -263,13 +257,7 @@ pub struct MarkerDefaults {
 
 impl Default for MarkerDefaults {
     fn default() -> Self {
-        MarkerDefaults {
-            radius: 1.0,
-            stiffness: 0.0,
-            viscosity: 0.0,
-            flattening: 1.0,
-            height_offset: 0.0,
-        }
+        MarkerDefaults { radius: 1.0, stiffness: 0.0, viscosity: 0.0, flattening: 1.0, height_offset: 0.0 }
     }
 }
 
@@ -306,11 +294,7 @@ fn default_band() -> usize {
 
 impl Default for Boundary {
     fn default() -> Self {
-        Boundary {
-            edge: Edge::Fixed,
-            band: default_band(),
-            band_viscosity: None,
-        }
+        Boundary { edge: Edge::Fixed, band: default_band(), band_viscosity: None }
     }
 }
 

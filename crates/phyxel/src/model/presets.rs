@@ -8,10 +8,7 @@ pub const BUILT_IN: &[(&str, &str)] = &[
     ("tracks", include_str!("../../presets/tracks.toml")),
     ("sand", include_str!("../../presets/sand.toml")),
     ("terrain", include_str!("../../presets/terrain.toml")),
-    (
-        "oil-painting",
-        include_str!("../../presets/oil-painting.toml"),
-    ),
+    ("oil-painting", include_str!("../../presets/oil-painting.toml")),
     ("wide-waves", include_str!("../../presets/wide-waves.toml")),
     ("pinscreen", include_str!("../../presets/pinscreen.toml")),
     ("bench", include_str!("../../presets/bench.toml")),
@@ -22,26 +19,18 @@ pub const DEFAULT: &str = "ripples";
 
 /// A built-in preset by name.
 pub fn built_in(name: &str) -> Result<Model, ModelError> {
-    let (_, text) = BUILT_IN
-        .iter()
-        .find(|(n, _)| *n == name)
-        .ok_or_else(|| ModelError::UnknownPreset(name.to_string()))?;
+    let (_, text) =
+        BUILT_IN.iter().find(|(n, _)| *n == name).ok_or_else(|| ModelError::UnknownPreset(name.to_string()))?;
     Model::from_toml(text, &Source::BuiltIn(name.to_string()))
 }
 
 /// A preset by name, or a path to a TOML file (anything with a `/` or ending in `.toml`).
 pub fn resolve(name_or_path: &str) -> Result<(Model, Source), ModelError> {
     let p = std::path::Path::new(name_or_path);
-    if name_or_path.ends_with(".toml")
-        || name_or_path.contains(std::path::MAIN_SEPARATOR)
-        || p.exists()
-    {
+    if name_or_path.ends_with(".toml") || name_or_path.contains(std::path::MAIN_SEPARATOR) || p.exists() {
         let m = Model::from_file(p)?;
         Ok((m, Source::File(p.to_path_buf())))
     } else {
-        Ok((
-            built_in(name_or_path)?,
-            Source::BuiltIn(name_or_path.to_string()),
-        ))
+        Ok((built_in(name_or_path)?, Source::BuiltIn(name_or_path.to_string())))
     }
 }

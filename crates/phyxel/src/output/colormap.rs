@@ -42,13 +42,8 @@ const MAGMA: [[f32; 3]; 9] = [
 ];
 
 impl ColorMap {
-    pub const ALL: [ColorMap; 5] = [
-        ColorMap::Pinscreen,
-        ColorMap::Grey,
-        ColorMap::Viridis,
-        ColorMap::Magma,
-        ColorMap::Diverging,
-    ];
+    pub const ALL: [ColorMap; 5] =
+        [ColorMap::Pinscreen, ColorMap::Grey, ColorMap::Viridis, ColorMap::Magma, ColorMap::Diverging];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -66,22 +61,14 @@ impl ColorMap {
 
     /// Colour of `t` in [0, 1] (clamped).
     pub fn rgb(self, t: f32) -> [u8; 3] {
-        let t = if t.is_finite() {
-            t.clamp(0.0, 1.0)
-        } else {
-            0.5
-        };
+        let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.5 };
         let c = match self {
             ColorMap::Pinscreen => [1.0 - t; 3],
             ColorMap::Grey => [t; 3],
             ColorMap::Viridis => lerp_table(&VIRIDIS, t),
             ColorMap::Magma => lerp_table(&MAGMA, t),
             ColorMap::Diverging => {
-                let (lo, mid, hi) = (
-                    [0.230, 0.299, 0.754],
-                    [0.865, 0.865, 0.865],
-                    [0.706, 0.016, 0.150],
-                );
+                let (lo, mid, hi) = ([0.230, 0.299, 0.754], [0.865, 0.865, 0.865], [0.706, 0.016, 0.150]);
                 if t < 0.5 {
                     mix(lo, mid, t * 2.0)
                 } else {
@@ -94,11 +81,7 @@ impl ColorMap {
 }
 
 fn mix(a: [f32; 3], b: [f32; 3], t: f32) -> [f32; 3] {
-    [
-        a[0] + (b[0] - a[0]) * t,
-        a[1] + (b[1] - a[1]) * t,
-        a[2] + (b[2] - a[2]) * t,
-    ]
+    [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t]
 }
 
 fn lerp_table(tab: &[[f32; 3]], t: f32) -> [f32; 3] {
@@ -110,11 +93,7 @@ fn lerp_table(tab: &[[f32; 3]], t: f32) -> [f32; 3] {
 /// A symmetric range `±a` that ignores outliers: the 99.5th percentile of
 /// |u| (so one spike does not wash the picture out). 0 for a field at rest.
 pub fn robust_amplitude(u: &[f32]) -> f32 {
-    let mut a: Vec<f32> = u
-        .iter()
-        .map(|v| v.abs())
-        .filter(|v| v.is_finite())
-        .collect();
+    let mut a: Vec<f32> = u.iter().map(|v| v.abs()).filter(|v| v.is_finite()).collect();
     if a.is_empty() {
         return 0.0;
     }

@@ -83,15 +83,8 @@ pub struct FrameWriter {
 }
 
 impl FrameWriter {
-    pub fn new(
-        dir: &Path,
-        format: FrameFormat,
-        width: usize,
-        height: usize,
-        preset: &str,
-    ) -> Result<FrameWriter> {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
+    pub fn new(dir: &Path, format: FrameFormat, width: usize, height: usize, preset: &str) -> Result<FrameWriter> {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create the output folder {}", dir.display()))?;
         Ok(FrameWriter {
             dir: dir.to_path_buf(),
             format,
@@ -123,43 +116,25 @@ impl FrameWriter {
     /// Write one frame of deformation `u` (row-major, j = 0 first).
     pub fn write(&mut self, u: &[f32], step: u64, time: f64) -> Result<PathBuf> {
         let (w, h) = (self.width, self.height);
-        anyhow::ensure!(
-            u.len() == w * h,
-            "frame has {} values, expected {}×{}",
-            u.len(),
-            w,
-            h
-        );
+        anyhow::ensure!(u.len() == w * h, "frame has {} values, expected {}×{}", u.len(), w, h);
         let name = format!("frame_{:06}.{}", step, self.format.extension());
         let path = self.dir.join(&name);
-        let (min, max) = u
-            .iter()
-            .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
-                (a.min(v), b.max(v))
-            });
+        let (min, max) = u.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
         match self.format {
             FrameFormat::Png => {
                 let img = self.preview(u);
-                img.save(&path)
-                    .with_context(|| format!("cannot write {}", path.display()))?;
+                img.save(&path).with_context(|| format!("cannot write {}", path.display()))?;
                 if self.keep_previews {
                     self.previews.push(img);
                 }
             }
             FrameFormat::Png16 => {
                 let a = self.png16_amplitude(u);
-                let img = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(
-                    w as u32,
-                    h as u32,
-                    |x, y| {
-                        let v = u[(h - 1 - y as usize) * w + x as usize];
-                        image::Luma(
-                            [(((v + a) / (2.0 * a)).clamp(0.0, 1.0) * 65535.0 + 0.5) as u16],
-                        )
-                    },
-                );
-                img.save(&path)
-                    .with_context(|| format!("cannot write {}", path.display()))?;
+                let img = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(w as u32, h as u32, |x, y| {
+                    let v = u[(h - 1 - y as usize) * w + x as usize];
+                    image::Luma([(((v + a) / (2.0 * a)).clamp(0.0, 1.0) * 65535.0 + 0.5) as u16])
+                });
+                img.save(&path).with_context(|| format!("cannot write {}", path.display()))?;
                 if self.keep_previews {
                     self.previews.push(self.preview(u));
                 }
@@ -184,13 +159,7 @@ impl FrameWriter {
                 }
             }
         }
-        self.frames.push(FrameEntry {
-            file: name,
-            step,
-            time,
-            min,
-            max,
-        });
+        self.frames.push(FrameEntry { file: name, step, time, min, max });
         self.write_index()?;
         Ok(path)
     }
@@ -248,16 +217,11 @@ impl FrameWriter {
             return Ok(None);
         }
         let path = self.dir.join(name);
-        let file = std::fs::File::create(&path)
-            .with_context(|| format!("cannot write {}", path.display()))?;
-        let mut enc =
-            image::codecs::gif::GifEncoder::new_with_speed(std::io::BufWriter::new(file), 10);
+        let file = std::fs::File::create(&path).with_context(|| format!("cannot write {}", path.display()))?;
+        let mut enc = image::codecs::gif::GifEncoder::new_with_speed(std::io::BufWriter::new(file), 10);
         enc.set_repeat(image::codecs::gif::Repeat::Infinite)?;
         let scale = (512.0 / self.width.max(self.height) as f32).min(1.0);
-        let (gw, gh) = (
-            ((self.width as f32 * scale) as u32).max(1),
-            ((self.height as f32 * scale) as u32).max(1),
-        );
+        let (gw, gh) = (((self.width as f32 * scale) as u32).max(1), ((self.height as f32 * scale) as u32).max(1));
         let delay = image::Delay::from_numer_denom_ms(1000, fps.max(1));
         for p in &self.previews {
             let small = image::imageops::resize(p, gw, gh, image::imageops::FilterType::Triangle);
@@ -270,8 +234,7 @@ impl FrameWriter {
 
 /// NumPy format 1.0: magic, header dict padded to 64 bytes, raw data.
 pub fn write_npy(path: &Path, data: &[f32], rows: usize, cols: usize) -> Result<()> {
-    let mut header =
-        format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({rows}, {cols}), }}");
+    let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({rows}, {cols}), }}");
     let total = 10 + header.len() + 1;
     header.push_str(&" ".repeat((64 - total % 64) % 64));
     header.push('\n');
@@ -282,8 +245,6 @@ pub fn write_npy(path: &Path, data: &[f32], rows: usize, cols: usize) -> Result<
     for v in data {
         out.extend_from_slice(&v.to_le_bytes());
     }
-    let mut f =
-        std::fs::File::create(path).with_context(|| format!("cannot write {}", path.display()))?;
-    f.write_all(&out)
-        .with_context(|| format!("cannot write {}", path.display()))
+    let mut f = std::fs::File::create(path).with_context(|| format!("cannot write {}", path.display()))?;
+    f.write_all(&out).with_context(|| format!("cannot write {}", path.display()))
 }

@@ -20,13 +20,10 @@ pub fn link<const SLOPE: bool>(
 ) {
     let d = zj - zi;
     let e = if SLOPE {
-        if d > slope {
-            d - slope
-        } else if d < -slope {
-            d + slope
-        } else {
-            0.0
-        }
+        // d − clamp(d, −s, s): d − s beyond s, d + s below −s, exactly 0 within
+        let c = if d < -slope { -slope } else { d };
+        let c = if c > slope { slope } else { c };
+        d - c
     } else {
         d
     };
@@ -75,13 +72,7 @@ pub struct GroundAt {
 /// two comparisons). Then, when `RECOVERY`, recovery toward `L0`; with
 /// `recovery = 0` both forms give the same bits.
 #[inline(always)]
-pub fn plastic<const RECOVERY: bool>(
-    z: f32,
-    l: f32,
-    l0: f32,
-    threshold: f32,
-    recovery: f32,
-) -> f32 {
+pub fn plastic<const RECOVERY: bool>(z: f32, l: f32, l0: f32, threshold: f32, recovery: f32) -> f32 {
     let (lo, hi) = (z - threshold, z + threshold);
     let l = if l < lo { lo } else { l };
     let l = if l > hi { hi } else { l };
@@ -97,14 +88,7 @@ pub fn plastic<const RECOVERY: bool>(
 /// plastic-updated rest length. `MASKED`: multiply F by the mobility (0 on
 /// solid phyxels); without a mask the mobility is 1 and the product is skipped.
 #[inline(always)]
-pub fn integrate<const MASKED: bool>(
-    z: f32,
-    zp: f32,
-    l: f32,
-    g: GroundAt,
-    neighbour: f32,
-    marker: f32,
-) -> f32 {
+pub fn integrate<const MASKED: bool>(z: f32, zp: f32, l: f32, g: GroundAt, neighbour: f32, marker: f32) -> f32 {
     let dz = z - zp;
     let ground = -g.k0 * (z - l) - g.z0 * dz;
     let f = ground + neighbour + marker;

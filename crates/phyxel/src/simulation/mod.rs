@@ -77,22 +77,12 @@ impl State {
     pub fn at_rest(coef: &Coefficients) -> State {
         let n = coef.width() * coef.height();
         let l0 = coef.ground.rest_length;
-        State {
-            z: vec![l0; n],
-            zp: vec![l0; n],
-            l: vec![l0; n],
-            markers: MarkerSet::new(),
-            step: 0,
-        }
+        State { z: vec![l0; n], zp: vec![l0; n], l: vec![l0; n], markers: MarkerSet::new(), step: 0 }
     }
 }
 
 /// Energy-like diagnostics used by tests and reports: `Σ Δz²` (kinetic)
 /// and `Σ K0·(z − L)²` (ground potential), per step units.
 pub fn kinetic_energy(z: &[f32], zp: &[f32]) -> f64 {
-    z.iter()
-        .zip(zp)
-        .map(|(a, b)| ((a - b) as f64).powi(2))
-        .sum::<f64>()
-        * 0.5
+    z.iter().zip(zp).map(|(a, b)| ((a - b) as f64).powi(2)).sum::<f64>() * 0.5
 }

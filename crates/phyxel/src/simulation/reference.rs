@@ -15,10 +15,7 @@ pub struct ReferenceSimulation {
 
 impl ReferenceSimulation {
     pub fn new(coef: Coefficients) -> ReferenceSimulation {
-        ReferenceSimulation {
-            state: State::at_rest(&coef),
-            coef,
-        }
+        ReferenceSimulation { state: State::at_rest(&coef), coef }
     }
 
     pub fn heights(&self) -> &[f32] {
@@ -57,17 +54,7 @@ impl Backend for ReferenceSimulation {
                     let dx = c.placement.x(i) - m.p[0];
                     let dy = c.placement.y(j) - m.p[1];
                     let dzm = c.placement.plane + z - m.p[2];
-                    marker_force += law::marker(
-                        dx,
-                        dy,
-                        dzm,
-                        1.0 / m.flattening,
-                        m.radius,
-                        m.km,
-                        m.zm,
-                        dz,
-                        m.dz(),
-                    );
+                    marker_force += law::marker(dx, dy, dzm, 1.0 / m.flattening, m.radius, m.km, m.zm, dz, m.dz());
                 }
 
                 // 2. neighbours, in stencil order, with the edge rule
@@ -104,12 +91,7 @@ impl Backend for ReferenceSimulation {
                 let nb = law::neighbours(c.links.kn, c.links.zn, acc);
                 let z1 = law::integrate::<true>(z, zp, l, g, nb, marker_force);
                 if !z1.is_finite() {
-                    return Err(SimulationError {
-                        step: s.step + 1,
-                        i,
-                        j,
-                        value: z1,
-                    });
+                    return Err(SimulationError { step: s.step + 1, i, j, value: z1 });
                 }
                 z_next[p] = z1;
                 l_next[p] = l;

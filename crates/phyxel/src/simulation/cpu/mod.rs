@@ -37,9 +37,7 @@ pub enum Isa {
 impl Isa {
     /// The widest one this CPU supports (`PHYXEL_ISA=avx2|baseline` lowers it).
     pub fn detect() -> Isa {
-        let cap = std::env::var("PHYXEL_ISA")
-            .unwrap_or_default()
-            .to_ascii_lowercase();
+        let cap = std::env::var("PHYXEL_ISA").unwrap_or_default().to_ascii_lowercase();
         #[cfg(target_arch = "x86_64")]
         {
             let avx512 = is_x86_feature_detected!("avx512f")
@@ -92,25 +90,16 @@ impl CpuSimulation {
 
     /// A simulation at rest on `threads` threads (`None`: all cores).
     pub fn with_threads(coef: Coefficients, threads: Option<usize>) -> CpuSimulation {
-        let pool = threads.map(|t| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(t.max(1))
-                .build()
-                .expect("cannot start threads")
-        });
-        let threads = pool
-            .as_ref()
-            .map_or_else(rayon::current_num_threads, |p| p.current_num_threads());
+        let pool = threads
+            .map(|t| rayon::ThreadPoolBuilder::new().num_threads(t.max(1)).build().expect("cannot start threads"));
+        let threads = pool.as_ref().map_or_else(rayon::current_num_threads, |p| p.current_num_threads());
         let h = coef.height();
         // enough bands to balance the threads, few enough to amortise each band's setup
         let rows_per_band = (h / (threads * 8)).clamp(2, 64);
         let n = coef.width() * coef.height();
         let plastic = coef.ground.law == crate::model::GroundLaw::Plastic;
-        let block_steps = std::env::var("PHYXEL_BLOCK")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(DEFAULT_BLOCK)
-            .max(1);
+        let block_steps =
+            std::env::var("PHYXEL_BLOCK").ok().and_then(|v| v.parse().ok()).unwrap_or(DEFAULT_BLOCK).max(1);
         CpuSimulation {
             params: rows::Params::new(&coef),
             state: State::at_rest(&coef),
@@ -145,9 +134,7 @@ impl CpuSimulation {
     }
 
     pub fn threads(&self) -> usize {
-        self.pool
-            .as_ref()
-            .map_or_else(rayon::current_num_threads, |p| p.current_num_threads())
+        self.pool.as_ref().map_or_else(rayon::current_num_threads, |p| p.current_num_threads())
     }
 
     /// Heights at step n.
@@ -170,12 +157,7 @@ impl CpuSimulation {
     fn step_inner(&mut self) -> Result<(), SimulationError> {
         let w = self.coef.width();
         let rpb = self.rows_per_band;
-        splat::bin_by_band(
-            self.state.markers.as_slice(),
-            &self.coef.placement,
-            rpb,
-            &mut self.bins,
-        );
+        splat::bin_by_band(self.state.markers.as_slice(), &self.coef.placement, rpb, &mut self.bins);
         let ctx = rows::Ctx {
             w,
             h: self.coef.height(),
@@ -191,20 +173,15 @@ impl CpuSimulation {
         let isa = self.isa;
         let bins = &self.bins;
         let plastic = self.params.plastic;
-        let mut l_chunks: Vec<&mut [f32]> = if plastic {
-            self.l_next.chunks_mut(w * rpb).collect()
-        } else {
-            Vec::new()
-        };
+        let mut l_chunks: Vec<&mut [f32]> =
+            if plastic { self.l_next.chunks_mut(w * rpb).collect() } else { Vec::new() };
         l_chunks.resize_with(self.z_next.len().div_ceil(w * rpb), || &mut []);
         let work = || {
             self.z_next
                 .par_chunks_mut(w * rpb)
                 .zip(l_chunks.into_par_iter())
                 .enumerate()
-                .filter_map(|(b, (oz, ol))| {
-                    run_band(isa, &ctx, b * rpb, oz, ol, &bins[b]).map(|k| b * rpb * w + k)
-                })
+                .filter_map(|(b, (oz, ol))| run_band(isa, &ctx, b * rpb, oz, ol, &bins[b]).map(|k| b * rpb * w + k))
                 .min()
         };
         let bad = match &self.pool {
@@ -213,12 +190,7 @@ impl CpuSimulation {
         };
         let step = self.state.step + 1;
         if let Some(k) = bad {
-            return Err(SimulationError {
-                step,
-                i: k % w,
-                j: k / w,
-                value: self.z_next[k],
-            });
+            return Err(SimulationError { step, i: k % w, j: k / w, value: self.z_next[k] });
         }
         // rotate: n−1 ← n ← n+1 (the old n−1 buffer becomes scratch)
         std::mem::swap(&mut self.state.zp, &mut self.state.z);
@@ -243,11 +215,7 @@ impl CpuSimulation {
     }
 
     /// Advance `frames.len()` ≥ 2 steps in L2-resident windows (see the module doc).
-    fn step_block(
-        &mut self,
-        frames: &[&[Marker]],
-        band_rows: usize,
-    ) -> Result<(), SimulationError> {
+    fn step_block(&mut self, frames: &[&[Marker]], band_rows: usize) -> Result<(), SimulationError> {
         let t = frames.len();
         let (w, h) = (self.coef.width(), self.coef.height());
         let r = self.params.reach;
@@ -279,11 +247,7 @@ impl CpuSimulation {
             self.zp_next = vec![0.0; w * h];
         }
         let chunk = w * band_rows;
-        let mut l_chunks: Vec<&mut [f32]> = if plastic {
-            self.l_next.chunks_mut(chunk).collect()
-        } else {
-            Vec::new()
-        };
+        let mut l_chunks: Vec<&mut [f32]> = if plastic { self.l_next.chunks_mut(chunk).collect() } else { Vec::new() };
         l_chunks.resize_with(nb, || &mut []);
         let isa = self.isa;
         let (state, params, coef) = (&self.state, &self.params, &self.coef);
@@ -294,15 +258,7 @@ impl CpuSimulation {
                 .zip(l_chunks.into_par_iter())
                 .enumerate()
                 .map(|(b, ((oz, ozp), ol))| {
-                    let win = BlockWindow {
-                        isa,
-                        state,
-                        params,
-                        coef,
-                        sets: &sets,
-                        band_rows,
-                        t,
-                    };
+                    let win = BlockWindow { isa, state, params, coef, sets: &sets, band_rows, t };
                     win.advance(b, oz, ozp, ol, &lists[b])
                 })
                 .reduce(|| false, |a, b| a | b)
@@ -335,10 +291,7 @@ impl CpuSimulation {
 const DEFAULT_BLOCK: usize = 8;
 /// L2 budget of one window (the state rows of a band and its halo).
 fn window_bytes() -> usize {
-    std::env::var("PHYXEL_WINDOW_KB")
-        .ok()
-        .and_then(|v| v.parse::<usize>().ok())
-        .map_or(1536 * 1024, |k| k * 1024)
+    std::env::var("PHYXEL_WINDOW_KB").ok().and_then(|v| v.parse::<usize>().ok()).map_or(1536 * 1024, |k| k * 1024)
 }
 
 /// A worker thread's window buffers, kept between blocks.
@@ -369,14 +322,7 @@ struct BlockWindow<'a> {
 impl BlockWindow<'_> {
     /// Advance band b by `t` steps in this thread's window and write its rows
     /// at n+t and n+t−1. Returns whether a value became non-finite.
-    fn advance(
-        &self,
-        b: usize,
-        oz: &mut [f32],
-        ozp: &mut [f32],
-        ol: &mut [f32],
-        lists: &[Vec<u32>],
-    ) -> bool {
+    fn advance(&self, b: usize, oz: &mut [f32], ozp: &mut [f32], ol: &mut [f32], lists: &[Vec<u32>]) -> bool {
         let (w, h) = (self.coef.width(), self.coef.height());
         let r = self.params.reach;
         let plastic = self.params.plastic;
@@ -414,11 +360,7 @@ impl BlockWindow<'_> {
                     fields: &self.coef.fields,
                 };
                 let out_z = &mut win.zn[(lo_s - lo) * w..(hi_s - lo) * w];
-                let out_l: &mut [f32] = if plastic {
-                    &mut win.ln[(lo_s - lo) * w..(hi_s - lo) * w]
-                } else {
-                    &mut []
-                };
+                let out_l: &mut [f32] = if plastic { &mut win.ln[(lo_s - lo) * w..(hi_s - lo) * w] } else { &mut [] };
                 if run_band(self.isa, &ctx, lo_s, out_z, out_l, &lists[s]).is_some() {
                     return true;
                 }
@@ -455,14 +397,7 @@ impl Isa {
 }
 
 /// One band on the chosen instruction set.
-fn run_band(
-    isa: Isa,
-    ctx: &rows::Ctx,
-    j0: usize,
-    oz: &mut [f32],
-    ol: &mut [f32],
-    bin: &[u32],
-) -> Option<usize> {
+fn run_band(isa: Isa, ctx: &rows::Ctx, j0: usize, oz: &mut [f32], ol: &mut [f32], bin: &[u32]) -> Option<usize> {
     // the thread's scratch is taken here, outside the `#[target_feature]`
     // functions: a closure inside them would be compiled without the features
     SCRATCH.with(|cell| {

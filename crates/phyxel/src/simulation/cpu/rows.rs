@@ -61,22 +61,10 @@ impl Params {
     pub fn new(c: &crate::model::Coefficients) -> Params {
         let st: &Stencil = &c.links.stencil;
         let dirs: Vec<(i32, i32)> = st.links.iter().map(|l| (l.di, l.dj)).collect();
-        let want = |m: u8| -> Vec<(i32, i32)> {
-            (0..8)
-                .filter(|k| m & (1 << k) != 0)
-                .map(|k| Stencil::DIRS[k])
-                .collect()
-        };
-        let mask = [0x0Fu8, 0xF0, 0xFF]
-            .into_iter()
-            .find(|&m| want(m) == dirs)
-            .unwrap_or(0);
-        let g = GroundAt {
-            k0: c.ground.k0,
-            z0: c.ground.z0,
-            threshold: c.ground.threshold,
-            mobile: 1.0,
-        };
+        let want =
+            |m: u8| -> Vec<(i32, i32)> { (0..8).filter(|k| m & (1 << k) != 0).map(|k| Stencil::DIRS[k]).collect() };
+        let mask = [0x0Fu8, 0xF0, 0xFF].into_iter().find(|&m| want(m) == dirs).unwrap_or(0);
+        let g = GroundAt { k0: c.ground.k0, z0: c.ground.z0, threshold: c.ground.threshold, mobile: 1.0 };
         let n = c.width() * c.height();
         let f = &c.fields;
         let ground_fields = f.ground_mapped().then(|| {
@@ -139,27 +127,13 @@ impl<'a> GroundRow<'a> for MappedGround<'a> {
     const MASKED: bool = true;
     #[inline(always)]
     fn new(ctx: &Ctx<'a>, off: usize) -> Self {
-        let [k0, z0, th, mob] = ctx
-            .p
-            .ground_fields
-            .as_ref()
-            .expect("mapped ground without fields");
+        let [k0, z0, th, mob] = ctx.p.ground_fields.as_ref().expect("mapped ground without fields");
         let w = ctx.w;
-        MappedGround {
-            k0: &k0[off..off + w],
-            z0: &z0[off..off + w],
-            th: &th[off..off + w],
-            mobile: &mob[off..off + w],
-        }
+        MappedGround { k0: &k0[off..off + w], z0: &z0[off..off + w], th: &th[off..off + w], mobile: &mob[off..off + w] }
     }
     #[inline(always)]
     fn at(&self, i: usize) -> GroundAt {
-        GroundAt {
-            k0: self.k0[i],
-            z0: self.z0[i],
-            threshold: self.th[i],
-            mobile: self.mobile[i],
-        }
+        GroundAt { k0: self.k0[i], z0: self.z0[i], threshold: self.th[i], mobile: self.mobile[i] }
     }
 }
 
@@ -275,9 +249,7 @@ fn by_ground<const M: u8, const P: u8, const S: bool>(
     let mapped = ctx.p.ground_fields.is_some();
     let per_link = ctx.fields.link_k.is_some();
     match (mapped, per_link) {
-        (false, false) => {
-            band_impl::<M, P, S, UniformGround, UniformLinks>(ctx, j0, oz, ol, bin, sc)
-        }
+        (false, false) => band_impl::<M, P, S, UniformGround, UniformLinks>(ctx, j0, oz, ol, bin, sc),
         (false, true) => band_impl::<M, P, S, UniformGround, PerLinks>(ctx, j0, oz, ol, bin, sc),
         (true, false) => band_impl::<M, P, S, MappedGround, UniformLinks>(ctx, j0, oz, ol, bin, sc),
         (true, true) => band_impl::<M, P, S, MappedGround, PerLinks>(ctx, j0, oz, ol, bin, sc),
@@ -322,12 +294,7 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
     let r = ctx.p.reach;
     let plastic = P != 0;
     let grouped = M != 0 && !SLOPE && !L::PER_LINK;
-    let Scratch {
-        force,
-        lists,
-        acc,
-        ring,
-    } = scratch;
+    let Scratch { force, lists, acc, ring } = scratch;
     force.clear();
     force.resize(w, 0.0);
     let mut dirty = false;
@@ -347,11 +314,7 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
         let off = j * w;
         let so = ctx.state(j);
         let oz = &mut out_z[jr * w..(jr + 1) * w];
-        let ol: &mut [f32] = if plastic {
-            &mut out_l[jr * w..(jr + 1) * w]
-        } else {
-            &mut []
-        };
+        let ol: &mut [f32] = if plastic { &mut out_l[jr * w..(jr + 1) * w] } else { &mut [] };
         if dirty {
             force.fill(0.0);
         }
@@ -432,10 +395,7 @@ impl Ring {
     #[inline(always)]
     fn row(&self, j: usize) -> (&[f32], &[f32]) {
         let slot = (j % 3) * self.w;
-        (
-            &self.y[slot + 1..slot + self.w - 1],
-            &self.pairs[slot + 1..slot + self.w - 1],
-        )
+        (&self.y[slot + 1..slot + self.w - 1], &self.pairs[slot + 1..slot + self.w - 1])
     }
 }
 
@@ -465,46 +425,43 @@ fn grouped_row<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
     let (ys, hs, yc, hc, yn, hn) = (&ys[..n], &hs[..n], &yc[..n], &hc[..n], &yn[..n], &hn[..n]);
     let p = ctx.p;
     let (l0, rec) = (p.l0, p.recovery);
-    let (wa, wd) = (
-        links.at(0, 0).0,
-        links.at(if M & 0x0F != 0 { 4 } else { 0 }, 0).0,
-    );
+    let (wa, wd) = (links.at(0, 0).0, links.at(if M & 0x0F != 0 { 4 } else { 0 }, 0).0);
     let oz = &mut oz[1..1 + n];
     let force = &force[1..1 + n];
-    let ol = if P != 0 {
-        &mut ol[1..1 + n]
-    } else {
-        &mut [][..]
-    };
+    let ol = if P != 0 { &mut ol[1..1 + n] } else { &mut [][..] };
     let mut bad = false;
-    for x in 0..n {
-        let i = x + 1;
-        let (zi, zpi) = (zc[x], pc[x]);
-        let yi4 = 4.0 * yc[x];
-        // axis: (E + W) + (N + S); diagonal: (NE + NW) + (SE + SW)
-        let axis = law::group4(hc[x] + (yn[x] + ys[x]), yi4, wa);
-        let diagonal = law::group4(hn[x] + hs[x], yi4, wd);
-        let nb = match M {
-            0x0F => axis,
-            0xF0 => diagonal,
-            _ => axis + diagonal,
-        };
-        let ga = g.at(i);
-        let l = match P {
-            0 => l0,
-            1 => law::plastic::<false>(zi, lr[x], l0, ga.threshold, rec),
-            _ => law::plastic::<true>(zi, lr[x], l0, ga.threshold, rec),
-        };
-        let z1 = if G::MASKED {
-            law::integrate::<true>(zi, zpi, l, ga, nb, force[x])
-        } else {
-            law::integrate::<false>(zi, zpi, l, ga, nb, force[x])
-        };
-        oz[x] = z1;
-        if P != 0 {
-            ol[x] = l;
+    // whole vectors only: the last one moved back to end the row, so no
+    // phyxel falls to a slow scalar remainder (recomputed ones give the same bits)
+    for (x0, x1) in vector_spans(0, n) {
+        for x in x0..x1 {
+            let i = x + 1;
+            let (zi, zpi) = (zc[x], pc[x]);
+            let yi4 = 4.0 * yc[x];
+            // axis: (E + W) + (N + S); diagonal: (NE + NW) + (SE + SW)
+            let axis = law::group4(hc[x] + (yn[x] + ys[x]), yi4, wa);
+            let diagonal = law::group4(hn[x] + hs[x], yi4, wd);
+            let nb = match M {
+                0x0F => axis,
+                0xF0 => diagonal,
+                _ => axis + diagonal,
+            };
+            let ga = g.at(i);
+            let l = match P {
+                0 => l0,
+                1 => law::plastic::<false>(zi, lr[x], l0, ga.threshold, rec),
+                _ => law::plastic::<true>(zi, lr[x], l0, ga.threshold, rec),
+            };
+            let z1 = if G::MASKED {
+                law::integrate::<true>(zi, zpi, l, ga, nb, force[x])
+            } else {
+                law::integrate::<false>(zi, zpi, l, ga, nb, force[x])
+            };
+            oz[x] = z1;
+            if P != 0 {
+                ol[x] = l;
+            }
+            bad |= z1 - z1 != 0.0;
         }
-        bad |= z1 - z1 != 0.0;
     }
     bad
 }
@@ -544,47 +501,49 @@ fn fused_row<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
     let (slope, l0, rec) = (p.slope, p.l0, p.recovery);
     let oz = &mut oz[1..1 + n];
     let force = &force[1..1 + n];
-    let ol = if P != 0 {
-        &mut ol[1..1 + n]
-    } else {
-        &mut [][..]
-    };
+    let ol = if P != 0 { &mut ol[1..1 + n] } else { &mut [][..] };
     let mut bad = false;
-    for x in 0..n {
-        let i = x + 1;
-        let zi = zc[x];
-        let zpi = pc[x];
-        let dzi = zi - zpi;
-        let nb = {
-            let mut acc = (0.0f32, 0.0f32);
-            let mut rank = 0;
-            for k in 0..8 {
-                if M & (1 << k) != 0 {
-                    let zj = nz[k][x];
-                    let dzj = zj - np[k][x];
-                    let (wk, wz) = links.at(rank, i);
-                    law::link::<SLOPE>(zi, dzi, zj, dzj, wk, wz, slope, &mut acc);
-                    rank += 1;
+    // whole vectors only: the last one moved back to end the row, so no
+    // phyxel falls to a slow scalar remainder (recomputed ones give the same bits)
+    for (x0, x1) in vector_spans(0, n) {
+        for x in x0..x1 {
+            let i = x + 1;
+            let zi = zc[x];
+            let zpi = pc[x];
+            let dzi = zi - zpi;
+            let nb = {
+                let mut acc = (0.0f32, 0.0f32);
+                // unrolled by hand: every direction and rank a constant, so the
+                // loop over x vectorises whatever the body's size
+                macro_rules! dir {
+                    ($($k:literal)*) => {$(
+                        if M & (1 << $k) != 0 {
+                            let zj = nz[$k][x];
+                            let (wk, wz) = links.at(rank_of(M, $k), i);
+                            law::link::<SLOPE>(zi, dzi, zj, zj - np[$k][x], wk, wz, slope, &mut acc);
+                        }
+                    )*};
                 }
+                dir!(0 1 2 3 4 5 6 7);
+                law::neighbours(p.kn, p.zn, acc)
+            };
+            let ga = g.at(i);
+            let l = match P {
+                0 => l0,
+                1 => law::plastic::<false>(zi, lr[x], l0, ga.threshold, rec),
+                _ => law::plastic::<true>(zi, lr[x], l0, ga.threshold, rec),
+            };
+            let z1 = if G::MASKED {
+                law::integrate::<true>(zi, zpi, l, ga, nb, force[x])
+            } else {
+                law::integrate::<false>(zi, zpi, l, ga, nb, force[x])
+            };
+            oz[x] = z1;
+            if P != 0 {
+                ol[x] = l;
             }
-            law::neighbours(p.kn, p.zn, acc)
-        };
-        let ga = g.at(i);
-        let l = match P {
-            0 => l0,
-            1 => law::plastic::<false>(zi, lr[x], l0, ga.threshold, rec),
-            _ => law::plastic::<true>(zi, lr[x], l0, ga.threshold, rec),
-        };
-        let z1 = if G::MASKED {
-            law::integrate::<true>(zi, zpi, l, ga, nb, force[x])
-        } else {
-            law::integrate::<false>(zi, zpi, l, ga, nb, force[x])
-        };
-        oz[x] = z1;
-        if P != 0 {
-            ol[x] = l;
+            bad |= z1 - z1 != 0.0;
         }
-        bad |= z1 - z1 != 0.0;
     }
     bad
 }
@@ -619,56 +578,67 @@ fn general_row<'a, const P: u8, const SLOPE: bool, G: GroundRow<'a>>(
         if per_link {
             let wk = &ctx.fields.link_k.as_ref().unwrap()[li][off + r..off + w - r];
             let wz = &ctx.fields.link_z.as_ref().unwrap()[li][off + r..off + w - r];
+            // accumulates: a plain loop (an overlapping last vector would add twice)
             for x in 0..acc.len() {
-                law::link::<SLOPE>(
-                    zi[x],
-                    zi[x] - pi[x],
-                    zn[x],
-                    zn[x] - pn[x],
-                    wk[x],
-                    wz[x],
-                    slope,
-                    &mut acc[x],
-                );
+                law::link::<SLOPE>(zi[x], zi[x] - pi[x], zn[x], zn[x] - pn[x], wk[x], wz[x], slope, &mut acc[x]);
             }
         } else {
+            // accumulates: a plain loop (an overlapping last vector would add twice)
             for x in 0..acc.len() {
-                law::link::<SLOPE>(
-                    zi[x],
-                    zi[x] - pi[x],
-                    zn[x],
-                    zn[x] - pn[x],
-                    link.w,
-                    link.w,
-                    slope,
-                    &mut acc[x],
-                );
+                law::link::<SLOPE>(zi[x], zi[x] - pi[x], zn[x], zn[x] - pn[x], link.w, link.w, slope, &mut acc[x]);
             }
         }
     }
     let p = ctx.p;
     let lr = if P != 0 { &ctx.l[so..so + w] } else { &[][..] };
     let mut bad = false;
-    for i in r..w - r {
-        let ga = g.at(i);
-        let l = match P {
-            0 => p.l0,
-            1 => law::plastic::<false>(zc[i], lr[i], p.l0, ga.threshold, p.recovery),
-            _ => law::plastic::<true>(zc[i], lr[i], p.l0, ga.threshold, p.recovery),
-        };
-        let nb = law::neighbours(p.kn, p.zn, acc[i - r]);
-        let zn1 = if G::MASKED {
-            law::integrate::<true>(zc[i], pc[i], l, ga, nb, force[i])
-        } else {
-            law::integrate::<false>(zc[i], pc[i], l, ga, nb, force[i])
-        };
-        oz[i] = zn1;
-        if P != 0 {
-            ol[i] = l;
+    // whole vectors only: the last one moved back to end the row, so no
+    // phyxel falls to a slow scalar remainder (recomputed ones give the same bits)
+    for (i0, i1) in vector_spans(r, w - r) {
+        for i in i0..i1 {
+            let ga = g.at(i);
+            let l = match P {
+                0 => p.l0,
+                1 => law::plastic::<false>(zc[i], lr[i], p.l0, ga.threshold, p.recovery),
+                _ => law::plastic::<true>(zc[i], lr[i], p.l0, ga.threshold, p.recovery),
+            };
+            let nb = law::neighbours(p.kn, p.zn, acc[i - r]);
+            let zn1 = if G::MASKED {
+                law::integrate::<true>(zc[i], pc[i], l, ga, nb, force[i])
+            } else {
+                law::integrate::<false>(zc[i], pc[i], l, ga, nb, force[i])
+            };
+            oz[i] = zn1;
+            if P != 0 {
+                ol[i] = l;
+            }
+            bad |= zn1 - zn1 != 0.0;
         }
-        bad |= zn1 - zn1 != 0.0;
     }
     bad
+}
+
+/// Rank of direction k among the directions present in mask m.
+#[inline(always)]
+const fn rank_of(m: u8, k: u32) -> usize {
+    (m & ((1u8 << k) - 1)).count_ones() as usize
+}
+
+/// Columns of one AVX-512 vector.
+pub(super) const LANES: usize = 16;
+
+/// `lo..hi` as two spans that the vectorised loops cover without a scalar
+/// remainder: whole vectors, then one last vector ending at `hi` (which
+/// overlaps and recomputes a few columns, to the same bits).
+#[inline(always)]
+fn vector_spans(lo: usize, hi: usize) -> [(usize, usize); 2] {
+    let n = hi - lo;
+    let whole = lo + n / LANES * LANES;
+    if n >= LANES && whole < hi {
+        [(lo, whole), (hi - LANES, hi)]
+    } else {
+        [(lo, hi), (hi, hi)]
+    }
 }
 
 /// One phyxel with the edge rules, for the border ring (and rows too close
@@ -704,19 +674,10 @@ pub(super) fn border_phyxel(
         }
     }
     let g = match &p.ground_fields {
-        Some([k0, z0, th, mob]) => GroundAt {
-            k0: k0[idx],
-            z0: z0[idx],
-            threshold: th[idx],
-            mobile: mob[idx],
-        },
+        Some([k0, z0, th, mob]) => GroundAt { k0: k0[idx], z0: z0[idx], threshold: th[idx], mobile: mob[idx] },
         None => p.ground,
     };
-    let l = if p.plastic {
-        law::plastic::<true>(zi, ctx.l[sidx], p.l0, g.threshold, p.recovery)
-    } else {
-        p.l0
-    };
+    let l = if p.plastic { law::plastic::<true>(zi, ctx.l[sidx], p.l0, g.threshold, p.recovery) } else { p.l0 };
     let z1 = law::integrate::<true>(zi, zpi, l, g, law::neighbours(p.kn, p.zn, acc), force);
     *out_z = z1;
     if let Some(ol) = out_l {

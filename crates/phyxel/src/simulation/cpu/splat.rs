@@ -8,12 +8,7 @@ use crate::simulation::law;
 
 /// For each band of `rows` rows, the indices (in marker order) of the
 /// markers whose footprint reaches it.
-pub fn bin_by_band(
-    markers: &[ActiveMarker],
-    placement: &Placement,
-    rows: usize,
-    bands: &mut Vec<Vec<u32>>,
-) {
+pub fn bin_by_band(markers: &[ActiveMarker], placement: &Placement, rows: usize, bands: &mut Vec<Vec<u32>>) {
     let n = placement.height.div_ceil(rows);
     bands.resize_with(n, Vec::new);
     bands.iter_mut().for_each(Vec::clear);
@@ -38,14 +33,7 @@ pub struct RowLists {
 
 impl RowLists {
     /// Sort a band's markers into its rows `j0 .. j0 + rows`.
-    pub fn build(
-        &mut self,
-        markers: &[ActiveMarker],
-        placement: &Placement,
-        bin: &[u32],
-        j0: usize,
-        rows: usize,
-    ) {
+    pub fn build(&mut self, markers: &[ActiveMarker], placement: &Placement, bin: &[u32], j0: usize, rows: usize) {
         self.start.clear();
         self.start.resize(rows + 1, 0);
         let span = |k: u32| {
@@ -109,20 +97,12 @@ pub fn row_forces(
         // the padding adds nothing), moved back inside the row at its end
         let w = force.len();
         let len = cols.len().div_ceil(LANES) * LANES;
-        let (start, len) = if len <= w {
-            (cols.start.min(w - len), len)
-        } else {
-            (0, w)
-        };
+        let (start, len) = if len <= w { (cols.start.min(w - len), len) } else { (0, w) };
         let (dzm, inv_f) = (m.dz(), 1.0 / m.flattening);
         let chunks = len / LANES;
         for c in 0..chunks {
             let base = start + c * LANES;
-            let (f, z, zp) = (
-                &mut force[base..base + LANES],
-                &z[base..base + LANES],
-                &zp[base..base + LANES],
-            );
+            let (f, z, zp) = (&mut force[base..base + LANES], &z[base..base + LANES], &zp[base..base + LANES]);
             for l in 0..LANES {
                 let dx = placement.x(base + l) - m.p[0];
                 let dz = placement.plane + z[l] - m.p[2];
