@@ -21,6 +21,7 @@ mod splat;
 use rayon::prelude::*;
 
 use std::cell::RefCell;
+use std::sync::Arc;
 
 use super::{Backend, SimulationError, State};
 use crate::markers::{Marker, MarkerSet};
@@ -79,7 +80,10 @@ pub struct CpuSimulation {
     /// Steps per temporal block (1: no blocking).
     block_steps: usize,
     isa: Isa,
-    pool: Option<rayon::ThreadPool>,
+    /// The simulation's own threads. Every entry point runs inside
+    /// `pool.install`, so a run of many steps wakes the workers once, not
+    /// once per step (a wake-up costs tens of µs on a small VM).
+    pool: Arc<rayon::ThreadPool>,
 }
 
 impl CpuSimulation {
@@ -90,9 +94,14 @@ impl CpuSimulation {
 
     /// A simulation at rest on `threads` threads (`None`: all cores).
     pub fn with_threads(coef: Coefficients, threads: Option<usize>) -> CpuSimulation {
-        let pool = threads
-            .map(|t| rayon::ThreadPoolBuilder::new().num_threads(t.max(1)).build().expect("cannot start threads"));
-        let threads = pool.as_ref().map_or_else(rayon::current_num_threads, |p| p.current_num_threads());
+        let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
+        let pool = Arc::new(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .thread_name(|k| format!("phyxel-cpu-{k}"))
+                .build()
+                .expect("cannot start the simulation threads"),
+        );
         let h = coef.height();
         // enough bands to balance the threads, few enough to amortise each band's setup
         let rows_per_band = (h / (threads * 8)).clamp(2, 64);
@@ -134,7 +143,7 @@ impl CpuSimulation {
     }
 
     pub fn threads(&self) -> usize {
-        self.pool.as_ref().map_or_else(rayon::current_num_threads, |p| p.current_num_threads())
+        self.pool.current_num_threads()
     }
 
     /// Heights at step n.
@@ -184,10 +193,7 @@ impl CpuSimulation {
                 .filter_map(|(b, (oz, ol))| run_band(isa, &ctx, b * rpb, oz, ol, &bins[b]).map(|k| b * rpb * w + k))
                 .min()
         };
-        let bad = match &self.pool {
-            Some(p) => p.install(work),
-            None => work(),
-        };
+        let bad = work();
         let step = self.state.step + 1;
         if let Some(k) = bad {
             return Err(SimulationError { step, i: k % w, j: k / w, value: self.z_next[k] });
@@ -199,6 +205,22 @@ impl CpuSimulation {
             std::mem::swap(&mut self.state.l, &mut self.l_next);
         }
         self.state.step = step;
+        Ok(())
+    }
+
+    fn step_many_inner(&mut self, frames: &[&[Marker]]) -> Result<(), SimulationError> {
+        let periodic = self.coef.edge == Edge::Periodic;
+        for block in frames.chunks(self.block_steps) {
+            match self.block_rows(block.len()) {
+                Some(rows) if block.len() > 1 && !periodic => self.step_block(block, rows)?,
+                _ => {
+                    for f in block {
+                        self.set_markers(f);
+                        self.step_inner()?;
+                    }
+                }
+            }
+        }
         Ok(())
     }
 
@@ -263,10 +285,7 @@ impl CpuSimulation {
                 })
                 .reduce(|| false, |a, b| a | b)
         };
-        let bad = match &self.pool {
-            Some(p) => p.install(work),
-            None => work(),
-        };
+        let bad = work();
         if bad {
             // redo the block one step at a time: it stops at the exact step
             // and phyxel, keeping the last finite state
@@ -455,23 +474,13 @@ impl Backend for CpuSimulation {
     }
 
     fn step(&mut self) -> Result<(), SimulationError> {
-        self.step_inner()
+        let pool = self.pool.clone();
+        pool.install(|| self.step_inner())
     }
 
     fn step_many(&mut self, frames: &[&[Marker]]) -> Result<(), SimulationError> {
-        let periodic = self.coef.edge == Edge::Periodic;
-        for block in frames.chunks(self.block_steps) {
-            match self.block_rows(block.len()) {
-                Some(rows) if block.len() > 1 && !periodic => self.step_block(block, rows)?,
-                _ => {
-                    for f in block {
-                        self.set_markers(f);
-                        self.step_inner()?;
-                    }
-                }
-            }
-        }
-        Ok(())
+        let pool = self.pool.clone();
+        pool.install(|| self.step_many_inner(frames))
     }
 
     fn steps_done(&self) -> u64 {

@@ -302,11 +302,16 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
     if M == 0 {
         acc.resize(w, (0.0, 0.0));
     }
-    // grouped path: potentials y and their horizontal pair sums of rows j−1, j, j+1, by j mod 3
+    // grouped path: potentials y and their horizontal pair sums of rows j−1, j, j+1, by j mod 3;
+    // with any edge but a free one it covers the border too
+    let full = grouped && ctx.p.edge != Edge::Free && w >= LANES;
+    let exists = |jj: isize| full || (0..ctx.h as isize).contains(&jj);
     if grouped {
         ring.reset(w);
-        for jj in j0.saturating_sub(1)..(j0 + 1).min(ctx.h) {
-            ring.fill(ctx, jj);
+        for jj in (j0 as isize - 1)..=(j0 as isize) {
+            if exists(jj) {
+                ring.fill(ctx, jj);
+            }
         }
     }
     for jr in 0..rows {
@@ -327,15 +332,17 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
             ctx.markers,
             lists.row(jr),
         );
-        if grouped && j + 1 < ctx.h {
-            ring.fill(ctx, j + 1);
+        if grouped && exists(j as isize + 1) {
+            ring.fill(ctx, j as isize + 1);
         }
         let interior_row = j >= r && j + r < ctx.h;
         let mut bad = false;
-        if interior_row && w > 2 * r {
+        if full {
+            bad |= grouped_row::<M, P, G>(ctx, j, 0..w, force, G::new(ctx, off), L::new(ctx, off), ring, oz, ol);
+        } else if interior_row && w >= 2 * r + LANES {
             let g = G::new(ctx, off);
             if grouped {
-                bad |= grouped_row::<M, P, G>(ctx, j, force, g, L::new(ctx, off), ring, oz, ol);
+                bad |= grouped_row::<M, P, G>(ctx, j, 1..w - 1, force, g, L::new(ctx, off), ring, oz, ol);
             } else if M != 0 {
                 bad |= fused_row::<M, P, SLOPE, G, L>(ctx, j, force, g, L::new(ctx, off), oz, ol);
             } else {
@@ -359,9 +366,13 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
 
 /// Link potentials `y` ([`law::potential`]) and their horizontal pair sums
 /// `y[i−1] + y[i+1]` for three consecutive rows, each computed once and
-/// read by the three rows around it.
+/// read by the three rows around it. Rows carry one virtual column on each
+/// side, and rows −1 and H exist, holding what the edge rule puts there: the
+/// rest potential beyond a fixed or absorbing edge, the wrapped row or column
+/// on a periodic one. So with those edges the grouped kernel runs over the
+/// whole grid, border included, without the per-phyxel border path.
 #[derive(Default)]
-struct Ring {
+pub(super) struct Ring {
     y: Vec<f32>,
     pairs: Vec<f32>,
     w: usize,
@@ -370,32 +381,44 @@ struct Ring {
 impl Ring {
     fn reset(&mut self, w: usize) {
         self.w = w;
-        self.y.resize(3 * w, 0.0);
-        self.pairs.resize(3 * w, 0.0);
+        self.y.resize(3 * (w + 2), 0.0);
+        self.pairs.resize(3 * (w + 2), 0.0);
     }
 
+    /// Compute row j (−1 ≤ j ≤ H; virtual rows only under a fixed, absorbing or periodic edge).
     #[inline(always)]
-    fn fill(&mut self, ctx: &Ctx, j: usize) {
+    fn fill(&mut self, ctx: &Ctx, j: isize) {
         let w = self.w;
-        let slot = (j % 3) * w;
-        let so = ctx.state(j);
-        let (z, zp) = (&ctx.z[so..so + w], &ctx.zp[so..so + w]);
-        let y = &mut self.y[slot..slot + w];
-        let (kn, zn) = (ctx.p.kn, ctx.p.zn);
-        for ((y, &z), &zp) in y.iter_mut().zip(z).zip(zp) {
-            *y = law::potential(kn, zn, z, z - zp);
+        let stride = w + 2;
+        let slot = (j.rem_euclid(3) as usize) * stride;
+        let p = ctx.p;
+        let rest = law::potential(p.kn, p.zn, p.l0, 0.0);
+        let y = &mut self.y[slot..slot + stride];
+        let h = ctx.h as isize;
+        let periodic = p.edge == Edge::Periodic;
+        if (0..h).contains(&j) || periodic {
+            let so = ctx.state(j.rem_euclid(h) as usize);
+            let (z, zp) = (&ctx.z[so..so + w], &ctx.zp[so..so + w]);
+            for ((y, &z), &zp) in y[1..w + 1].iter_mut().zip(z).zip(zp) {
+                *y = law::potential(p.kn, p.zn, z, z - zp);
+            }
+            (y[0], y[w + 1]) = if periodic { (y[w], y[1]) } else { (rest, rest) };
+        } else {
+            y.fill(rest);
         }
-        let pairs = &mut self.pairs[slot + 1..slot + w - 1];
-        for (x, p) in pairs.iter_mut().enumerate() {
-            *p = y[x] + y[x + 2];
+        let y = &self.y[slot..slot + stride];
+        let pairs = &mut self.pairs[slot + 1..slot + w + 1];
+        for (x, q) in pairs.iter_mut().enumerate() {
+            *q = y[x] + y[x + 2];
         }
     }
 
-    /// Potentials and pair sums of row j, for the interior columns 1..w−1.
+    /// Potentials and pair sums of row j, for columns 0..W.
     #[inline(always)]
-    fn row(&self, j: usize) -> (&[f32], &[f32]) {
-        let slot = (j % 3) * self.w;
-        (&self.y[slot + 1..slot + self.w - 1], &self.pairs[slot + 1..slot + self.w - 1])
+    fn row(&self, j: isize) -> (&[f32], &[f32]) {
+        let stride = self.w + 2;
+        let slot = (j.rem_euclid(3) as usize) * stride + 1;
+        (&self.y[slot..slot + self.w], &self.pairs[slot..slot + self.w])
     }
 }
 
@@ -404,37 +427,38 @@ impl Ring {
 /// pairwise, in the grouped form of [`law::group4`].
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn grouped_row<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
+fn grouped_row<'a, 'r, const M: u8, const P: u8, G: GroundRow<'a>>(
     ctx: &Ctx<'a>,
     j: usize,
+    cols: std::ops::Range<usize>,
     force: &[f32],
     g: G,
     links: impl LinkRow<'a>,
-    ring: &Ring,
+    ring: &'r Ring,
     oz: &mut [f32],
     ol: &mut [f32],
 ) -> bool {
-    let w = ctx.w;
-    let n = w - 2;
-    let so = ctx.state(j) + 1;
+    let (c0, n) = (cols.start, cols.len());
+    let so = ctx.state(j) + c0;
     let (zc, pc) = (&ctx.z[so..so + n], &ctx.zp[so..so + n]);
     let lr = if P != 0 { &ctx.l[so..so + n] } else { &[][..] };
-    let (ys, hs) = ring.row(j - 1);
-    let (yc, hc) = ring.row(j);
-    let (yn, hn) = ring.row(j + 1);
-    let (ys, hs, yc, hc, yn, hn) = (&ys[..n], &hs[..n], &yc[..n], &hc[..n], &yn[..n], &hn[..n]);
-    let p = ctx.p;
-    let (l0, rec) = (p.l0, p.recovery);
+    let j = j as isize;
+    let cut = |(y, h): (&'r [f32], &'r [f32])| (&y[cols.clone()], &h[cols.clone()]);
+    let (ys, hs) = cut(ring.row(j - 1));
+    let (yc, hc) = cut(ring.row(j));
+    let (yn, hn) = cut(ring.row(j + 1));
+    let (l0, rec) = (ctx.p.l0, ctx.p.recovery);
     let (wa, wd) = (links.at(0, 0).0, links.at(if M & 0x0F != 0 { 4 } else { 0 }, 0).0);
-    let oz = &mut oz[1..1 + n];
-    let force = &force[1..1 + n];
-    let ol = if P != 0 { &mut ol[1..1 + n] } else { &mut [][..] };
+    let oz = &mut oz[c0..c0 + n];
+    let force = &force[c0..c0 + n];
+    let ol = if P != 0 { &mut ol[c0..c0 + n] } else { &mut [][..] };
+    let (ys, hs, yc, hc, yn, hn) = (&ys[..n], &hs[..n], &yc[..n], &hc[..n], &yn[..n], &hn[..n]);
     let mut bad = false;
     // whole vectors only: the last one moved back to end the row, so no
     // phyxel falls to a slow scalar remainder (recomputed ones give the same bits)
     for (x0, x1) in vector_spans(0, n) {
         for x in x0..x1 {
-            let i = x + 1;
+            let i = x + c0;
             let (zi, zpi) = (zc[x], pc[x]);
             let yi4 = 4.0 * yc[x];
             // axis: (E + W) + (N + S); diagonal: (NE + NW) + (SE + SW)
