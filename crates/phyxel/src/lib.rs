@@ -16,6 +16,10 @@
 //!   reference kernel behind one [`simulation::Backend`] trait;
 //! * [`output`] — deformation frames to PNG / PNG16 / EXR / NPY and colour maps.
 
+// `!(a < b)` is how this crate says "not less, or NaN": the NaN cases matter.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+pub mod bench;
 pub mod geometry;
 pub mod markers;
 pub mod model;
@@ -25,5 +29,4 @@ pub mod simulation;
 pub use markers::{Marker, MarkerSet};
 pub use model::{Coefficients, Model};
 pub use simulation::{Backend, CpuSimulation, Isa, ReferenceSimulation, SimulationError};
-pub mod bench;
 pub mod pipeline;

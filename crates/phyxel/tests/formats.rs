@@ -53,8 +53,7 @@ fn png16_and_exr_keep_the_values() {
     let p = w.write(&u, 0, 0.0).unwrap();
     let img = exr::prelude::read_first_flat_layer_from_file(&p).unwrap();
     assert_eq!(img.layer_data.size.width(), 9);
-    let y =
-        img.layer_data.channel_data.list.iter().find(|c| c.name == exr::prelude::Text::from("Y")).expect("channel Y");
+    let y = img.layer_data.channel_data.list.iter().find(|c| c.name.eq("Y")).expect("channel Y");
     for j in 0..6 {
         for i in 0..9 {
             assert_eq!(y.sample_data.value_by_flat_index((5 - j) * 9 + i).to_f32(), u[j * 9 + i]);

@@ -17,6 +17,7 @@ pub enum ColorMap {
     Diverging,
 }
 
+#[allow(clippy::approx_constant)] // colour samples, not π
 const VIRIDIS: [[f32; 3]; 9] = [
     [0.267, 0.005, 0.329],
     [0.283, 0.141, 0.458],

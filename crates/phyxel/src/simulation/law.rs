@@ -8,6 +8,7 @@
 /// threshold `s` when `SLOPE` (`Δh − sign(Δh)·s` beyond it, 0 within), and
 /// the viscous term. `d = z_j − z_i` so that the sums are the forces on i.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 pub fn link<const SLOPE: bool>(
     zi: f32,
     dzi: f32,
@@ -94,6 +95,14 @@ pub fn integrate<const MASKED: bool>(z: f32, zp: f32, l: f32, g: GroundAt, neigh
     let f = ground + neighbour + marker;
     let f = if MASKED { f * g.mobile } else { f };
     (z + dz) + f
+}
+
+/// Whether a new height is NaN or infinite, as one subtraction and one
+/// comparison that vectorise (`x − x` is 0 exactly for every finite x).
+#[inline(always)]
+#[allow(clippy::eq_op)]
+pub fn non_finite(x: f32) -> bool {
+    x - x != 0.0
 }
 
 /// The force of one marker on a phyxel tip at horizontal offset (dx, dy)

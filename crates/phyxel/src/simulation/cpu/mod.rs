@@ -362,6 +362,7 @@ impl BlockWindow<'_> {
                 win.ln.resize(n, 0.0);
                 win.l.copy_from_slice(&self.state.l[lo * w..hi * w]);
             }
+            #[allow(clippy::needless_range_loop)] // s names the step: its markers and its lists
             for s in 0..self.t {
                 // rows still valid after s + 1 steps (the grid's own edges do not shrink)
                 let lo_s = if lo == 0 { 0 } else { lo + (s + 1) * r };

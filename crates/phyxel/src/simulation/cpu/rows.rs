@@ -484,7 +484,7 @@ fn grouped_row<'a, 'r, const M: u8, const P: u8, G: GroundRow<'a>>(
             if P != 0 {
                 ol[x] = l;
             }
-            bad |= z1 - z1 != 0.0;
+            bad |= law::non_finite(z1);
         }
     }
     bad
@@ -566,7 +566,7 @@ fn fused_row<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
             if P != 0 {
                 ol[x] = l;
             }
-            bad |= z1 - z1 != 0.0;
+            bad |= law::non_finite(z1);
         }
     }
     bad
@@ -636,7 +636,7 @@ fn general_row<'a, const P: u8, const SLOPE: bool, G: GroundRow<'a>>(
             if P != 0 {
                 ol[i] = l;
             }
-            bad |= zn1 - zn1 != 0.0;
+            bad |= law::non_finite(zn1);
         }
     }
     bad

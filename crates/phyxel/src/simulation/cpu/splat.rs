@@ -17,8 +17,8 @@ pub fn bin_by_band(markers: &[ActiveMarker], placement: &Placement, rows: usize,
         if r.is_empty() {
             continue;
         }
-        for b in r.start / rows..=(r.end - 1) / rows {
-            bands[b].push(k as u32);
+        for band in &mut bands[r.start / rows..=(r.end - 1) / rows] {
+            band.push(k as u32);
         }
     }
 }
