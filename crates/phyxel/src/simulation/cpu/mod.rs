@@ -439,31 +439,24 @@ thread_local! {
 
 // No fused multiply-add is written anywhere, and Rust never contracts
 // `a * b + c` on its own, so the three builds give the same bits.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq,avx2,fma")]
-unsafe fn band_avx512(
-    ctx: &rows::Ctx,
-    j0: usize,
-    oz: &mut [f32],
-    ol: &mut [f32],
-    bin: &[u32],
-    sc: &mut rows::Scratch,
-) -> Option<usize> {
-    rows::band(ctx, j0, oz, ol, bin, sc)
+macro_rules! band_with_features {
+    ($name:ident, $features:literal) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        unsafe fn $name(
+            ctx: &rows::Ctx,
+            j0: usize,
+            oz: &mut [f32],
+            ol: &mut [f32],
+            bin: &[u32],
+            sc: &mut rows::Scratch,
+        ) -> Option<usize> {
+            rows::band(ctx, j0, oz, ol, bin, sc)
+        }
+    };
 }
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn band_avx2(
-    ctx: &rows::Ctx,
-    j0: usize,
-    oz: &mut [f32],
-    ol: &mut [f32],
-    bin: &[u32],
-    sc: &mut rows::Scratch,
-) -> Option<usize> {
-    rows::band(ctx, j0, oz, ol, bin, sc)
-}
+band_with_features!(band_avx512, "avx512f,avx512vl,avx512bw,avx512dq,avx2,fma");
+band_with_features!(band_avx2, "avx2,fma");
 
 impl Backend for CpuSimulation {
     fn coefficients(&self) -> &Coefficients {

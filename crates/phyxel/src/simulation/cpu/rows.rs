@@ -447,7 +447,6 @@ fn grouped_row<'a, 'r, const M: u8, const P: u8, G: GroundRow<'a>>(
     let (ys, hs) = cut(ring.row(j - 1));
     let (yc, hc) = cut(ring.row(j));
     let (yn, hn) = cut(ring.row(j + 1));
-    let (l0, rec) = (ctx.p.l0, ctx.p.recovery);
     let (wa, wd) = (links.at(0, 0).0, links.at(if M & 0x0F != 0 { 4 } else { 0 }, 0).0);
     let oz = &mut oz[c0..c0 + n];
     let force = &force[c0..c0 + n];
@@ -469,16 +468,11 @@ fn grouped_row<'a, 'r, const M: u8, const P: u8, G: GroundRow<'a>>(
                 0xF0 => diagonal,
                 _ => axis + diagonal,
             };
-            let ga = g.at(i);
-            let l = match P {
-                0 => l0,
-                1 => law::plastic::<false>(zi, lr[x], l0, ga.threshold, rec),
-                _ => law::plastic::<true>(zi, lr[x], l0, ga.threshold, rec),
-            };
-            let z1 = if G::MASKED {
-                law::integrate::<true>(zi, zpi, l, ga, nb, force[x])
+            let lx = if P != 0 { lr[x] } else { 0.0 };
+            let (z1, l) = if G::MASKED {
+                finish::<P, true>(ctx.p, g.at(i), zi, zpi, lx, nb, force[x])
             } else {
-                law::integrate::<false>(zi, zpi, l, ga, nb, force[x])
+                finish::<P, false>(ctx.p, g.at(i), zi, zpi, lx, nb, force[x])
             };
             oz[x] = z1;
             if P != 0 {
@@ -522,7 +516,7 @@ fn fused_row<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
     let np = [pe, pw, pn, ps, pne, psw, pnw, pse];
     let lr = if P != 0 { at(ctx.l, 1, 0) } else { &[][..] };
     let p = ctx.p;
-    let (slope, l0, rec) = (p.slope, p.l0, p.recovery);
+    let slope = p.slope;
     let oz = &mut oz[1..1 + n];
     let force = &force[1..1 + n];
     let ol = if P != 0 { &mut ol[1..1 + n] } else { &mut [][..] };
@@ -551,16 +545,11 @@ fn fused_row<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
                 dir!(0 1 2 3 4 5 6 7);
                 law::neighbours(p.kn, p.zn, acc)
             };
-            let ga = g.at(i);
-            let l = match P {
-                0 => l0,
-                1 => law::plastic::<false>(zi, lr[x], l0, ga.threshold, rec),
-                _ => law::plastic::<true>(zi, lr[x], l0, ga.threshold, rec),
-            };
-            let z1 = if G::MASKED {
-                law::integrate::<true>(zi, zpi, l, ga, nb, force[x])
+            let lx = if P != 0 { lr[x] } else { 0.0 };
+            let (z1, l) = if G::MASKED {
+                finish::<P, true>(ctx.p, g.at(i), zi, zpi, lx, nb, force[x])
             } else {
-                law::integrate::<false>(zi, zpi, l, ga, nb, force[x])
+                finish::<P, false>(ctx.p, g.at(i), zi, zpi, lx, nb, force[x])
             };
             oz[x] = z1;
             if P != 0 {
@@ -620,17 +609,12 @@ fn general_row<'a, const P: u8, const SLOPE: bool, G: GroundRow<'a>>(
     // phyxel falls to a slow scalar remainder (recomputed ones give the same bits)
     for (i0, i1) in vector_spans(r, w - r) {
         for i in i0..i1 {
-            let ga = g.at(i);
-            let l = match P {
-                0 => p.l0,
-                1 => law::plastic::<false>(zc[i], lr[i], p.l0, ga.threshold, p.recovery),
-                _ => law::plastic::<true>(zc[i], lr[i], p.l0, ga.threshold, p.recovery),
-            };
             let nb = law::neighbours(p.kn, p.zn, acc[i - r]);
-            let zn1 = if G::MASKED {
-                law::integrate::<true>(zc[i], pc[i], l, ga, nb, force[i])
+            let li = if P != 0 { lr[i] } else { 0.0 };
+            let (zn1, l) = if G::MASKED {
+                finish::<P, true>(p, g.at(i), zc[i], pc[i], li, nb, force[i])
             } else {
-                law::integrate::<false>(zc[i], pc[i], l, ga, nb, force[i])
+                finish::<P, false>(p, g.at(i), zc[i], pc[i], li, nb, force[i])
             };
             oz[i] = zn1;
             if P != 0 {
@@ -640,6 +624,28 @@ fn general_row<'a, const P: u8, const SLOPE: bool, G: GroundRow<'a>>(
         }
     }
     bad
+}
+
+/// The ground, the plastic memory and the step of one phyxel whose
+/// neighbour force `nb` is known — the tail every interior loop shares.
+/// `l` is its rest length (read only when plastic); returns `(z[n+1], L)`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn finish<const P: u8, const MASKED: bool>(
+    p: &Params,
+    ga: GroundAt,
+    z: f32,
+    zp: f32,
+    l: f32,
+    nb: f32,
+    force: f32,
+) -> (f32, f32) {
+    let l = match P {
+        0 => p.l0,
+        1 => law::plastic::<false>(z, l, p.l0, ga.threshold, p.recovery),
+        _ => law::plastic::<true>(z, l, p.l0, ga.threshold, p.recovery),
+    };
+    (law::integrate::<MASKED>(z, zp, l, ga, nb, force), l)
 }
 
 /// Rank of direction k among the directions present in mask m.
