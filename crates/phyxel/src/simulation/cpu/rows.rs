@@ -468,17 +468,7 @@ fn grouped_row<'a, 'r, const M: u8, const P: u8, G: GroundRow<'a>>(
                 0xF0 => diagonal,
                 _ => axis + diagonal,
             };
-            let lx = if P != 0 { lr[x] } else { 0.0 };
-            let (z1, l) = if G::MASKED {
-                finish::<P, true>(ctx.p, g.at(i), zi, zpi, lx, nb, force[x])
-            } else {
-                finish::<P, false>(ctx.p, g.at(i), zi, zpi, lx, nb, force[x])
-            };
-            oz[x] = z1;
-            if P != 0 {
-                ol[x] = l;
-            }
-            bad |= law::non_finite(z1);
+            bad |= finish::<P, G>(ctx.p, &g, i, x, (zi, zpi, nb, force[x]), lr, oz, ol);
         }
     }
     bad
@@ -545,17 +535,7 @@ fn fused_row<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
                 dir!(0 1 2 3 4 5 6 7);
                 law::neighbours(p.kn, p.zn, acc)
             };
-            let lx = if P != 0 { lr[x] } else { 0.0 };
-            let (z1, l) = if G::MASKED {
-                finish::<P, true>(ctx.p, g.at(i), zi, zpi, lx, nb, force[x])
-            } else {
-                finish::<P, false>(ctx.p, g.at(i), zi, zpi, lx, nb, force[x])
-            };
-            oz[x] = z1;
-            if P != 0 {
-                ol[x] = l;
-            }
-            bad |= law::non_finite(z1);
+            bad |= finish::<P, G>(ctx.p, &g, i, x, (zi, zpi, nb, force[x]), lr, oz, ol);
         }
     }
     bad
@@ -610,17 +590,7 @@ fn general_row<'a, const P: u8, const SLOPE: bool, G: GroundRow<'a>>(
     for (i0, i1) in vector_spans(r, w - r) {
         for i in i0..i1 {
             let nb = law::neighbours(p.kn, p.zn, acc[i - r]);
-            let li = if P != 0 { lr[i] } else { 0.0 };
-            let (zn1, l) = if G::MASKED {
-                finish::<P, true>(p, g.at(i), zc[i], pc[i], li, nb, force[i])
-            } else {
-                finish::<P, false>(p, g.at(i), zc[i], pc[i], li, nb, force[i])
-            };
-            oz[i] = zn1;
-            if P != 0 {
-                ol[i] = l;
-            }
-            bad |= law::non_finite(zn1);
+            bad |= finish::<P, G>(p, &g, i, i, (zc[i], pc[i], nb, force[i]), lr, oz, ol);
         }
     }
     bad
@@ -628,24 +598,36 @@ fn general_row<'a, const P: u8, const SLOPE: bool, G: GroundRow<'a>>(
 
 /// The ground, the plastic memory and the step of one phyxel whose
 /// neighbour force `nb` is known — the tail every interior loop shares.
-/// `l` is its rest length (read only when plastic); returns `(z[n+1], L)`.
+/// Reads its rest length from `lr[x]` and writes `oz[x]` (and `ol[x]`) when
+/// plastic; returns whether the new height is non-finite.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn finish<const P: u8, const MASKED: bool>(
+fn finish<'a, const P: u8, G: GroundRow<'a>>(
     p: &Params,
-    ga: GroundAt,
-    z: f32,
-    zp: f32,
-    l: f32,
-    nb: f32,
-    force: f32,
-) -> (f32, f32) {
+    g: &G,
+    i: usize,
+    x: usize,
+    (z, zp, nb, force): (f32, f32, f32, f32),
+    lr: &[f32],
+    oz: &mut [f32],
+    ol: &mut [f32],
+) -> bool {
+    let ga = g.at(i);
     let l = match P {
         0 => p.l0,
-        1 => law::plastic::<false>(z, l, p.l0, ga.threshold, p.recovery),
-        _ => law::plastic::<true>(z, l, p.l0, ga.threshold, p.recovery),
+        1 => law::plastic::<false>(z, lr[x], p.l0, ga.threshold, p.recovery),
+        _ => law::plastic::<true>(z, lr[x], p.l0, ga.threshold, p.recovery),
     };
-    (law::integrate::<MASKED>(z, zp, l, ga, nb, force), l)
+    let z1 = if G::MASKED {
+        law::integrate::<true>(z, zp, l, ga, nb, force)
+    } else {
+        law::integrate::<false>(z, zp, l, ga, nb, force)
+    };
+    oz[x] = z1;
+    if P != 0 {
+        ol[x] = l;
+    }
+    law::non_finite(z1)
 }
 
 /// Rank of direction k among the directions present in mask m.
