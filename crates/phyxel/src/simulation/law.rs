@@ -19,6 +19,15 @@ pub fn link<const SLOPE: bool>(
     slope: f32,
     acc: &mut (f32, f32),
 ) {
+    let (k, z) = link_terms::<SLOPE>(zi, dzi, zj, dzj, wk, wz, slope);
+    acc.0 += k;
+    acc.1 += z;
+}
+
+/// The two terms [`link`] adds: `wk·e` (elastic, after the slope threshold)
+/// and `wz·(Δz_j − Δz_i)` (viscous).
+#[inline(always)]
+pub fn link_terms<const SLOPE: bool>(zi: f32, dzi: f32, zj: f32, dzj: f32, wk: f32, wz: f32, slope: f32) -> (f32, f32) {
     let d = zj - zi;
     let e = if SLOPE {
         // d − clamp(d, −s, s): d − s beyond s, d + s below −s, exactly 0 within
@@ -28,8 +37,7 @@ pub fn link<const SLOPE: bool>(
     } else {
         d
     };
-    acc.0 += wk * e;
-    acc.1 += wz * (dzj - dzi);
+    (wk * e, wz * (dzj - dzi))
 }
 
 /// The link "potential" of a phyxel for uniform links: `y = Kn·z + Zn·Δz`.
