@@ -91,7 +91,7 @@ impl MarkerSet {
     pub fn update(&mut self, input: &[Marker], coef: &Coefficients) {
         let mut next = std::mem::take(&mut self.spare);
         next.clear();
-        next.extend(input.iter().map(|m| coef.markers.resolve(m, coef)));
+        next.extend(input.iter().map(|m| coef.markers.resolve(m)));
         // sources usually send markers in id order already: then this is one pass
         if !next.windows(2).all(|p| p[0].id < p[1].id) {
             next.sort_by_key(|m| m.id);
@@ -111,7 +111,6 @@ impl MarkerSet {
     }
 
     /// Remove every marker (the next update starts them at rest).
-    #[allow(clippy::len_zero)]
     pub fn clear(&mut self) {
         self.markers.clear();
     }

@@ -48,7 +48,7 @@ pub struct MarkerCoefficients {
 
 impl MarkerCoefficients {
     /// A source's marker with the model's defaults filled in, per step.
-    pub fn resolve(&self, m: &Marker, _c: &Coefficients) -> ActiveMarker {
+    pub fn resolve(&self, m: &Marker) -> ActiveMarker {
         let p = [m.x, m.y, m.z.unwrap_or(self.height_2d)];
         ActiveMarker {
             id: m.id,
@@ -281,7 +281,7 @@ impl Coefficients {
         let (w, h) = (self.width() as i64, self.height() as i64);
         let (oi, oj) = (i + link.di as i64, j + link.dj as i64);
         let mut wk = link.w;
-        let mut wz = link.w;
+        let wz = link.w;
         if let Some((p, seed)) = self.links.stochastic {
             // the undirected link, named by its backward end and forward direction
             let (mut fi, mut fj, di, dj) =
@@ -303,7 +303,6 @@ impl Coefficients {
             let there = at(oi, oj).unwrap_or(here);
             wk *= 0.5 * (here + there);
         }
-        let _ = &mut wz;
         (wk, wz)
     }
 

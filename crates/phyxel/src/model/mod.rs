@@ -353,15 +353,12 @@ impl Model {
         let sx = width as f32 / self.grid.size[0] as f32;
         let sy = height as f32 / self.grid.size[1] as f32;
         let e = self.grid.extent();
-        let pitch = self.grid.pitch();
         m.grid.size = [width, height];
         m.grid.extent = Some([e[0] * sx, e[1] * sy]);
         let o = self.grid.origin;
         for p in &mut m.paths {
             p.rescale(o, [sx, sy]);
         }
-        // keep marker radii in phyxels
-        let _ = pitch;
         m
     }
 }
