@@ -249,25 +249,11 @@ fn by_ground<const M: u8, const P: u8, const S: bool>(
     let mapped = ctx.p.ground_fields.is_some();
     let per_link = ctx.fields.link_k.is_some();
     match (mapped, per_link) {
-        (false, false) => band_impl::<M, P, S, UniformGround, UniformLinks>(ctx, j0, oz, ol, bin, sc),
-        (false, true) => band_impl::<M, P, S, UniformGround, PerLinks>(ctx, j0, oz, ol, bin, sc),
-        (true, false) => band_impl::<M, P, S, MappedGround, UniformLinks>(ctx, j0, oz, ol, bin, sc),
-        (true, true) => band_impl::<M, P, S, MappedGround, PerLinks>(ctx, j0, oz, ol, bin, sc),
+        (false, false) => band_rows::<M, P, S, UniformGround, UniformLinks>(ctx, j0, oz, ol, bin, sc),
+        (false, true) => band_rows::<M, P, S, UniformGround, PerLinks>(ctx, j0, oz, ol, bin, sc),
+        (true, false) => band_rows::<M, P, S, MappedGround, UniformLinks>(ctx, j0, oz, ol, bin, sc),
+        (true, true) => band_rows::<M, P, S, MappedGround, PerLinks>(ctx, j0, oz, ol, bin, sc),
     }
-}
-
-/// Compute rows `j0 ..` (as many as `out_z` holds). Returns the index (in
-/// the band) of the first non-finite result, if any.
-#[inline(always)]
-fn band_impl<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, L: LinkRow<'a>>(
-    ctx: &Ctx<'a>,
-    j0: usize,
-    out_z: &mut [f32],
-    out_l: &mut [f32],
-    bin: &[u32],
-    scratch: &mut Scratch,
-) -> Option<usize> {
-    band_rows::<M, P, SLOPE, G, L>(ctx, j0, out_z, out_l, bin, scratch)
 }
 
 /// A worker thread's buffers for one band, kept between calls so that a
@@ -280,6 +266,8 @@ pub(super) struct Scratch {
     ring: Ring,
 }
 
+/// Compute rows `j0 ..` (as many as `out_z` holds). Returns the index (in
+/// the band) of the first non-finite result, if any.
 #[inline(always)]
 fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, L: LinkRow<'a>>(
     ctx: &Ctx<'a>,
