@@ -1,5 +1,7 @@
 //! `phyxel`: the command line of the DPCM engine.
 
+mod sources;
+
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -9,10 +11,12 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use phyxel::bench::{self, BenchConfig};
+use phyxel::markers::MarkerSource;
 use phyxel::model::{presets, Coefficients, Model, Source};
 use phyxel::output::{ColorMap, FrameFormat, FrameWriter};
 use phyxel::pipeline::{marker_source, Run};
 use phyxel::{Backend, CpuSimulation};
+use phyxel_io::source::{Playback, Timing};
 
 #[derive(Parser)]
 #[command(
@@ -44,6 +48,12 @@ enum Command {
     },
     /// Benchmark the paper's configuration (Table 1) against a bare stencil.
     Bench(BenchArgs),
+    /// Replay a motion file (.gms, .csv) to the network: UDP frames, OSC bundles or TCP.
+    Send(sources::SendArgs),
+    /// Record the markers arriving on the network into a GMS file.
+    Record(sources::RecordArgs),
+    /// Simulate in real time, fed by network sources, printing stats each second.
+    Listen(sources::ListenArgs),
 }
 
 #[derive(Args)]
@@ -54,9 +64,12 @@ struct RunArgs {
     /// Number of steps to simulate.
     #[arg(long, default_value_t = 4000)]
     steps: u64,
-    /// A CSV motion file `t,id,x,y[,z]` replacing the preset's scripted markers.
-    #[arg(long, value_name = "FILE.csv")]
+    /// A motion file (.gms, or .csv `t,id,x,y[,z]`) replacing the preset's scripted markers.
+    #[arg(long, value_name = "FILE")]
     markers: Option<PathBuf>,
+    /// With --markers: interpolate positions between the file's frames instead of holding each.
+    #[arg(long)]
+    interpolate: bool,
     /// Output folder (default: out/<preset>).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -87,7 +100,7 @@ struct RunArgs {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
-enum Format {
+pub(crate) enum Format {
     Png,
     Png16,
     Exr,
@@ -125,7 +138,18 @@ struct BenchArgs {
     json: Option<PathBuf>,
 }
 
-fn parse_grid(s: &str) -> Result<[usize; 2], String> {
+impl From<Format> for FrameFormat {
+    fn from(f: Format) -> FrameFormat {
+        match f {
+            Format::Png => FrameFormat::Png,
+            Format::Png16 => FrameFormat::Png16,
+            Format::Exr => FrameFormat::Exr,
+            Format::Npy => FrameFormat::Npy,
+        }
+    }
+}
+
+pub(crate) fn parse_grid(s: &str) -> Result<[usize; 2], String> {
     let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("expected WxH, like 1100x1100, got `{s}`"))?;
     let p = |v: &str| v.trim().parse::<usize>().map_err(|_| format!("`{v}` is not a whole number of phyxels"));
     let g = [p(w)?, p(h)?];
@@ -147,6 +171,9 @@ fn main() -> ExitCode {
         Some(Command::Presets) => list_presets(),
         Some(Command::Check { preset, force }) => check(&preset, force),
         Some(Command::Bench(a)) => bench_cmd(a),
+        Some(Command::Send(a)) => sources::send_cmd(a),
+        Some(Command::Record(a)) => sources::record_cmd(a),
+        Some(Command::Listen(a)) => sources::listen_cmd(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -163,6 +190,7 @@ fn default_run() -> RunArgs {
         preset: presets::DEFAULT.into(),
         steps: 6000,
         markers: None,
+        interpolate: false,
         out: None,
         every: Some(60),
         format: Format::Png,
@@ -195,12 +223,7 @@ fn run(a: RunArgs) -> Result<()> {
     }
     let every = a.every.unwrap_or((a.steps / 100).max(1)).max(1);
     let out = a.out.clone().unwrap_or_else(|| Path::new("out").join(&model.name));
-    let format = match a.format {
-        Format::Png => FrameFormat::Png,
-        Format::Png16 => FrameFormat::Png16,
-        Format::Exr => FrameFormat::Exr,
-        Format::Npy => FrameFormat::Npy,
-    };
+    let format = a.format.into();
     let colormap = match a.colormap {
         Some(c) => ColorMap::from_name(c.to_possible_value().unwrap().get_name()),
         None => model.preview.colormap.as_deref().and_then(ColorMap::from_name),
@@ -210,7 +233,13 @@ fn run(a: RunArgs) -> Result<()> {
         .with_colormap(colormap)
         .with_range(a.range.or(model.preview.range))
         .keep_previews(a.gif);
-    let source_markers = marker_source(&model, a.markers.as_deref())?;
+    let source_markers: Box<dyn MarkerSource + Send> = match &a.markers {
+        Some(p) => {
+            let timing = if a.interpolate { Timing::Interpolate } else { Timing::Hold };
+            Box::new(Playback::new(phyxel_io::open_motion(p)?, timing, false))
+        }
+        None => marker_source(&model, None)?,
+    };
     let sim = CpuSimulation::with_threads(coef, a.threads);
     println!(
         "phyxel: {} ({}×{} phyxels, {} steps, {}), frames every {} steps into {}",

@@ -28,5 +28,5 @@ pub mod simulation;
 
 pub use markers::{Marker, MarkerSet};
 pub use model::{Coefficients, Model};
-pub use simulation::{Backend, CpuSimulation, Isa, ReferenceSimulation, SimulationError};
+pub use simulation::{Backend, CpuSimulation, GridMismatch, Isa, ReferenceSimulation, SimulationError};
 pub mod pipeline;

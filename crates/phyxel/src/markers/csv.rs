@@ -80,6 +80,11 @@ impl CsvMotion {
         Ok(CsvMotion { frames, cursor: 0 })
     }
 
+    /// The frames, `(t, markers)`, sorted by time.
+    pub fn frames(&self) -> &[(f64, Vec<Marker>)] {
+        &self.frames
+    }
+
     pub fn frame_count(&self) -> usize {
         self.frames.len()
     }

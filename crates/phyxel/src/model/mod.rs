@@ -8,6 +8,7 @@
 mod coefficients;
 mod load;
 pub mod maps;
+pub mod params;
 pub mod presets;
 
 pub use coefficients::{Coefficients, Fields, GroundCoefficients, LinkCoefficients, MarkerCoefficients, Stability};

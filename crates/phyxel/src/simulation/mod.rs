@@ -26,9 +26,20 @@ pub struct SimulationError {
     pub value: f32,
 }
 
+/// Live coefficients must keep the grid the state was laid out for.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("the new coefficients are for a {}×{} grid but the simulation runs {}×{}: a live change cannot resize the grid", .new[0], .new[1], .old[0], .old[1])]
+pub struct GridMismatch {
+    pub old: [usize; 2],
+    pub new: [usize; 2],
+}
+
 /// What every backend offers: take markers, step, read the state, reset.
 pub trait Backend {
     fn coefficients(&self) -> &Coefficients;
+    /// Replace the coefficients between two steps (a live parameter change),
+    /// keeping the state. The grid must stay the same.
+    fn set_coefficients(&mut self, coef: Coefficients) -> Result<(), GridMismatch>;
     /// The markers of the next step (positions at n; n−1 is remembered by id).
     fn set_markers(&mut self, markers: &[Marker]);
     /// Advance one step. On a non-finite height the state is left at the last finite step.
@@ -74,6 +85,15 @@ pub(crate) struct State {
 }
 
 impl State {
+    pub fn check_grid(coef: &Coefficients, new: &Coefficients) -> Result<(), GridMismatch> {
+        let (old, new) = ([coef.width(), coef.height()], [new.width(), new.height()]);
+        if old == new {
+            Ok(())
+        } else {
+            Err(GridMismatch { old, new })
+        }
+    }
+
     pub fn at_rest(coef: &Coefficients) -> State {
         let n = coef.width() * coef.height();
         let l0 = coef.ground.rest_length;

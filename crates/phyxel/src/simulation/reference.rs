@@ -3,7 +3,7 @@
 //! be read against SPEC §1, not to be fast; the tests hold the fast kernel to it.
 
 use super::law::{self, GroundAt};
-use super::{Backend, SimulationError, State};
+use super::{Backend, GridMismatch, SimulationError, State};
 use crate::geometry::{neighbour, Neighbour};
 use crate::markers::Marker;
 use crate::model::{Coefficients, GroundLaw};
@@ -29,6 +29,12 @@ impl ReferenceSimulation {
 impl Backend for ReferenceSimulation {
     fn coefficients(&self) -> &Coefficients {
         &self.coef
+    }
+
+    fn set_coefficients(&mut self, coef: Coefficients) -> Result<(), GridMismatch> {
+        State::check_grid(&self.coef, &coef)?;
+        self.coef = coef;
+        Ok(())
     }
 
     fn set_markers(&mut self, markers: &[Marker]) {

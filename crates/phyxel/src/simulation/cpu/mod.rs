@@ -23,7 +23,7 @@ use rayon::prelude::*;
 use std::cell::RefCell;
 use std::sync::Arc;
 
-use super::{Backend, SimulationError, State};
+use super::{Backend, GridMismatch, SimulationError, State};
 use crate::markers::{Marker, MarkerSet};
 use crate::model::{Coefficients, Edge};
 
@@ -461,6 +461,16 @@ band_with_features!(band_avx2, "avx2,fma");
 impl Backend for CpuSimulation {
     fn coefficients(&self) -> &Coefficients {
         &self.coef
+    }
+
+    fn set_coefficients(&mut self, coef: Coefficients) -> Result<(), GridMismatch> {
+        State::check_grid(&self.coef, &coef)?;
+        if coef.ground.law == crate::model::GroundLaw::Plastic && self.l_next.is_empty() {
+            self.l_next = vec![0.0; self.state.z.len()];
+        }
+        self.params = rows::Params::new(&coef);
+        self.coef = coef;
+        Ok(())
     }
 
     fn set_markers(&mut self, markers: &[Marker]) {

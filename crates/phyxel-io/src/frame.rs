@@ -1,0 +1,107 @@
+//! What every wire format decodes to: a frame of markers, and the classes of
+//! input that are refused (each class has its own counter).
+
+use phyxel::Marker;
+use serde::Serialize;
+
+/// One frame of markers as a sender gave it, in the sender's units.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct MarkerFrame {
+    /// The sender's frame number (wraps), if the format carries one.
+    pub number: Option<u32>,
+    pub markers: Vec<Marker>,
+}
+
+impl MarkerFrame {
+    pub fn new(number: Option<u32>, markers: Vec<Marker>) -> MarkerFrame {
+        MarkerFrame { number, markers }
+    }
+
+    /// Whether any marker carries a height (a 3D frame).
+    pub fn is_3d(&self) -> bool {
+        self.markers.iter().any(|m| m.z.is_some())
+    }
+}
+
+/// Why a datagram, a stream frame or an OSC message was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, thiserror::Error)]
+#[serde(rename_all = "snake_case")]
+pub enum Invalid {
+    /// Shorter than a frame header (12 bytes).
+    #[error("shorter than a frame header")]
+    Truncated,
+    /// The first word is neither 0xFFFFFFFF (2D) nor 0xFFFFFFFE (3D).
+    #[error("wrong flag word")]
+    BadFlag,
+    /// N disagrees with the datagram's length in either byte order.
+    #[error("N disagrees with the length")]
+    LengthMismatch,
+    /// A coordinate is NaN or infinite.
+    #[error("a non-finite coordinate")]
+    NonFinite,
+    /// Two markers of one frame share an id.
+    #[error("duplicate marker ids")]
+    DuplicateId,
+    /// Bytes skipped on a byte stream to find the next flag word.
+    #[error("bytes skipped to resynchronise")]
+    Resync,
+    /// Not an OSC packet.
+    #[error("not a valid OSC packet")]
+    MalformedOsc,
+    /// An OSC address outside `/phyxel/...` and `/tuio/2Dcur`.
+    #[error("unknown OSC address")]
+    UnknownAddress,
+    /// An OSC message whose arguments do not fit its address.
+    #[error("wrong OSC arguments")]
+    BadArguments,
+}
+
+impl Invalid {
+    pub const ALL: [Invalid; 9] = [
+        Invalid::Truncated,
+        Invalid::BadFlag,
+        Invalid::LengthMismatch,
+        Invalid::NonFinite,
+        Invalid::DuplicateId,
+        Invalid::Resync,
+        Invalid::MalformedOsc,
+        Invalid::UnknownAddress,
+        Invalid::BadArguments,
+    ];
+
+    /// The counter's name (as in the stats JSON).
+    pub fn name(self) -> &'static str {
+        match self {
+            Invalid::Truncated => "truncated",
+            Invalid::BadFlag => "bad_flag",
+            Invalid::LengthMismatch => "length_mismatch",
+            Invalid::NonFinite => "non_finite",
+            Invalid::DuplicateId => "duplicate_id",
+            Invalid::Resync => "resync",
+            Invalid::MalformedOsc => "malformed_osc",
+            Invalid::UnknownAddress => "unknown_address",
+            Invalid::BadArguments => "bad_arguments",
+        }
+    }
+
+    pub fn index(self) -> usize {
+        Invalid::ALL.iter().position(|&c| c == self).unwrap()
+    }
+}
+
+/// Refuse a frame with a non-finite coordinate or a repeated id (SPEC §3).
+pub fn check_markers(markers: &[Marker]) -> Result<(), Invalid> {
+    if markers.iter().any(|m| !(m.x.is_finite() && m.y.is_finite() && m.z.is_none_or(f32::is_finite))) {
+        return Err(Invalid::NonFinite);
+    }
+    // most frames are already in id order: then one pass suffices
+    if markers.windows(2).all(|w| w[0].id < w[1].id) {
+        return Ok(());
+    }
+    let mut ids: Vec<u32> = markers.iter().map(|m| m.id).collect();
+    ids.sort_unstable();
+    if ids.windows(2).any(|w| w[0] == w[1]) {
+        return Err(Invalid::DuplicateId);
+    }
+    Ok(())
+}

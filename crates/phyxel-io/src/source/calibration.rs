@@ -1,0 +1,94 @@
+//! Per-source calibration: where a sender's coordinates land on the grid.
+//! Applied in this order: swap the axes, flip (negate) them, scale, offset;
+//! 2D markers may be given a height; ids are remapped.
+
+use phyxel::Marker;
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Mapping {
+    /// Exchange x and y first.
+    pub swap_xy: bool,
+    pub flip_x: bool,
+    pub flip_y: bool,
+    /// Multipliers of x, y and z.
+    pub scale: [f32; 3],
+    /// Added after scaling (world units).
+    pub offset: [f32; 3],
+    /// World height given to 2D markers; unset, they take the model's
+    /// `markers.height_offset` above the rest surface.
+    pub height: Option<f32>,
+    /// Added to every id not in `remap`.
+    pub id_offset: u32,
+    /// Explicit id pairs `[[from, to], ...]`.
+    pub remap: Vec<[u32; 2]>,
+}
+
+impl Default for Mapping {
+    fn default() -> Self {
+        Mapping {
+            swap_xy: false,
+            flip_x: false,
+            flip_y: false,
+            scale: [1.0; 3],
+            offset: [0.0; 3],
+            height: None,
+            id_offset: 0,
+            remap: Vec::new(),
+        }
+    }
+}
+
+impl Mapping {
+    pub fn is_identity(&self) -> bool {
+        *self == Mapping::default()
+    }
+
+    pub fn validate(&self) -> Result<(), String> {
+        if !self.scale.iter().chain(&self.offset).all(|v| v.is_finite()) || self.height.is_some_and(|h| !h.is_finite())
+        {
+            return Err("mapping: scale, offset and height must be finite".into());
+        }
+        Ok(())
+    }
+
+    pub fn apply(&self, m: &Marker) -> Marker {
+        let (mut x, mut y) = if self.swap_xy { (m.y, m.x) } else { (m.x, m.y) };
+        if self.flip_x {
+            x = -x;
+        }
+        if self.flip_y {
+            y = -y;
+        }
+        let z = match m.z {
+            Some(z) => Some(z * self.scale[2] + self.offset[2]),
+            None => self.height,
+        };
+        let id = self.remap.iter().find(|p| p[0] == m.id).map_or(m.id.wrapping_add(self.id_offset), |p| p[1]);
+        Marker { id, x: x * self.scale[0] + self.offset[0], y: y * self.scale[1] + self.offset[1], z, ..*m }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn order_is_swap_flip_scale_offset() {
+        let m = Mapping {
+            swap_xy: true,
+            flip_y: true,
+            scale: [2.0, 3.0, 1.0],
+            offset: [10.0, 20.0, 0.0],
+            height: Some(0.5),
+            remap: vec![[7, 0]],
+            id_offset: 100,
+            ..Mapping::default()
+        };
+        let a = m.apply(&Marker::new_2d(7, 1.0, 2.0));
+        assert_eq!((a.id, a.x, a.y, a.z), (0, 14.0, 17.0, Some(0.5)));
+        assert_eq!(m.apply(&Marker::new_2d(1, 0.0, 0.0)).id, 101);
+        assert!(Mapping::default().is_identity());
+    }
+}

@@ -1,0 +1,373 @@
+//! Network sources: a receiving thread per source decodes, checks and
+//! calibrates frames and publishes the newest one through a lock-free
+//! hand-off (`arc_swap`); the simulation takes it at the start of a step and
+//! never waits. Bad input only moves counters.
+
+use std::io::{self, Read};
+use std::net::{SocketAddr, TcpListener, ToSocketAddrs, UdpSocket};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::Relaxed};
+use std::sync::mpsc::{SyncSender, TrySendError};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use arc_swap::ArcSwapOption;
+use phyxel::markers::MarkerSource;
+use phyxel::Marker;
+use serde::{Deserialize, Serialize};
+
+use super::calibration::Mapping;
+use super::counters::{Counters, SourceStats};
+use super::sequence::{Sequence, Verdict};
+use super::tuning::Tuning;
+use super::Timing;
+use crate::frame::{Invalid, MarkerFrame};
+use crate::wire::osc::{Area, OscEvent, OscReader};
+use crate::wire::stream::{StreamItem, StreamReader};
+use crate::wire::udp::{self, ByteOrder};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Transport {
+    /// The paper's frames, one per datagram.
+    Udp,
+    /// The same frames on a byte stream (one sender at a time).
+    Tcp,
+    /// OSC messages and bundles over UDP (SPEC §4), TUIO included.
+    Osc,
+}
+
+/// One source as a user configures it (`[[source]]` in a sources file).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SourceSpec {
+    /// A name for stats and logs (default: transport and address).
+    #[serde(default)]
+    pub name: Option<String>,
+    pub transport: Transport,
+    /// Where to listen: `HOST:PORT`, or `:PORT` for every interface.
+    pub address: String,
+    #[serde(default)]
+    pub order: ByteOrder,
+    #[serde(default)]
+    pub timing: Timing,
+    #[serde(default)]
+    pub mapping: Mapping,
+}
+
+impl SourceSpec {
+    pub fn new(transport: Transport, address: &str) -> SourceSpec {
+        SourceSpec {
+            name: None,
+            transport,
+            address: address.to_string(),
+            order: ByteOrder::Auto,
+            timing: Timing::Hold,
+            mapping: Mapping::default(),
+        }
+    }
+
+    pub fn display_name(&self) -> String {
+        self.name.clone().unwrap_or_else(|| format!("{:?} {}", self.transport, self.address).to_lowercase())
+    }
+}
+
+/// `:PORT` means every interface.
+pub fn bind_address(a: &str) -> io::Result<SocketAddr> {
+    let full = if a.starts_with(':') { format!("0.0.0.0{a}") } else { a.to_string() };
+    full.to_socket_addrs()?
+        .next()
+        .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, format!("no address in `{a}`")))
+}
+
+/// A frame as the receiving thread publishes it: calibrated, sorted by id.
+#[derive(Debug, Clone)]
+pub struct Published {
+    /// Count of frames published before this one.
+    pub seq: u64,
+    pub received_at: Instant,
+    /// The sender's frame number, if it sent one.
+    pub number: Option<u32>,
+    pub markers: Vec<Marker>,
+}
+
+/// A running network source.
+pub struct LiveSource {
+    pub name: String,
+    /// The local address it listens on (the port is known even when `:0` was asked).
+    pub local: SocketAddr,
+    counters: Arc<Counters>,
+    inbox: Arc<ArcSwapOption<Published>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+    timing: Timing,
+    newest: Option<Arc<Published>>,
+    before: Option<Arc<Published>>,
+}
+
+/// What a receiving thread needs besides its socket.
+struct Receiver {
+    name: String,
+    mapping: Mapping,
+    counters: Arc<Counters>,
+    inbox: Arc<ArcSwapOption<Published>>,
+    tuning: Option<Arc<Tuning>>,
+    tap: Option<SyncSender<Arc<Published>>>,
+    sequence: Sequence,
+    published: AtomicU64,
+}
+
+/// Options shared by every source of a run.
+#[derive(Clone, Default)]
+pub struct Shared {
+    /// Where TUIO's unit square lands (the grid's extent).
+    pub tuio_area: Option<Area>,
+    /// Where `/phyxel/param/...` changes go; without it they are refused.
+    pub tuning: Option<Arc<Tuning>>,
+    /// Every published frame is also offered here (a recorder); a full channel drops it, counted.
+    pub tap: Option<SyncSender<Arc<Published>>>,
+}
+
+const POLL: Duration = Duration::from_millis(50);
+
+impl LiveSource {
+    pub fn start(spec: &SourceSpec, shared: &Shared) -> io::Result<LiveSource> {
+        spec.mapping.validate().map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
+        let addr = bind_address(&spec.address)?;
+        let name = spec.display_name();
+        let counters = Arc::new(Counters::default());
+        let inbox = Arc::new(ArcSwapOption::empty());
+        let stop = Arc::new(AtomicBool::new(false));
+        let mut rx = Receiver {
+            name: name.clone(),
+            mapping: spec.mapping.clone(),
+            counters: counters.clone(),
+            inbox: inbox.clone(),
+            tuning: shared.tuning.clone(),
+            tap: shared.tap.clone(),
+            sequence: Sequence::default(),
+            published: AtomicU64::new(0),
+        };
+        let s = stop.clone();
+        let order = spec.order;
+        let err = |e: io::Error| io::Error::new(e.kind(), format!("cannot listen on {} ({addr}): {e}", spec.address));
+        let (local, thread) = match spec.transport {
+            Transport::Udp | Transport::Osc => {
+                let sock = UdpSocket::bind(addr).map_err(err)?;
+                sock.set_read_timeout(Some(POLL))?;
+                let local = sock.local_addr()?;
+                let osc = spec.transport == Transport::Osc;
+                let area = shared.tuio_area.unwrap_or(([0.0, 0.0], [1.0, 1.0]));
+                let t = std::thread::Builder::new()
+                    .name(format!("phyxel-source-{local}"))
+                    .spawn(move || rx.run_datagrams(sock, order, osc.then(|| OscReader::new(area)), &s))?;
+                (local, t)
+            }
+            Transport::Tcp => {
+                let l = TcpListener::bind(addr).map_err(err)?;
+                l.set_nonblocking(true)?;
+                let local = l.local_addr()?;
+                let t = std::thread::Builder::new()
+                    .name(format!("phyxel-source-{local}"))
+                    .spawn(move || rx.run_stream(l, order, &s))?;
+                (local, t)
+            }
+        };
+        Ok(LiveSource {
+            name,
+            local,
+            counters,
+            inbox,
+            stop,
+            thread: Some(thread),
+            timing: spec.timing,
+            newest: None,
+            before: None,
+        })
+    }
+
+    pub fn counters(&self) -> &Arc<Counters> {
+        &self.counters
+    }
+
+    pub fn stats(&self) -> SourceStats {
+        self.counters.snapshot(&self.name, &self.local.to_string())
+    }
+
+    /// The newest frame published, if any (without taking it).
+    pub fn peek(&self) -> Option<Arc<Published>> {
+        self.inbox.load_full()
+    }
+}
+
+impl Drop for LiveSource {
+    fn drop(&mut self) {
+        self.stop.store(true, Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl MarkerSource for LiveSource {
+    /// The newest complete frame, never waiting; `t` is not used: a live
+    /// source is in wall-clock time.
+    fn markers_at(&mut self, _t: f64, out: &mut Vec<Marker>) {
+        out.clear();
+        let current = self.inbox.load();
+        if let Some(p) = current.as_ref() {
+            if self.newest.as_ref().is_none_or(|n| n.seq != p.seq) {
+                self.counters.taken.fetch_add(1, Relaxed);
+                self.before = self.newest.replace(p.clone());
+            }
+        }
+        let Some(newest) = &self.newest else { return };
+        match (self.timing, &self.before) {
+            (Timing::Interpolate, Some(before)) => {
+                let span = newest.received_at.duration_since(before.received_at).as_secs_f32();
+                let alpha = if span > 0.0 { newest.received_at.elapsed().as_secs_f32() / span } else { 1.0 };
+                super::interpolate(&before.markers, &newest.markers, alpha.clamp(0.0, 1.0), out);
+            }
+            _ => out.extend_from_slice(&newest.markers),
+        }
+    }
+}
+
+impl Receiver {
+    fn run_datagrams(&mut self, sock: UdpSocket, order: ByteOrder, mut osc: Option<OscReader>, stop: &AtomicBool) {
+        let mut buf = vec![0u8; 65_536];
+        let mut events = Vec::new();
+        while !stop.load(Relaxed) {
+            let (n, peer) = match sock.recv_from(&mut buf) {
+                Ok(r) => r,
+                Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => continue,
+                Err(e) => {
+                    self.counters.warn(&self.name, format_args!("receive error: {e}"));
+                    std::thread::sleep(POLL);
+                    continue;
+                }
+            };
+            let bytes = &buf[..n];
+            match &mut osc {
+                None => match udp::decode(bytes, order) {
+                    Ok(f) => self.frame(f),
+                    Err(why) => self.refuse(why, 1, &peer.to_string()),
+                },
+                Some(reader) => {
+                    events.clear();
+                    reader.datagram(bytes, &mut events);
+                    for e in events.drain(..) {
+                        match e {
+                            Ok(OscEvent::Frame(f)) => self.frame(f),
+                            Ok(OscEvent::Param { name, value }) => self.param(&name, value),
+                            Err(why) => self.refuse(why, 1, &peer.to_string()),
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    fn run_stream(&mut self, l: TcpListener, order: ByteOrder, stop: &AtomicBool) {
+        let mut buf = vec![0u8; 65_536];
+        while !stop.load(Relaxed) {
+            let (mut conn, peer) = match l.accept() {
+                Ok(c) => c,
+                Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
+                    std::thread::sleep(POLL);
+                    continue;
+                }
+                Err(e) => {
+                    self.counters.warn(&self.name, format_args!("accept error: {e}"));
+                    std::thread::sleep(POLL);
+                    continue;
+                }
+            };
+            tracing::info!("{}: connection from {peer}", self.name);
+            let _ = conn.set_nonblocking(false);
+            let _ = conn.set_read_timeout(Some(POLL));
+            let mut reader = StreamReader::new(order);
+            // a new connection is a new sender: its frame numbers start afresh
+            self.sequence = Sequence::default();
+            while !stop.load(Relaxed) {
+                match conn.read(&mut buf) {
+                    Ok(0) => break,
+                    Ok(n) => {
+                        reader.push(&buf[..n]);
+                        while let Some(item) = reader.next_item() {
+                            match item {
+                                StreamItem::Frame(f) => self.frame(f),
+                                StreamItem::Invalid(why, n) => self.refuse(why, n as u64, &peer.to_string()),
+                            }
+                        }
+                    }
+                    Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => {}
+                    Err(e) => {
+                        self.counters.warn(&self.name, format_args!("connection from {peer} lost: {e}"));
+                        break;
+                    }
+                }
+            }
+        }
+    }
+
+    fn refuse(&self, why: Invalid, n: u64, peer: &str) {
+        self.counters.invalid(why, n);
+        self.counters.warn(&self.name, format_args!("refused input from {peer}: {why}"));
+    }
+
+    fn param(&self, name: &str, value: f64) {
+        let r = match &self.tuning {
+            Some(t) => t.apply(name, value).map_err(|e| e.to_string()),
+            None => Err("this run takes no live parameters".to_string()),
+        };
+        match r {
+            Ok(()) => {
+                self.counters.params_applied.fetch_add(1, Relaxed);
+                tracing::info!("{}: {name} = {value}", self.name);
+            }
+            Err(e) => {
+                self.counters.params_refused.fetch_add(1, Relaxed);
+                self.counters.warn(&self.name, format_args!("parameter refused: {e}"));
+            }
+        }
+    }
+
+    fn frame(&mut self, f: MarkerFrame) {
+        if let Some(n) = f.number {
+            match self.sequence.judge(n) {
+                Verdict::Late => {
+                    self.counters.out_of_order.fetch_add(1, Relaxed);
+                    return;
+                }
+                Verdict::Take { lost } => {
+                    self.counters.lost.fetch_add(lost as u64, Relaxed);
+                }
+                Verdict::Restart => {
+                    tracing::info!("{}: the sender restarted its frame numbers at {n}", self.name);
+                }
+            }
+        }
+        let mut markers: Vec<Marker> = if self.mapping.is_identity() {
+            f.markers
+        } else {
+            f.markers.iter().map(|m| self.mapping.apply(m)).collect()
+        };
+        markers.sort_by_key(|m| m.id);
+        if markers.windows(2).any(|w| w[0].id == w[1].id) {
+            // only a remapping can get here: two ids mapped onto one
+            self.counters.invalid(Invalid::DuplicateId, 1);
+            self.counters.warn(&self.name, format_args!("the id mapping sends two markers of one frame to one id"));
+            return;
+        }
+        self.counters.frame_arrived(markers.len());
+        let seq = self.published.fetch_add(1, Relaxed);
+        let p = Arc::new(Published { seq, received_at: Instant::now(), number: f.number, markers });
+        if let Some(tap) = &self.tap {
+            if let Err(TrySendError::Full(_)) = tap.try_send(p.clone()) {
+                self.counters.dropped_by_recorder.fetch_add(1, Relaxed);
+            }
+        }
+        self.inbox.store(Some(p));
+    }
+}

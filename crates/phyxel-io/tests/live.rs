@@ -1,0 +1,169 @@
+//! Network sources over loopback: frames are taken without waiting, bad
+//! input only moves counters and keeps the last good markers, sequence
+//! gaps and late frames are counted, live parameters are checked.
+
+use std::io::Write;
+use std::net::{TcpStream, UdpSocket};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use phyxel::markers::MarkerSource;
+use phyxel::model::presets;
+use phyxel::Marker;
+use phyxel_io::frame::Invalid;
+use phyxel_io::source::{LiveSource, Mapping, Merge, Shared, SourceSpec, Transport, Tuning};
+use phyxel_io::wire::{osc, udp};
+
+fn start(t: Transport, shared: &Shared) -> LiveSource {
+    LiveSource::start(&SourceSpec::new(t, "127.0.0.1:0"), shared).unwrap()
+}
+
+/// Wait (bounded) until the source has seen `n` datagrams' worth of outcomes.
+fn settle(src: &LiveSource, n: u64) {
+    let t = Instant::now();
+    while t.elapsed() < Duration::from_secs(5) {
+        let s = src.stats();
+        let resync = s.invalid_by_reason.get("resync").copied().unwrap_or(0);
+        if s.received + s.invalid - resync.min(s.invalid) + s.out_of_order + s.params_applied + s.params_refused >= n {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    panic!("the source did not see {n} datagrams: {:?}", src.stats());
+}
+
+fn frame(number: u32, ms: &[Marker], three_d: bool, big: bool) -> Vec<u8> {
+    let mut b = Vec::new();
+    udp::encode(number, ms, three_d, big, &mut b);
+    b
+}
+
+#[test]
+fn udp_frames_counters_and_the_last_good_markers() {
+    let mut src = start(Transport::Udp, &Shared::default());
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    tx.connect(src.local).unwrap();
+    let mut out = Vec::new();
+    src.markers_at(0.0, &mut out);
+    assert!(out.is_empty(), "no frame yet: no markers, and no waiting");
+
+    let good = [Marker::new_2d(1, 1.0, 2.0), Marker::new_2d(2, 3.0, 4.0)];
+    tx.send(&frame(10, &good, false, false)).unwrap();
+    settle(&src, 1);
+    src.markers_at(0.0, &mut out);
+    assert_eq!(out, good);
+
+    // malformed: each class its own counter; the markers stay
+    let mut bad_flag = frame(11, &good, false, false);
+    bad_flag[0] = 0x12;
+    let mut wrong_n = frame(11, &good, false, false);
+    wrong_n[4] = 3;
+    let nan = frame(11, &[Marker::new_2d(1, f32::NAN, 0.0)], false, false);
+    let dup = frame(11, &[Marker::new_2d(1, 0.0, 0.0), Marker::new_2d(1, 0.0, 0.0)], false, false);
+    for b in [&bad_flag[..], &wrong_n[..], &nan[..], &dup[..], &[1, 2, 3][..]] {
+        tx.send(b).unwrap();
+    }
+    settle(&src, 6);
+    src.markers_at(0.0, &mut out);
+    assert_eq!(out, good, "the last good markers are kept");
+    let c = src.counters();
+    for (why, n) in [
+        (Invalid::BadFlag, 1),
+        (Invalid::LengthMismatch, 1),
+        (Invalid::NonFinite, 1),
+        (Invalid::DuplicateId, 1),
+        (Invalid::Truncated, 1),
+    ] {
+        assert_eq!(c.invalid_count(why), n, "{why:?}");
+    }
+
+    // a gap of 3 frames, then a late one; big-endian and 3D, a new N
+    let three = [Marker::new_3d(5, 0.0, 0.0, 1.0), Marker::new_3d(6, 1.0, 1.0, 1.0), Marker::new_3d(7, 2.0, 2.0, 1.0)];
+    tx.send(&frame(14, &three, true, true)).unwrap();
+    tx.send(&frame(12, &good, false, false)).unwrap();
+    settle(&src, 8);
+    src.markers_at(0.0, &mut out);
+    assert_eq!(out, three, "the marker set resized to the new N");
+    let s = src.stats();
+    assert_eq!((s.received, s.lost, s.out_of_order, s.taken), (2, 3, 1, 2));
+    assert_eq!(s.markers, 3);
+    assert!(s.last_frame_age_s.is_some());
+}
+
+#[test]
+fn tcp_stream_resyncs_on_the_flag() {
+    let mut src = start(Transport::Tcp, &Shared::default());
+    let mut conn = TcpStream::connect(src.local).unwrap();
+    let a = [Marker::new_2d(1, 1.0, 1.0)];
+    let b = [Marker::new_2d(1, 2.0, 2.0)];
+    let mut bytes = frame(0, &a, false, false);
+    bytes.extend([0xAB; 7]); // line noise
+    bytes.extend(frame(1, &b, false, false));
+    // sent in small pieces, as a serial bridge would
+    for c in bytes.chunks(5) {
+        conn.write_all(c).unwrap();
+        conn.flush().unwrap();
+    }
+    let t = Instant::now();
+    while src.stats().received < 2 && t.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let mut out = Vec::new();
+    src.markers_at(0.0, &mut out);
+    assert_eq!(out, b);
+    assert_eq!(src.counters().invalid_count(Invalid::Resync), 7);
+}
+
+#[test]
+fn osc_parameters_are_checked_then_applied() {
+    let (model, source) = presets::resolve("ripples").unwrap();
+    let model = model.resized(64, 64);
+    let tuning = Arc::new(Tuning::new(model.clone(), source));
+    let shared = Shared { tuning: Some(tuning.clone()), ..Shared::default() };
+    let src = start(Transport::Osc, &shared);
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    tx.connect(src.local).unwrap();
+    let p = |name: &str, v: f32| {
+        rosc::encoder::encode(&rosc::OscPacket::Message(rosc::OscMessage {
+            addr: format!("/phyxel/param/{name}"),
+            args: vec![rosc::OscType::Float(v)],
+        }))
+        .unwrap()
+    };
+    tx.send(&p("ground/viscosity", 0.4)).unwrap();
+    tx.send(&p("ground/stiffness", 1e12)).unwrap(); // unstable
+    tx.send(&p("grid/size", 10.0)).unwrap(); // not live
+    tx.send(&p("ground/recovery", -1.0)).unwrap(); // out of range
+    settle(&src, 4);
+    let s = src.stats();
+    assert_eq!((s.params_applied, s.params_refused), (1, 3));
+    let c = tuning.take().expect("the accepted change is pending");
+    assert!((c.ground.z0 as f64 - 0.4 * model.time.step / model.time.mass).abs() < 1e-9);
+    assert!(tuning.take().is_none(), "taken once");
+    assert_eq!(tuning.model().ground.stiffness, model.ground.stiffness, "refused changes left it alone");
+    // and a frame over OSC
+    tx.send(&osc::encode_frame(0, &[Marker::new_2d(3, 0.5, 0.5)], false)).unwrap();
+    settle(&src, 5);
+    assert_eq!(src.peek().unwrap().markers, vec![Marker::new_2d(3, 0.5, 0.5)]);
+}
+
+#[test]
+fn calibration_and_merged_ids_are_kept_apart() {
+    let mut spec = SourceSpec::new(Transport::Udp, "127.0.0.1:0");
+    spec.mapping = Mapping { scale: [2.0, 2.0, 1.0], offset: [1.0, 0.0, 0.0], height: Some(0.3), ..Mapping::default() };
+    let a = LiveSource::start(&spec, &Shared::default()).unwrap();
+    let b = start(Transport::Udp, &Shared::default());
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    tx.send_to(&frame(0, &[Marker::new_2d(1, 1.0, 1.0)], false, false), a.local).unwrap();
+    tx.send_to(&frame(0, &[Marker::new_2d(1, 5.0, 5.0)], false, false), b.local).unwrap();
+    settle(&a, 1);
+    settle(&b, 1);
+    let mut m = Merge::new(vec![Box::new(a), Box::new(b)]);
+    let mut out = Vec::new();
+    m.markers_at(0.0, &mut out);
+    assert_eq!(
+        out,
+        vec![Marker::new_3d(1, 3.0, 2.0, 0.3), Marker::new_2d(1 << 24 | 1, 5.0, 5.0)],
+        "source 0 calibrated, source 1's id moved to its own range"
+    );
+}

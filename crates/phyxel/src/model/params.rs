@@ -1,0 +1,140 @@
+//! Live parameters: the model values that may change while a simulation
+//! runs (from OSC `/phyxel/param/<name>`, later the app's sliders), each
+//! checked before it is applied: a name that is not here, a value out of its
+//! range or a change that would make the model unstable is refused, and the
+//! running model is left as it was.
+
+use super::{Coefficients, Model, Source};
+
+/// One tunable value: its dotted name (the TOML key) and what it is.
+#[derive(Debug, Clone, Copy)]
+pub struct LiveParam {
+    pub name: &'static str,
+    pub doc: &'static str,
+}
+
+/// Every parameter that may change live. The grid, the topology's shape, the
+/// maps and the rest length are fixed for a run: they change the state's
+/// layout or meaning, so they need a new run.
+pub const LIVE_PARAMS: &[LiveParam] = &[
+    LiveParam { name: "ground.stiffness", doc: "k0, N/m" },
+    LiveParam { name: "ground.viscosity", doc: "b0, N·s/m" },
+    LiveParam { name: "ground.threshold", doc: "plastic threshold S, world units" },
+    LiveParam { name: "ground.recovery", doc: "plastic recovery per step, [0, 1]" },
+    LiveParam { name: "neighbours.stiffness", doc: "Kn, N/m" },
+    LiveParam { name: "neighbours.viscosity", doc: "Zn, N·s/m" },
+    LiveParam { name: "neighbours.diagonal_weight", doc: "weight of diagonal links" },
+    LiveParam { name: "neighbours.slope_threshold", doc: "slope threshold s, world units" },
+    LiveParam { name: "markers.radius", doc: "marker threshold R, world units" },
+    LiveParam { name: "markers.stiffness", doc: "Km, N/m" },
+    LiveParam { name: "markers.viscosity", doc: "Zm, N·s/m" },
+    LiveParam { name: "markers.flattening", doc: "vertical flattening f" },
+    LiveParam { name: "markers.height_offset", doc: "height of 2D markers above the rest surface" },
+];
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    #[error("unknown parameter `{0}` (live parameters: {list})", list = LIVE_PARAMS.iter().map(|p| p.name).collect::<Vec<_>>().join(", "))]
+    Unknown(String),
+    #[error("`{name}` must be a finite number, got {value}")]
+    NonFinite { name: String, value: f64 },
+    #[error("{0}")]
+    OutOfRange(String),
+    #[error("`{name}` = {value} would make the model unstable: {why}")]
+    Unstable { name: String, value: f64, why: String },
+}
+
+impl ParamError {
+    /// A short class name for counters.
+    pub fn class(&self) -> &'static str {
+        match self {
+            ParamError::Unknown(_) => "unknown",
+            ParamError::NonFinite { .. } | ParamError::OutOfRange(_) => "out_of_range",
+            ParamError::Unstable { .. } => "unstable",
+        }
+    }
+}
+
+/// The canonical name of a parameter: `ground/stiffness` (an OSC address's
+/// tail) and `ground.stiffness` are the same.
+pub fn canonical(name: &str) -> String {
+    name.trim_matches('/').replace('/', ".")
+}
+
+/// The value of a live parameter.
+pub fn get(model: &Model, name: &str) -> Result<f64, ParamError> {
+    let n = canonical(name);
+    Ok(match n.as_str() {
+        "ground.stiffness" => model.ground.stiffness,
+        "ground.viscosity" => model.ground.viscosity,
+        "ground.threshold" => model.ground.threshold as f64,
+        "ground.recovery" => model.ground.recovery as f64,
+        "neighbours.stiffness" => model.neighbours.stiffness,
+        "neighbours.viscosity" => model.neighbours.viscosity,
+        "neighbours.diagonal_weight" => model.neighbours.diagonal_weight as f64,
+        "neighbours.slope_threshold" => model.neighbours.slope_threshold as f64,
+        "markers.radius" => model.markers.radius as f64,
+        "markers.stiffness" => model.markers.stiffness,
+        "markers.viscosity" => model.markers.viscosity,
+        "markers.flattening" => model.markers.flattening as f64,
+        "markers.height_offset" => model.markers.height_offset as f64,
+        _ => return Err(ParamError::Unknown(n)),
+    })
+}
+
+/// Set a live parameter on a copy of `model` and return the copy with its
+/// coefficients, or why the change is refused. `model` itself never changes.
+pub fn with_param(model: &Model, source: &Source, name: &str, value: f64) -> Result<(Model, Coefficients), ParamError> {
+    let n = canonical(name);
+    get(model, &n)?;
+    if !value.is_finite() {
+        return Err(ParamError::NonFinite { name: n, value });
+    }
+    let mut m = model.clone();
+    let v32 = value as f32;
+    match n.as_str() {
+        "ground.stiffness" => m.ground.stiffness = value,
+        "ground.viscosity" => m.ground.viscosity = value,
+        "ground.threshold" => m.ground.threshold = v32,
+        "ground.recovery" => m.ground.recovery = v32,
+        "neighbours.stiffness" => m.neighbours.stiffness = value,
+        "neighbours.viscosity" => m.neighbours.viscosity = value,
+        "neighbours.diagonal_weight" => m.neighbours.diagonal_weight = v32,
+        "neighbours.slope_threshold" => m.neighbours.slope_threshold = v32,
+        "markers.radius" => m.markers.radius = v32,
+        "markers.stiffness" => m.markers.stiffness = value,
+        "markers.viscosity" => m.markers.viscosity = value,
+        "markers.flattening" => m.markers.flattening = v32,
+        "markers.height_offset" => m.markers.height_offset = v32,
+        _ => unreachable!("get() accepted it"),
+    }
+    m.validate().map_err(ParamError::OutOfRange)?;
+    let coef = Coefficients::new(&m, source).map_err(|e| ParamError::OutOfRange(e.to_string()))?;
+    let s = coef.stability();
+    if !s.is_stable() {
+        return Err(ParamError::Unstable { name: n, value, why: s.refusal() });
+    }
+    Ok((m, coef))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::presets;
+
+    #[test]
+    fn changes_are_checked_before_they_apply() {
+        let (m, src) = presets::resolve("ripples").unwrap();
+        let (m2, c) = with_param(&m, &src, "/ground/viscosity", m.ground.viscosity * 2.0).unwrap();
+        assert_eq!(m2.ground.viscosity, m.ground.viscosity * 2.0);
+        assert!(c.stability().is_stable());
+        assert!(matches!(with_param(&m, &src, "grid.size", 3.0), Err(ParamError::Unknown(_))));
+        assert!(matches!(with_param(&m, &src, "ground.recovery", 2.0), Err(ParamError::OutOfRange(_))));
+        assert!(matches!(with_param(&m, &src, "ground.stiffness", f64::NAN), Err(ParamError::NonFinite { .. })));
+        let e = with_param(&m, &src, "ground.stiffness", 1e12).unwrap_err();
+        assert!(matches!(e, ParamError::Unstable { .. }), "{e}");
+        for p in LIVE_PARAMS {
+            assert!(get(&m, p.name).is_ok(), "{}", p.name);
+        }
+    }
+}
