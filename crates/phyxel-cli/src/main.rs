@@ -136,6 +136,13 @@ struct BenchArgs {
     /// Also write the results as JSON.
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
+    /// Instead of the table: the simulation's steps/s with a quiet UDP source
+    /// and while a flood of datagrams, half malformed, hits it.
+    #[arg(long)]
+    flood: bool,
+    /// With --flood: datagrams to send.
+    #[arg(long, default_value_t = 100_000)]
+    datagrams: u64,
 }
 
 impl From<Format> for FrameFormat {
@@ -378,6 +385,9 @@ fn check(preset: &str, force: bool) -> Result<()> {
 }
 
 fn bench_cmd(a: BenchArgs) -> Result<()> {
+    if a.flood {
+        return sources::flood_bench(a.grid, a.threads, a.datagrams, 100);
+    }
     if a.backend != "cpu" && a.backend != "all" {
         bail!("backend `{}` is not available in this build: only `cpu` (the GPU backend is not built yet)", a.backend);
     }

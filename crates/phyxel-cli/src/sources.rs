@@ -290,7 +290,7 @@ pub fn record_cmd(a: RecordArgs) -> Result<()> {
     while !stop.load(Relaxed) && a.seconds.is_none_or(|s| start.elapsed().as_secs_f64() < s) {
         match rx.recv_timeout(Duration::from_millis(50)) {
             Ok(p) => rec.push(&p.markers, p.received_at)?,
-            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Timeout) => rec.idle()?,
             Err(mpsc::RecvTimeoutError::Disconnected) => break,
         }
         if last_tick.elapsed() > Duration::from_millis(200) {
@@ -544,5 +544,77 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
     if let Some(e) = failure {
         bail!("{e}");
     }
+    Ok(())
+}
+
+/// `phyxel bench --flood`: the simulation's steps/s with a quiet source and
+/// while a flood of datagrams, half of them malformed, hits it.
+pub fn flood_bench(grid: [usize; 2], threads: Option<usize>, datagrams: u64, markers: usize) -> Result<()> {
+    let mut model = phyxel::bench::model(grid);
+    model.paths.clear();
+    let coef = Coefficients::new(&model, &phyxel::model::Source::BuiltIn("bench".into()))?;
+    let src = LiveSource::start(&SourceSpec::new(Transport::Udp, "127.0.0.1:0"), &Shared::default())?;
+    let (local, counters) = (src.local, src.counters().clone());
+    let o = coef.placement.origin;
+    let e = coef.placement.extent();
+    let area = [o, [o[0] + e[0], o[1] + e[1]]];
+    let sim = CpuSimulation::with_threads(coef, threads);
+    println!(
+        "phyxel bench --flood — {}×{} phyxels, {}; a UDP source on {local}, frames of {markers} markers",
+        grid[0],
+        grid[1],
+        sim.describe()
+    );
+    let mut run = Run::new(sim, Box::new(src));
+    // the same markers in both phases: one valid frame first
+    phyxel_io::flood::flood(local, 1, markers, area)?;
+    let t = Instant::now();
+    while counters.received.load(Relaxed) == 0 && t.elapsed() < Duration::from_secs(2) {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let phase = |run: &mut Run<CpuSimulation>, until: &mut dyn FnMut() -> bool| -> Result<(f64, f64)> {
+        let t0 = Instant::now();
+        let s0 = run.backend.steps_done();
+        let mut longest = 0.0f64;
+        while !until() {
+            let t = Instant::now();
+            run.advance()?;
+            longest = longest.max(t.elapsed().as_secs_f64());
+        }
+        Ok(((run.backend.steps_done() - s0) as f64 / t0.elapsed().as_secs_f64(), longest))
+    };
+    for _ in 0..20 {
+        run.advance()?;
+    }
+    let t = Instant::now();
+    let quiet = phase(&mut run, &mut || t.elapsed() > Duration::from_secs(2))?;
+    let flooder = std::thread::spawn(move || phyxel_io::flood::flood(local, datagrams, markers, area));
+    let t = Instant::now();
+    let loud = phase(&mut run, &mut || flooder.is_finished() && t.elapsed() > Duration::from_millis(500))?;
+    let report = flooder.join().expect("the flood thread")?;
+    std::thread::sleep(Duration::from_millis(300)); // let the receiver drain its socket
+    let s = counters.snapshot("udp", &local.to_string());
+    let counted = s.received - 1 + s.invalid + s.out_of_order;
+    println!(
+        "flood: {} datagrams ({} malformed) sent in {:.2} s ({:.0}/s); {} not sent (socket full)",
+        report.sent,
+        report.malformed,
+        report.seconds,
+        report.sent as f64 / report.seconds.max(1e-9),
+        report.send_errors
+    );
+    let reasons: Vec<String> = s.invalid_by_reason.iter().map(|(k, v)| format!("{k} {v}")).collect();
+    println!(
+        "source: {} valid frames, {} invalid ({}), {} lost in sequence, {} dropped before reading (kernel buffer)",
+        s.received - 1,
+        s.invalid,
+        reasons.join(", "),
+        s.lost,
+        report.sent.saturating_sub(counted)
+    );
+    println!("{:>12} {:>12} {:>16}", "", "steps/s", "longest step");
+    println!("{:>12} {:>12.0} {:>13.2} ms", "quiet", quiet.0, quiet.1 * 1e3);
+    println!("{:>12} {:>12.0} {:>13.2} ms", "flood", loud.0, loud.1 * 1e3);
+    println!("the flood costs the simulation {:.0}% of its steps/s", 100.0 * (1.0 - loud.0 / quiet.0));
     Ok(())
 }

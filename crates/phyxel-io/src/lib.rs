@@ -15,6 +15,7 @@
 //! * [`send`] and [`record`] — replaying a file to the network, recording
 //!   the network to a file.
 
+pub mod flood;
 pub mod frame;
 pub mod record;
 pub mod send;

@@ -42,6 +42,7 @@ struct Open {
     first: Instant,
     last: Instant,
     synced: Instant,
+    dirty: bool,
 }
 
 impl Recorder {
@@ -75,6 +76,7 @@ impl Recorder {
                 first: at,
                 last: at,
                 synced: Instant::now(),
+                dirty: false,
             });
         }
         let f = self.file.as_mut().unwrap();
@@ -117,10 +119,20 @@ impl Recorder {
         }
         f.w.write_tracks(&f.values)?;
         f.last = at;
+        f.dirty = true;
         if f.synced.elapsed() >= SYNC_EVERY {
             self.sync()?;
         }
         Ok(())
+    }
+
+    /// Call when no frame came for a while: brings the file on disk up to
+    /// date, so even a kill −9 between bursts loses nothing.
+    pub fn idle(&mut self) -> io::Result<()> {
+        match &self.file {
+            Some(f) if f.dirty => self.sync(),
+            _ => Ok(()),
+        }
     }
 
     fn sync(&mut self) -> io::Result<()> {
@@ -132,6 +144,7 @@ impl Recorder {
             f.w.set_freq(freq);
             f.w.sync()?;
             f.synced = Instant::now();
+            f.dirty = false;
         }
         Ok(())
     }

@@ -1,0 +1,154 @@
+//! The real-time chain as a user runs it: a motion file sent over loopback
+//! into `phyxel listen` and `phyxel record`, in separate processes.
+
+use std::io::{BufRead, BufReader, Cursor};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use phyxel::markers::csv::CsvMotion;
+use phyxel::Marker;
+use phyxel_io::wire::gms::{GmsReader, GmsWriter, Scene};
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("phyxel-sources-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// 3 markers on circles, `n` frames at 100 Hz.
+fn motion(n: usize) -> Vec<Vec<Marker>> {
+    (0..n)
+        .map(|f| {
+            (0..3u32)
+                .map(|k| {
+                    let a = f as f32 * 0.05 + k as f32 * 2.0;
+                    Marker::new_2d(k, 0.5 + 0.3 * a.cos(), 0.5 + 0.3 * a.sin())
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn write_gms(path: &Path, frames: &[Vec<Marker>]) {
+    let names: Vec<String> = (0..3).map(|k| format!("marker {k}")).collect();
+    let mut w = GmsWriter::new(Cursor::new(Vec::new()), &Scene::for_markers("circles", 100.0, &names, false)).unwrap();
+    for f in frames {
+        let v: Vec<f32> = f.iter().flat_map(|m| [m.x, m.y]).collect();
+        w.write_tracks(&v).unwrap();
+    }
+    std::fs::write(path, w.finish().unwrap().into_inner()).unwrap();
+}
+
+/// Start `phyxel ARGS`, wait for its "listening: … on ADDR" line, return the child and ADDR.
+fn start_listening(args: &[&str]) -> (Child, String, std::thread::JoinHandle<String>) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_phyxel"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("start phyxel");
+    let out = child.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let reader = std::thread::spawn(move || {
+        let mut all = String::new();
+        for line in BufReader::new(out).lines() {
+            let line = line.unwrap();
+            if let Some(addr) = line.strip_prefix("listening: ").and_then(|l| l.rsplit(" on ").next()) {
+                let _ = tx.send(addr.to_string());
+            }
+            all.push_str(&line);
+            all.push('\n');
+        }
+        all
+    });
+    let addr = rx.recv_timeout(Duration::from_secs(60)).expect("phyxel printed its address");
+    (child, addr, reader)
+}
+
+fn send(file: &Path, wire: &str, addr: &str) {
+    let o = Command::new(env!("CARGO_BIN_EXE_phyxel"))
+        .args(["send", file.to_str().unwrap(), wire, addr])
+        .output()
+        .expect("run phyxel send");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn a_gms_file_sent_over_udp_and_osc_is_what_the_simulation_used() {
+    let d = tmp("round-trip");
+    let frames = motion(100);
+    let file = d.join("circles.gms");
+    write_gms(&file, &frames);
+    for wire in ["--udp", "--osc"] {
+        let used = d.join(format!("used{wire}.csv"));
+        let stats = d.join(format!("stats{wire}.json"));
+        let (child, addr, reader) = start_listening(&[
+            "listen",
+            wire,
+            "127.0.0.1:0",
+            "--grid",
+            "64x64",
+            "--seconds",
+            "2.5",
+            "--used-markers",
+            used.to_str().unwrap(),
+            "--stats-json",
+            stats.to_str().unwrap(),
+        ]);
+        send(&file, wire, &addr);
+        let o = child.wait_with_output().unwrap();
+        let log = reader.join().unwrap();
+        assert!(o.status.success(), "{log}");
+        assert!(log.contains("steps/s") && log.contains("frames/s"), "a stats line each second:\n{log}");
+        // every frame of the file, in order, exactly as the steps took them
+        let got = CsvMotion::from_file(&used).unwrap();
+        let got: Vec<&Vec<Marker>> = got.frames().iter().map(|f| &f.1).collect();
+        assert_eq!(got.len(), frames.len(), "{wire}: frames the simulation used\n{log}");
+        for (k, (g, e)) in got.iter().zip(&frames).enumerate() {
+            assert_eq!(*g, e, "{wire}: frame {k}");
+        }
+        let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+        let src = &s["sources"][0];
+        assert_eq!(src["received"], 100, "{s}");
+        assert_eq!(src["lost"], 0, "{s}");
+        assert_eq!(src["invalid"], 0, "{s}");
+    }
+}
+
+#[test]
+fn a_recording_killed_midway_is_a_valid_file() {
+    let d = tmp("record");
+    let frames = motion(60);
+    let file = d.join("circles.gms");
+    write_gms(&file, &frames);
+    for (signal, name) in [("-KILL", "killed.gms"), ("-TERM", "stopped.gms")] {
+        let out = d.join(name);
+        let (mut child, addr, reader) =
+            start_listening(&["record", "--udp", "127.0.0.1:0", "--out", out.to_str().unwrap()]);
+        send(&file, "--udp", &addr);
+        // let the recorder see the silence and sync, then stop it the hard or the polite way
+        std::thread::sleep(Duration::from_millis(600));
+        let k = Command::new("kill").args([signal, &child.id().to_string()]).status().unwrap();
+        assert!(k.success());
+        let t = Instant::now();
+        while child.try_wait().unwrap().is_none() && t.elapsed() < Duration::from_secs(10) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = child.kill();
+        let log = reader.join().unwrap();
+        let mut r = GmsReader::open(&out).unwrap();
+        assert_eq!(r.frame_count(), 60, "{signal}: {:?}\n{log}", r.warnings());
+        if signal == "-TERM" {
+            assert!(log.contains("recorded 60 frames"), "{log}");
+            assert!(r.warnings().is_empty(), "{:?}", r.warnings());
+            assert!((r.scene().freq - 100.0).abs() < 20.0, "measured rate {}", r.scene().freq);
+        }
+        let mut m = Vec::new();
+        for (k, e) in frames.iter().enumerate() {
+            r.read_markers(k as u64, &mut m).unwrap();
+            assert_eq!(&m, e, "{signal}: frame {k}");
+        }
+    }
+}
