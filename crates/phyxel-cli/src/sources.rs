@@ -214,7 +214,7 @@ impl SourceArgs {
         if let Some(p) = &self.sources {
             let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
             let f: SourcesFile = toml::from_str(&text).map_err(|e| {
-                let line = e.span().map_or(1, |s| text[..s.start].lines().count().max(1));
+                let line = e.span().map_or(1, |s| text[..s.start].matches('\n').count() + 1);
                 anyhow::anyhow!("{}:{line}: {}", p.display(), e.message())
             })?;
             out.extend(f.source);

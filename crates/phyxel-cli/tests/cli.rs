@@ -23,10 +23,10 @@ fn help_lists_every_subcommand() {
     let o = phyxel(&["--help"]);
     assert!(o.status.success());
     let t = text(&o);
-    for sub in ["run", "presets", "check", "bench"] {
+    for sub in ["run", "presets", "check", "bench", "send", "record", "listen"] {
         assert!(t.contains(sub), "{t}");
     }
-    for sub in ["run", "check", "bench"] {
+    for sub in ["run", "check", "bench", "send", "record", "listen"] {
         assert!(phyxel(&[sub, "--help"]).status.success());
     }
 }

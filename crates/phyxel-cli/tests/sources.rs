@@ -152,3 +152,40 @@ fn a_recording_killed_midway_is_a_valid_file() {
         }
     }
 }
+
+fn phyxel(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_phyxel")).args(args).output().expect("run phyxel")
+}
+
+#[test]
+fn bad_sources_and_files_get_clear_errors() {
+    let d = tmp("errors");
+    let bad = d.join("bad.toml");
+    std::fs::write(&bad, "[[source]]\ntransport = \"udp\"\naddress = \":0\"\nscal = 3\n").unwrap();
+    let o = phyxel(&["listen", "--sources", bad.to_str().unwrap(), "--seconds", "1"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("bad.toml:4") && e.contains("scal"), "{e}");
+    let o = phyxel(&["listen", "--seconds", "1"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no source"), "{o:?}");
+    let gms = d.join("broken.gms");
+    std::fs::write(&gms, b"FORM\0\0\0\x04GMS ").unwrap();
+    let o = phyxel(&["run", "--markers", gms.to_str().unwrap(), "--steps", "5", "--grid", "32x32"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("broken.gms: byte 12") && e.contains("SCEN"), "{e}");
+}
+
+#[test]
+fn run_plays_a_gms_file_held_or_interpolated() {
+    let d = tmp("run-gms");
+    let file = d.join("circles.gms");
+    write_gms(&file, &motion(30));
+    for extra in [&[][..], &["--interpolate"][..]] {
+        let out = d.join("out");
+        let mut args = vec!["run", "--preset", "tracks", "--grid", "48x40", "--steps", "200", "--every", "100"];
+        args.extend(["--markers", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--gif", "false"]);
+        args.extend(extra);
+        let o = phyxel(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(out.join("frame_000200.png").exists());
+    }
+}

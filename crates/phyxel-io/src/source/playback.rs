@@ -180,3 +180,34 @@ impl MarkerSource for Playback {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::wire::gms::{GmsWriter, Scene};
+    use std::io::Cursor;
+
+    fn file() -> Box<dyn FrameStore> {
+        let names = vec!["a".to_string()];
+        let mut w = GmsWriter::new(Cursor::new(Vec::new()), &Scene::for_markers("t", 10.0, &names, false)).unwrap();
+        w.write_tracks(&[0.0, 0.0]).unwrap();
+        w.write_tracks(&[1.0, 2.0]).unwrap();
+        Box::new(GmsReader::new(Cursor::new(w.finish().unwrap().into_inner())).unwrap())
+    }
+
+    #[test]
+    fn hold_and_interpolate_at_simulation_time() {
+        let mut out = Vec::new();
+        let mut hold = Playback::new(file(), Timing::Hold, false);
+        hold.markers_at(0.05, &mut out);
+        assert_eq!(out, vec![Marker::new_2d(0, 0.0, 0.0)]);
+        hold.markers_at(0.5, &mut out);
+        assert_eq!(out, vec![Marker::new_2d(0, 1.0, 2.0)], "the last frame is held");
+        let mut lerp = Playback::new(file(), Timing::Interpolate, false);
+        lerp.markers_at(0.025, &mut out);
+        assert_eq!(out, vec![Marker::new_2d(0, 0.25, 0.5)]);
+        let mut looped = Playback::new(file(), Timing::Hold, true);
+        looped.markers_at(0.21, &mut out); // period 0.2 s: back to frame 0
+        assert_eq!(out, vec![Marker::new_2d(0, 0.0, 0.0)]);
+    }
+}
