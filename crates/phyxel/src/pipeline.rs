@@ -22,6 +22,11 @@ pub fn marker_source(model: &Model, csv: Option<&Path>) -> Result<Box<dyn Marker
     }
 }
 
+/// Steps read and simulated together by [`Run::advance_many`]: a multiple
+/// of the CPU backend's temporal block, small enough that the markers of a
+/// batch stay in cache.
+pub const BATCH: usize = 64;
+
 /// A backend driven by a marker source, one step at a time.
 pub struct Run<B: Backend> {
     pub backend: B,
@@ -49,19 +54,26 @@ impl<B: Backend> Run<B> {
     }
 
     /// Read the markers of the next `n` steps, then simulate them together
-    /// (a backend may block them in time; the result is the same).
+    /// (a backend may block them in time; the result is the same). Steps go
+    /// in batches of [`BATCH`], so memory does not grow with `n`.
     pub fn advance_many(&mut self, n: usize) -> Result<(), SimulationError> {
         let tech = self.backend.coefficients().tech;
-        let t0 = self.backend.steps_done();
-        self.frames.resize_with(n.max(self.frames.len()), Vec::new);
-        for (s, f) in self.frames[..n].iter_mut().enumerate() {
-            self.source.markers_at((t0 + s as u64) as f64 * tech, f);
+        let mut left = n;
+        while left > 0 {
+            let k = left.min(BATCH);
+            let t0 = self.backend.steps_done();
+            self.frames.resize_with(k.max(self.frames.len()), Vec::new);
+            for (s, f) in self.frames[..k].iter_mut().enumerate() {
+                self.source.markers_at((t0 + s as u64) as f64 * tech, f);
+            }
+            if let Some(last) = self.frames[..k].last() {
+                self.markers.clone_from(last);
+            }
+            let refs: Vec<&[Marker]> = self.frames[..k].iter().map(Vec::as_slice).collect();
+            self.backend.step_many(&refs)?;
+            left -= k;
         }
-        if let Some(last) = self.frames[..n].last() {
-            self.markers.clone_from(last);
-        }
-        let refs: Vec<&[Marker]> = self.frames[..n].iter().map(Vec::as_slice).collect();
-        self.backend.step_many(&refs)
+        Ok(())
     }
 
     /// Markers of the last step read.

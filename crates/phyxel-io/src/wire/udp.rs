@@ -141,6 +141,31 @@ mod tests {
     }
 
     #[test]
+    fn byte_exact_little_endian_3d_and_big_endian_2d() {
+        // 3D little-endian: flag FE FF FF FF, N = 1, frame = 2, id = 1, x = 1.0, y = 2.0, z = 0.5
+        let le3 = [
+            0xFE, 0xFF, 0xFF, 0xFF, 1, 0, 0, 0, 2, 0, 0, 0, 1, 0, 0, 0, 0x00, 0x00, 0x80, 0x3F, 0x00, 0x00, 0x00, 0x40,
+            0x00, 0x00, 0x00, 0x3F,
+        ];
+        let f = decode(&le3, ByteOrder::Auto).unwrap();
+        assert_eq!((f.number, f.markers.clone()), (Some(2), vec![Marker::new_3d(1, 1.0, 2.0, 0.5)]));
+        let mut out = Vec::new();
+        encode(2, &f.markers, true, false, &mut out);
+        assert_eq!(out, le3);
+        // 2D big-endian: the flag reads the same both ways, the length decides: N = 2 only fits big-endian
+        let be2 = [
+            0xFF, 0xFF, 0xFF, 0xFF, 0, 0, 0, 2, 0, 0, 0, 5, 0, 0, 0, 7, 0x3F, 0x80, 0x00, 0x00, 0x40, 0x00, 0x00, 0x00, 0,
+            0, 0, 8, 0xC0, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,
+        ];
+        let f = decode(&be2, ByteOrder::Auto).unwrap();
+        assert_eq!(f.number, Some(5));
+        assert_eq!(f.markers, vec![Marker::new_2d(7, 1.0, 2.0), Marker::new_2d(8, -2.0, 0.0)]);
+        encode(5, &f.markers, false, true, &mut out);
+        assert_eq!(out, be2);
+        assert_eq!(decode(&be2, ByteOrder::Little), Err(Invalid::LengthMismatch));
+    }
+
+    #[test]
     fn every_malformed_class_is_named() {
         let mut b = Vec::new();
         encode(1, &[Marker::new_2d(1, 0.0, 0.0), Marker::new_2d(2, 1.0, 1.0)], false, false, &mut b);
