@@ -1,6 +1,7 @@
 //! `phyxel`: the command line of the DPCM engine.
 
 mod sources;
+mod upstream;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -54,13 +55,16 @@ enum Command {
     Record(sources::RecordArgs),
     /// Simulate in real time, fed by network sources, printing stats each second.
     Listen(sources::ListenArgs),
+    /// Run an upstream mass-interaction scene (smoke, boats, …) and stream its masses as markers.
+    Upstream(upstream::UpstreamArgs),
 }
 
 #[derive(Args)]
 struct RunArgs {
-    /// A built-in preset name (see `phyxel presets`) or a TOML file.
-    #[arg(long, default_value = presets::DEFAULT)]
-    preset: String,
+    /// A built-in preset name (see `phyxel presets`) or a TOML file [default: ripples, or the
+    /// paired preset of --upstream's scene].
+    #[arg(long)]
+    preset: Option<String>,
     /// Number of steps to simulate.
     #[arg(long, default_value_t = 4000)]
     steps: u64,
@@ -70,6 +74,10 @@ struct RunArgs {
     /// With --markers: interpolate positions between the file's frames instead of holding each.
     #[arg(long)]
     interpolate: bool,
+    /// Take the markers from an upstream scene (smoke, boats, …) stepped with the simulation;
+    /// without --preset, the scene's paired preset.
+    #[arg(long, value_name = "SCENE", conflicts_with = "markers")]
+    upstream: Option<String>,
     /// Output folder (default: out/<preset>).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -143,6 +151,9 @@ struct BenchArgs {
     /// With --flood: datagrams to send.
     #[arg(long, default_value_t = 100_000)]
     datagrams: u64,
+    /// Instead of the table: the step time of each upstream scene.
+    #[arg(long)]
+    upstream: bool,
 }
 
 impl From<Format> for FrameFormat {
@@ -181,6 +192,7 @@ fn main() -> ExitCode {
         Some(Command::Send(a)) => sources::send_cmd(a),
         Some(Command::Record(a)) => sources::record_cmd(a),
         Some(Command::Listen(a)) => sources::listen_cmd(a),
+        Some(Command::Upstream(a)) => upstream::upstream_cmd(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -194,10 +206,11 @@ fn main() -> ExitCode {
 /// What `phyxel` (and so `cargo run --release`) does with no arguments.
 fn default_run() -> RunArgs {
     RunArgs {
-        preset: presets::DEFAULT.into(),
+        preset: None,
         steps: 6000,
         markers: None,
         interpolate: false,
+        upstream: None,
         out: None,
         every: Some(60),
         format: Format::Png,
@@ -215,7 +228,13 @@ fn load(preset: &str) -> Result<(Model, Source)> {
 }
 
 fn run(a: RunArgs) -> Result<()> {
-    let (mut model, source) = load(&a.preset)?;
+    let upstream_scene = a.upstream.as_deref().map(phyxel_upstream::scenes::resolve).transpose()?;
+    let preset = match (&a.preset, &upstream_scene) {
+        (Some(p), _) => p.clone(),
+        (None, Some(s)) => s.pairing.clone().unwrap_or_else(|| presets::DEFAULT.into()),
+        (None, None) => presets::DEFAULT.into(),
+    };
+    let (mut model, source) = load(&preset)?;
     if let Some([w, h]) = a.grid {
         model = model.resized(w, h);
     }
@@ -240,12 +259,13 @@ fn run(a: RunArgs) -> Result<()> {
         .with_colormap(colormap)
         .with_range(a.range.or(model.preview.range))
         .keep_previews(a.gif);
-    let source_markers: Box<dyn MarkerSource + Send> = match &a.markers {
-        Some(p) => {
+    let source_markers: Box<dyn MarkerSource + Send> = match (&a.markers, &upstream_scene) {
+        (Some(p), _) => {
             let timing = if a.interpolate { Timing::Interpolate } else { Timing::Hold };
             Box::new(Playback::new(phyxel_io::open_motion(p)?, timing, false))
         }
-        None => marker_source(&model, None)?,
+        (None, Some(scene)) => Box::new(phyxel_upstream::run::Stepped::new(phyxel_upstream::Engine::new(scene)?)),
+        (None, None) => marker_source(&model, None)?,
     };
     let sim = CpuSimulation::with_threads(coef, a.threads);
     println!(
@@ -387,6 +407,9 @@ fn check(preset: &str, force: bool) -> Result<()> {
 fn bench_cmd(a: BenchArgs) -> Result<()> {
     if a.flood {
         return sources::flood_bench(a.grid, a.threads, a.datagrams, 100);
+    }
+    if a.upstream {
+        return upstream::bench_upstream();
     }
     if a.backend != "cpu" && a.backend != "all" {
         bail!("backend `{}` is not available in this build: only `cpu` (the GPU backend is not built yet)", a.backend);

@@ -191,6 +191,10 @@ struct SourcesFile {
 }
 
 impl SourceArgs {
+    fn is_empty(&self) -> bool {
+        self.udp.is_empty() && self.osc.is_empty() && self.tcp.is_empty() && self.sources.is_none()
+    }
+
     fn specs(&self) -> Result<Vec<SourceSpec>> {
         let mapping = Mapping {
             swap_xy: self.swap_xy,
@@ -347,9 +351,16 @@ fn print_source_summary(s: &SourceStats) {
 pub struct ListenArgs {
     #[command(flatten)]
     sources: SourceArgs,
-    /// A built-in preset name or a TOML file.
-    #[arg(long, default_value = phyxel::model::presets::DEFAULT)]
-    preset: String,
+    /// A built-in preset name or a TOML file [default: ripples, or the paired preset of --upstream's scene].
+    #[arg(long)]
+    preset: Option<String>,
+    /// Also (or only) take markers from an upstream scene (smoke, boats, …) running in this
+    /// process on its own thread, in real time.
+    #[arg(long, value_name = "SCENE")]
+    upstream: Option<String>,
+    /// With --upstream: the scene's gesture from OSC on ADDR (`/phyxel/gesture x y [z]`).
+    #[arg(long, value_name = "ADDR", requires = "upstream")]
+    gesture_osc: Option<String>,
     /// Grid size WxH overriding the preset's.
     #[arg(long, value_name = "WxH", value_parser = crate::parse_grid)]
     grid: Option<[usize; 2]>,
@@ -393,7 +404,13 @@ struct Tick {
 }
 
 pub fn listen_cmd(a: ListenArgs) -> Result<()> {
-    let (mut model, source) = phyxel::model::presets::resolve(&a.preset)?;
+    let scene = a.upstream.as_deref().map(phyxel_upstream::scenes::resolve).transpose()?;
+    let preset = match (&a.preset, &scene) {
+        (Some(p), _) => p.clone(),
+        (None, Some(s)) => s.pairing.clone().unwrap_or_else(|| phyxel::model::presets::DEFAULT.into()),
+        (None, None) => phyxel::model::presets::DEFAULT.into(),
+    };
+    let (mut model, source) = phyxel::model::presets::resolve(&preset)?;
     if let Some([w, h]) = a.grid {
         model = model.resized(w, h);
     }
@@ -402,13 +419,19 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
     if !stab.is_stable() && !a.force {
         bail!("{}: {} (pass --force to run it anyway)", source, stab.refusal());
     }
-    let specs = a.sources.specs()?;
+    let specs = if scene.is_some() && a.sources.is_empty() { Vec::new() } else { a.sources.specs()? };
     let tuning = Arc::new(Tuning::new(model.clone(), source.clone()));
     let extent = model.grid.extent();
     let shared = Shared { tuio_area: Some((model.grid.origin, extent)), tuning: Some(tuning.clone()), tap: None };
     let (live, watched) = start_sources(&specs, &shared)?;
-    let boxed: Vec<Box<dyn MarkerSource + Send>> =
+    let mut boxed: Vec<Box<dyn MarkerSource + Send>> =
         live.into_iter().map(|l| Box::new(l) as Box<dyn MarkerSource + Send>).collect();
+    if let Some(sc) = &scene {
+        let gesture = crate::upstream::gesture_input(a.gesture_osc.as_deref(), None)?;
+        let engine = phyxel_upstream::Engine::new(sc)?;
+        println!("upstream: {} on its own thread at {:.0} steps/s", sc.name, 1.0 / engine.time_step());
+        boxed.push(Box::new(phyxel_upstream::run::Threaded::start(engine, gesture)?));
+    }
     let tech = coef.tech;
     let mut writer = match &a.out {
         Some(dir) => Some(

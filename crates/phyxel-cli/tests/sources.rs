@@ -189,3 +189,67 @@ fn run_plays_a_gms_file_held_or_interpolated() {
         assert!(out.join("frame_000200.png").exists());
     }
 }
+
+#[test]
+fn an_upstream_scene_streams_into_listen() {
+    let d = tmp("upstream");
+    let o = phyxel(&["upstream"]);
+    let t = String::from_utf8_lossy(&o.stdout);
+    for s in ["smoke", "boats", "vehicles", "digger", "creature", "rain"] {
+        assert!(t.lines().any(|l| l.starts_with(s)), "{t}");
+    }
+    let o = phyxel(&["upstream", "smoke", "--soak", "2000"]);
+    assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("finite throughout"), "{o:?}");
+    let stats = d.join("stats.json");
+    let (child, addr, reader) = start_listening(&[
+        "listen",
+        "--udp",
+        "127.0.0.1:0",
+        "--preset",
+        "smoke-coating",
+        "--grid",
+        "64x64",
+        "--seconds",
+        "3",
+        "--stats-json",
+        stats.to_str().unwrap(),
+    ]);
+    let up = Command::new(env!("CARGO_BIN_EXE_phyxel"))
+        .args(["upstream", "boats", "--udp", &addr, "--seconds", "1.5", "--rate", "200"])
+        .output()
+        .unwrap();
+    assert!(up.status.success(), "{}", String::from_utf8_lossy(&up.stderr));
+    assert!(String::from_utf8_lossy(&up.stdout).contains("steps/s"), "{up:?}");
+    let o = child.wait_with_output().unwrap();
+    let log = reader.join().unwrap();
+    assert!(o.status.success(), "{log}");
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let src = &s["sources"][0];
+    assert!(src["received"].as_u64().unwrap() > 150, "{s}");
+    assert_eq!(src["markers"], 12, "three boats of four markers: {s}");
+    assert_eq!(src["invalid"], 0, "{s}");
+}
+
+#[test]
+fn run_coats_an_upstream_scene_in_process() {
+    let d = tmp("run-upstream");
+    let o = phyxel(&[
+        "run",
+        "--upstream",
+        "rain",
+        "--grid",
+        "64x64",
+        "--steps",
+        "300",
+        "--every",
+        "100",
+        "--gif",
+        "false",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    let t = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(t.contains("ripples"), "the scene's pairing is the default preset: {t}");
+    assert!(d.join("frame_000300.png").exists());
+}

@@ -130,3 +130,15 @@ fn parameters_and_refusals() {
     let b = encode_frame(1, &[Marker::new_2d(1, 0.0, 0.0), Marker::new_2d(1, 1.0, 0.0)], false);
     assert_eq!(read(&mut r, &b), vec![Err(Invalid::DuplicateId)]);
 }
+
+#[test]
+fn a_gesture_point_is_a_frame_of_one_marker() {
+    let mut r = unit();
+    let out = read(
+        &mut r,
+        &bytes(&msg("/phyxel/gesture", vec![OscType::Float(0.5), OscType::Float(0.25), OscType::Float(0.1)])),
+    );
+    assert_eq!(out, vec![frame(vec![Marker::new_3d(0, 0.5, 0.25, 0.1)], None)]);
+    let out = read(&mut r, &bytes(&msg("/phyxel/gesture", vec![OscType::Float(0.5)])));
+    assert_eq!(out, vec![Err(Invalid::BadArguments)]);
+}

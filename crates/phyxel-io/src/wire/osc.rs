@@ -9,6 +9,8 @@
 //! * TUIO 1.1 `/tuio/2Dcur` (`alive`, `set`, `fseq`): cursors become markers;
 //!   their normalised coordinates (y down, as TUIO has it) are mapped onto
 //!   the grid's extent, north up. Other TUIO profiles are ignored.
+//! * `/phyxel/gesture f f [f]`: a device's point (x y [z]) for an upstream
+//!   model's gesture input: a frame of one marker, id 0.
 //! * `/phyxel/param/<name> f`: a live parameter change (see
 //!   `phyxel::model::params`); `/phyxel/param/ground/stiffness` and
 //!   `/phyxel/param/ground.stiffness` are the same.
@@ -152,6 +154,17 @@ impl OscReader {
                     },
                     _ => bad(p),
                 }
+            }
+            "/phyxel/gesture" => {
+                // a device bridge's point: a frame of one marker, id 0
+                let nums: Option<Vec<f64>> = m.args.iter().map(as_number).collect();
+                let marker = match nums.as_deref() {
+                    Some([x, y]) => Marker::new_2d(0, *x as f32, *y as f32),
+                    Some([x, y, z]) => Marker::new_3d(0, *x as f32, *y as f32, *z as f32),
+                    _ => return out.push(Err(Invalid::BadArguments)),
+                };
+                let ms = vec![marker];
+                out.push(check_markers(&ms).map(|_| OscEvent::Frame(MarkerFrame::new(None, ms))));
             }
             "/tuio/2Dcur" => self.tuio_message(&m.args, out),
             a if a.starts_with("/tuio/") => {}

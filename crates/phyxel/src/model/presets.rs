@@ -11,6 +11,7 @@ pub const BUILT_IN: &[(&str, &str)] = &[
     ("oil-painting", include_str!("../../presets/oil-painting.toml")),
     ("wide-waves", include_str!("../../presets/wide-waves.toml")),
     ("pinscreen", include_str!("../../presets/pinscreen.toml")),
+    ("smoke-coating", include_str!("../../presets/smoke-coating.toml")),
     ("bench", include_str!("../../presets/bench.toml")),
 ];
 

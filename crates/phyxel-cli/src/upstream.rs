@@ -1,0 +1,195 @@
+//! `phyxel upstream`: the mass-interaction scenes, streamed to the network
+//! in real time, soaked offline, or timed.
+
+use std::sync::atomic::Ordering::Relaxed;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::{ArgGroup, Args};
+
+use phyxel_io::source::{LiveSource, Shared, SourceSpec, Transport};
+use phyxel_upstream::run::{self, GestureInput, Stream};
+use phyxel_upstream::{scenes, Engine};
+
+#[derive(Args)]
+#[command(group(ArgGroup::new("to").args(["udp", "osc", "soak"])))]
+pub struct UpstreamArgs {
+    /// A built-in scene (smoke, boats, vehicles, digger, creature, rain) or a TOML file; none lists them.
+    scene: Option<String>,
+    /// Send the paper's UDP frames to HOST:PORT.
+    #[arg(long, value_name = "HOST:PORT")]
+    udp: Option<String>,
+    /// Send OSC bundles to HOST:PORT.
+    #[arg(long, value_name = "HOST:PORT")]
+    osc: Option<String>,
+    /// Frames sent per second (default: one per step of the model).
+    #[arg(long, value_name = "HZ")]
+    rate: Option<f64>,
+    /// Stop after S seconds (default: at Ctrl-C).
+    #[arg(long, value_name = "S")]
+    seconds: Option<f64>,
+    /// Take the gesture from OSC on ADDR (`/phyxel/gesture x y [z]`, or any marker frame).
+    #[arg(long, value_name = "ADDR")]
+    gesture_osc: Option<String>,
+    /// Take the gesture from the paper's UDP frames on ADDR (the first marker).
+    #[arg(long, value_name = "ADDR")]
+    gesture_udp: Option<String>,
+    /// Send 3D frames (a 2D scene's markers at height 0).
+    #[arg(long = "3d")]
+    three_d: bool,
+    /// Run N steps offline as fast as possible and check that the model stays finite and bounded.
+    #[arg(long, value_name = "N")]
+    soak: Option<u64>,
+}
+
+pub fn gesture_input(osc: Option<&str>, udp: Option<&str>) -> Result<Option<GestureInput>> {
+    let spec = match (osc, udp) {
+        (Some(a), _) => SourceSpec::new(Transport::Osc, a),
+        (None, Some(a)) => SourceSpec::new(Transport::Udp, a),
+        (None, None) => return Ok(None),
+    };
+    let source = LiveSource::start(&spec, &Shared::default()).context("gesture input")?;
+    println!("gesture: {} on {}", source.name, source.local);
+    Ok(Some(GestureInput { source }))
+}
+
+/// Up to the first ". " followed by a capital (so "Fig. 10" does not end it).
+fn first_sentence(text: &str) -> &str {
+    let b = text.as_bytes();
+    let end = (0..b.len().saturating_sub(2))
+        .find(|&i| b[i] == b'.' && b[i + 1] == b' ' && b[i + 2].is_ascii_uppercase())
+        .unwrap_or(text.len());
+    text[..end].trim_end_matches('.')
+}
+
+fn list() -> Result<()> {
+    for name in scenes::names() {
+        let s = scenes::resolve(name)?;
+        let first = first_sentence(&s.description).split(": ").next().unwrap_or("");
+        println!("{:<10} {}D, coats `{}`  {}.", name, s.dims, s.pairing.as_deref().unwrap_or("—"), first);
+    }
+    Ok(())
+}
+
+pub fn upstream_cmd(a: UpstreamArgs) -> Result<()> {
+    let Some(name) = &a.scene else { return list() };
+    let scene = scenes::resolve(name)?;
+    let mut engine = Engine::new(&scene)?;
+    if let Some(n) = a.soak {
+        return soak(engine, n);
+    }
+    let (target, osc) = match (&a.udp, &a.osc) {
+        (Some(t), _) => (t.clone(), false),
+        (_, Some(t)) => (t.clone(), true),
+        _ => bail!("say where to send the markers: --udp HOST:PORT or --osc HOST:PORT (or --soak N to run offline)"),
+    };
+    let gesture = gesture_input(a.gesture_osc.as_deref(), a.gesture_udp.as_deref())?;
+    let rate = 1.0 / engine.time_step();
+    println!(
+        "phyxel upstream: {} ({}D, {} masses at start), {:.0} steps/s in real time, {} to {target}{}",
+        scene.name,
+        scene.dims,
+        engine.mass_count(),
+        rate,
+        if osc { "OSC bundles" } else { "UDP frames" },
+        scene.pairing.as_ref().map(|p| format!(" — coat it with `phyxel listen --preset {p}`")).unwrap_or_default()
+    );
+    // the report of the model before it runs
+    engine.step();
+    let s = Stream { target, osc, three_d: a.three_d || scene.dims == 3, rate: a.rate };
+    let stop = crate::sources::stop_flag();
+    let mut last = (Instant::now(), 0u64);
+    let r = run::stream(engine, gesture, &s, a.seconds, &stop, &mut |e, frames, pace| {
+        let steps = pace.steps.load(Relaxed);
+        let dt = last.0.elapsed().as_secs_f64();
+        let st = e.stability();
+        println!(
+            "[{:>6.1} s] {:>6.0} steps/s  {:>6} frames  {:>4} masses  {:>5} interactions  late ≤ {:.2} ms  stability {:.1}% of the limit",
+            e.time(),
+            (steps - last.1) as f64 / dt,
+            frames,
+            e.mass_count(),
+            e.interaction_count(),
+            pace.max_late_us.load(Relaxed) as f64 / 1e3,
+            100.0 * st.peak_used
+        );
+        last = (Instant::now(), steps);
+    })?;
+    println!(
+        "done: {} steps and {} frames in {:.2} s ({:.0} steps/s); the latest step ran {:.2} ms behind its time; {} steps skipped",
+        r.steps,
+        r.frames,
+        r.seconds,
+        r.steps as f64 / r.seconds.max(1e-9),
+        r.max_late_ms,
+        r.skipped
+    );
+    Ok(())
+}
+
+fn soak(mut e: Engine, n: u64) -> Result<()> {
+    let bar = indicatif::ProgressBar::new(n);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("soak {bar:40.cyan/blue} {pos}/{len} steps  {per_sec}  eta {eta}")
+            .unwrap(),
+    );
+    let t0 = Instant::now();
+    let mut far = 0.0f64;
+    for k in 0..n {
+        e.step();
+        if k % 1000 == 999 {
+            bar.set_position(k + 1);
+            for p in e.positions() {
+                if !p.iter().all(|v| v.is_finite()) {
+                    bail!("step {}: a position became {p:?}: the model is unstable", e.steps_done());
+                }
+                far = far.max(p.iter().fold(0.0, |m, v| m.max(v.abs())));
+            }
+        }
+    }
+    bar.finish_and_clear();
+    let s = t0.elapsed().as_secs_f64();
+    let st = e.stability();
+    println!(
+        "soak: {} steps of `{}` in {:.1} s ({:.1} µs per step): finite throughout, farthest coordinate {:.3} m, {} masses, {} interactions at the end, stability used {:.1}% of the limit at most",
+        n,
+        e.name,
+        s,
+        s * 1e6 / n as f64,
+        far,
+        e.mass_count(),
+        e.interaction_count(),
+        100.0 * st.peak_used
+    );
+    if !st.is_stable() {
+        bail!("the model went past its stability limit during the soak");
+    }
+    Ok(())
+}
+
+/// `phyxel bench --upstream`: the step time of each scene once it has filled up.
+pub fn bench_upstream() -> Result<()> {
+    println!("phyxel bench --upstream — one core, each scene after 4 s of warm-up, 5000 timed steps");
+    println!("{:<10} {:>7} {:>13} {:>12} {:>18}", "scene", "masses", "interactions", "µs/step", "core at 1 kHz");
+    for name in scenes::names() {
+        let mut e = Engine::new(&scenes::resolve(name)?)?;
+        for _ in 0..4000 {
+            e.step();
+        }
+        let t0 = Instant::now();
+        let n = 5000;
+        for _ in 0..n {
+            e.step();
+        }
+        let us = t0.elapsed().as_secs_f64() * 1e6 / n as f64;
+        println!(
+            "{:<10} {:>7} {:>13} {:>12.1} {:>17.1}%",
+            name,
+            e.mass_count(),
+            e.interaction_count(),
+            us,
+            us / 1000.0 * 100.0
+        );
+    }
+    Ok(())
+}

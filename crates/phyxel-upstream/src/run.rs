@@ -1,0 +1,244 @@
+//! A scene as a marker source: stepped at simulation time in the caller's
+//! thread (deterministic: offline runs), or on its own thread in real time
+//! publishing its markers without blocking anyone (the live chain), or
+//! streamed to the network as the paper's frames.
+
+use std::net::{ToSocketAddrs, UdpSocket};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::Relaxed};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use arc_swap::ArcSwapOption;
+use phyxel::markers::MarkerSource;
+use phyxel::Marker;
+use phyxel_io::source::LiveSource;
+use phyxel_io::wire::{osc, udp};
+
+use crate::engine::Engine;
+
+/// Where a device's gesture comes from: the first marker of the newest
+/// frame of a live source (`/phyxel/gesture x y [z]` over OSC, or any frame).
+pub struct GestureInput {
+    pub source: LiveSource,
+}
+
+impl GestureInput {
+    pub fn apply(&self, engine: &mut Engine) {
+        if let Some(p) = self.source.peek() {
+            if let Some(m) = p.markers.first() {
+                engine.set_gesture(Some([m.x as f64, m.y as f64, m.z.unwrap_or(0.0) as f64]));
+            }
+        }
+    }
+}
+
+/// A scene stepped up to the time asked, in the caller's thread.
+pub struct Stepped {
+    pub engine: Engine,
+    pub gesture: Option<GestureInput>,
+}
+
+impl Stepped {
+    pub fn new(engine: Engine) -> Stepped {
+        Stepped { engine, gesture: None }
+    }
+}
+
+impl MarkerSource for Stepped {
+    fn markers_at(&mut self, t: f64, out: &mut Vec<Marker>) {
+        let dt = self.engine.time_step();
+        // the state at the last step time ≤ t
+        while (self.engine.steps_done() + 1) as f64 * dt <= t + 1e-9 {
+            if let Some(g) = &self.gesture {
+                g.apply(&mut self.engine);
+            }
+            self.engine.step();
+        }
+        self.engine.markers(out);
+    }
+}
+
+/// Counters of a scene running in real time.
+#[derive(Debug, Default)]
+pub struct Pace {
+    pub steps: AtomicU64,
+    /// The most a step started after its time (µs).
+    pub max_late_us: AtomicU64,
+    /// Steps skipped because the scene fell more than 100 ms behind.
+    pub skipped: AtomicU64,
+}
+
+/// Run `step` at `rate` Hz in real time until `stop`; a debt of more than
+/// 100 ms is forgiven (counted) rather than paid in a burst.
+pub fn paced(rate: f64, stop: &AtomicBool, pace: &Pace, mut step: impl FnMut(u64)) {
+    let period = 1.0 / rate;
+    let mut epoch = Instant::now();
+    let mut base = 0u64;
+    let mut n = 0u64;
+    while !stop.load(Relaxed) {
+        let due = (n - base) as f64 * period;
+        let now = epoch.elapsed().as_secs_f64();
+        if due > now {
+            let wait = due - now;
+            if wait > 0.0015 {
+                std::thread::sleep(Duration::from_secs_f64(wait - 0.001));
+            } else {
+                std::hint::spin_loop();
+            }
+            continue;
+        }
+        let late = now - due;
+        if late > 0.1 {
+            pace.skipped.fetch_add((late / period) as u64, Relaxed);
+            epoch = Instant::now();
+            base = n;
+        } else {
+            pace.max_late_us.fetch_max((late * 1e6) as u64, Relaxed);
+        }
+        step(n);
+        n += 1;
+        pace.steps.store(n, Relaxed);
+    }
+}
+
+/// A scene on its own thread at its own rate.
+pub struct Threaded {
+    inbox: Arc<ArcSwapOption<Vec<Marker>>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+    pub pace: Arc<Pace>,
+}
+
+impl Threaded {
+    pub fn start(mut engine: Engine, gesture: Option<GestureInput>) -> std::io::Result<Threaded> {
+        let inbox = Arc::new(ArcSwapOption::empty());
+        let stop = Arc::new(AtomicBool::new(false));
+        let pace = Arc::new(Pace::default());
+        let (i, s, p) = (inbox.clone(), stop.clone(), pace.clone());
+        let rate = 1.0 / engine.time_step();
+        let thread = std::thread::Builder::new().name(format!("phyxel-upstream-{}", engine.name)).spawn(move || {
+            let mut out = Vec::new();
+            paced(rate, &s, &p, |_| {
+                if let Some(g) = &gesture {
+                    g.apply(&mut engine);
+                }
+                engine.step();
+                engine.markers(&mut out);
+                i.store(Some(Arc::new(out.clone())));
+            });
+        })?;
+        Ok(Threaded { inbox, stop, thread: Some(thread), pace })
+    }
+}
+
+impl Drop for Threaded {
+    fn drop(&mut self) {
+        self.stop.store(true, Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl MarkerSource for Threaded {
+    fn markers_at(&mut self, _t: f64, out: &mut Vec<Marker>) {
+        out.clear();
+        if let Some(m) = self.inbox.load().as_ref() {
+            out.extend_from_slice(m);
+        }
+    }
+}
+
+/// How a streamed scene goes out.
+#[derive(Debug, Clone)]
+pub struct Stream {
+    pub target: String,
+    pub osc: bool,
+    pub three_d: bool,
+    /// Frames per second (default: one per step).
+    pub rate: Option<f64>,
+}
+
+/// What a streaming run did.
+#[derive(Debug, Clone, Default)]
+pub struct StreamReport {
+    pub steps: u64,
+    pub frames: u64,
+    pub seconds: f64,
+    pub max_late_ms: f64,
+    pub skipped: u64,
+}
+
+/// Step `engine` in real time and send its markers to `s.target` until
+/// `stop` or `seconds`; `tick` hears (steps, frames) now and then.
+pub fn stream(
+    mut engine: Engine,
+    gesture: Option<GestureInput>,
+    s: &Stream,
+    seconds: Option<f64>,
+    stop: &AtomicBool,
+    tick: &mut dyn FnMut(&Engine, u64, &Pace),
+) -> std::io::Result<StreamReport> {
+    let addr = s
+        .target
+        .to_socket_addrs()
+        .map_err(|e| std::io::Error::new(e.kind(), format!("cannot resolve `{}`: {e}", s.target)))?
+        .next()
+        .ok_or_else(|| {
+            std::io::Error::new(std::io::ErrorKind::InvalidInput, format!("no address in `{}`", s.target))
+        })?;
+    let sock = UdpSocket::bind(if addr.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" })?;
+    sock.connect(addr)?;
+    let rate = 1.0 / engine.time_step();
+    let every = s.rate.map_or(1, |r| ((rate / r).round() as u64).max(1));
+    let pace = Pace::default();
+    let start = Instant::now();
+    let mut frames = 0u64;
+    let mut out = Vec::new();
+    let mut bytes = Vec::new();
+    let mut error = None;
+    let mut last_tick = Instant::now();
+    let done = AtomicBool::new(false);
+    paced(rate, &done, &pace, |n| {
+        if stop.load(Relaxed) || seconds.is_some_and(|sec| start.elapsed().as_secs_f64() >= sec) {
+            done.store(true, Relaxed);
+            return;
+        }
+        if let Some(g) = &gesture {
+            g.apply(&mut engine);
+        }
+        engine.step();
+        if n % every == 0 {
+            engine.markers(&mut out);
+            if s.osc {
+                bytes = osc::encode_frame(frames as u32, &out, s.three_d);
+            } else {
+                udp::encode(frames as u32, &out, s.three_d, false, &mut bytes);
+            }
+            match sock.send(&bytes) {
+                Ok(_) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => {} // nobody listening yet
+                Err(e) => {
+                    error = Some(e);
+                    done.store(true, Relaxed);
+                }
+            }
+            frames += 1;
+        }
+        if last_tick.elapsed() >= Duration::from_secs(1) {
+            tick(&engine, frames, &pace);
+            last_tick = Instant::now();
+        }
+    });
+    if let Some(e) = error {
+        return Err(std::io::Error::new(e.kind(), format!("sending to {addr}: {e}")));
+    }
+    Ok(StreamReport {
+        steps: engine.steps_done(),
+        frames,
+        seconds: start.elapsed().as_secs_f64(),
+        max_late_ms: pace.max_late_us.load(Relaxed) as f64 / 1e3,
+        skipped: pace.skipped.load(Relaxed),
+    })
+}
