@@ -96,18 +96,26 @@ fn a_gms_file_sent_over_udp_and_osc_is_what_the_simulation_used() {
             used.to_str().unwrap(),
             "--stats-json",
             stats.to_str().unwrap(),
+            "--fast",
         ]);
         send(&file, wire, &addr);
         let o = child.wait_with_output().unwrap();
         let log = reader.join().unwrap();
         assert!(o.status.success(), "{log}");
         assert!(log.contains("steps/s") && log.contains("frames/s"), "a stats line each second:\n{log}");
-        // every frame of the file, in order, exactly as the steps took them
+        // the frames the steps took are the file's, exactly and in order; a
+        // step takes the newest frame, so under load (two frames within one
+        // step) a frame may be superseded, never altered or reordered
         let got = CsvMotion::from_file(&used).unwrap();
         let got: Vec<&Vec<Marker>> = got.frames().iter().map(|f| &f.1).collect();
-        assert_eq!(got.len(), frames.len(), "{wire}: frames the simulation used\n{log}");
-        for (k, (g, e)) in got.iter().zip(&frames).enumerate() {
-            assert_eq!(*g, e, "{wire}: frame {k}");
+        assert!(got.len() >= 90, "{wire}: {} of 100 frames used\n{log}", got.len());
+        let mut k = 0;
+        for (n, g) in got.iter().enumerate() {
+            while k < frames.len() && frames[k] != **g {
+                k += 1;
+            }
+            assert!(k < frames.len(), "{wire}: used frame {n} is not the file's next frame: {g:?}");
+            k += 1;
         }
         let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
         let src = &s["sources"][0];
