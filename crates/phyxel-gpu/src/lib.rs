@@ -1,0 +1,16 @@
+//! # phyxel-gpu — the DPCM on the graphics card
+//!
+//! The paper's point (§4, Fig. 4): the simulation in compute shaders, its
+//! state kept on the GPU, the renderer reading the same buffers. This crate
+//! follows the data like the CPU one:
+//!
+//! * [`device`] — an adapter, its device and queue, and what it is;
+//! * [`simulation`] — [`GpuSimulation`], a [`phyxel::Backend`] running
+//!   `simulation/step.wgsl` from the same [`phyxel::Coefficients`] as the CPU
+//!   kernel.
+
+pub mod device;
+pub mod simulation;
+
+pub use device::{AdapterChoice, Gpu, GpuError};
+pub use simulation::GpuSimulation;

@@ -1,0 +1,630 @@
+//! The simulation pass on the GPU: `step.wgsl` driven by the same
+//! [`Coefficients`] as the CPU backend. The state stays on the GPU (three
+//! height buffers in rotation, two rest-length buffers); each step uploads
+//! only its markers, binned on the CPU into 16×16 tiles so a workgroup only
+//! visits the markers over it; many steps go in one submission; nothing is
+//! read back but a 16-byte status word per submission, unless asked.
+
+use std::sync::Arc;
+
+use bytemuck::{Pod, Zeroable};
+use phyxel::markers::MarkerSet;
+use phyxel::model::{Coefficients, Edge, GroundLaw};
+use phyxel::simulation::GridMismatch;
+use phyxel::{Backend, Marker, SimulationError};
+use wgpu::util::DeviceExt;
+
+use crate::device::{Gpu, GpuError};
+
+/// Phyxels per side of a workgroup and of a marker tile.
+pub const TILE: u32 = 16;
+/// Steps encoded in one submission at most.
+pub const MAX_BATCH: usize = 64;
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Params {
+    width: u32,
+    height: u32,
+    links: u32,
+    flags: u32,
+    edge: u32,
+    tiles_x: u32,
+    n: u32,
+    _pad0: u32,
+    k0: f32,
+    z0: f32,
+    l0: f32,
+    threshold: f32,
+    recovery: f32,
+    kn: f32,
+    zn: f32,
+    slope: f32,
+    origin_x: f32,
+    origin_y: f32,
+    pitch_x: f32,
+    pitch_y: f32,
+    plane: f32,
+    _pad1: [f32; 3],
+    off_links: u32,
+    off_k0: u32,
+    off_z0: u32,
+    off_threshold: u32,
+    off_mobile: u32,
+    off_wk: u32,
+    off_wz: u32,
+    _pad4: u32,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable, Default)]
+struct StepInfo {
+    z_cur: u32,
+    z_prev: u32,
+    z_next: u32,
+    l_cur: u32,
+    l_next: u32,
+    marker_base: u32,
+    tile_base: u32,
+    step: u32,
+}
+
+const PLASTIC: u32 = 1;
+const SLOPE: u32 = 2;
+const PER_LINK: u32 = 4;
+const MAP_K0: u32 = 8;
+const MAP_Z0: u32 = 16;
+const MAP_THRESHOLD: u32 = 32;
+const MAP_MOBILE: u32 = 64;
+
+/// Everything derived from the coefficients: the uniform and the model buffer's contents.
+fn model_data(c: &Coefficients) -> (Params, Vec<f32>) {
+    let n = c.width() * c.height();
+    let mut data = Vec::new();
+    let off_links = data.len() as u32;
+    for l in &c.links.stencil.links {
+        data.extend([l.di as f32, l.dj as f32, l.w, 0.0]);
+    }
+    let mut flags = 0;
+    let mut put = |flag: u32, v: &Option<Vec<f32>>, data: &mut Vec<f32>| -> u32 {
+        match v {
+            Some(v) => {
+                flags |= flag;
+                let off = data.len() as u32;
+                data.extend_from_slice(v);
+                off
+            }
+            None => 0,
+        }
+    };
+    let f = &c.fields;
+    let off_k0 = put(MAP_K0, &f.k0, &mut data);
+    let off_z0 = put(MAP_Z0, &f.z0, &mut data);
+    let off_threshold = put(MAP_THRESHOLD, &f.threshold, &mut data);
+    let off_mobile = put(MAP_MOBILE, &f.mobile, &mut data);
+    let (mut off_wk, mut off_wz) = (0, 0);
+    if let (Some(lk), Some(lz)) = (&f.link_k, &f.link_z) {
+        flags |= PER_LINK;
+        off_wk = data.len() as u32;
+        lk.iter().for_each(|v| data.extend_from_slice(v));
+        off_wz = data.len() as u32;
+        lz.iter().for_each(|v| data.extend_from_slice(v));
+    }
+    if c.ground.law == GroundLaw::Plastic {
+        flags |= PLASTIC;
+    }
+    if c.links.slope > 0.0 {
+        flags |= SLOPE;
+    }
+    data.resize(data.len().max(4), 0.0);
+    let g = &c.ground;
+    let params = Params {
+        width: c.width() as u32,
+        height: c.height() as u32,
+        links: c.links.stencil.links.len() as u32,
+        flags,
+        edge: match c.edge {
+            Edge::Fixed => 0,
+            Edge::Free => 1,
+            Edge::Periodic => 2,
+            Edge::Absorbing => 3,
+        },
+        tiles_x: (c.width() as u32).div_ceil(TILE),
+        n: n as u32,
+        _pad0: 0,
+        k0: g.k0,
+        z0: g.z0,
+        l0: g.rest_length,
+        threshold: g.threshold,
+        recovery: if g.law == GroundLaw::Plastic { g.recovery } else { 0.0 },
+        kn: c.links.kn,
+        zn: c.links.zn,
+        slope: c.links.slope,
+        origin_x: c.placement.origin[0],
+        origin_y: c.placement.origin[1],
+        pitch_x: c.placement.pitch[0],
+        pitch_y: c.placement.pitch[1],
+        plane: c.placement.plane,
+        _pad1: [0.0; 3],
+        off_links,
+        off_k0,
+        off_z0,
+        off_threshold,
+        off_mobile,
+        off_wk,
+        off_wz,
+        _pad4: 0,
+    };
+    (params, data)
+}
+
+/// The DPCM on a GPU.
+pub struct GpuSimulation {
+    gpu: Arc<Gpu>,
+    coef: Coefficients,
+    markers: MarkerSet,
+    step: u64,
+    n: usize,
+    tiles: [u32; 2],
+    pipeline: wgpu::ComputePipeline,
+    layout0: wgpu::BindGroupLayout,
+    params: wgpu::Buffer,
+    model: wgpu::Buffer,
+    heights: wgpu::Buffer,
+    rest: wgpu::Buffer,
+    marker_buf: wgpu::Buffer,
+    status: wgpu::Buffer,
+    status_read: wgpu::Buffer,
+    step_info: wgpu::Buffer,
+    step_stride: u64,
+    group0: wgpu::BindGroup,
+    group1: wgpu::BindGroup,
+    words: Vec<u32>,
+    infos: Vec<u8>,
+    /// Markers given by `set_markers` for the next `step`.
+    pending: Option<Vec<Marker>>,
+    /// The markers of the last step (held when a step comes without new ones).
+    last_input: Vec<Marker>,
+}
+
+impl GpuSimulation {
+    pub fn new(gpu: Arc<Gpu>, coef: Coefficients) -> Result<GpuSimulation, GpuError> {
+        let d = &gpu.device;
+        let n = coef.width() * coef.height();
+        let (params, data) = model_data(&coef);
+        let max = gpu.limits.max_storage_buffer_binding_size;
+        for (what, bytes) in [("heights", 12 * n as u64), ("model", 4 * data.len() as u64)] {
+            if bytes > max {
+                return Err(GpuError::TooLarge(format!(
+                    "its {what} need {} MiB in one buffer, the adapter allows {} MiB",
+                    bytes >> 20,
+                    max >> 20
+                )));
+            }
+        }
+        let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("phyxel step"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("step.wgsl").into()),
+        });
+        let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let uniform = |binding: u32, dynamic: bool| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: dynamic,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let layout0 = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("phyxel state"),
+            entries: &[
+                uniform(0, false),
+                storage(1, true),
+                storage(2, false),
+                storage(3, false),
+                storage(4, true),
+                storage(5, false),
+            ],
+        });
+        let layout1 = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("phyxel step info"),
+            entries: &[uniform(0, true)],
+        });
+        let pipeline_layout = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("phyxel step"),
+            bind_group_layouts: &[Some(&layout0), Some(&layout1)],
+            immediate_size: 0,
+        });
+        let pipeline = d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("phyxel step"),
+            layout: Some(&pipeline_layout),
+            module: &module,
+            entry_point: Some("main"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        let l0 = coef.ground.rest_length;
+        let init = |label: &str, contents: &[u8], usage: wgpu::BufferUsages| {
+            d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
+        };
+        let copy = wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+        let params_buf = init("params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM | copy);
+        let model = init("model", bytemuck::cast_slice(&data), wgpu::BufferUsages::STORAGE | copy);
+        let heights = init("heights", bytemuck::cast_slice(&vec![l0; 3 * n]), wgpu::BufferUsages::STORAGE | copy);
+        let rest = init("rest lengths", bytemuck::cast_slice(&vec![l0; 2 * n]), wgpu::BufferUsages::STORAGE | copy);
+        let tiles = [(coef.width() as u32).div_ceil(TILE), (coef.height() as u32).div_ceil(TILE)];
+        let marker_buf = init("markers", &[0u8; 1024], wgpu::BufferUsages::STORAGE | copy);
+        let status = init("status", &[0u8; 16], wgpu::BufferUsages::STORAGE | copy);
+        let status_read = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("status readback"),
+            size: 16,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let step_stride =
+            (std::mem::size_of::<StepInfo>() as u64).max(gpu.limits.min_uniform_buffer_offset_alignment as u64);
+        let step_info = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("step info"),
+            size: step_stride * MAX_BATCH as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let group1 = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("step info"),
+            layout: &layout1,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: &step_info,
+                    offset: 0,
+                    size: wgpu::BufferSize::new(std::mem::size_of::<StepInfo>() as u64),
+                }),
+            }],
+        });
+        let group0 = Self::state_group(d, &layout0, &params_buf, &model, &heights, &rest, &marker_buf, &status);
+        Ok(GpuSimulation {
+            gpu: gpu.clone(),
+            coef,
+            markers: MarkerSet::new(),
+            step: 0,
+            n,
+            tiles,
+            pipeline,
+            layout0,
+            params: params_buf,
+            model,
+            heights,
+            rest,
+            marker_buf,
+            status,
+            status_read,
+            step_info,
+            step_stride,
+            group0,
+            group1,
+            words: Vec::new(),
+            infos: Vec::new(),
+            pending: None,
+            last_input: Vec::new(),
+        })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn state_group(
+        d: &wgpu::Device,
+        layout: &wgpu::BindGroupLayout,
+        params: &wgpu::Buffer,
+        model: &wgpu::Buffer,
+        heights: &wgpu::Buffer,
+        rest: &wgpu::Buffer,
+        markers: &wgpu::Buffer,
+        status: &wgpu::Buffer,
+    ) -> wgpu::BindGroup {
+        fn e(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+            wgpu::BindGroupEntry { binding, resource: b.as_entire_binding() }
+        }
+        d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("phyxel state"),
+            layout,
+            entries: &[e(0, params), e(1, model), e(2, heights), e(3, rest), e(4, markers), e(5, status)],
+        })
+    }
+
+    pub fn gpu(&self) -> &Arc<Gpu> {
+        &self.gpu
+    }
+
+    /// This step's markers (already in `self.markers`) as words: records,
+    /// then per-tile offsets, then per-tile lists of record indices in id order.
+    fn pack_markers(&mut self) -> (u32, u32) {
+        let c = &self.coef;
+        let ms = self.markers.as_slice();
+        let base = self.words.len() as u32;
+        for m in ms {
+            self.words.extend([
+                m.p[0].to_bits(),
+                m.p[1].to_bits(),
+                m.p[2].to_bits(),
+                m.radius.to_bits(),
+                m.km.to_bits(),
+                m.zm.to_bits(),
+                (1.0 / m.flattening).to_bits(),
+                m.dz().to_bits(),
+            ]);
+        }
+        let [tx, ty] = self.tiles;
+        let nt = (tx * ty) as usize;
+        // count, then fill: a CSR of marker indices per tile
+        let mut count = vec![0u32; nt + 1];
+        let span = |k: usize| {
+            let m = &ms[k];
+            let cols = c.placement.columns_within(m.p[0], m.radius);
+            let rows = c.placement.rows_within(m.p[1], m.radius);
+            (cols, rows)
+        };
+        for k in 0..ms.len() {
+            let (cols, rows) = span(k);
+            if cols.is_empty() || rows.is_empty() {
+                continue;
+            }
+            for tj in rows.start as u32 / TILE..=(rows.end as u32 - 1) / TILE {
+                for ti in cols.start as u32 / TILE..=(cols.end as u32 - 1) / TILE {
+                    count[(tj * tx + ti) as usize + 1] += 1;
+                }
+            }
+        }
+        for t in 0..nt {
+            count[t + 1] += count[t];
+        }
+        let tile_base = self.words.len() as u32;
+        let lists = tile_base + nt as u32 + 1;
+        self.words.extend(count.iter().map(|c| lists + c));
+        let start = self.words.len();
+        self.words.resize(start + count[nt] as usize, 0);
+        let mut fill = count.clone();
+        for k in 0..ms.len() {
+            let (cols, rows) = span(k);
+            if cols.is_empty() || rows.is_empty() {
+                continue;
+            }
+            for tj in rows.start as u32 / TILE..=(rows.end as u32 - 1) / TILE {
+                for ti in cols.start as u32 / TILE..=(cols.end as u32 - 1) / TILE {
+                    let t = (tj * tx + ti) as usize;
+                    self.words[start + fill[t] as usize] = k as u32;
+                    fill[t] += 1;
+                }
+            }
+        }
+        (base, tile_base)
+    }
+
+    /// Encode and submit one batch of steps (≤ MAX_BATCH), then read the status word.
+    fn batch(&mut self, frames: &[&[Marker]]) -> Result<(), SimulationError> {
+        self.words.clear();
+        self.infos.clear();
+        let n = self.n as u32;
+        for (s, f) in frames.iter().enumerate() {
+            self.markers.update(f, &self.coef);
+            let (marker_base, tile_base) = self.pack_markers();
+            let k = self.step + s as u64;
+            let info = StepInfo {
+                z_cur: (k % 3) as u32 * n,
+                z_prev: ((k + 2) % 3) as u32 * n,
+                z_next: ((k + 1) % 3) as u32 * n,
+                l_cur: (k % 2) as u32 * n,
+                l_next: ((k + 1) % 2) as u32 * n,
+                marker_base,
+                tile_base,
+                step: (k + 1) as u32,
+            };
+            self.infos.extend_from_slice(bytemuck::bytes_of(&info));
+            self.infos.resize((s + 1) * self.step_stride as usize, 0);
+        }
+        let d = &self.gpu.device;
+        let bytes = (self.words.len() * 4) as u64;
+        if bytes > self.marker_buf.size() {
+            self.marker_buf = d.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("markers"),
+                size: bytes.next_power_of_two(),
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            self.group0 = Self::state_group(
+                d,
+                &self.layout0,
+                &self.params,
+                &self.model,
+                &self.heights,
+                &self.rest,
+                &self.marker_buf,
+                &self.status,
+            );
+        }
+        let q = &self.gpu.queue;
+        if !self.words.is_empty() {
+            q.write_buffer(&self.marker_buf, 0, bytemuck::cast_slice(&self.words));
+        }
+        q.write_buffer(&self.step_info, 0, &self.infos);
+        let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("phyxel steps") });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("phyxel steps"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &self.group0, &[]);
+            for s in 0..frames.len() {
+                pass.set_bind_group(1, &self.group1, &[(s as u64 * self.step_stride) as u32]);
+                pass.dispatch_workgroups(self.tiles[0], self.tiles[1], 1);
+            }
+        }
+        enc.copy_buffer_to_buffer(&self.status, 0, &self.status_read, 0, 16);
+        q.submit([enc.finish()]);
+        let status = self.read_status();
+        if status[0] != 0 {
+            // the failed step is status[0]; the state before it is intact
+            let failed = status[0] as u64;
+            self.step = failed - 1;
+            q.write_buffer(&self.status, 0, &[0u8; 16]);
+            let p = status[1] as usize;
+            let w = self.coef.width();
+            return Err(SimulationError { step: failed, i: p % w, j: p / w, value: f32::from_bits(status[2]) });
+        }
+        self.step += frames.len() as u64;
+        Ok(())
+    }
+
+    fn read_status(&self) -> [u32; 4] {
+        let slice = self.status_read.slice(..);
+        slice.map_async(wgpu::MapMode::Read, |_| {});
+        let _ = self.gpu.device.poll(wgpu::PollType::wait_indefinitely());
+        let v = match slice.get_mapped_range() {
+            Ok(data) => {
+                let w: &[u32] = bytemuck::cast_slice(&data);
+                [w[0], w[1], w[2], w[3]]
+            }
+            Err(e) => {
+                tracing::error!("cannot read the GPU's status word: {e}");
+                [0; 4]
+            }
+        };
+        self.status_read.unmap();
+        v
+    }
+
+    /// Read `len` floats at float offset `at` of a state buffer.
+    fn read(&self, buf: &wgpu::Buffer, at: usize, out: &mut Vec<f32>) {
+        let d = &self.gpu.device;
+        let bytes = (self.n * 4) as u64;
+        let staging = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: bytes,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("readback") });
+        enc.copy_buffer_to_buffer(buf, (at * 4) as u64, &staging, 0, bytes);
+        self.gpu.queue.submit([enc.finish()]);
+        let slice = staging.slice(..);
+        slice.map_async(wgpu::MapMode::Read, |_| {});
+        let _ = d.poll(wgpu::PollType::wait_indefinitely());
+        out.clear();
+        match slice.get_mapped_range() {
+            Ok(data) => out.extend_from_slice(bytemuck::cast_slice(&data)),
+            Err(e) => tracing::error!("cannot read the GPU's state back: {e}"),
+        }
+        staging.unmap();
+    }
+}
+
+impl Backend for GpuSimulation {
+    fn coefficients(&self) -> &Coefficients {
+        &self.coef
+    }
+
+    fn set_coefficients(&mut self, coef: Coefficients) -> Result<(), GridMismatch> {
+        if coef.width() != self.coef.width() || coef.height() != self.coef.height() {
+            return Err(GridMismatch {
+                old: [self.coef.width(), self.coef.height()],
+                new: [coef.width(), coef.height()],
+            });
+        }
+        let (params, data) = model_data(&coef);
+        let q = &self.gpu.queue;
+        q.write_buffer(&self.params, 0, bytemuck::bytes_of(&params));
+        if (data.len() * 4) as u64 > self.model.size() {
+            self.model = self.gpu.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("model"),
+                contents: bytemuck::cast_slice(&data),
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            });
+            self.group0 = Self::state_group(
+                &self.gpu.device,
+                &self.layout0,
+                &self.params,
+                &self.model,
+                &self.heights,
+                &self.rest,
+                &self.marker_buf,
+                &self.status,
+            );
+        } else {
+            q.write_buffer(&self.model, 0, bytemuck::cast_slice(&data));
+        }
+        self.coef = coef;
+        Ok(())
+    }
+
+    fn set_markers(&mut self, markers: &[Marker]) {
+        // markers are taken per step in `step_many`; a lone `set_markers` is the next step's
+        self.pending = Some(markers.to_vec());
+    }
+
+    fn step(&mut self) -> Result<(), SimulationError> {
+        let m = self.pending.take().unwrap_or_else(|| self.last_input.clone());
+        self.last_input.clone_from(&m);
+        self.batch(&[&m])
+    }
+
+    fn step_many(&mut self, frames: &[&[Marker]]) -> Result<(), SimulationError> {
+        for chunk in frames.chunks(MAX_BATCH) {
+            self.batch(chunk)?;
+        }
+        if let Some(last) = frames.last() {
+            self.last_input = last.to_vec();
+        }
+        self.pending = None;
+        Ok(())
+    }
+
+    fn steps_done(&self) -> u64 {
+        self.step
+    }
+
+    fn read_heights(&self, out: &mut Vec<f32>) {
+        self.read(&self.heights, (self.step % 3) as usize * self.n, out);
+    }
+
+    fn read_rest_lengths(&self, out: &mut Vec<f32>) {
+        if self.coef.ground.law == GroundLaw::Plastic {
+            self.read(&self.rest, (self.step % 2) as usize * self.n, out);
+        } else {
+            out.clear();
+            out.resize(self.n, self.coef.ground.rest_length);
+        }
+    }
+
+    fn read_velocity(&self, out: &mut Vec<f32>) {
+        let mut prev = Vec::new();
+        self.read(&self.heights, (self.step % 3) as usize * self.n, out);
+        self.read(&self.heights, ((self.step + 2) % 3) as usize * self.n, &mut prev);
+        out.iter_mut().zip(&prev).for_each(|(z, p)| *z -= p);
+    }
+
+    fn reset(&mut self) {
+        let l0 = self.coef.ground.rest_length;
+        let q = &self.gpu.queue;
+        q.write_buffer(&self.heights, 0, bytemuck::cast_slice(&vec![l0; 3 * self.n]));
+        q.write_buffer(&self.rest, 0, bytemuck::cast_slice(&vec![l0; 2 * self.n]));
+        q.write_buffer(&self.status, 0, &[0u8; 16]);
+        self.step = 0;
+        self.markers.clear();
+        self.pending = None;
+        self.last_input.clear();
+    }
+
+    fn describe(&self) -> String {
+        format!("gpu ({})", self.gpu.describe())
+    }
+}

@@ -1,0 +1,242 @@
+// One DPCM step for every phyxel: the laws of SPEC §1 in the order of
+// `phyxel::simulation::law` (markers, links, ground, integration), so the GPU
+// and CPU backends agree to rounding. One invocation per phyxel; a 16×16
+// workgroup is one marker tile.
+
+struct Params {
+    width: u32,
+    height: u32,
+    links: u32,
+    flags: u32,
+    edge: u32,
+    tiles_x: u32,
+    n: u32,
+    _pad0: u32,
+    k0: f32,
+    z0: f32,
+    l0: f32,
+    threshold: f32,
+    recovery: f32,
+    kn: f32,
+    zn: f32,
+    slope: f32,
+    origin_x: f32,
+    origin_y: f32,
+    pitch_x: f32,
+    pitch_y: f32,
+    plane: f32,
+    _pad1: f32,
+    _pad2: f32,
+    _pad3: f32,
+    // offsets into `model` (in floats)
+    off_links: u32,
+    off_k0: u32,
+    off_z0: u32,
+    off_threshold: u32,
+    off_mobile: u32,
+    off_wk: u32,
+    off_wz: u32,
+    _pad4: u32,
+};
+
+// Per dispatch (a dynamic offset picks the step's entry).
+struct StepInfo {
+    // offsets (in floats) of z[n], z[n−1], z[n+1] in `heights`, of L[n], L[n+1] in `rest`
+    z_cur: u32,
+    z_prev: u32,
+    z_next: u32,
+    l_cur: u32,
+    l_next: u32,
+    // where this step's markers and tile lists start in `markers` (in words)
+    marker_base: u32,
+    tile_base: u32,
+    // the step number this dispatch computes (for the failure report)
+    step: u32,
+};
+
+const PLASTIC: u32 = 1u;
+const SLOPE: u32 = 2u;
+const PER_LINK: u32 = 4u;
+const MAP_K0: u32 = 8u;
+const MAP_Z0: u32 = 16u;
+const MAP_THRESHOLD: u32 = 32u;
+const MAP_MOBILE: u32 = 64u;
+
+const EDGE_FIXED: u32 = 0u;
+const EDGE_FREE: u32 = 1u;
+const EDGE_PERIODIC: u32 = 2u;
+
+@group(0) @binding(0) var<uniform> P: Params;
+@group(0) @binding(1) var<storage, read> model: array<f32>;
+@group(0) @binding(2) var<storage, read_write> heights: array<f32>;
+@group(0) @binding(3) var<storage, read_write> rest: array<f32>;
+@group(0) @binding(4) var<storage, read> markers: array<u32>;
+@group(0) @binding(5) var<storage, read_write> status: array<atomic<u32>, 4>;
+@group(1) @binding(0) var<uniform> S: StepInfo;
+
+fn has(f: u32) -> bool {
+    return (P.flags & f) != 0u;
+}
+
+// A product rounded on its own before it is summed, as the CPU kernel does:
+// the shader compiler may otherwise fuse `a·b + c` into one rounding, and the
+// two backends would drift apart in chaotic, lightly damped models. The
+// selector is a flag the host never sets, which the compiler cannot know.
+const NEVER: u32 = 0x80000000u;
+fn rounded(p: f32) -> f32 {
+    return select(p, 0.0, (P.flags & NEVER) != 0u);
+}
+
+// The neighbour at (i + di, j + dj): its index, −1 for the rest height
+// beyond a fixed or absorbing edge, −2 for none (a free edge).
+fn neighbour(i: i32, j: i32, di: i32, dj: i32) -> i32 {
+    let w = i32(P.width);
+    let h = i32(P.height);
+    var x = i + di;
+    var y = j + dj;
+    if (x >= 0 && x < w && y >= 0 && y < h) {
+        return y * w + x;
+    }
+    if (P.edge == EDGE_PERIODIC) {
+        x = ((x % w) + w) % w;
+        y = ((y % h) + h) % h;
+        return y * w + x;
+    }
+    if (P.edge == EDGE_FREE) {
+        return -2;
+    }
+    return -1;
+}
+
+fn marker_force(i: u32, j: u32, z: f32, dz: f32, tile: u32) -> f32 {
+    let px = P.origin_x + (f32(i32(i)) + 0.5) * P.pitch_x;
+    let py = P.origin_y + (f32(i32(j)) + 0.5) * P.pitch_y;
+    let first = markers[S.tile_base + tile];
+    let last = markers[S.tile_base + tile + 1u];
+    var f = 0.0;
+    for (var k = first; k < last; k = k + 1u) {
+        let m = S.marker_base + markers[k] * 8u;
+        let mx = bitcast<f32>(markers[m]);
+        let my = bitcast<f32>(markers[m + 1u]);
+        let mz = bitcast<f32>(markers[m + 2u]);
+        let radius = bitcast<f32>(markers[m + 3u]);
+        let km = bitcast<f32>(markers[m + 4u]);
+        let zm = bitcast<f32>(markers[m + 5u]);
+        let inv_f = bitcast<f32>(markers[m + 6u]);
+        let dz_marker = bitcast<f32>(markers[m + 7u]);
+        let dx = px - mx;
+        let dy = py - my;
+        let dzm = P.plane + z - mz;
+        let t = dzm * inv_f;
+        let d = sqrt(rounded(rounded(dx * dx) + rounded(dy * dy)) + rounded(t * t));
+        var s = -1.0;
+        if (dzm > 0.0) {
+            s = 1.0;
+        }
+        if (d < radius) {
+            f = f + (rounded(s * km * (radius - d)) - rounded(zm * (dz - dz_marker)));
+        }
+    }
+    return f;
+}
+
+@compute @workgroup_size(16, 16, 1)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wg: vec3<u32>) {
+    let i = gid.x;
+    let j = gid.y;
+    if (i >= P.width || j >= P.height) {
+        return;
+    }
+    // a step that failed keeps the last finite state: later steps do nothing
+    if (atomicLoad(&status[0]) != 0u) {
+        return;
+    }
+    let p = j * P.width + i;
+    let z = heights[S.z_cur + p];
+    let zp = heights[S.z_prev + p];
+    let dz = z - zp;
+
+    // 1. markers (unidirectional), in id order
+    let mf = marker_force(i, j, z, dz, wg.y * P.tiles_x + wg.x);
+
+    // 2. neighbours, in stencil order, with the edge rule
+    var acc_k = 0.0;
+    var acc_z = 0.0;
+    for (var li = 0u; li < P.links; li = li + 1u) {
+        let base = P.off_links + li * 4u;
+        let di = i32(model[base]);
+        let dj = i32(model[base + 1u]);
+        let n = neighbour(i32(i), i32(j), di, dj);
+        if (n == -2) {
+            continue;
+        }
+        var zj = P.l0;
+        var zpj = P.l0;
+        if (n >= 0) {
+            zj = heights[S.z_cur + u32(n)];
+            zpj = heights[S.z_prev + u32(n)];
+        }
+        var wk = model[base + 2u];
+        var wz = wk;
+        if (has(PER_LINK)) {
+            wk = model[P.off_wk + li * P.n + p];
+            wz = model[P.off_wz + li * P.n + p];
+        }
+        let d = zj - z;
+        var e = d;
+        if (has(SLOPE)) {
+            var c = d;
+            if (c < -P.slope) {
+                c = -P.slope;
+            }
+            if (c > P.slope) {
+                c = P.slope;
+            }
+            e = d - c;
+        }
+        acc_k = acc_k + rounded(wk * e);
+        acc_z = acc_z + rounded(wz * ((zj - zpj) - dz));
+    }
+
+    // 3. the ground
+    var k0 = P.k0;
+    var z0 = P.z0;
+    var thr = P.threshold;
+    var mobile = 1.0;
+    if (has(MAP_K0)) { k0 = model[P.off_k0 + p]; }
+    if (has(MAP_Z0)) { z0 = model[P.off_z0 + p]; }
+    if (has(MAP_THRESHOLD)) { thr = model[P.off_threshold + p]; }
+    if (has(MAP_MOBILE)) { mobile = model[P.off_mobile + p]; }
+    var l = P.l0;
+    if (has(PLASTIC)) {
+        l = rest[S.l_cur + p];
+        let lo = z - thr;
+        let hi = z + thr;
+        if (l < lo) { l = lo; }
+        if (l > hi) { l = hi; }
+        l = l + rounded(P.recovery * (P.l0 - l));
+        rest[S.l_next + p] = l;
+    }
+
+    // 4. the new height
+    let nb = rounded(P.kn * acc_k) + rounded(P.zn * acc_z);
+    let ground = rounded(-k0 * (z - l)) - rounded(z0 * dz);
+    let f = ((ground + nb) + mf) * mobile;
+    let z1 = (z + dz) + f;
+    heights[S.z_next + p] = z1;
+    // NaN or infinite: the exponent all ones (compilers may fold `z1 − z1`)
+    if ((bitcast<u32>(z1) & 0x7f800000u) == 0x7f800000u) {
+        // the first failure wins: its step, then its phyxel and value
+        loop {
+            let r = atomicCompareExchangeWeak(&status[0], 0u, S.step);
+            if (r.exchanged) {
+                atomicStore(&status[1], p);
+                atomicStore(&status[2], bitcast<u32>(z1));
+                break;
+            }
+            if (r.old_value != 0u) {
+                break;
+            }
+        }
+    }
+}
