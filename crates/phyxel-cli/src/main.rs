@@ -1,5 +1,6 @@
 //! `phyxel`: the command line of the DPCM engine.
 
+mod backend;
 mod sources;
 mod upstream;
 
@@ -102,6 +103,9 @@ struct RunArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// Simulation backend: a hardware GPU if there is one (auto), the CPU, or the GPU (a software one included).
+    #[arg(long, value_enum, default_value_t = backend::Choice::Auto)]
+    backend: backend::Choice,
     /// Run even if the model is unstable.
     #[arg(long)]
     force: bool,
@@ -124,6 +128,13 @@ enum Map {
     Diverging,
 }
 
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum BenchBackend {
+    Cpu,
+    Gpu,
+    All,
+}
+
 #[derive(Args)]
 struct BenchArgs {
     /// Grid size WxH.
@@ -138,9 +149,9 @@ struct BenchArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
-    /// Backend to measure (only cpu exists in this build).
-    #[arg(long, default_value = "cpu")]
-    backend: String,
+    /// Backend to measure: cpu, gpu (a software one included) or all (side by side).
+    #[arg(long, value_enum, default_value_t = BenchBackend::Cpu)]
+    backend: BenchBackend,
     /// Also write the results as JSON.
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
@@ -219,6 +230,7 @@ fn default_run() -> RunArgs {
         gif: true,
         grid: None,
         threads: None,
+        backend: backend::Choice::Auto,
         force: false,
     }
 }
@@ -267,7 +279,7 @@ fn run(a: RunArgs) -> Result<()> {
         (None, Some(scene)) => Box::new(phyxel_upstream::run::Stepped::new(phyxel_upstream::Engine::new(scene)?)),
         (None, None) => marker_source(&model, None)?,
     };
-    let sim = CpuSimulation::with_threads(coef, a.threads);
+    let sim = backend::make(a.backend, coef, a.threads)?;
     println!(
         "phyxel: {} ({}×{} phyxels, {} steps, {}), frames every {} steps into {}",
         model.name,
@@ -411,9 +423,6 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
     if a.upstream {
         return upstream::bench_upstream();
     }
-    if a.backend != "cpu" && a.backend != "all" {
-        bail!("backend `{}` is not available in this build: only `cpu` (the GPU backend is not built yet)", a.backend);
-    }
     anyhow::ensure!(a.steps > 0, "--steps must be at least 1");
     let cfg = BenchConfig {
         grid: a.grid,
@@ -422,14 +431,79 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
         warmup: (a.steps / 10).max(5),
         threads: a.threads,
     };
+    let mut reports = Vec::new();
+    if a.backend != BenchBackend::Gpu {
+        let threads = a.threads;
+        let mut make = |c: Coefficients| -> Box<dyn Backend> { Box::new(CpuSimulation::with_threads(c, threads)) };
+        reports.push(bench_one(&cfg, "cpu", &mut make));
+    }
+    if a.backend != BenchBackend::Cpu {
+        let gpu = phyxel_gpu::Gpu::new(phyxel_gpu::AdapterChoice::Any)?;
+        if gpu.is_software() {
+            eprintln!("note: {} is a software rasteriser: its figures say nothing of a real GPU", gpu.describe());
+        }
+        // fail here, with the reason, rather than inside the timing loop
+        let probe = Coefficients::new(&bench::model(cfg.grid), &phyxel::model::Source::BuiltIn("bench".into()))?;
+        drop(phyxel_gpu::GpuSimulation::new(gpu.clone(), probe)?);
+        let mut make = |c: Coefficients| -> Box<dyn Backend> {
+            Box::new(phyxel_gpu::GpuSimulation::new(gpu.clone(), c).expect("the GPU took this grid a moment ago"))
+        };
+        reports.push(bench_one(&cfg, "gpu", &mut make));
+    }
+    for r in &reports {
+        print_report(r, &cfg);
+    }
+    if reports.len() == 2 {
+        println!("\nside by side (steps/s)");
+        println!("{:>8} {:>12} {:>12} {:>12}", "markers", "cpu", "gpu", "paper (Hz)");
+        println!(
+            "{:>8} {:>12.0} {:>12.0} {:>12}",
+            "bare", reports[0].bare_steps_per_s, reports[1].bare_steps_per_s, "—"
+        );
+        for (c, g) in reports[0].results.iter().zip(&reports[1].results) {
+            let paper = bench::paper_figure(c.markers).map(|p| format!("{p:.0}")).unwrap_or_else(|| "—".into());
+            println!("{:>8} {:>12.0} {:>12.0} {:>12}", c.markers, c.steps_per_s, g.steps_per_s, paper);
+        }
+    }
+    if let Some(path) = &a.json {
+        let one = |r: &bench::BenchReport| {
+            serde_json::json!({
+                "grid": r.grid,
+                "backend": r.backend,
+                "threads": if r.backend == "cpu" { serde_json::json!(a.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))) } else { serde_json::Value::Null },
+                "describe": r.describe,
+                "bare_steps_per_s": r.bare_steps_per_s,
+                "results": r.results,
+            })
+        };
+        let json = if reports.len() == 1 {
+            one(&reports[0])
+        } else {
+            serde_json::json!(reports.iter().map(one).collect::<Vec<_>>())
+        };
+        std::fs::write(path, serde_json::to_string_pretty(&json)?)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        println!("results written to {}", path.display());
+    }
+    Ok(())
+}
+
+fn bench_one(cfg: &BenchConfig, name: &str, make: &mut bench::MakeBackend) -> bench::BenchReport {
     let total = (cfg.steps * (cfg.markers.len() + 1)) as u64;
     let bar = ProgressBar::new(total);
-    bar.set_style(ProgressStyle::with_template("bench {bar:40.cyan/blue} {pos}/{len} steps  eta {eta}").unwrap());
-    let report = bench::run(&cfg, &mut || bar.inc(1));
+    bar.set_style(
+        ProgressStyle::with_template(&format!("bench {name} {{bar:40.cyan/blue}} {{pos}}/{{len}} steps  eta {{eta}}"))
+            .unwrap(),
+    );
+    let report = bench::run(cfg, name, make, &mut || bar.inc(1));
     bar.finish_and_clear();
+    report
+}
+
+fn print_report(report: &bench::BenchReport, cfg: &BenchConfig) {
     println!(
-        "phyxel bench — {}×{} phyxels, cpu ({}, {} threads), {} steps per row; moore topology, visco-elastic links, plastic ground, markers R = 10 phyxels on random paths",
-        report.grid[0], report.grid[1], report.isa, report.threads, cfg.steps
+        "phyxel bench — {}×{} phyxels, {}, {} steps per row; moore topology, visco-elastic links, plastic ground, markers R = 10 phyxels on random paths",
+        report.grid[0], report.grid[1], report.describe, cfg.steps
     );
     println!(
         "bare stencil (8-neighbour visco-elastic, no plastic, no markers): {:.0} steps/s, {:.3} ns per phyxel-step",
@@ -458,18 +532,4 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
             println!("{} markers cost {:.2}× one marker", big.markers, one / big.steps_per_s);
         }
     }
-    if let Some(path) = &a.json {
-        let json = serde_json::json!({
-            "grid": report.grid,
-            "backend": report.backend,
-            "threads": report.threads,
-            "isa": report.isa,
-            "bare_steps_per_s": report.bare_steps_per_s,
-            "results": report.results,
-        });
-        std::fs::write(path, serde_json::to_string_pretty(&json)?)
-            .with_context(|| format!("cannot write {}", path.display()))?;
-        println!("results written to {}", path.display());
-    }
-    Ok(())
 }

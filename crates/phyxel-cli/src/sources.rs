@@ -388,6 +388,9 @@ pub struct ListenArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// Simulation backend: a hardware GPU if there is one (auto), the CPU, or the GPU.
+    #[arg(long, value_enum, default_value_t = crate::backend::Choice::Auto)]
+    backend: crate::backend::Choice,
     /// Run even if the model is unstable.
     #[arg(long)]
     force: bool,
@@ -445,7 +448,7 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
         Some(p) => Some(BufWriter::new(File::create(p).with_context(|| format!("cannot create {}", p.display()))?)),
         None => None,
     };
-    let sim = CpuSimulation::with_threads(coef, a.threads);
+    let sim = crate::backend::make(a.backend, coef, a.threads)?;
     println!(
         "phyxel listen: {} ({}×{} phyxels, {}), {} at {} steps/s{}",
         model.name,

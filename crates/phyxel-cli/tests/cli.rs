@@ -185,3 +185,32 @@ fn bench_prints_the_table_and_writes_json() {
     assert_eq!(r[1]["markers"], 20);
     assert!(r[0]["steps_per_s"].as_f64().unwrap() > 0.0 && r[0]["ns_per_phyxel_step"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn run_on_the_gpu_backend_or_says_why_not() {
+    let d = tmp("gpu");
+    let o = phyxel(&[
+        "run",
+        "--backend",
+        "gpu",
+        "--grid",
+        "48x40",
+        "--steps",
+        "50",
+        "--every",
+        "25",
+        "--gif",
+        "false",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    let t = text(&o);
+    if o.status.success() {
+        assert!(t.contains("gpu ("), "the adapter is named: {t}");
+        assert!(d.join("frame_000050.png").exists());
+    } else {
+        assert!(std::env::var("PHYXEL_REQUIRE_GPU").map_or(true, |v| v != "1"), "PHYXEL_REQUIRE_GPU=1 but: {t}");
+        assert!(t.contains("no GPU adapter") && t.contains("--backend cpu"), "{t}");
+        eprintln!("NOTICE: GPU run skipped: {t}");
+    }
+}

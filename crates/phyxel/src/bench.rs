@@ -8,7 +8,7 @@ use serde::Serialize;
 use crate::markers::script::{PathSpec, Script};
 use crate::markers::MarkerSource;
 use crate::model::{presets, Coefficients, GroundLaw, Model, Source};
-use crate::simulation::{Backend, CpuSimulation};
+use crate::simulation::Backend;
 
 /// Table 1 of the paper: markers → Hz on a GeForce 8800 GTX, 1100×1100.
 pub const PAPER_TABLE_1: [(usize, f64); 5] = [(1, 690.0), (20, 220.0), (50, 104.0), (100, 55.0), (300, 23.0)];
@@ -37,8 +37,8 @@ pub struct BenchRow {
 pub struct BenchReport {
     pub grid: [usize; 2],
     pub backend: String,
-    pub threads: usize,
-    pub isa: String,
+    /// The backend's own description ("cpu (avx512, 2 threads)", "gpu (NVIDIA H100 …)").
+    pub describe: String,
     pub bare_steps_per_s: f64,
     pub results: Vec<BenchRow>,
 }
@@ -57,11 +57,21 @@ pub fn bare_model(grid: [usize; 2]) -> Model {
     m
 }
 
+/// Makes a backend for a model's coefficients (the CPU one, the GPU one).
+pub type MakeBackend<'a> = dyn FnMut(Coefficients) -> Box<dyn Backend> + 'a;
+
 /// Time `steps` steps of a model with `markers` markers on random paths
-/// (radius 10 phyxels); `tick` is called after each step.
-pub fn time_steps(model: &Model, markers: usize, cfg: &BenchConfig, tick: &mut dyn FnMut()) -> (f64, String, usize) {
+/// (radius 10 phyxels); `tick` is called after each step. Returns steps/s
+/// and the backend's description.
+pub fn time_steps(
+    model: &Model,
+    markers: usize,
+    cfg: &BenchConfig,
+    make: &mut MakeBackend,
+    tick: &mut dyn FnMut(),
+) -> (f64, String) {
     let coef = Coefficients::new(model, &Source::BuiltIn(model.name.clone())).expect("bench model");
-    let mut sim = CpuSimulation::with_threads(coef.clone(), cfg.threads);
+    let mut sim = make(coef.clone());
     let e = coef.placement.extent();
     let o = coef.placement.origin;
     let area = [o, [o[0] + e[0], o[1] + e[1]]];
@@ -70,10 +80,10 @@ pub fn time_steps(model: &Model, markers: usize, cfg: &BenchConfig, tick: &mut d
     let speed = 0.5 * e[0].max(e[1]);
     let paths: Vec<PathSpec> = (0..markers).map(|k| PathSpec::random_walk(1 + k as u64, area, speed, r)).collect();
     let mut script = Script::new(&paths, area);
-    let block = sim.block_steps();
+    let block = crate::pipeline::BATCH;
     let mut frames: Vec<Vec<crate::markers::Marker>> = vec![Vec::new(); block];
-    // one block of steps: read the markers of each step, then simulate them
-    let mut advance = |sim: &mut CpuSimulation, n: usize| {
+    // one batch of steps: read the markers of each step, then simulate them
+    let mut advance = |sim: &mut Box<dyn Backend>, n: usize| {
         let t0 = sim.steps_done();
         for (s, f) in frames[..n].iter_mut().enumerate() {
             script.markers_at((t0 + s as u64) as f64 * coef.tech, f);
@@ -87,6 +97,9 @@ pub fn time_steps(model: &Model, markers: usize, cfg: &BenchConfig, tick: &mut d
         advance(&mut sim, n);
         left -= n;
     }
+    // a backend that queues work (the GPU) finishes it before the clock starts and stops
+    let mut sink = Vec::new();
+    sim.read_rest_lengths(&mut sink);
     let t0 = Instant::now();
     let mut left = cfg.steps;
     while left > 0 {
@@ -97,22 +110,23 @@ pub fn time_steps(model: &Model, markers: usize, cfg: &BenchConfig, tick: &mut d
             tick();
         }
     }
+    sim.read_rest_lengths(&mut sink);
     let s = t0.elapsed().as_secs_f64();
-    (cfg.steps as f64 / s, sim.isa().name().to_string(), sim.threads())
+    (cfg.steps as f64 / s, sim.describe())
 }
 
-/// Run the whole table.
-pub fn run(cfg: &BenchConfig, tick: &mut dyn FnMut()) -> BenchReport {
+/// Run the whole table on one backend.
+pub fn run(cfg: &BenchConfig, backend: &str, make: &mut MakeBackend, tick: &mut dyn FnMut()) -> BenchReport {
     let full = model(cfg.grid);
-    let (bare, isa, threads) = time_steps(&bare_model(cfg.grid), 0, cfg, tick);
+    let (bare, describe) = time_steps(&bare_model(cfg.grid), 0, cfg, make, tick);
     let phyxels = (cfg.grid[0] * cfg.grid[1]) as f64;
     let results = cfg
         .markers
         .iter()
         .map(|&m| {
-            let (sps, _, _) = time_steps(&full, m, cfg, tick);
+            let (sps, _) = time_steps(&full, m, cfg, make, tick);
             BenchRow { markers: m, steps_per_s: sps, ns_per_phyxel_step: 1e9 / (sps * phyxels) }
         })
         .collect();
-    BenchReport { grid: cfg.grid, backend: "cpu".into(), threads, isa, bare_steps_per_s: bare, results }
+    BenchReport { grid: cfg.grid, backend: backend.into(), describe, bare_steps_per_s: bare, results }
 }

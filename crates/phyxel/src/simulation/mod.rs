@@ -74,6 +74,46 @@ pub trait Backend {
     fn describe(&self) -> String;
 }
 
+/// A boxed backend is a backend (the CLI picks one at run time).
+impl<B: Backend + ?Sized> Backend for Box<B> {
+    fn coefficients(&self) -> &Coefficients {
+        (**self).coefficients()
+    }
+    fn set_coefficients(&mut self, coef: Coefficients) -> Result<(), GridMismatch> {
+        (**self).set_coefficients(coef)
+    }
+    fn set_markers(&mut self, markers: &[Marker]) {
+        (**self).set_markers(markers)
+    }
+    fn step(&mut self) -> Result<(), SimulationError> {
+        (**self).step()
+    }
+    fn step_many(&mut self, frames: &[&[Marker]]) -> Result<(), SimulationError> {
+        (**self).step_many(frames)
+    }
+    fn steps_done(&self) -> u64 {
+        (**self).steps_done()
+    }
+    fn read_heights(&self, out: &mut Vec<f32>) {
+        (**self).read_heights(out)
+    }
+    fn read_rest_lengths(&self, out: &mut Vec<f32>) {
+        (**self).read_rest_lengths(out)
+    }
+    fn read_deformation(&self, out: &mut Vec<f32>) {
+        (**self).read_deformation(out)
+    }
+    fn read_velocity(&self, out: &mut Vec<f32>) {
+        (**self).read_velocity(out)
+    }
+    fn reset(&mut self) {
+        (**self).reset()
+    }
+    fn describe(&self) -> String {
+        (**self).describe()
+    }
+}
+
 /// The state both backends keep, at rest.
 #[derive(Debug, Clone)]
 pub(crate) struct State {

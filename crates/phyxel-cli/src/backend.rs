@@ -1,0 +1,38 @@
+//! `--backend auto|cpu|gpu`: which simulation runs a model.
+
+use anyhow::Result;
+use clap::ValueEnum;
+
+use phyxel::{Backend, Coefficients, CpuSimulation};
+use phyxel_gpu::{AdapterChoice, Gpu, GpuSimulation};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Choice {
+    /// A hardware GPU if there is one, else the CPU (the software Vulkan is
+    /// slower than the CPU kernel, so it is never picked on its own).
+    Auto,
+    Cpu,
+    /// The GPU, a software one included.
+    Gpu,
+}
+
+/// The backend for `coef`, saying which one it took and why.
+pub fn make(choice: Choice, coef: Coefficients, threads: Option<usize>) -> Result<Box<dyn Backend>> {
+    match choice {
+        Choice::Cpu => Ok(Box::new(CpuSimulation::with_threads(coef, threads))),
+        Choice::Gpu => {
+            let gpu = Gpu::new(AdapterChoice::Any)?;
+            Ok(Box::new(GpuSimulation::new(gpu, coef)?))
+        }
+        Choice::Auto => match Gpu::new(AdapterChoice::Hardware) {
+            Ok(gpu) => match GpuSimulation::new(gpu, coef.clone()) {
+                Ok(g) => Ok(Box::new(g)),
+                Err(e) => {
+                    eprintln!("note: {e}; running on the CPU");
+                    Ok(Box::new(CpuSimulation::with_threads(coef, threads)))
+                }
+            },
+            Err(_) => Ok(Box::new(CpuSimulation::with_threads(coef, threads))),
+        },
+    }
+}
