@@ -16,6 +16,16 @@ pub enum Choice {
     Gpu,
 }
 
+/// The GPU to simulate on, if `choice` wants one and one is there (auto: a
+/// hardware one only); `None`: the CPU.
+pub fn gpu_for(choice: Choice) -> Result<Option<std::sync::Arc<Gpu>>> {
+    Ok(match choice {
+        Choice::Cpu => None,
+        Choice::Gpu => Some(Gpu::new(AdapterChoice::Any)?),
+        Choice::Auto => Gpu::new(AdapterChoice::Hardware).ok(),
+    })
+}
+
 /// The backend for `coef`, saying which one it took and why.
 pub fn make(choice: Choice, coef: Coefficients, threads: Option<usize>) -> Result<Box<dyn Backend>> {
     match choice {

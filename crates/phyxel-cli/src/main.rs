@@ -1,6 +1,7 @@
 //! `phyxel`: the command line of the DPCM engine.
 
 mod backend;
+mod render;
 mod sources;
 mod upstream;
 
@@ -58,6 +59,8 @@ enum Command {
     Listen(sources::ListenArgs),
     /// Run an upstream mass-interaction scene (smoke, boats, …) and stream its masses as markers.
     Upstream(upstream::UpstreamArgs),
+    /// Render a preset offscreen into a video (mp4 via ffmpeg), a GIF or PNG frames.
+    Render(render::RenderArgs),
 }
 
 #[derive(Args)]
@@ -120,7 +123,7 @@ pub(crate) enum Format {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
-enum Map {
+pub(crate) enum Map {
     Pinscreen,
     Grey,
     Viridis,
@@ -204,6 +207,7 @@ fn main() -> ExitCode {
         Some(Command::Record(a)) => sources::record_cmd(a),
         Some(Command::Listen(a)) => sources::listen_cmd(a),
         Some(Command::Upstream(a)) => upstream::upstream_cmd(a),
+        Some(Command::Render(a)) => render::render_cmd(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -7,9 +7,12 @@
 //! * [`device`] — an adapter, its device and queue, and what it is;
 //! * [`simulation`] — [`GpuSimulation`], a [`phyxel::Backend`] running
 //!   `simulation/step.wgsl` from the same [`phyxel::Coefficients`] as the CPU
-//!   kernel.
+//!   kernel;
+//! * [`render`] — [`render::Renderer`], the heights buffer to pixels
+//!   (colour map, bump), offscreen.
 
 pub mod device;
+pub mod render;
 pub mod simulation;
 
 pub use device::{AdapterChoice, Gpu, GpuError};

@@ -345,6 +345,12 @@ impl GpuSimulation {
         &self.gpu
     }
 
+    /// The buffer holding the heights and where z[n] starts in it (floats):
+    /// what the renderer draws from, without a copy.
+    pub fn heights_buffer(&self) -> (&wgpu::Buffer, u32) {
+        (&self.heights, ((self.step % 3) as usize * self.n) as u32)
+    }
+
     /// This step's markers (already in `self.markers`) as words: records,
     /// then per-tile offsets, then per-tile lists of record indices in id order.
     fn pack_markers(&mut self) -> (u32, u32) {

@@ -3,5 +3,5 @@
 pub mod colormap;
 pub mod formats;
 
-pub use colormap::ColorMap;
+pub use colormap::{robust_amplitude, ColorMap};
 pub use formats::{FrameFormat, FrameWriter};

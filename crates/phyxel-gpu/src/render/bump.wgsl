@@ -1,0 +1,17 @@
+// Bump map (SPEC §2): normals from central differences of u, a movable
+// directional light, ambient + diffuse + specular (Blinn–Phong) over a base colour.
+
+@fragment
+fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
+    let g = grid_pos(in.pos.xy);
+    let dx = (bilinear(g, 1, 0) - bilinear(g, -1, 0)) * 0.5;
+    let dy = (bilinear(g, 0, 1) - bilinear(g, 0, -1)) * 0.5;
+    let k = V.relief / V.range;
+    let n = normalize(vec3<f32>(-dx * k, -dy * k, 1.0));
+    let l = normalize(V.light.xyz);
+    let h = normalize(l + vec3<f32>(0.0, 0.0, 1.0));
+    let diffuse = max(dot(n, l), 0.0);
+    let specular = pow(max(dot(n, h), 0.0), V.shininess) * 0.5;
+    let c = V.base.rgb * (V.ambient + (1.0 - V.ambient) * diffuse) + vec3<f32>(specular);
+    return vec4<f32>(clamp(c, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
+}

@@ -1,0 +1,9 @@
+// Colour map (SPEC §2): u over ±range through a 256-entry table (a named
+// map, or a straight axis between two colours).
+
+@fragment
+fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
+    let u = bilinear(grid_pos(in.pos.xy), 0, 0);
+    let t = clamp((u + V.range) / (2.0 * V.range), 0.0, 1.0);
+    return unpack(lut[u32(round(t * 255.0))]);
+}

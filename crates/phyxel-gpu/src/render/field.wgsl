@@ -1,0 +1,88 @@
+// Shared by the 2D rendering passes: a full-screen triangle and the
+// deformation field u = z − L0 sampled from the heights buffer, through the
+// optional 3×3 combination kernel of SPEC §2, bilinearly, north up.
+
+struct View {
+    grid_w: u32,
+    grid_h: u32,
+    offset: u32,      // where z[n] starts in `heights` (floats)
+    use_kernel: u32,
+    view_w: f32,
+    view_h: f32,
+    l0: f32,
+    range: f32,       // u is shown over ±range
+    kernel0: vec4<f32>,
+    kernel1: vec4<f32>,
+    kernel2: f32,
+    relief: f32,      // bump: slope exaggeration (per ±range)
+    shininess: f32,
+    ambient: f32,
+    light: vec4<f32>, // direction towards the light (xyz)
+    base: vec4<f32>,  // bump: base colour (rgb)
+};
+
+@group(0) @binding(0) var<uniform> V: View;
+@group(0) @binding(1) var<storage, read> heights: array<f32>;
+@group(0) @binding(2) var<storage, read> lut: array<u32, 256>;
+
+struct VsOut {
+    @builtin(position) pos: vec4<f32>,
+};
+
+@vertex
+fn vs_main(@builtin(vertex_index) k: u32) -> VsOut {
+    // one triangle covering the screen
+    let x = f32((k << 1u) & 2u) * 2.0 - 1.0;
+    let y = f32(k & 2u) * 2.0 - 1.0;
+    var o: VsOut;
+    o.pos = vec4<f32>(x, y, 0.0, 1.0);
+    return o;
+}
+
+fn raw(i: i32, j: i32) -> f32 {
+    let ii = clamp(i, 0, i32(V.grid_w) - 1);
+    let jj = clamp(j, 0, i32(V.grid_h) - 1);
+    return heights[V.offset + u32(jj) * V.grid_w + u32(ii)] - V.l0;
+}
+
+fn weight(k: u32) -> f32 {
+    if (k < 4u) { return V.kernel0[k]; }
+    if (k < 8u) { return V.kernel1[k - 4u]; }
+    return V.kernel2;
+}
+
+// u at phyxel (i, j), after the kernel when there is one
+fn u_at(i: i32, j: i32) -> f32 {
+    if (V.use_kernel == 0u) {
+        return raw(i, j);
+    }
+    var s = 0.0;
+    for (var b = -1; b <= 1; b = b + 1) {
+        for (var a = -1; a <= 1; a = a + 1) {
+            s = s + weight(u32((b + 1) * 3 + (a + 1))) * raw(i + a, j + b);
+        }
+    }
+    return s;
+}
+
+// the grid position (in phyxels, fractional) under a pixel
+fn grid_pos(frag: vec2<f32>) -> vec2<f32> {
+    let gx = frag.x / V.view_w * f32(V.grid_w) - 0.5;
+    let gy = (1.0 - frag.y / V.view_h) * f32(V.grid_h) - 0.5;
+    return vec2<f32>(gx, gy);
+}
+
+fn bilinear(g: vec2<f32>, di: i32, dj: i32) -> f32 {
+    let i = i32(floor(g.x));
+    let j = i32(floor(g.y));
+    let f = g - floor(g);
+    let a = u_at(i + di, j + dj);
+    let b = u_at(i + 1 + di, j + dj);
+    let c = u_at(i + di, j + 1 + dj);
+    let d = u_at(i + 1 + di, j + 1 + dj);
+    return mix(mix(a, b, f.x), mix(c, d, f.x), f.y);
+}
+
+fn unpack(c: u32) -> vec4<f32> {
+    return vec4<f32>(f32(c & 255u), f32((c >> 8u) & 255u), f32((c >> 16u) & 255u), 255.0) / 255.0;
+}

@@ -1,0 +1,339 @@
+//! The rendering pass: the heights buffer to pixels, offscreen, with the
+//! GPU backend's own buffer as input (no copy) or one upload per frame for
+//! the CPU backend. Each mode is a small fragment pass (`<mode>.wgsl` after
+//! the shared `field.wgsl`): init (pipelines), update (the view uniform),
+//! render (draw and read back).
+
+use std::sync::Arc;
+
+use bytemuck::{Pod, Zeroable};
+use phyxel::output::ColorMap;
+
+use crate::device::Gpu;
+
+/// What the pixels show.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// The deformation through a colour map.
+    Colormap,
+    /// Normals from the deformation, lit.
+    Bump,
+}
+
+impl Mode {
+    pub const ALL: [Mode; 2] = [Mode::Colormap, Mode::Bump];
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Colormap => "colormap",
+            Mode::Bump => "bump",
+        }
+    }
+}
+
+/// The colours of the colour-map mode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Palette {
+    Named(ColorMap),
+    /// A straight axis from the lowest to the highest deformation (white → black is Alexeïeff's pinscreen).
+    Axis([u8; 3], [u8; 3]),
+}
+
+impl Palette {
+    fn table(self) -> [u32; 256] {
+        let mut t = [0u32; 256];
+        for (k, e) in t.iter_mut().enumerate() {
+            let x = k as f32 / 255.0;
+            let [r, g, b] = match self {
+                Palette::Named(m) => m.rgb(x),
+                Palette::Axis(lo, hi) => {
+                    let m = |a: u8, b: u8| (a as f32 + (b as f32 - a as f32) * x + 0.5) as u8;
+                    [m(lo[0], hi[0]), m(lo[1], hi[1]), m(lo[2], hi[2])]
+                }
+            };
+            *e = r as u32 | (g as u32) << 8 | (b as u32) << 16 | 255 << 24;
+        }
+        t
+    }
+}
+
+/// Everything a frame's look depends on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Look {
+    pub mode: Mode,
+    pub palette: Palette,
+    /// u is shown over ±range (world units).
+    pub range: f32,
+    /// The 3×3 combination kernel (row by row, bottom row first), if any.
+    pub kernel: Option<[f32; 9]>,
+    /// Bump: direction towards the light, base colour, slope exaggeration, ambient share, shininess.
+    pub light: [f32; 3],
+    pub base: [f32; 3],
+    pub relief: f32,
+    pub ambient: f32,
+    pub shininess: f32,
+}
+
+impl Default for Look {
+    fn default() -> Self {
+        Look {
+            mode: Mode::Colormap,
+            palette: Palette::Named(ColorMap::Pinscreen),
+            range: 1.0,
+            kernel: None,
+            light: [-0.5, 0.6, 0.8],
+            base: [0.82, 0.74, 0.60],
+            relief: 4.0,
+            ambient: 0.25,
+            shininess: 40.0,
+        }
+    }
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct ViewUniform {
+    grid_w: u32,
+    grid_h: u32,
+    offset: u32,
+    use_kernel: u32,
+    view_w: f32,
+    view_h: f32,
+    l0: f32,
+    range: f32,
+    kernel0: [f32; 4],
+    kernel1: [f32; 4],
+    kernel2: f32,
+    relief: f32,
+    shininess: f32,
+    ambient: f32,
+    light: [f32; 4],
+    base: [f32; 4],
+}
+
+const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+
+/// An offscreen renderer of one grid size at one picture size.
+pub struct Renderer {
+    gpu: Arc<Gpu>,
+    grid: [u32; 2],
+    size: [u32; 2],
+    layout: wgpu::BindGroupLayout,
+    pipelines: Vec<(Mode, wgpu::RenderPipeline)>,
+    view: wgpu::Buffer,
+    lut: wgpu::Buffer,
+    upload: Option<wgpu::Buffer>,
+    target: wgpu::Texture,
+    readback: wgpu::Buffer,
+    row_bytes: u32,
+}
+
+impl Renderer {
+    pub fn new(gpu: Arc<Gpu>, grid: [usize; 2], size: [u32; 2]) -> Renderer {
+        let d = &gpu.device;
+        let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
+            count: None,
+        };
+        let layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("render field"),
+            entries: &[
+                entry(0, wgpu::BufferBindingType::Uniform),
+                entry(1, wgpu::BufferBindingType::Storage { read_only: true }),
+                entry(2, wgpu::BufferBindingType::Storage { read_only: true }),
+            ],
+        });
+        let pl = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("render"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let field = include_str!("field.wgsl");
+        let pipelines = Mode::ALL
+            .iter()
+            .map(|&mode| {
+                let pass = match mode {
+                    Mode::Colormap => include_str!("colormap.wgsl"),
+                    Mode::Bump => include_str!("bump.wgsl"),
+                };
+                let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some(mode.name()),
+                    source: wgpu::ShaderSource::Wgsl(format!("{field}\n{pass}").into()),
+                });
+                let p = d.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                    label: Some(mode.name()),
+                    layout: Some(&pl),
+                    vertex: wgpu::VertexState {
+                        module: &module,
+                        entry_point: Some("vs_main"),
+                        compilation_options: Default::default(),
+                        buffers: &[],
+                    },
+                    fragment: Some(wgpu::FragmentState {
+                        module: &module,
+                        entry_point: Some("fs_main"),
+                        compilation_options: Default::default(),
+                        targets: &[Some(FORMAT.into())],
+                    }),
+                    primitive: Default::default(),
+                    depth_stencil: None,
+                    multisample: Default::default(),
+                    multiview_mask: None,
+                    cache: None,
+                });
+                (mode, p)
+            })
+            .collect();
+        let view = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("render view"),
+            size: std::mem::size_of::<ViewUniform>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let lut = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("colour table"),
+            size: 1024,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let target = d.create_texture(&wgpu::TextureDescriptor {
+            label: Some("frame"),
+            size: wgpu::Extent3d { width: size[0], height: size[1], depth_or_array_layers: 1 },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let row_bytes = (size[0] * 4).div_ceil(256) * 256;
+        let readback = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("frame readback"),
+            size: (row_bytes * size[1]) as u64,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        Renderer {
+            gpu,
+            grid: [grid[0] as u32, grid[1] as u32],
+            size,
+            layout,
+            pipelines,
+            view,
+            lut,
+            upload: None,
+            target,
+            readback,
+            row_bytes,
+        }
+    }
+
+    pub fn size(&self) -> [u32; 2] {
+        self.size
+    }
+
+    /// Draw from a heights buffer on this renderer's device: `offset` floats
+    /// in, `l0` the rest length (u = z − L0).
+    pub fn render_buffer(&mut self, heights: &wgpu::Buffer, offset: u32, l0: f32, look: &Look) -> image::RgbaImage {
+        let k = look.kernel.unwrap_or([0.0; 9]);
+        let v = ViewUniform {
+            grid_w: self.grid[0],
+            grid_h: self.grid[1],
+            offset,
+            use_kernel: look.kernel.is_some() as u32,
+            view_w: self.size[0] as f32,
+            view_h: self.size[1] as f32,
+            l0,
+            range: if look.range > 0.0 { look.range } else { 1.0 },
+            kernel0: [k[0], k[1], k[2], k[3]],
+            kernel1: [k[4], k[5], k[6], k[7]],
+            kernel2: k[8],
+            relief: look.relief,
+            shininess: look.shininess,
+            ambient: look.ambient,
+            light: [look.light[0], look.light[1], look.light[2], 0.0],
+            base: [look.base[0], look.base[1], look.base[2], 1.0],
+        };
+        let q = &self.gpu.queue;
+        q.write_buffer(&self.view, 0, bytemuck::bytes_of(&v));
+        q.write_buffer(&self.lut, 0, bytemuck::cast_slice(&look.palette.table()));
+        let d = &self.gpu.device;
+        let group = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("render field"),
+            layout: &self.layout,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: self.view.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: heights.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 2, resource: self.lut.as_entire_binding() },
+            ],
+        });
+        let view = self.target.create_view(&Default::default());
+        let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("render") });
+        {
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some(look.mode.name()),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            let p = &self.pipelines.iter().find(|(m, _)| *m == look.mode).expect("a pipeline per mode").1;
+            pass.set_pipeline(p);
+            pass.set_bind_group(0, &group, &[]);
+            pass.draw(0..3, 0..1);
+        }
+        enc.copy_texture_to_buffer(
+            self.target.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &self.readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(self.row_bytes),
+                    rows_per_image: Some(self.size[1]),
+                },
+            },
+            wgpu::Extent3d { width: self.size[0], height: self.size[1], depth_or_array_layers: 1 },
+        );
+        q.submit([enc.finish()]);
+        let slice = self.readback.slice(..);
+        slice.map_async(wgpu::MapMode::Read, |_| {});
+        let _ = d.poll(wgpu::PollType::wait_indefinitely());
+        let mut img = image::RgbaImage::new(self.size[0], self.size[1]);
+        if let Ok(data) = slice.get_mapped_range() {
+            for y in 0..self.size[1] as usize {
+                let row = &data[y * self.row_bytes as usize..][..self.size[0] as usize * 4];
+                img.as_mut()[y * self.size[0] as usize * 4..][..row.len()].copy_from_slice(row);
+            }
+        }
+        self.readback.unmap();
+        img
+    }
+
+    /// Draw a deformation field given on the CPU (one upload).
+    pub fn render_field(&mut self, u: &[f32], look: &Look) -> image::RgbaImage {
+        let bytes = (u.len() * 4) as u64;
+        if self.upload.as_ref().is_none_or(|b| b.size() < bytes) {
+            self.upload = Some(self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("uploaded field"),
+                size: bytes,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }));
+        }
+        let buf = self.upload.take().unwrap();
+        self.gpu.queue.write_buffer(&buf, 0, bytemuck::cast_slice(u));
+        let img = self.render_buffer(&buf, 0, 0.0, look);
+        self.upload = Some(buf);
+        img
+    }
+}

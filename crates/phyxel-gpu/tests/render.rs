@@ -1,0 +1,114 @@
+//! Golden images: each rendering mode draws a fixed field to a small image,
+//! compared with a reference in `tests/golden/` within a tolerance (as
+//! wgpu's own examples test themselves). `PHYXEL_UPDATE_GOLDEN=1` rewrites
+//! the references; a changed reference is a reviewed commit.
+
+use std::path::PathBuf;
+
+use phyxel::output::ColorMap;
+use phyxel_gpu::render::{Look, Mode, Palette, Renderer};
+use phyxel_gpu::{AdapterChoice, Gpu};
+
+const GRID: [usize; 2] = [64, 48];
+
+/// A dent (a marker's imprint) with a raised rim and a ring wave around it.
+fn field() -> Vec<f32> {
+    let (w, h) = (GRID[0], GRID[1]);
+    let mut u = vec![0.0f32; w * h];
+    for j in 0..h {
+        for i in 0..w {
+            let (x, y) = (i as f32 - 22.0, j as f32 - 26.0);
+            let r = (x * x + y * y).sqrt();
+            let dent = -(-(r / 5.0).powi(2)).exp();
+            let ring = 0.3 * (r * 0.9).sin() * (-(r - 14.0).powi(2) / 30.0).exp();
+            u[j * w + i] = dent + ring + 0.002 * i as f32;
+        }
+    }
+    u
+}
+
+fn check(name: &str, img: &image::RgbaImage) {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden").join(format!("{name}.png"));
+    if std::env::var("PHYXEL_UPDATE_GOLDEN").is_ok_and(|v| v == "1") {
+        img.save(&path).unwrap();
+        eprintln!("wrote {}", path.display());
+        return;
+    }
+    let golden = image::open(&path)
+        .unwrap_or_else(|e| panic!("{}: {e} (PHYXEL_UPDATE_GOLDEN=1 writes it)", path.display()))
+        .to_rgba8();
+    assert_eq!(golden.dimensions(), img.dimensions(), "{name}: size");
+    let mut off = 0usize;
+    let mut total = 0u64;
+    for (a, b) in golden.pixels().zip(img.pixels()) {
+        let d = (0..3).map(|c| (a[c] as i32 - b[c] as i32).unsigned_abs()).max().unwrap();
+        total += d as u64;
+        if d > 3 {
+            off += 1;
+        }
+    }
+    let n = (img.width() * img.height()) as usize;
+    let mean = total as f64 / n as f64;
+    if off * 200 > n || mean > 1.0 {
+        let failed = path.with_extension("actual.png");
+        img.save(&failed).ok();
+        panic!(
+            "{name}: {off} of {n} pixels differ by more than 3, mean difference {mean:.2}; the image is in {}",
+            failed.display()
+        );
+    }
+}
+
+fn renderer() -> Option<Renderer> {
+    match Gpu::new(AdapterChoice::Any) {
+        Ok(g) => Some(Renderer::new(g, GRID, [128, 96])),
+        Err(e) if std::env::var("PHYXEL_REQUIRE_GPU").is_ok_and(|v| v == "1") => panic!("PHYXEL_REQUIRE_GPU=1 but {e}"),
+        Err(e) => {
+            eprintln!("NOTICE: rendering tests skipped: {e}");
+            None
+        }
+    }
+}
+
+#[test]
+fn colour_maps_match_their_references() {
+    let Some(mut r) = renderer() else { return };
+    let u = field();
+    let mut look = Look { mode: Mode::Colormap, range: 1.0, ..Look::default() };
+    for (name, p) in [
+        ("colormap-viridis", Palette::Named(ColorMap::Viridis)),
+        ("colormap-diverging", Palette::Named(ColorMap::Diverging)),
+        ("colormap-pinscreen-axis", Palette::Axis([255, 255, 255], [0, 0, 0])),
+    ] {
+        look.palette = p;
+        check(name, &r.render_field(&u, &look));
+    }
+    // the 3×3 kernel: a box blur softens the ring
+    look.palette = Palette::Named(ColorMap::Grey);
+    look.kernel = Some([1.0 / 9.0; 9]);
+    check("colormap-grey-blurred", &r.render_field(&u, &look));
+}
+
+#[test]
+fn bump_maps_match_their_references() {
+    let Some(mut r) = renderer() else { return };
+    let u = field();
+    let look = Look { mode: Mode::Bump, range: 1.0, ..Look::default() };
+    check("bump", &r.render_field(&u, &look));
+    // the light moved to the other side flips the shading
+    let look = Look { light: [0.6, -0.5, 0.7], ..look };
+    check("bump-light-moved", &r.render_field(&u, &look));
+}
+
+#[test]
+fn the_colour_map_follows_the_range_and_north_is_up() {
+    let Some(mut r) = renderer() else { return };
+    // a ramp rising northwards: the top row of the picture is the highest deformation
+    let (w, h) = (GRID[0], GRID[1]);
+    let u: Vec<f32> = (0..w * h).map(|p| (p / w) as f32 / (h - 1) as f32 * 2.0 - 1.0).collect();
+    let look = Look { mode: Mode::Colormap, palette: Palette::Named(ColorMap::Grey), range: 1.0, ..Look::default() };
+    let img = r.render_field(&u, &look);
+    let top = img.get_pixel(64, 1)[0];
+    let bottom = img.get_pixel(64, 94)[0];
+    assert!(top > 240 && bottom < 15, "top {top}, bottom {bottom}");
+}
