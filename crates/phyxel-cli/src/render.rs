@@ -22,6 +22,8 @@ pub enum RenderMode {
     Colormap,
     /// Normals of the deformation, lit by a movable light.
     Bump,
+    /// A lake bed refracted and a sky reflected by the surface (the paper's lake).
+    Water,
 }
 
 #[derive(Args)]
@@ -62,6 +64,12 @@ pub struct RenderArgs {
     /// Bump: direction towards the light X,Y,Z.
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3)]
     light: Option<[f32; 3]>,
+    /// Water: the picture seen through the surface (default: a pebbled lake bed).
+    #[arg(long, value_name = "IMAGE")]
+    background: Option<PathBuf>,
+    /// Water: the picture reflected by the surface (default: a sky).
+    #[arg(long, value_name = "IMAGE")]
+    reflection: Option<PathBuf>,
     /// Grid size WxH overriding the preset's.
     #[arg(long, value_name = "WxH", value_parser = crate::parse_grid)]
     grid: Option<[usize; 2]>,
@@ -243,13 +251,31 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
         mode: match a.mode {
             RenderMode::Colormap => Mode::Colormap,
             RenderMode::Bump => Mode::Bump,
+            RenderMode::Water => Mode::Water,
         },
         palette,
         range: a.range.or(model.preview.range).unwrap_or(0.0),
         ..Look::default()
     };
+    if look.mode == Mode::Water {
+        look.base = [0.78, 0.88, 0.92];
+        look.relief = 6.0;
+    }
     if let Some(l) = a.light {
         look.light = l;
+    }
+    if a.background.is_some() || a.reflection.is_some() {
+        let open = |p: &Option<PathBuf>, default: fn(u32) -> image::RgbaImage| -> Result<image::RgbaImage> {
+            match p {
+                Some(p) => {
+                    Ok(image::open(p).with_context(|| format!("cannot read the image {}", p.display()))?.to_rgba8())
+                }
+                None => Ok(default(256)),
+            }
+        };
+        let bg = open(&a.background, phyxel_gpu::render::default_background)?;
+        let sky = open(&a.reflection, phyxel_gpu::render::default_sky)?;
+        renderer.set_water_images(&bg, &sky);
     }
     let mut sink = Sink::open(&a.out, a.size, a.fps)?;
     let backend_name = gpu_sim.as_ref().map(|s| s.describe()).or(cpu_sim.as_ref().map(|s| s.describe())).unwrap();
@@ -266,6 +292,7 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
         match look.mode {
             Mode::Colormap => "colour-mapped",
             Mode::Bump => "bump-mapped",
+            Mode::Water => "water",
         },
         draw_gpu.describe(),
         a.out.display()

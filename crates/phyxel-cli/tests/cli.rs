@@ -214,3 +214,42 @@ fn run_on_the_gpu_backend_or_says_why_not() {
         eprintln!("NOTICE: GPU run skipped: {t}");
     }
 }
+
+#[test]
+fn render_draws_frames_in_every_mode_or_says_why_not() {
+    let d = tmp("render");
+    for mode in ["colormap", "bump", "water"] {
+        let out = d.join(mode);
+        let o = phyxel(&[
+            "render",
+            "--preset",
+            "ripples",
+            "--grid",
+            "48x48",
+            "--mode",
+            mode,
+            "--frames",
+            "3",
+            "--fps",
+            "20",
+            "--size",
+            "64x48",
+            "--backend",
+            "cpu",
+            "--out",
+            &format!("{}/", out.display()),
+        ]);
+        let t = text(&o);
+        if !o.status.success() {
+            assert!(std::env::var("PHYXEL_REQUIRE_GPU").map_or(true, |v| v != "1"), "{t}");
+            assert!(t.contains("GPU adapter"), "{t}");
+            eprintln!("NOTICE: render skipped: {t}");
+            return;
+        }
+        let img = image::open(out.join("frame_00002.png")).unwrap();
+        assert_eq!((img.width(), img.height()), (64, 48), "{mode}");
+    }
+    // a video format without ffmpeg, or a bad extension, is refused clearly
+    let o = phyxel(&["render", "--frames", "1", "--out", d.join("x.avi").to_str().unwrap()]);
+    assert!(text(&o).contains("unknown output kind"), "{}", text(&o));
+}

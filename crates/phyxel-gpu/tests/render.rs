@@ -101,6 +101,13 @@ fn bump_maps_match_their_references() {
 }
 
 #[test]
+fn water_matches_its_reference() {
+    let Some(mut r) = renderer() else { return };
+    let look = Look { mode: Mode::Water, range: 1.0, base: [0.78, 0.88, 0.92], relief: 6.0, ..Look::default() };
+    check("water", &r.render_field(&field(), &look));
+}
+
+#[test]
 fn the_colour_map_follows_the_range_and_north_is_up() {
     let Some(mut r) = renderer() else { return };
     // a ramp rising northwards: the top row of the picture is the highest deformation

@@ -18,16 +18,50 @@ pub enum Mode {
     Colormap,
     /// Normals from the deformation, lit.
     Bump,
+    /// A background refracted and a sky reflected by the normals (the lake).
+    Water,
 }
 
 impl Mode {
-    pub const ALL: [Mode; 2] = [Mode::Colormap, Mode::Bump];
+    pub const ALL: [Mode; 3] = [Mode::Colormap, Mode::Bump, Mode::Water];
     pub fn name(self) -> &'static str {
         match self {
             Mode::Colormap => "colormap",
             Mode::Bump => "bump",
+            Mode::Water => "water",
         }
     }
+}
+
+/// A lake bed: sand with pebbles (the default background of the water mode).
+pub fn default_background(size: u32) -> image::RgbaImage {
+    image::RgbaImage::from_fn(size, size, |x, y| {
+        let h = |a: u32, b: u32| {
+            let mut v = (a.wrapping_mul(374_761_393) ^ b.wrapping_mul(668_265_263)).wrapping_mul(2_246_822_519);
+            v ^= v >> 13;
+            (v & 0xFFFF) as f32 / 65535.0
+        };
+        // pebbles: a cell noise of radius-varying discs
+        let (cx, cy) = (x / 16, y / 16);
+        let (px, py) = (cx * 16 + (h(cx, cy) * 10.0) as u32 + 3, cy * 16 + (h(cy, cx) * 10.0) as u32 + 3);
+        let r2 = (x as f32 - px as f32).powi(2) + (y as f32 - py as f32).powi(2);
+        let pebble = r2 < 4.0 + 12.0 * h(cx + 7, cy + 3);
+        let grain = 0.92 + 0.08 * h(x, y);
+        let c = if pebble { [0.64, 0.60, 0.52] } else { [0.78, 0.71, 0.56] };
+        image::Rgba([(c[0] * grain * 255.0) as u8, (c[1] * grain * 255.0) as u8, (c[2] * grain * 255.0) as u8, 255])
+    })
+}
+
+/// A sky: blue above, pale at the horizon, a few soft clouds (the default reflection).
+pub fn default_sky(size: u32) -> image::RgbaImage {
+    image::RgbaImage::from_fn(size, size, |x, y| {
+        let t = y as f32 / size as f32;
+        let base = [0.35 + 0.45 * t, 0.55 + 0.35 * t, 0.85 + 0.12 * t];
+        let (fx, fy) = (x as f32 / size as f32 * std::f32::consts::TAU, t * std::f32::consts::TAU);
+        let cloud = ((fx * 2.0).sin() * (fy * 3.0 + 1.0).sin() + (fx * 5.0 + 2.0).sin() * 0.5).max(0.0) * 0.6;
+        let c = base.map(|v| (v + cloud * (1.0 - v)).min(1.0));
+        image::Rgba([(c[0] * 255.0) as u8, (c[1] * 255.0) as u8, (c[2] * 255.0) as u8, 255])
+    })
 }
 
 /// The colours of the colour-map mode.
@@ -65,7 +99,8 @@ pub struct Look {
     pub range: f32,
     /// The 3×3 combination kernel (row by row, bottom row first), if any.
     pub kernel: Option<[f32; 9]>,
-    /// Bump: direction towards the light, base colour, slope exaggeration, ambient share, shininess.
+    /// Bump and water: direction towards the light, base colour (the water's
+    /// tint), slope exaggeration, ambient share, shininess.
     pub light: [f32; 3],
     pub base: [f32; 3],
     pub relief: f32,
@@ -125,6 +160,9 @@ pub struct Renderer {
     target: wgpu::Texture,
     readback: wgpu::Buffer,
     row_bytes: u32,
+    background: wgpu::TextureView,
+    sky: wgpu::TextureView,
+    sampler: wgpu::Sampler,
 }
 
 impl Renderer {
@@ -136,12 +174,30 @@ impl Renderer {
             ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
             count: None,
         };
+        let tex = |binding: u32| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                view_dimension: wgpu::TextureViewDimension::D2,
+                multisampled: false,
+            },
+            count: None,
+        };
         let layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("render field"),
             entries: &[
                 entry(0, wgpu::BufferBindingType::Uniform),
                 entry(1, wgpu::BufferBindingType::Storage { read_only: true }),
                 entry(2, wgpu::BufferBindingType::Storage { read_only: true }),
+                tex(3),
+                tex(4),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 5,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
             ],
         });
         let pl = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -156,6 +212,7 @@ impl Renderer {
                 let pass = match mode {
                     Mode::Colormap => include_str!("colormap.wgsl"),
                     Mode::Bump => include_str!("bump.wgsl"),
+                    Mode::Water => include_str!("water.wgsl"),
                 };
                 let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
                     label: Some(mode.name()),
@@ -214,7 +271,20 @@ impl Renderer {
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
+        let sampler = d.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("water"),
+            address_mode_u: wgpu::AddressMode::MirrorRepeat,
+            address_mode_v: wgpu::AddressMode::MirrorRepeat,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
+        let background = Self::texture(&gpu, "background", &default_background(256));
+        let sky = Self::texture(&gpu, "reflection", &default_sky(256));
         Renderer {
+            background,
+            sky,
+            sampler,
             gpu,
             grid: [grid[0] as u32, grid[1] as u32],
             size,
@@ -231,6 +301,37 @@ impl Renderer {
 
     pub fn size(&self) -> [u32; 2] {
         self.size
+    }
+
+    fn texture(gpu: &Gpu, label: &str, img: &image::RgbaImage) -> wgpu::TextureView {
+        let size = wgpu::Extent3d { width: img.width(), height: img.height(), depth_or_array_layers: 1 };
+        let t = gpu.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba8Unorm,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        gpu.queue.write_texture(
+            t.as_image_copy(),
+            img.as_raw(),
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(4 * img.width()),
+                rows_per_image: Some(img.height()),
+            },
+            size,
+        );
+        t.create_view(&Default::default())
+    }
+
+    /// The water mode's pictures: what is seen through the surface and in it.
+    pub fn set_water_images(&mut self, background: &image::RgbaImage, reflection: &image::RgbaImage) {
+        self.background = Self::texture(&self.gpu, "background", background);
+        self.sky = Self::texture(&self.gpu, "reflection", reflection);
     }
 
     /// Draw from a heights buffer on this renderer's device: `offset` floats
@@ -266,6 +367,9 @@ impl Renderer {
                 wgpu::BindGroupEntry { binding: 0, resource: self.view.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 1, resource: heights.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 2, resource: self.lut.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&self.background) },
+                wgpu::BindGroupEntry { binding: 4, resource: wgpu::BindingResource::TextureView(&self.sky) },
+                wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::Sampler(&self.sampler) },
             ],
         });
         let view = self.target.create_view(&Default::default());

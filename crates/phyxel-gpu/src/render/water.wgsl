@@ -1,0 +1,28 @@
+// Water (SPEC §2, the paper's §8.2 lake): the normals of the surface bend a
+// background seen through it (refraction) and a sky seen in it
+// (reflection), mixed by Schlick's Fresnel term.
+
+@group(0) @binding(3) var background: texture_2d<f32>;
+@group(0) @binding(4) var reflection: texture_2d<f32>;
+@group(0) @binding(5) var linear: sampler;
+
+@fragment
+fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
+    let g = grid_pos(in.pos.xy);
+    let dx = (bilinear(g, 1, 0) - bilinear(g, -1, 0)) * 0.5;
+    let dy = (bilinear(g, 0, 1) - bilinear(g, 0, -1)) * 0.5;
+    let k = V.relief / V.range;
+    let n = normalize(vec3<f32>(-dx * k, -dy * k, 1.0));
+    let uv = in.pos.xy / vec2<f32>(V.view_w, V.view_h);
+    // screen y points down, the normal's y up
+    let bend = vec2<f32>(n.x, -n.y);
+    let below = textureSample(background, linear, uv + bend * 0.06).rgb;
+    let above = textureSample(reflection, linear, uv + bend * 0.25).rgb;
+    let f0 = 0.04;
+    let fresnel = f0 + (1.0 - f0) * pow(1.0 - max(n.z, 0.0), 5.0);
+    // the light's glint on the crests
+    let h = normalize(normalize(V.light.xyz) + vec3<f32>(0.0, 0.0, 1.0));
+    let glint = pow(max(dot(n, h), 0.0), V.shininess * 4.0) * 0.6;
+    let c = mix(below * V.base.rgb, above, clamp(fresnel * 6.0, 0.0, 1.0)) + vec3<f32>(glint);
+    return vec4<f32>(clamp(c, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
+}
