@@ -24,6 +24,8 @@ pub enum RenderMode {
     Bump,
     /// A lake bed refracted and a sky reflected by the surface (the paper's lake).
     Water,
+    /// The grid as a lit 3D surface seen by an orbit camera.
+    Displacement,
 }
 
 #[derive(Args)]
@@ -64,6 +66,12 @@ pub struct RenderArgs {
     /// Bump: direction towards the light X,Y,Z.
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3)]
     light: Option<[f32; 3]>,
+    /// Displacement: the orbit camera YAW,PITCH,DISTANCE (degrees, degrees, half-diagonals).
+    #[arg(long, value_name = "YAW,PITCH,D", value_parser = parse_vec3)]
+    camera: Option<[f32; 3]>,
+    /// Displacement: the height of ±range as a fraction of the surface's half-width.
+    #[arg(long, value_name = "H")]
+    height: Option<f32>,
     /// Water: the picture seen through the surface (default: a pebbled lake bed).
     #[arg(long, value_name = "IMAGE")]
     background: Option<PathBuf>,
@@ -252,6 +260,7 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
             RenderMode::Colormap => Mode::Colormap,
             RenderMode::Bump => Mode::Bump,
             RenderMode::Water => Mode::Water,
+            RenderMode::Displacement => Mode::Displacement,
         },
         palette,
         range: a.range.or(model.preview.range).unwrap_or(0.0),
@@ -263,6 +272,12 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
     }
     if let Some(l) = a.light {
         look.light = l;
+    }
+    if let Some(c) = a.camera {
+        look.camera = c;
+    }
+    if let Some(h) = a.height {
+        look.height = h;
     }
     if a.background.is_some() || a.reflection.is_some() {
         let open = |p: &Option<PathBuf>, default: fn(u32) -> image::RgbaImage| -> Result<image::RgbaImage> {
@@ -293,6 +308,7 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
             Mode::Colormap => "colour-mapped",
             Mode::Bump => "bump-mapped",
             Mode::Water => "water",
+            Mode::Displacement => "displaced-surface",
         },
         draw_gpu.describe(),
         a.out.display()

@@ -218,7 +218,7 @@ fn run_on_the_gpu_backend_or_says_why_not() {
 #[test]
 fn render_draws_frames_in_every_mode_or_says_why_not() {
     let d = tmp("render");
-    for mode in ["colormap", "bump", "water"] {
+    for mode in ["colormap", "bump", "water", "displacement"] {
         let out = d.join(mode);
         let o = phyxel(&[
             "render",

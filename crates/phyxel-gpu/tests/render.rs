@@ -108,6 +108,16 @@ fn water_matches_its_reference() {
 }
 
 #[test]
+fn displacement_matches_its_reference() {
+    let Some(mut r) = renderer() else { return };
+    let look =
+        Look { mode: Mode::Displacement, range: 1.0, palette: Palette::Named(ColorMap::Viridis), ..Look::default() };
+    check("displacement", &r.render_field(&field(), &look));
+    let look = Look { camera: [60.0, 20.0, 2.0], height: 0.25, ..look };
+    check("displacement-orbited", &r.render_field(&field(), &look));
+}
+
+#[test]
 fn the_colour_map_follows_the_range_and_north_is_up() {
     let Some(mut r) = renderer() else { return };
     // a ramp rising northwards: the top row of the picture is the highest deformation

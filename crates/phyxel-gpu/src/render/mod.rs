@@ -8,6 +8,7 @@ use std::sync::Arc;
 
 use bytemuck::{Pod, Zeroable};
 use phyxel::output::ColorMap;
+use wgpu::util::DeviceExt;
 
 use crate::device::Gpu;
 
@@ -20,15 +21,18 @@ pub enum Mode {
     Bump,
     /// A background refracted and a sky reflected by the normals (the lake).
     Water,
+    /// The grid as a lit 3D surface seen by an orbit camera.
+    Displacement,
 }
 
 impl Mode {
-    pub const ALL: [Mode; 3] = [Mode::Colormap, Mode::Bump, Mode::Water];
+    pub const ALL: [Mode; 4] = [Mode::Colormap, Mode::Bump, Mode::Water, Mode::Displacement];
     pub fn name(self) -> &'static str {
         match self {
             Mode::Colormap => "colormap",
             Mode::Bump => "bump",
             Mode::Water => "water",
+            Mode::Displacement => "displacement",
         }
     }
 }
@@ -106,6 +110,11 @@ pub struct Look {
     pub relief: f32,
     pub ambient: f32,
     pub shininess: f32,
+    /// Displacement: the orbit camera `[yaw°, pitch°, distance]` (distance in
+    /// half-diagonals of the surface) and the height of u = ±range, as a
+    /// fraction of the surface's half-width.
+    pub camera: [f32; 3],
+    pub height: f32,
 }
 
 impl Default for Look {
@@ -120,6 +129,8 @@ impl Default for Look {
             relief: 4.0,
             ambient: 0.25,
             shininess: 40.0,
+            camera: [-30.0, 35.0, 2.4],
+            height: 0.12,
         }
     }
 }
@@ -145,7 +156,69 @@ struct ViewUniform {
     base: [f32; 4],
 }
 
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct CameraUniform {
+    view_proj: [[f32; 4]; 4],
+    eye: [f32; 4],
+    mesh_w: u32,
+    mesh_h: u32,
+    step: u32,
+    _pad: u32,
+    extent: [f32; 2],
+    height: f32,
+    _pad2: f32,
+}
+
+type M4 = [[f32; 4]; 4];
+
+fn mul(a: &M4, b: &M4) -> M4 {
+    // column-major, as WGSL: (a·b)[c][r] = Σ a[k][r]·b[c][k]
+    let mut m = [[0.0; 4]; 4];
+    for c in 0..4 {
+        for r in 0..4 {
+            m[c][r] = (0..4).map(|k| a[k][r] * b[c][k]).sum();
+        }
+    }
+    m
+}
+
+/// The orbit camera: yaw about the vertical, pitch above the plane, distance; z up.
+fn orbit(camera: [f32; 3], extent: [f32; 2], aspect: f32) -> (M4, [f32; 3]) {
+    let (yaw, pitch) = (camera[0].to_radians(), camera[1].to_radians().clamp(-1.5, 1.5));
+    let d = camera[2].max(0.1) * (extent[0].hypot(extent[1]));
+    let eye = [d * pitch.cos() * yaw.sin(), -d * pitch.cos() * yaw.cos(), d * pitch.sin()];
+    let norm = |v: [f32; 3]| {
+        let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        [v[0] / l, v[1] / l, v[2] / l]
+    };
+    let cross =
+        |a: [f32; 3], b: [f32; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+    let dot = |a: [f32; 3], b: [f32; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let f = norm([-eye[0], -eye[1], -eye[2]]);
+    let s = norm(cross(f, [0.0, 0.0, 1.0]));
+    let u = cross(s, f);
+    let view = [
+        [s[0], u[0], -f[0], 0.0],
+        [s[1], u[1], -f[1], 0.0],
+        [s[2], u[2], -f[2], 0.0],
+        [-dot(s, eye), -dot(u, eye), dot(f, eye), 1.0],
+    ];
+    let (near, far) = (0.01 * d, 10.0 * d);
+    let t = 1.0 / (20.0f32.to_radians()).tan();
+    let proj = [
+        [t / aspect, 0.0, 0.0, 0.0],
+        [0.0, t, 0.0, 0.0],
+        [0.0, 0.0, far / (near - far), -1.0],
+        [0.0, 0.0, near * far / (near - far), 0.0],
+    ];
+    (mul(&proj, &view), eye)
+}
+
 const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// Vertices per side of the displacement mesh at most (larger grids are decimated).
+pub const MESH_MAX: usize = 512;
 
 /// An offscreen renderer of one grid size at one picture size.
 pub struct Renderer {
@@ -163,6 +236,11 @@ pub struct Renderer {
     background: wgpu::TextureView,
     sky: wgpu::TextureView,
     sampler: wgpu::Sampler,
+    camera: wgpu::Buffer,
+    depth: wgpu::TextureView,
+    mesh: wgpu::Buffer,
+    mesh_dims: [u32; 3],
+    mesh_indices: u32,
 }
 
 impl Renderer {
@@ -170,7 +248,7 @@ impl Renderer {
         let d = &gpu.device;
         let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
             binding,
-            visibility: wgpu::ShaderStages::FRAGMENT,
+            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
             ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
             count: None,
         };
@@ -198,6 +276,7 @@ impl Renderer {
                     ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
                     count: None,
                 },
+                entry(6, wgpu::BufferBindingType::Uniform),
             ],
         });
         let pl = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -213,7 +292,9 @@ impl Renderer {
                     Mode::Colormap => include_str!("colormap.wgsl"),
                     Mode::Bump => include_str!("bump.wgsl"),
                     Mode::Water => include_str!("water.wgsl"),
+                    Mode::Displacement => include_str!("displacement.wgsl"),
                 };
+                let mesh = mode == Mode::Displacement;
                 let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
                     label: Some(mode.name()),
                     source: wgpu::ShaderSource::Wgsl(format!("{field}\n{pass}").into()),
@@ -223,18 +304,24 @@ impl Renderer {
                     layout: Some(&pl),
                     vertex: wgpu::VertexState {
                         module: &module,
-                        entry_point: Some("vs_main"),
+                        entry_point: Some(if mesh { "vs_mesh" } else { "vs_main" }),
                         compilation_options: Default::default(),
                         buffers: &[],
                     },
                     fragment: Some(wgpu::FragmentState {
                         module: &module,
-                        entry_point: Some("fs_main"),
+                        entry_point: Some(if mesh { "fs_mesh" } else { "fs_main" }),
                         compilation_options: Default::default(),
                         targets: &[Some(FORMAT.into())],
                     }),
                     primitive: Default::default(),
-                    depth_stencil: None,
+                    depth_stencil: mesh.then(|| wgpu::DepthStencilState {
+                        format: DEPTH,
+                        depth_write_enabled: Some(true),
+                        depth_compare: Some(wgpu::CompareFunction::Less),
+                        stencil: Default::default(),
+                        bias: Default::default(),
+                    }),
                     multisample: Default::default(),
                     multiview_mask: None,
                     cache: None,
@@ -279,12 +366,51 @@ impl Renderer {
             min_filter: wgpu::FilterMode::Linear,
             ..Default::default()
         });
+        let camera = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("camera"),
+            size: std::mem::size_of::<CameraUniform>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let depth = d
+            .create_texture(&wgpu::TextureDescriptor {
+                label: Some("depth"),
+                size: wgpu::Extent3d { width: size[0], height: size[1], depth_or_array_layers: 1 },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: DEPTH,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+                view_formats: &[],
+            })
+            .create_view(&Default::default());
+        // the mesh: every `step`-th phyxel, two triangles per cell
+        let step = grid[0].max(grid[1]).div_ceil(MESH_MAX).max(1);
+        let (mw, mh) = ((grid[0] - 1) / step + 1, (grid[1] - 1) / step + 1);
+        let mut idx: Vec<u32> = Vec::with_capacity((mw - 1) * (mh - 1) * 6);
+        for b in 0..mh - 1 {
+            for a in 0..mw - 1 {
+                let k = (b * mw + a) as u32;
+                let (r, up) = (k + 1, k + mw as u32);
+                idx.extend([k, r, up + 1, k, up + 1, up]);
+            }
+        }
+        let mesh = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("surface mesh"),
+            contents: bytemuck::cast_slice(&idx),
+            usage: wgpu::BufferUsages::INDEX,
+        });
         let background = Self::texture(&gpu, "background", &default_background(256));
         let sky = Self::texture(&gpu, "reflection", &default_sky(256));
         Renderer {
             background,
             sky,
             sampler,
+            camera,
+            depth,
+            mesh,
+            mesh_dims: [mw as u32, mh as u32, step as u32],
+            mesh_indices: idx.len() as u32,
             gpu,
             grid: [grid[0] as u32, grid[1] as u32],
             size,
@@ -358,6 +484,21 @@ impl Renderer {
         };
         let q = &self.gpu.queue;
         q.write_buffer(&self.view, 0, bytemuck::bytes_of(&v));
+        let g = self.grid[0].max(self.grid[1]) as f32;
+        let extent = [self.grid[0] as f32 / g, self.grid[1] as f32 / g];
+        let (view_proj, eye) = orbit(look.camera, extent, self.size[0] as f32 / self.size[1] as f32);
+        let cam = CameraUniform {
+            view_proj,
+            eye: [eye[0], eye[1], eye[2], 1.0],
+            mesh_w: self.mesh_dims[0],
+            mesh_h: self.mesh_dims[1],
+            step: self.mesh_dims[2],
+            _pad: 0,
+            extent,
+            height: look.height,
+            _pad2: 0.0,
+        };
+        q.write_buffer(&self.camera, 0, bytemuck::bytes_of(&cam));
         q.write_buffer(&self.lut, 0, bytemuck::cast_slice(&look.palette.table()));
         let d = &self.gpu.device;
         let group = d.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -370,6 +511,7 @@ impl Renderer {
                 wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&self.background) },
                 wgpu::BindGroupEntry { binding: 4, resource: wgpu::BindingResource::TextureView(&self.sky) },
                 wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::Sampler(&self.sampler) },
+                wgpu::BindGroupEntry { binding: 6, resource: self.camera.as_entire_binding() },
             ],
         });
         let view = self.target.create_view(&Default::default());
@@ -386,7 +528,16 @@ impl Renderer {
                         store: wgpu::StoreOp::Store,
                     },
                 })],
-                depth_stencil_attachment: None,
+                depth_stencil_attachment: (look.mode == Mode::Displacement).then(|| {
+                    wgpu::RenderPassDepthStencilAttachment {
+                        view: &self.depth,
+                        depth_ops: Some(wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(1.0),
+                            store: wgpu::StoreOp::Discard,
+                        }),
+                        stencil_ops: None,
+                    }
+                }),
                 timestamp_writes: None,
                 occlusion_query_set: None,
                 multiview_mask: None,
@@ -394,7 +545,12 @@ impl Renderer {
             let p = &self.pipelines.iter().find(|(m, _)| *m == look.mode).expect("a pipeline per mode").1;
             pass.set_pipeline(p);
             pass.set_bind_group(0, &group, &[]);
-            pass.draw(0..3, 0..1);
+            if look.mode == Mode::Displacement {
+                pass.set_index_buffer(self.mesh.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..self.mesh_indices, 0, 0..1);
+            } else {
+                pass.draw(0..3, 0..1);
+            }
         }
         enc.copy_texture_to_buffer(
             self.target.as_image_copy(),
