@@ -528,7 +528,7 @@ impl Renderer {
                         store: wgpu::StoreOp::Store,
                     },
                 })],
-                depth_stencil_attachment: (look.mode == Mode::Displacement).then(|| {
+                depth_stencil_attachment: (look.mode == Mode::Displacement).then_some(
                     wgpu::RenderPassDepthStencilAttachment {
                         view: &self.depth,
                         depth_ops: Some(wgpu::Operations {
@@ -536,8 +536,8 @@ impl Renderer {
                             store: wgpu::StoreOp::Discard,
                         }),
                         stencil_ops: None,
-                    }
-                }),
+                    },
+                ),
                 timestamp_writes: None,
                 occlusion_query_set: None,
                 multiview_mask: None,
