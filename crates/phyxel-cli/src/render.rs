@@ -72,6 +72,9 @@ pub struct RenderArgs {
     /// Displacement: the height of ±range as a fraction of the surface's half-width.
     #[arg(long, value_name = "H")]
     height: Option<f32>,
+    /// Draw the markers as spheres of their radius R, the grid's outline and its axes (2D modes).
+    #[arg(long)]
+    overlay: bool,
     /// Water: the picture seen through the surface (default: a pebbled lake bed).
     #[arg(long, value_name = "IMAGE")]
     background: Option<PathBuf>,
@@ -264,6 +267,7 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
         },
         palette,
         range: a.range.or(model.preview.range).unwrap_or(0.0),
+        overlay: a.overlay,
         ..Look::default()
     };
     if look.mode == Mode::Water {
@@ -322,6 +326,7 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
     let tech = coef.tech;
     let mut batch: Vec<Vec<Marker>> = vec![Vec::new(); 64];
     let mut u = Vec::new();
+    let mut last_markers: Vec<Marker> = Vec::new();
     let on_gpu = gpu_sim.is_some();
     for k in 0..frames {
         // frame k shows the simulation at k/fps
@@ -339,6 +344,7 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
             }
             let refs: Vec<&[Marker]> = batch[..n].iter().map(Vec::as_slice).collect();
             sim.step_many(&refs)?;
+            last_markers.clone_from(&batch[n - 1]);
         }
         if look.range <= 0.0 || !on_gpu {
             sim.read_deformation(&mut u);
@@ -349,6 +355,18 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
                     look.range = 1.5 * amp;
                 }
             }
+        }
+        if look.overlay {
+            // the markers of the step shown, in phyxels
+            let p = &coef.placement;
+            let marks: Vec<[f32; 3]> = last_markers
+                .iter()
+                .map(|m| {
+                    let r = m.radius.unwrap_or(coef.markers.radius);
+                    [(m.x - p.origin[0]) / p.pitch[0] - 0.5, (m.y - p.origin[1]) / p.pitch[1] - 0.5, r / p.pitch[0]]
+                })
+                .collect();
+            renderer.set_overlay(&marks);
         }
         let img = match &gpu_sim {
             Some(g) => {

@@ -118,6 +118,25 @@ fn displacement_matches_its_reference() {
 }
 
 #[test]
+fn the_overlay_draws_markers_outline_and_axes() {
+    let Some(mut r) = renderer() else { return };
+    r.set_overlay(&[[22.0, 26.0, 5.0], [50.0, 10.0, 3.0]]);
+    let look = Look {
+        mode: Mode::Colormap,
+        range: 1.0,
+        overlay: true,
+        palette: Palette::Named(ColorMap::Grey),
+        ..Look::default()
+    };
+    let img = r.render_field(&field(), &look);
+    check("overlay", &img);
+    // the sphere over the dent is reddish, the grid's outline white
+    let p = img.get_pixel(44, 43);
+    assert!(p[0] > p[2] + 60, "{p:?}");
+    assert!(img.get_pixel(64, 0)[0] > 230 && img.get_pixel(64, 0)[2] > 230);
+}
+
+#[test]
 fn the_colour_map_follows_the_range_and_north_is_up() {
     let Some(mut r) = renderer() else { return };
     // a ramp rising northwards: the top row of the picture is the highest deformation

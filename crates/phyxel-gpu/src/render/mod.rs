@@ -115,6 +115,9 @@ pub struct Look {
     /// fraction of the surface's half-width.
     pub camera: [f32; 3],
     pub height: f32,
+    /// Draw the overlay (markers set by [`Renderer::set_overlay`], the grid's
+    /// outline and axes) over a 2D mode.
+    pub overlay: bool,
 }
 
 impl Default for Look {
@@ -131,6 +134,7 @@ impl Default for Look {
             shininess: 40.0,
             camera: [-30.0, 35.0, 2.4],
             height: 0.12,
+            overlay: false,
         }
     }
 }
@@ -237,6 +241,8 @@ pub struct Renderer {
     sky: wgpu::TextureView,
     sampler: wgpu::Sampler,
     camera: wgpu::Buffer,
+    overlay: wgpu::RenderPipeline,
+    marks: wgpu::Buffer,
     depth: wgpu::TextureView,
     mesh: wgpu::Buffer,
     mesh_dims: [u32; 3],
@@ -277,6 +283,7 @@ impl Renderer {
                     count: None,
                 },
                 entry(6, wgpu::BufferBindingType::Uniform),
+                entry(7, wgpu::BufferBindingType::Storage { read_only: true }),
             ],
         });
         let pl = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -329,6 +336,41 @@ impl Renderer {
                 (mode, p)
             })
             .collect();
+        let overlay_module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("overlay"),
+            source: wgpu::ShaderSource::Wgsl(format!("{field}\n{}", include_str!("overlay.wgsl")).into()),
+        });
+        let overlay = d.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("overlay"),
+            layout: Some(&pl),
+            vertex: wgpu::VertexState {
+                module: &overlay_module,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            fragment: Some(wgpu::FragmentState {
+                module: &overlay_module,
+                entry_point: Some("fs_overlay"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: FORMAT,
+                    blend: Some(wgpu::BlendState::ALPHA_BLENDING),
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            primitive: Default::default(),
+            depth_stencil: None,
+            multisample: Default::default(),
+            multiview_mask: None,
+            cache: None,
+        });
+        let marks = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("overlay markers"),
+            size: 16,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
         let view = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("render view"),
             size: std::mem::size_of::<ViewUniform>() as u64,
@@ -407,6 +449,8 @@ impl Renderer {
             sky,
             sampler,
             camera,
+            overlay,
+            marks,
             depth,
             mesh,
             mesh_dims: [mw as u32, mh as u32, step as u32],
@@ -452,6 +496,25 @@ impl Renderer {
             size,
         );
         t.create_view(&Default::default())
+    }
+
+    /// The markers the overlay draws: `(i, j, R)` in phyxels (fractional
+    /// grid position, radius), as `Placement` gives them.
+    pub fn set_overlay(&mut self, markers: &[[f32; 3]]) {
+        let mut words: Vec<f32> = markers.iter().flat_map(|m| [m[0], m[1], m[2], 0.0]).collect();
+        if words.is_empty() {
+            words.extend([0.0; 4]); // one marker of radius 0: nothing drawn
+        }
+        let bytes = (words.len() * 4) as u64;
+        if self.marks.size() != bytes {
+            self.marks = self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("overlay markers"),
+                size: bytes,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+        }
+        self.gpu.queue.write_buffer(&self.marks, 0, bytemuck::cast_slice(&words));
     }
 
     /// The water mode's pictures: what is seen through the surface and in it.
@@ -512,6 +575,7 @@ impl Renderer {
                 wgpu::BindGroupEntry { binding: 4, resource: wgpu::BindingResource::TextureView(&self.sky) },
                 wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::Sampler(&self.sampler) },
                 wgpu::BindGroupEntry { binding: 6, resource: self.camera.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 7, resource: self.marks.as_entire_binding() },
             ],
         });
         let view = self.target.create_view(&Default::default());
@@ -550,6 +614,10 @@ impl Renderer {
                 pass.draw_indexed(0..self.mesh_indices, 0, 0..1);
             } else {
                 pass.draw(0..3, 0..1);
+                if look.overlay {
+                    pass.set_pipeline(&self.overlay);
+                    pass.draw(0..3, 0..1);
+                }
             }
         }
         enc.copy_texture_to_buffer(
