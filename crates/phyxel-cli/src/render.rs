@@ -75,7 +75,8 @@ pub struct RenderArgs {
     /// Draw the markers as spheres of their radius R, the grid's outline and its axes (2D modes).
     #[arg(long)]
     overlay: bool,
-    /// Water: the picture seen through the surface (default: a pebbled lake bed).
+    /// Water: the picture seen through the surface (default: a pebbled lake bed); bump: the
+    /// picture lit instead of the base colour.
     #[arg(long, value_name = "IMAGE")]
     background: Option<PathBuf>,
     /// Water: the picture reflected by the surface (default: a sky).
@@ -283,6 +284,7 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
     if let Some(h) = a.height {
         look.height = h;
     }
+    look.base_image = look.mode == Mode::Bump && a.background.is_some();
     if a.background.is_some() || a.reflection.is_some() {
         let open = |p: &Option<PathBuf>, default: fn(u32) -> image::RgbaImage| -> Result<image::RgbaImage> {
             match p {

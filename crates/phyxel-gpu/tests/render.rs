@@ -98,6 +98,10 @@ fn bump_maps_match_their_references() {
     // the light moved to the other side flips the shading
     let look = Look { light: [0.6, -0.5, 0.7], ..look };
     check("bump-light-moved", &r.render_field(&u, &look));
+    // over an image instead of a base colour
+    r.set_water_images(&phyxel_gpu::render::default_background(128), &phyxel_gpu::render::default_sky(64));
+    let look = Look { base_image: true, ..look };
+    check("bump-over-image", &r.render_field(&u, &look));
 }
 
 #[test]

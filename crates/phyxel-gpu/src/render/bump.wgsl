@@ -1,5 +1,9 @@
 // Bump map (SPEC §2): normals from central differences of u, a movable
-// directional light, ambient + diffuse + specular (Blinn–Phong) over a base colour.
+// directional light, ambient + diffuse + specular (Blinn–Phong) over a base
+// colour, or over an image (the renderer's background) when `base.w` > 1.
+
+@group(0) @binding(3) var base_image: texture_2d<f32>;
+@group(0) @binding(5) var base_sampler: sampler;
 
 @fragment
 fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
@@ -12,6 +16,10 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     let h = normalize(l + vec3<f32>(0.0, 0.0, 1.0));
     let diffuse = max(dot(n, l), 0.0);
     let specular = pow(max(dot(n, h), 0.0), V.shininess) * 0.5;
-    let c = V.base.rgb * (V.ambient + (1.0 - V.ambient) * diffuse) + vec3<f32>(specular);
+    var albedo = V.base.rgb;
+    if (V.base.w > 1.0) {
+        albedo = textureSample(base_image, base_sampler, in.pos.xy / vec2<f32>(V.view_w, V.view_h)).rgb;
+    }
+    let c = albedo * (V.ambient + (1.0 - V.ambient) * diffuse) + vec3<f32>(specular);
     return vec4<f32>(clamp(c, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
 }

@@ -107,6 +107,8 @@ pub struct Look {
     /// tint), slope exaggeration, ambient share, shininess.
     pub light: [f32; 3],
     pub base: [f32; 3],
+    /// Bump: light the background image (see [`Renderer::set_water_images`]) instead of the base colour.
+    pub base_image: bool,
     pub relief: f32,
     pub ambient: f32,
     pub shininess: f32,
@@ -129,6 +131,7 @@ impl Default for Look {
             kernel: None,
             light: [-0.5, 0.6, 0.8],
             base: [0.82, 0.74, 0.60],
+            base_image: false,
             relief: 4.0,
             ambient: 0.25,
             shininess: 40.0,
@@ -543,7 +546,7 @@ impl Renderer {
             shininess: look.shininess,
             ambient: look.ambient,
             light: [look.light[0], look.light[1], look.light[2], 0.0],
-            base: [look.base[0], look.base[1], look.base[2], 1.0],
+            base: [look.base[0], look.base[1], look.base[2], if look.base_image { 2.0 } else { 1.0 }],
         };
         let q = &self.gpu.queue;
         q.write_buffer(&self.view, 0, bytemuck::bytes_of(&v));
