@@ -69,6 +69,9 @@ pub struct RenderArgs {
     /// Displacement: the orbit camera YAW,PITCH,DISTANCE (degrees, degrees, half-diagonals).
     #[arg(long, value_name = "YAW,PITCH,D", value_parser = parse_vec3)]
     camera: Option<[f32; 3]>,
+    /// Displacement: pan the camera to look at X,Y (fractions of the half-size from the centre).
+    #[arg(long, value_name = "X,Y", value_parser = crate::sources::parse_pair)]
+    pan: Option<[f32; 2]>,
     /// Displacement: the height of ±range as a fraction of the surface's half-width.
     #[arg(long, value_name = "H")]
     height: Option<f32>,
@@ -283,6 +286,9 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
     }
     if let Some(h) = a.height {
         look.height = h;
+    }
+    if let Some(p) = a.pan {
+        look.target = p;
     }
     look.base_image = look.mode == Mode::Bump && a.background.is_some();
     if a.background.is_some() || a.reflection.is_some() {

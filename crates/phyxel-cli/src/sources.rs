@@ -178,7 +178,7 @@ pub struct SourceArgs {
     height: Option<f32>,
 }
 
-fn parse_pair(s: &str) -> Result<[f32; 2], String> {
+pub(crate) fn parse_pair(s: &str) -> Result<[f32; 2], String> {
     let (a, b) = s.split_once(',').ok_or_else(|| format!("expected X,Y, got `{s}`"))?;
     let p = |v: &str| v.trim().parse::<f32>().map_err(|_| format!("`{v}` is not a number"));
     Ok([p(a)?, p(b)?])

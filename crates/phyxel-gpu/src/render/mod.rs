@@ -116,6 +116,9 @@ pub struct Look {
     /// half-diagonals of the surface) and the height of u = ±range, as a
     /// fraction of the surface's half-width.
     pub camera: [f32; 3],
+    /// Displacement: where the camera looks, as a fraction of the surface's
+    /// half-size from its centre (pan).
+    pub target: [f32; 2],
     pub height: f32,
     /// Draw the overlay (markers set by [`Renderer::set_overlay`], the grid's
     /// outline and axes) over a 2D mode.
@@ -136,6 +139,7 @@ impl Default for Look {
             ambient: 0.25,
             shininess: 40.0,
             camera: [-30.0, 35.0, 2.4],
+            target: [0.0, 0.0],
             height: 0.12,
             overlay: false,
         }
@@ -190,11 +194,13 @@ fn mul(a: &M4, b: &M4) -> M4 {
     m
 }
 
-/// The orbit camera: yaw about the vertical, pitch above the plane, distance; z up.
-fn orbit(camera: [f32; 3], extent: [f32; 2], aspect: f32) -> (M4, [f32; 3]) {
+/// The orbit camera: yaw about the vertical, pitch above the plane,
+/// distance (zoom), around a target point (pan); z up.
+fn orbit(camera: [f32; 3], target: [f32; 2], extent: [f32; 2], aspect: f32) -> (M4, [f32; 3]) {
     let (yaw, pitch) = (camera[0].to_radians(), camera[1].to_radians().clamp(-1.5, 1.5));
     let d = camera[2].max(0.1) * (extent[0].hypot(extent[1]));
-    let eye = [d * pitch.cos() * yaw.sin(), -d * pitch.cos() * yaw.cos(), d * pitch.sin()];
+    let c = [target[0] * extent[0], target[1] * extent[1], 0.0];
+    let eye = [c[0] + d * pitch.cos() * yaw.sin(), c[1] - d * pitch.cos() * yaw.cos(), d * pitch.sin()];
     let norm = |v: [f32; 3]| {
         let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
         [v[0] / l, v[1] / l, v[2] / l]
@@ -202,7 +208,7 @@ fn orbit(camera: [f32; 3], extent: [f32; 2], aspect: f32) -> (M4, [f32; 3]) {
     let cross =
         |a: [f32; 3], b: [f32; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
     let dot = |a: [f32; 3], b: [f32; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-    let f = norm([-eye[0], -eye[1], -eye[2]]);
+    let f = norm([c[0] - eye[0], c[1] - eye[1], c[2] - eye[2]]);
     let s = norm(cross(f, [0.0, 0.0, 1.0]));
     let u = cross(s, f);
     let view = [
@@ -552,7 +558,7 @@ impl Renderer {
         q.write_buffer(&self.view, 0, bytemuck::bytes_of(&v));
         let g = self.grid[0].max(self.grid[1]) as f32;
         let extent = [self.grid[0] as f32 / g, self.grid[1] as f32 / g];
-        let (view_proj, eye) = orbit(look.camera, extent, self.size[0] as f32 / self.size[1] as f32);
+        let (view_proj, eye) = orbit(look.camera, look.target, extent, self.size[0] as f32 / self.size[1] as f32);
         let cam = CameraUniform {
             view_proj,
             eye: [eye[0], eye[1], eye[2], 1.0],
