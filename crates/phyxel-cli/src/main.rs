@@ -239,17 +239,23 @@ fn default_run() -> RunArgs {
     }
 }
 
+/// The preset a command runs: the one asked for, else the upstream scene's
+/// pairing, else the default.
+pub(crate) fn preset_for(asked: Option<&str>, scene: Option<&phyxel_upstream::Scene>) -> String {
+    match (asked, scene) {
+        (Some(p), _) => p.to_string(),
+        (None, Some(s)) => s.pairing.clone().unwrap_or_else(|| presets::DEFAULT.into()),
+        (None, None) => presets::DEFAULT.into(),
+    }
+}
+
 fn load(preset: &str) -> Result<(Model, Source)> {
     Ok(presets::resolve(preset)?)
 }
 
 fn run(a: RunArgs) -> Result<()> {
     let upstream_scene = a.upstream.as_deref().map(phyxel_upstream::scenes::resolve).transpose()?;
-    let preset = match (&a.preset, &upstream_scene) {
-        (Some(p), _) => p.clone(),
-        (None, Some(s)) => s.pairing.clone().unwrap_or_else(|| presets::DEFAULT.into()),
-        (None, None) => presets::DEFAULT.into(),
-    };
+    let preset = preset_for(a.preset.as_deref(), upstream_scene.as_ref());
     let (mut model, source) = load(&preset)?;
     if let Some([w, h]) = a.grid {
         model = model.resized(w, h);

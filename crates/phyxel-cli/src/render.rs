@@ -215,11 +215,7 @@ impl Sink {
 
 pub fn render_cmd(a: RenderArgs) -> Result<()> {
     let scene = a.upstream.as_deref().map(phyxel_upstream::scenes::resolve).transpose()?;
-    let preset = match (&a.preset, &scene) {
-        (Some(p), _) => p.clone(),
-        (None, Some(s)) => s.pairing.clone().unwrap_or_else(|| presets::DEFAULT.into()),
-        (None, None) => presets::DEFAULT.into(),
-    };
+    let preset = crate::preset_for(a.preset.as_deref(), scene.as_ref());
     let (mut model, source) = presets::resolve(&preset)?;
     if let Some([w, h]) = a.grid {
         model = model.resized(w, h);

@@ -408,11 +408,7 @@ struct Tick {
 
 pub fn listen_cmd(a: ListenArgs) -> Result<()> {
     let scene = a.upstream.as_deref().map(phyxel_upstream::scenes::resolve).transpose()?;
-    let preset = match (&a.preset, &scene) {
-        (Some(p), _) => p.clone(),
-        (None, Some(s)) => s.pairing.clone().unwrap_or_else(|| phyxel::model::presets::DEFAULT.into()),
-        (None, None) => phyxel::model::presets::DEFAULT.into(),
-    };
+    let preset = crate::preset_for(a.preset.as_deref(), scene.as_ref());
     let (mut model, source) = phyxel::model::presets::resolve(&preset)?;
     if let Some([w, h]) = a.grid {
         model = model.resized(w, h);

@@ -7,11 +7,7 @@
 
 @fragment
 fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
-    let g = grid_pos(in.pos.xy);
-    let dx = (bilinear(g, 1, 0) - bilinear(g, -1, 0)) * 0.5;
-    let dy = (bilinear(g, 0, 1) - bilinear(g, 0, -1)) * 0.5;
-    let k = V.relief / V.range;
-    let n = normalize(vec3<f32>(-dx * k, -dy * k, 1.0));
+    let n = normal_at(grid_pos(in.pos.xy));
     let l = normalize(V.light.xyz);
     let h = normalize(l + vec3<f32>(0.0, 0.0, 1.0));
     let diffuse = max(dot(n, l), 0.0);

@@ -86,3 +86,12 @@ fn bilinear(g: vec2<f32>, di: i32, dj: i32) -> f32 {
 fn unpack(c: u32) -> vec4<f32> {
     return vec4<f32>(f32(c & 255u), f32((c >> 8u) & 255u), f32((c >> 16u) & 255u), 255.0) / 255.0;
 }
+
+// The surface normal under grid position g: central differences of u,
+// exaggerated by `relief` per ±range (bump and water).
+fn normal_at(g: vec2<f32>) -> vec3<f32> {
+    let dx = (bilinear(g, 1, 0) - bilinear(g, -1, 0)) * 0.5;
+    let dy = (bilinear(g, 0, 1) - bilinear(g, 0, -1)) * 0.5;
+    let k = V.relief / V.range;
+    return normalize(vec3<f32>(-dx * k, -dy * k, 1.0));
+}

@@ -8,11 +8,7 @@
 
 @fragment
 fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
-    let g = grid_pos(in.pos.xy);
-    let dx = (bilinear(g, 1, 0) - bilinear(g, -1, 0)) * 0.5;
-    let dy = (bilinear(g, 0, 1) - bilinear(g, 0, -1)) * 0.5;
-    let k = V.relief / V.range;
-    let n = normalize(vec3<f32>(-dx * k, -dy * k, 1.0));
+    let n = normal_at(grid_pos(in.pos.xy));
     let uv = in.pos.xy / vec2<f32>(V.view_w, V.view_h);
     // screen y points down, the normal's y up
     let bend = vec2<f32>(n.x, -n.y);

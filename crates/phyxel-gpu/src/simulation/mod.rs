@@ -341,6 +341,20 @@ impl GpuSimulation {
         })
     }
 
+    /// The state bind group again, after a buffer was replaced.
+    fn rebuild_group(&mut self) {
+        self.group0 = Self::state_group(
+            &self.gpu.device,
+            &self.layout0,
+            &self.params,
+            &self.model,
+            &self.heights,
+            &self.rest,
+            &self.marker_buf,
+            &self.status,
+        );
+    }
+
     pub fn gpu(&self) -> &Arc<Gpu> {
         &self.gpu
     }
@@ -437,26 +451,17 @@ impl GpuSimulation {
             self.infos.extend_from_slice(bytemuck::bytes_of(&info));
             self.infos.resize((s + 1) * self.step_stride as usize, 0);
         }
-        let d = &self.gpu.device;
         let bytes = (self.words.len() * 4) as u64;
         if bytes > self.marker_buf.size() {
-            self.marker_buf = d.create_buffer(&wgpu::BufferDescriptor {
+            self.marker_buf = self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("markers"),
                 size: bytes.next_power_of_two(),
                 usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             });
-            self.group0 = Self::state_group(
-                d,
-                &self.layout0,
-                &self.params,
-                &self.model,
-                &self.heights,
-                &self.rest,
-                &self.marker_buf,
-                &self.status,
-            );
+            self.rebuild_group();
         }
+        let d = &self.gpu.device;
         let q = &self.gpu.queue;
         if !self.words.is_empty() {
             q.write_buffer(&self.marker_buf, 0, bytemuck::cast_slice(&self.words));
@@ -555,16 +560,7 @@ impl Backend for GpuSimulation {
                 contents: bytemuck::cast_slice(&data),
                 usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             });
-            self.group0 = Self::state_group(
-                &self.gpu.device,
-                &self.layout0,
-                &self.params,
-                &self.model,
-                &self.heights,
-                &self.rest,
-                &self.marker_buf,
-                &self.status,
-            );
+            self.rebuild_group();
         } else {
             q.write_buffer(&self.model, 0, bytemuck::cast_slice(&data));
         }
