@@ -65,10 +65,17 @@ fn u_at(i: i32, j: i32) -> f32 {
     return s;
 }
 
-// the grid position (in phyxels, fractional) under a pixel
+// pixels per phyxel: the grid covers the picture, centred, its aspect kept
+// (a square grid in a 16:9 video loses its top and bottom, never its shape)
+fn pixels_per_phyxel() -> f32 {
+    return max(V.view_w / f32(V.grid_w), V.view_h / f32(V.grid_h));
+}
+
+// the grid position (in phyxels, fractional) under a pixel, north up
 fn grid_pos(frag: vec2<f32>) -> vec2<f32> {
-    let gx = frag.x / V.view_w * f32(V.grid_w) - 0.5;
-    let gy = (1.0 - frag.y / V.view_h) * f32(V.grid_h) - 0.5;
+    let s = pixels_per_phyxel();
+    let gx = (frag.x - 0.5 * V.view_w) / s + 0.5 * f32(V.grid_w) - 0.5;
+    let gy = (0.5 * V.view_h - frag.y) / s + 0.5 * f32(V.grid_h) - 0.5;
     return vec2<f32>(gx, gy);
 }
 

@@ -16,7 +16,7 @@ struct OverlayMarker {
 fn fs_overlay(in: VsOut) -> @location(0) vec4<f32> {
     let g = grid_pos(in.pos.xy);
     // phyxels per pixel, to draw lines of constant width
-    let px = f32(V.grid_w) / V.view_w;
+    let px = 1.0 / pixels_per_phyxel();
     let l = normalize(V.light.xyz);
     var out = vec4<f32>(0.0);
     for (var k = 0u; k < arrayLength(&marks); k = k + 1u) {

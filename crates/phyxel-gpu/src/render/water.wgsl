@@ -8,8 +8,10 @@
 
 @fragment
 fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
-    let n = normal_at(grid_pos(in.pos.xy));
-    let uv = in.pos.xy / vec2<f32>(V.view_w, V.view_h);
+    let g = grid_pos(in.pos.xy);
+    let n = normal_at(g);
+    // the bed and the sky are fixed to the grid (the picture may crop it), image rows going down
+    let uv = vec2<f32>((g.x + 0.5) / f32(V.grid_w), 1.0 - (g.y + 0.5) / f32(V.grid_h));
     // screen y points down, the normal's y up
     let bend = vec2<f32>(n.x, -n.y);
     let below = textureSample(background, linear, uv + bend * 0.06).rgb;
