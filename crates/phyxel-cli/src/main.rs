@@ -249,6 +249,29 @@ pub(crate) fn preset_for(asked: Option<&str>, scene: Option<&phyxel_upstream::Sc
     }
 }
 
+/// A preset at the asked grid size with its coefficients, refused when
+/// unstable unless `force` (then with a warning).
+pub(crate) fn load_checked(
+    preset: &str,
+    grid: Option<[usize; 2]>,
+    force: bool,
+) -> Result<(Model, Source, Coefficients)> {
+    let (mut model, source) = load(preset)?;
+    if let Some([w, h]) = grid {
+        model = model.resized(w, h);
+    }
+    let coef = Coefficients::new(&model, &source)?;
+    let stab = coef.stability();
+    if !stab.is_stable() {
+        if force {
+            eprintln!("warning: {} — running anyway (--force)", stab.refusal());
+        } else {
+            bail!("{}: {} (pass --force to run it anyway)", source, stab.refusal());
+        }
+    }
+    Ok((model, source, coef))
+}
+
 fn load(preset: &str) -> Result<(Model, Source)> {
     Ok(presets::resolve(preset)?)
 }
@@ -256,19 +279,7 @@ fn load(preset: &str) -> Result<(Model, Source)> {
 fn run(a: RunArgs) -> Result<()> {
     let upstream_scene = a.upstream.as_deref().map(phyxel_upstream::scenes::resolve).transpose()?;
     let preset = preset_for(a.preset.as_deref(), upstream_scene.as_ref());
-    let (mut model, source) = load(&preset)?;
-    if let Some([w, h]) = a.grid {
-        model = model.resized(w, h);
-    }
-    let coef = Coefficients::new(&model, &source)?;
-    let stab = coef.stability();
-    if !stab.is_stable() {
-        if a.force {
-            eprintln!("warning: {} — running anyway (--force)", stab.refusal());
-        } else {
-            bail!("{}: {} (pass --force to run it anyway)", source, stab.refusal());
-        }
-    }
+    let (model, _, coef) = load_checked(&preset, a.grid, a.force)?;
     let every = a.every.unwrap_or((a.steps / 100).max(1)).max(1);
     let out = a.out.clone().unwrap_or_else(|| Path::new("out").join(&model.name));
     let format = a.format.into();

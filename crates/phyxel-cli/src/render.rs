@@ -10,7 +10,7 @@ use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use phyxel::markers::MarkerSource;
-use phyxel::model::{presets, Coefficients};
+
 use phyxel::output::{robust_amplitude, ColorMap};
 use phyxel::{Backend, CpuSimulation, Marker};
 use phyxel_gpu::render::{Look, Mode, Palette, Renderer};
@@ -216,15 +216,7 @@ impl Sink {
 pub fn render_cmd(a: RenderArgs) -> Result<()> {
     let scene = a.upstream.as_deref().map(phyxel_upstream::scenes::resolve).transpose()?;
     let preset = crate::preset_for(a.preset.as_deref(), scene.as_ref());
-    let (mut model, source) = presets::resolve(&preset)?;
-    if let Some([w, h]) = a.grid {
-        model = model.resized(w, h);
-    }
-    let coef = Coefficients::new(&model, &source)?;
-    let stab = coef.stability();
-    if !stab.is_stable() && !a.force {
-        bail!("{}: {} (pass --force to run it anyway)", source, stab.refusal());
-    }
+    let (model, _, coef) = crate::load_checked(&preset, a.grid, a.force)?;
     anyhow::ensure!(a.fps > 0.0 && a.fps.is_finite(), "--fps must be positive");
     let frames = a.frames.unwrap_or_else(|| (a.seconds.unwrap_or(5.0) * a.fps).round() as u64).max(1);
     let mut src: Box<dyn MarkerSource + Send> = match (&a.markers, &scene) {

@@ -409,15 +409,7 @@ struct Tick {
 pub fn listen_cmd(a: ListenArgs) -> Result<()> {
     let scene = a.upstream.as_deref().map(phyxel_upstream::scenes::resolve).transpose()?;
     let preset = crate::preset_for(a.preset.as_deref(), scene.as_ref());
-    let (mut model, source) = phyxel::model::presets::resolve(&preset)?;
-    if let Some([w, h]) = a.grid {
-        model = model.resized(w, h);
-    }
-    let coef = Coefficients::new(&model, &source)?;
-    let stab = coef.stability();
-    if !stab.is_stable() && !a.force {
-        bail!("{}: {} (pass --force to run it anyway)", source, stab.refusal());
-    }
+    let (model, source, coef) = crate::load_checked(&preset, a.grid, a.force)?;
     let specs = if scene.is_some() && a.sources.is_empty() { Vec::new() } else { a.sources.specs()? };
     let tuning = Arc::new(Tuning::new(model.clone(), source.clone()));
     let extent = model.grid.extent();

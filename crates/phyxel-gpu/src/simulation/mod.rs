@@ -387,21 +387,24 @@ impl GpuSimulation {
         let nt = (tx * ty) as usize;
         // count, then fill: a CSR of marker indices per tile
         let mut count = vec![0u32; nt + 1];
-        let span = |k: usize| {
+        // the tiles a marker's footprint overlaps
+        let tiles_of = |k: usize| {
             let m = &ms[k];
             let cols = c.placement.columns_within(m.p[0], m.radius);
             let rows = c.placement.rows_within(m.p[1], m.radius);
-            (cols, rows)
+            let (ti, tj) = if cols.is_empty() || rows.is_empty() {
+                (1..0, 1..0)
+            } else {
+                (
+                    cols.start as u32 / TILE..(cols.end as u32 - 1) / TILE + 1,
+                    rows.start as u32 / TILE..(rows.end as u32 - 1) / TILE + 1,
+                )
+            };
+            tj.flat_map(move |j| ti.clone().map(move |i| (j * tx + i) as usize))
         };
         for k in 0..ms.len() {
-            let (cols, rows) = span(k);
-            if cols.is_empty() || rows.is_empty() {
-                continue;
-            }
-            for tj in rows.start as u32 / TILE..=(rows.end as u32 - 1) / TILE {
-                for ti in cols.start as u32 / TILE..=(cols.end as u32 - 1) / TILE {
-                    count[(tj * tx + ti) as usize + 1] += 1;
-                }
+            for t in tiles_of(k) {
+                count[t + 1] += 1;
             }
         }
         for t in 0..nt {
@@ -414,16 +417,9 @@ impl GpuSimulation {
         self.words.resize(start + count[nt] as usize, 0);
         let mut fill = count.clone();
         for k in 0..ms.len() {
-            let (cols, rows) = span(k);
-            if cols.is_empty() || rows.is_empty() {
-                continue;
-            }
-            for tj in rows.start as u32 / TILE..=(rows.end as u32 - 1) / TILE {
-                for ti in cols.start as u32 / TILE..=(cols.end as u32 - 1) / TILE {
-                    let t = (tj * tx + ti) as usize;
-                    self.words[start + fill[t] as usize] = k as u32;
-                    fill[t] += 1;
-                }
+            for t in tiles_of(k) {
+                self.words[start + fill[t] as usize] = k as u32;
+                fill[t] += 1;
             }
         }
         (base, tile_base)
