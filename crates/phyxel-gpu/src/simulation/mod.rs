@@ -393,7 +393,7 @@ impl GpuSimulation {
             let cols = c.placement.columns_within(m.p[0], m.radius);
             let rows = c.placement.rows_within(m.p[1], m.radius);
             let (ti, tj) = if cols.is_empty() || rows.is_empty() {
-                (1..0, 1..0)
+                (0..0, 0..0)
             } else {
                 (
                     cols.start as u32 / TILE..(cols.end as u32 - 1) / TILE + 1,
