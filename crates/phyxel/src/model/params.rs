@@ -61,52 +61,52 @@ pub fn canonical(name: &str) -> String {
     name.trim_matches('/').replace('/', ".")
 }
 
+/// Where a live parameter is kept in a model: the one list of names and fields.
+enum Slot<'a> {
+    F64(&'a mut f64),
+    F32(&'a mut f32),
+}
+
+fn slot<'a>(m: &'a mut Model, name: &str) -> Option<Slot<'a>> {
+    use Slot::{F32, F64};
+    Some(match name {
+        "ground.stiffness" => F64(&mut m.ground.stiffness),
+        "ground.viscosity" => F64(&mut m.ground.viscosity),
+        "ground.threshold" => F32(&mut m.ground.threshold),
+        "ground.recovery" => F32(&mut m.ground.recovery),
+        "neighbours.stiffness" => F64(&mut m.neighbours.stiffness),
+        "neighbours.viscosity" => F64(&mut m.neighbours.viscosity),
+        "neighbours.diagonal_weight" => F32(&mut m.neighbours.diagonal_weight),
+        "neighbours.slope_threshold" => F32(&mut m.neighbours.slope_threshold),
+        "markers.radius" => F32(&mut m.markers.radius),
+        "markers.stiffness" => F64(&mut m.markers.stiffness),
+        "markers.viscosity" => F64(&mut m.markers.viscosity),
+        "markers.flattening" => F32(&mut m.markers.flattening),
+        "markers.height_offset" => F32(&mut m.markers.height_offset),
+        _ => return None,
+    })
+}
+
 /// The value of a live parameter.
 pub fn get(model: &Model, name: &str) -> Result<f64, ParamError> {
     let n = canonical(name);
-    Ok(match n.as_str() {
-        "ground.stiffness" => model.ground.stiffness,
-        "ground.viscosity" => model.ground.viscosity,
-        "ground.threshold" => model.ground.threshold as f64,
-        "ground.recovery" => model.ground.recovery as f64,
-        "neighbours.stiffness" => model.neighbours.stiffness,
-        "neighbours.viscosity" => model.neighbours.viscosity,
-        "neighbours.diagonal_weight" => model.neighbours.diagonal_weight as f64,
-        "neighbours.slope_threshold" => model.neighbours.slope_threshold as f64,
-        "markers.radius" => model.markers.radius as f64,
-        "markers.stiffness" => model.markers.stiffness,
-        "markers.viscosity" => model.markers.viscosity,
-        "markers.flattening" => model.markers.flattening as f64,
-        "markers.height_offset" => model.markers.height_offset as f64,
-        _ => return Err(ParamError::Unknown(n)),
-    })
+    match slot(&mut model.clone(), &n) {
+        Some(Slot::F64(v)) => Ok(*v),
+        Some(Slot::F32(v)) => Ok(*v as f64),
+        None => Err(ParamError::Unknown(n)),
+    }
 }
 
 /// Set a live parameter on a copy of `model` and return the copy with its
 /// coefficients, or why the change is refused. `model` itself never changes.
 pub fn with_param(model: &Model, source: &Source, name: &str, value: f64) -> Result<(Model, Coefficients), ParamError> {
     let n = canonical(name);
-    get(model, &n)?;
-    if !value.is_finite() {
-        return Err(ParamError::NonFinite { name: n, value });
-    }
     let mut m = model.clone();
-    let v32 = value as f32;
-    match n.as_str() {
-        "ground.stiffness" => m.ground.stiffness = value,
-        "ground.viscosity" => m.ground.viscosity = value,
-        "ground.threshold" => m.ground.threshold = v32,
-        "ground.recovery" => m.ground.recovery = v32,
-        "neighbours.stiffness" => m.neighbours.stiffness = value,
-        "neighbours.viscosity" => m.neighbours.viscosity = value,
-        "neighbours.diagonal_weight" => m.neighbours.diagonal_weight = v32,
-        "neighbours.slope_threshold" => m.neighbours.slope_threshold = v32,
-        "markers.radius" => m.markers.radius = v32,
-        "markers.stiffness" => m.markers.stiffness = value,
-        "markers.viscosity" => m.markers.viscosity = value,
-        "markers.flattening" => m.markers.flattening = v32,
-        "markers.height_offset" => m.markers.height_offset = v32,
-        _ => unreachable!("get() accepted it"),
+    match slot(&mut m, &n) {
+        None => return Err(ParamError::Unknown(n)),
+        Some(_) if !value.is_finite() => return Err(ParamError::NonFinite { name: n, value }),
+        Some(Slot::F64(v)) => *v = value,
+        Some(Slot::F32(v)) => *v = value as f32,
     }
     m.validate().map_err(ParamError::OutOfRange)?;
     let coef = Coefficients::new(&m, source).map_err(|e| ParamError::OutOfRange(e.to_string()))?;
