@@ -120,6 +120,10 @@ pub struct Engine {
     hash: crate::hash::SpatialHash,
     wind_at: Vec<V>,
     rule_of: Vec<u16>,
+    /// Whether a group takes part in some pairwise rule.
+    in_rule: Vec<bool>,
+    /// The spatial hash's cell: the largest pairwise threshold.
+    cell: f64,
     members: Vec<u32>,
     lambda: Vec<[f64; 2]>,
     pub active_pairs: usize,
@@ -188,6 +192,8 @@ impl Engine {
             hash: Default::default(),
             wind_at: vec![],
             rule_of: vec![],
+            in_rule: vec![],
+            cell: 0.0,
             members: vec![],
             lambda: vec![],
             active_pairs: 0,
@@ -335,6 +341,15 @@ impl Engine {
                 alive: 0,
             });
         }
+        // which rule joins two groups (the first one given), looked up once per pair of masses
+        let ng = e.group_names.len();
+        e.rule_of = vec![u16::MAX; ng * ng];
+        for (k, r) in e.rules.iter().enumerate().rev() {
+            e.rule_of[r.ga as usize * ng + r.gb as usize] = k as u16;
+            e.rule_of[r.gb as usize * ng + r.ga as usize] = k as u16;
+        }
+        e.in_rule = (0..ng).map(|g| e.rule_of[g * ng..(g + 1) * ng].iter().any(|&r| r != u16::MAX)).collect();
+        e.cell = e.rules.iter().map(|r| r.threshold).fold(0.0, f64::max);
         e.is_marker_group = (0..e.group_names.len())
             .map(|g| scene.markers.groups.is_empty() || scene.markers.groups.contains(&e.group_names[g]))
             .collect();
@@ -612,21 +627,10 @@ impl Engine {
             return;
         }
         let ng = self.group_names.len();
-        if self.rule_of.len() != ng * ng {
-            // which rule joins two groups, looked up once per pair of groups
-            self.rule_of = vec![u16::MAX; ng * ng];
-            for (k, r) in self.rules.iter().enumerate().rev() {
-                self.rule_of[r.ga as usize * ng + r.gb as usize] = k as u16;
-                self.rule_of[r.gb as usize * ng + r.ga as usize] = k as u16;
-            }
-        }
-        let h = self.rules.iter().map(|r| r.threshold).fold(0.0, f64::max);
         let mut members = std::mem::take(&mut self.members);
         members.clear();
-        let in_rule: Vec<bool> =
-            (0..ng).map(|g| self.rule_of[g * ng..(g + 1) * ng].iter().any(|&r| r != u16::MAX)).collect();
-        members.extend((0..self.pos.len() as u32).filter(|&i| in_rule[self.group[i as usize] as usize]));
-        self.hash.close_pairs(&self.pos, &members, h, self.dims);
+        members.extend((0..self.pos.len() as u32).filter(|&i| self.in_rule[self.group[i as usize] as usize]));
+        self.hash.close_pairs(&self.pos, &members, self.cell, self.dims);
         self.members = members;
         for k in 0..self.hash.pairs.len() {
             let (i, j) = self.hash.pairs[k];
