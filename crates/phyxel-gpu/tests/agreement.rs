@@ -7,7 +7,6 @@
 
 use std::sync::Arc;
 
-use phyxel::markers::script::PathSpec;
 use phyxel::model::{presets, Coefficients, Model, Source};
 use phyxel::{Backend, CpuSimulation, Marker};
 use phyxel_gpu::{AdapterChoice, Gpu, GpuSimulation};
@@ -32,23 +31,6 @@ fn coef(m: &Model) -> Coefficients {
     Coefficients::new(m, &Source::BuiltIn(m.name.clone())).unwrap()
 }
 
-fn frames(m: &Model, steps: usize) -> Vec<Vec<Marker>> {
-    let mut m = m.clone();
-    if m.paths.is_empty() {
-        let e = m.grid.extent();
-        let r = 6.0 * m.grid.pitch()[0];
-        m.paths = (0..3).map(|k| PathSpec::random_walk(k, [[0.0, 0.0], e], 0.3 * e[0], r)).collect();
-    }
-    let mut src = phyxel::pipeline::marker_source(&m, None).unwrap();
-    (0..steps)
-        .map(|n| {
-            let mut f = Vec::new();
-            src.markers_at(n as f64 * m.time.step, &mut f);
-            f
-        })
-        .collect()
-}
-
 fn max_diff(a: &[f32], b: &[f32]) -> f32 {
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max)
 }
@@ -58,7 +40,7 @@ fn gpu_agrees_with_cpu_on_every_preset() {
     let Some(g) = gpu() else { return };
     for (name, _) in presets::BUILT_IN {
         let m = presets::built_in(name).unwrap().resized(128, 128);
-        let fr = frames(&m, 500);
+        let fr = phyxel::pipeline::scripted_frames(&m, 500);
         let refs: Vec<&[Marker]> = fr.iter().map(Vec::as_slice).collect();
         let mut cpu = CpuSimulation::new(coef(&m));
         let mut gpu = GpuSimulation::new(g.clone(), coef(&m)).unwrap();
@@ -115,7 +97,7 @@ fn a_non_finite_height_stops_at_its_step_keeping_the_last_finite_state() {
 fn reset_and_single_steps() {
     let Some(g) = gpu() else { return };
     let m = presets::built_in("tracks").unwrap().resized(48, 40);
-    let fr = frames(&m, 120);
+    let fr = phyxel::pipeline::scripted_frames(&m, 120);
     let mut cpu = CpuSimulation::new(coef(&m));
     let mut gpu = GpuSimulation::new(g, coef(&m)).unwrap();
     for f in &fr {

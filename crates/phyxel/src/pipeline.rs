@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use crate::markers::csv::{CsvError, CsvMotion};
-use crate::markers::script::Script;
+use crate::markers::script::{PathSpec, Script};
 use crate::markers::{Marker, MarkerSource};
 use crate::model::Model;
 use crate::simulation::{Backend, SimulationError};
@@ -20,6 +20,29 @@ pub fn marker_source(model: &Model, csv: Option<&Path>) -> Result<Box<dyn Marker
             Ok(Box::new(Script::new(&model.paths, [o, [o[0] + e[0], o[1] + e[1]]])))
         }
     }
+}
+
+/// The markers of the first `steps` steps of a model's scripted paths. A
+/// model without paths (the bench preset) gets two seeded random walks
+/// across its grid, so that every preset has moving markers: the input the
+/// agreement tests of both backends share.
+pub fn scripted_frames(model: &Model, steps: usize) -> Vec<Vec<Marker>> {
+    let mut m = model.clone();
+    if m.paths.is_empty() {
+        let e = m.grid.extent();
+        let r = 6.0 * m.grid.pitch()[0];
+        m.paths = (0..2).map(|k| PathSpec::random_walk(k, [[0.0, 0.0], e], 0.3 * e[0], r)).collect();
+    }
+    let o = m.grid.origin;
+    let e = m.grid.extent();
+    let mut src = Script::new(&m.paths, [o, [o[0] + e[0], o[1] + e[1]]]);
+    (0..steps)
+        .map(|n| {
+            let mut f = Vec::new();
+            src.markers_at(n as f64 * m.time.step, &mut f);
+            f
+        })
+        .collect()
 }
 
 /// Steps read and simulated together by [`Run::advance_many`]: a multiple

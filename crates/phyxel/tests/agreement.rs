@@ -6,33 +6,14 @@
 mod common;
 
 use common::*;
-use phyxel::markers::script::PathSpec;
 use phyxel::model::presets;
 use phyxel::{Backend, CpuSimulation, Isa, Marker};
-
-fn frames(m: &phyxel::Model, steps: usize) -> Vec<Vec<Marker>> {
-    let mut m = m.clone();
-    if m.paths.is_empty() {
-        // the bench preset carries no path: give it two wandering markers
-        let e = m.grid.extent();
-        let r = 6.0 * m.grid.pitch()[0];
-        m.paths = (0..2).map(|k| PathSpec::random_walk(k, [[0.0, 0.0], e], 0.3 * e[0], r)).collect();
-    }
-    let mut src = phyxel::pipeline::marker_source(&m, None).unwrap();
-    (0..steps)
-        .map(|n| {
-            let mut f = Vec::new();
-            src.markers_at(n as f64 * m.time.step, &mut f);
-            f
-        })
-        .collect()
-}
 
 #[test]
 fn fast_kernel_agrees_with_reference_on_every_preset() {
     for (name, _) in presets::BUILT_IN {
         let m = presets::built_in(name).unwrap().resized(48, 40);
-        let fr = frames(&m, 1000);
+        let fr = phyxel::pipeline::scripted_frames(&m, 1000);
         assert!(fr.iter().any(|f| !f.is_empty()), "{name}: no marker moves");
         let mut fast = cpu(&m);
         let mut slow = reference(&m);
@@ -54,7 +35,7 @@ fn fast_kernel_agrees_with_reference_on_every_preset() {
 fn instruction_sets_give_the_same_bits() {
     for name in ["ripples", "sand", "oil-painting", "wide-waves", "pinscreen"] {
         let m = presets::built_in(name).unwrap().resized(64, 48);
-        let fr = frames(&m, 200);
+        let fr = phyxel::pipeline::scripted_frames(&m, 200);
         let refs: Vec<&[Marker]> = fr.iter().map(Vec::as_slice).collect();
         let run = |isa: Isa| {
             let mut s = CpuSimulation::new(coef(&m));
