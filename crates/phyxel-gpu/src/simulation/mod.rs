@@ -180,6 +180,7 @@ pub struct GpuSimulation {
     group0: wgpu::BindGroup,
     group1: wgpu::BindGroup,
     words: Vec<u32>,
+    tile_count: Vec<u32>,
     infos: Vec<u8>,
     /// Markers given by `set_markers` for the next `step`.
     pending: Option<Vec<Marker>>,
@@ -314,6 +315,7 @@ impl GpuSimulation {
             group0,
             group1,
             words: Vec::new(),
+            tile_count: Vec::new(),
             infos: Vec::new(),
             pending: None,
             last_input: Vec::new(),
@@ -385,8 +387,11 @@ impl GpuSimulation {
         }
         let [tx, ty] = self.tiles;
         let nt = (tx * ty) as usize;
-        // count, then fill: a CSR of marker indices per tile
-        let mut count = vec![0u32; nt + 1];
+        // count, then fill: a CSR of marker indices per tile (the counts'
+        // buffer is kept between steps, and turns into the fill cursors)
+        let mut count = std::mem::take(&mut self.tile_count);
+        count.clear();
+        count.resize(nt + 1, 0);
         // the tiles a marker's footprint overlaps
         let tiles_of = |k: usize| {
             let m = &ms[k];
@@ -415,13 +420,13 @@ impl GpuSimulation {
         self.words.extend(count.iter().map(|c| lists + c));
         let start = self.words.len();
         self.words.resize(start + count[nt] as usize, 0);
-        let mut fill = count.clone();
         for k in 0..ms.len() {
             for t in tiles_of(k) {
-                self.words[start + fill[t] as usize] = k as u32;
-                fill[t] += 1;
+                self.words[start + count[t] as usize] = k as u32;
+                count[t] += 1;
             }
         }
+        self.tile_count = count;
         (base, tile_base)
     }
 
