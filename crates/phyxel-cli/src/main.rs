@@ -39,8 +39,15 @@ struct Cli {
 enum Command {
     /// Simulate a preset headless and write deformation frames.
     Run(RunArgs),
-    /// List the built-in presets.
-    Presets,
+    /// List the built-in presets, one line each.
+    Presets {
+        /// Each preset's whole description, its scene and what it compares.
+        #[arg(long)]
+        long: bool,
+        /// Print the gallery page (Markdown) whose pictures `scripts/gallery` renders into DIR.
+        #[arg(long, value_name = "DIR", conflicts_with = "long")]
+        markdown: Option<String>,
+    },
     /// Print a preset's per-step coefficients and stability margin.
     Check {
         /// A built-in preset name or a TOML file.
@@ -192,6 +199,13 @@ pub(crate) fn parse_grid(s: &str) -> Result<[usize; 2], String> {
 }
 
 fn main() -> ExitCode {
+    // a closed pipe (`phyxel presets | head`) ends the program quietly, as
+    // for any Unix tool, instead of a panic in println!
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of a signal, before any thread starts
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("PHYXEL_LOG").unwrap_or_else(|_| "warn".into()))
         .with_writer(std::io::stderr)
@@ -200,7 +214,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         None => run(default_run()),
         Some(Command::Run(a)) => run(a),
-        Some(Command::Presets) => list_presets(),
+        Some(Command::Presets { long, markdown }) => list_presets(long, markdown.as_deref()),
         Some(Command::Check { preset, force }) => check(&preset, force),
         Some(Command::Bench(a)) => bench_cmd(a),
         Some(Command::Send(a)) => sources::send_cmd(a),
@@ -249,6 +263,23 @@ pub(crate) fn preset_for(asked: Option<&str>, scene: Option<&phyxel_upstream::Sc
     }
 }
 
+/// The upstream scene to step: the one asked for, else (when no motion file
+/// is given either) the one the preset is made for.
+pub(crate) fn scene_for(
+    asked: Option<phyxel_upstream::Scene>,
+    model: &Model,
+    markers_given: bool,
+) -> Result<Option<phyxel_upstream::Scene>> {
+    match (asked, &model.upstream) {
+        (Some(s), _) => Ok(Some(s)),
+        (None, Some(name)) if !markers_given => Ok(Some(
+            phyxel_upstream::scenes::resolve(name)
+                .with_context(|| format!("preset {}: `upstream = \"{name}\"`", model.name))?,
+        )),
+        _ => Ok(None),
+    }
+}
+
 /// A preset at the asked grid size with its coefficients, refused when
 /// unstable unless `force` (then with a warning).
 pub(crate) fn load_checked(
@@ -280,6 +311,13 @@ fn run(a: RunArgs) -> Result<()> {
     let upstream_scene = a.upstream.as_deref().map(phyxel_upstream::scenes::resolve).transpose()?;
     let preset = preset_for(a.preset.as_deref(), upstream_scene.as_ref());
     let (model, _, coef) = load_checked(&preset, a.grid, a.force)?;
+    let upstream_scene = scene_for(upstream_scene, &model, a.markers.is_some())?;
+    if model.compare.is_some() {
+        eprintln!(
+            "note: {} compares variants side by side; `phyxel run` writes the model as written, `phyxel render` shows them all",
+            model.name
+        );
+    }
     let every = a.every.unwrap_or((a.steps / 100).max(1)).max(1);
     let out = a.out.clone().unwrap_or_else(|| Path::new("out").join(&model.name));
     let format = a.format.into();
@@ -371,13 +409,78 @@ fn run(a: RunArgs) -> Result<()> {
     Ok(())
 }
 
-fn list_presets() -> Result<()> {
+fn list_presets(long: bool, markdown: Option<&str>) -> Result<()> {
+    if let Some(dir) = markdown {
+        return gallery_page(dir);
+    }
     for (name, _) in presets::BUILT_IN {
         let m = presets::built_in(name)?;
-        let first = m.description.split(". ").next().unwrap_or("").trim_end_matches('.');
-        println!("{:<14} {}×{}  {}.", name, m.grid.width(), m.grid.height(), first);
+        let size = format!("{}×{}", m.grid.width(), m.grid.height());
+        let mut extra = Vec::new();
+        if let Some(u) = &m.upstream {
+            extra.push(format!("scene {u}"));
+        }
+        if let Some(c) = &m.compare {
+            extra.push(format!("compares {}", c.key));
+        }
+        let extra = if extra.is_empty() { String::new() } else { format!("  [{}]", extra.join(", ")) };
+        println!("{name:<19} {size:<10} {}{extra}", m.title());
+        if long {
+            println!("{}\n", textwrap(&m.description, 88, "    "));
+        }
     }
     Ok(())
+}
+
+/// The gallery page: every preset with its picture, description and the
+/// command that renders it.
+fn gallery_page(dir: &str) -> Result<()> {
+    println!("# Gallery\n");
+    println!("Every built-in preset, rendered by `scripts/gallery` (which runs `phyxel render` for each and");
+    println!("writes this page with `phyxel presets --markdown {dir}`). The picture is the last frame, the");
+    println!("animation a time-lapse of the same run. Regenerate everything with `scripts/gallery`.\n");
+    for (name, _) in presets::BUILT_IN {
+        let m = presets::built_in(name)?;
+        if *name == "bench" {
+            continue; // the benchmark's configuration: no picture to see
+        }
+        println!("## `{name}`\n");
+        println!("| picture | animation |\n|---|---|");
+        println!("| ![{name}]({dir}/{name}.png) | ![{name} animated]({dir}/{name}.gif) |\n");
+        println!("{}\n", m.description.split_whitespace().collect::<Vec<_>>().join(" "));
+        let mut facts = vec![format!("{}×{} phyxels", m.grid.width(), m.grid.height())];
+        if let Some(u) = &m.upstream {
+            facts.push(format!("markers from the `{u}` upstream scene"));
+        }
+        if let Some(c) = &m.compare {
+            let labels = m.variants().map_err(|e| anyhow::anyhow!(e))?.into_iter().map(|(l, _)| l);
+            facts.push(format!("side by side: {}", labels.collect::<Vec<_>>().join(" | ")));
+            facts.push(format!("varies `{}`", c.key));
+        }
+        if let Some(mode) = &m.preview.mode {
+            facts.push(format!("drawn as {mode}"));
+        }
+        println!("{}.\n", facts.join(", "));
+        println!("```sh\nphyxel render --preset {name} --out {name}.mp4\n```\n");
+    }
+    Ok(())
+}
+
+/// Words wrapped at `width`, each line indented.
+fn textwrap(text: &str, width: usize, indent: &str) -> String {
+    let mut lines = vec![String::from(indent)];
+    for w in text.split_whitespace() {
+        let cur = lines.last_mut().unwrap();
+        if cur.len() > indent.len() && cur.len() + 1 + w.len() > width {
+            lines.push(format!("{indent}{w}"));
+        } else {
+            if cur.len() > indent.len() {
+                cur.push(' ');
+            }
+            cur.push_str(w);
+        }
+    }
+    lines.join("\n")
 }
 
 fn check(preset: &str, force: bool) -> Result<()> {

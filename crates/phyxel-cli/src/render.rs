@@ -7,6 +7,7 @@ use std::process::{Command, Stdio};
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
+
 use indicatif::{ProgressBar, ProgressStyle};
 
 use phyxel::markers::MarkerSource;
@@ -39,21 +40,25 @@ pub struct RenderArgs {
     /// Markers from a motion file (.gms, .csv).
     #[arg(long, value_name = "FILE")]
     markers: Option<PathBuf>,
-    /// Length of the video in seconds of simulated time.
+    /// Length of the video in seconds of simulated time [default: the preset's, else 5].
     #[arg(long, value_name = "S", conflicts_with = "frames")]
     seconds: Option<f64>,
     /// Number of frames (instead of --seconds).
     #[arg(long, value_name = "N")]
     frames: Option<u64>,
+    /// A time-lapse of N frames spread evenly over the length (--seconds or the preset's), played at --fps.
+    #[arg(long, value_name = "N", conflicts_with = "frames")]
+    timelapse: Option<u64>,
     /// Video frames per second (the simulation keeps its own step).
     #[arg(long, default_value_t = 60.0)]
     fps: f64,
-    /// Picture size WxH.
-    #[arg(long, value_name = "WxH", default_value = "1280x720", value_parser = parse_size)]
-    size: [u32; 2],
-    /// Rendering method.
-    #[arg(long, value_enum, default_value_t = RenderMode::Colormap)]
-    mode: RenderMode,
+    /// Picture size WxH [default: 1280x720; for side-by-side variants, 480 pixels high with each
+    /// grid whole].
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    size: Option<[u32; 2]>,
+    /// Rendering method [default: the preset's, else colormap].
+    #[arg(long, value_enum)]
+    mode: Option<RenderMode>,
     /// A named colour map (default: the preset's, else pinscreen).
     #[arg(long, value_enum)]
     colormap: Option<crate::Map>,
@@ -94,7 +99,8 @@ pub struct RenderArgs {
     /// Worker threads of the CPU backend.
     #[arg(long)]
     threads: Option<usize>,
-    /// Output: FILE.mp4 (needs ffmpeg on PATH), FILE.gif, or a folder DIR/ of PNG frames.
+    /// Output: FILE.mp4 (needs ffmpeg on PATH), FILE.gif, a folder DIR/ of PNG frames, or FILE.png:
+    /// one picture, the last frame.
     #[arg(long, value_name = "FILE|DIR/")]
     out: PathBuf,
     /// Render even if the model is unstable.
@@ -136,6 +142,8 @@ fn parse_vec3(s: &str) -> Result<[f32; 3], String> {
 }
 
 enum Sink {
+    /// One picture, the last frame (`--out FILE.png`).
+    Still(PathBuf, Option<image::RgbaImage>),
     Frames(PathBuf),
     Gif(image::codecs::gif::GifEncoder<std::io::BufWriter<std::fs::File>>),
     Mp4(std::process::Child),
@@ -181,6 +189,7 @@ impl Sink {
 
     fn push(&mut self, k: u64, img: image::RgbaImage, fps: f64) -> Result<()> {
         match self {
+            Sink::Still(_, last) => *last = Some(img),
             Sink::Frames(dir) => {
                 let p = dir.join(format!("frame_{k:05}.png"));
                 img.save(&p).with_context(|| format!("cannot write {}", p.display()))?;
@@ -202,6 +211,9 @@ impl Sink {
     }
 
     fn finish(self) -> Result<()> {
+        if let Sink::Still(p, Some(img)) = &self {
+            img.save(p).with_context(|| format!("cannot write {}", p.display()))?;
+        }
         if let Sink::Mp4(mut child) = self {
             drop(child.stdin.take());
             let s = child.wait()?;
@@ -213,12 +225,45 @@ impl Sink {
     }
 }
 
+/// One model drawn: its simulation (on the GPU, drawn from its own buffer;
+/// on the CPU, uploaded once a frame) and its renderer.
+struct Panel {
+    caption: String,
+    coef: phyxel::Coefficients,
+    gpu_sim: Option<GpuSimulation>,
+    cpu_sim: Option<CpuSimulation>,
+    renderer: Renderer,
+}
+
+impl Panel {
+    fn sim(&mut self) -> &mut dyn Backend {
+        match (&mut self.gpu_sim, &mut self.cpu_sim) {
+            (Some(g), _) => g,
+            (_, Some(c)) => c,
+            _ => unreachable!("a panel has one simulation"),
+        }
+    }
+}
+
+/// The mode a preset asks for, by its name there.
+fn mode_named(name: &str) -> Option<RenderMode> {
+    RenderMode::from_str(name, true).ok()
+}
+
 pub fn render_cmd(a: RenderArgs) -> Result<()> {
-    let scene = a.upstream.as_deref().map(phyxel_upstream::scenes::resolve).transpose()?;
-    let preset = crate::preset_for(a.preset.as_deref(), scene.as_ref());
-    let (model, _, coef) = crate::load_checked(&preset, a.grid, a.force)?;
+    let flag_scene = a.upstream.as_deref().map(phyxel_upstream::scenes::resolve).transpose()?;
+    let preset = crate::preset_for(a.preset.as_deref(), flag_scene.as_ref());
+    let (model, source, _) = crate::load_checked(&preset, a.grid, a.force)?;
+    let scene = crate::scene_for(flag_scene, &model, a.markers.is_some())?;
     anyhow::ensure!(a.fps > 0.0 && a.fps.is_finite(), "--fps must be positive");
-    let frames = a.frames.unwrap_or_else(|| (a.seconds.unwrap_or(5.0) * a.fps).round() as u64).max(1);
+    let seconds = a.seconds.or(model.preview.seconds).unwrap_or(5.0);
+    let still = a.out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    let frames = a.timelapse.or(a.frames).unwrap_or_else(|| (seconds * a.fps).round() as u64).max(1);
+    // simulated seconds between two frames: the video's rate, or the time-lapse's
+    let frame_dt = match a.timelapse {
+        Some(n) => seconds / n.max(1) as f64,
+        None => 1.0 / a.fps,
+    };
     let mut src: Box<dyn MarkerSource + Send> = match (&a.markers, &scene) {
         (Some(p), _) => Box::new(phyxel_io::source::Playback::new(
             phyxel_io::open_motion(p)?,
@@ -228,19 +273,43 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
         (None, Some(s)) => Box::new(phyxel_upstream::run::Stepped::new(phyxel_upstream::Engine::new(s)?)),
         (None, None) => phyxel::pipeline::marker_source(&model, None)?,
     };
-    // the simulation: on the GPU its buffer is drawn as it is; on the CPU one upload a frame
+    // the variants of `[compare]` side by side, each in its own panel
+    let variants = model.variants().map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
+    let n = variants.len() as u32;
+    const GAP: u32 = 4;
+    let size = a.size.unwrap_or_else(|| {
+        if n == 1 {
+            [1280, 720]
+        } else {
+            // each panel shows its whole grid (the renderer covers a panel, keeping the aspect)
+            let pw = (480.0 * model.grid.width() as f32 / model.grid.height() as f32).round() as u32;
+            [n * pw + GAP * (n - 1), 480]
+        }
+    });
+    let panel_w = (size[0].saturating_sub(GAP * (n - 1))) / n;
+    anyhow::ensure!(panel_w >= 8, "--size {}x{} is too narrow for {n} panels side by side", size[0], size[1]);
     let sim_gpu = crate::backend::gpu_for(a.backend)?;
-    let (mut gpu_sim, mut cpu_sim) = match &sim_gpu {
-        Some(g) => (Some(GpuSimulation::new(g.clone(), coef.clone())?), None),
-        None => (None, Some(CpuSimulation::with_threads(coef.clone(), a.threads))),
-    };
     let draw_gpu = match &sim_gpu {
         Some(g) => g.clone(),
         None => Gpu::new(AdapterChoice::Any).context(
             "rendering needs a GPU adapter (Mesa's software one will do); `phyxel run` writes PNG previews without one",
         )?,
     };
-    let mut renderer = Renderer::new(draw_gpu.clone(), [coef.width(), coef.height()], a.size);
+    let mut panels = Vec::with_capacity(variants.len());
+    for (caption, vm) in &variants {
+        let coef = phyxel::Coefficients::new(vm, &source)?;
+        let stab = coef.stability();
+        if !stab.is_stable() && !a.force {
+            bail!("{source} ({caption}): {} (pass --force to render it anyway)", stab.refusal());
+        }
+        let (gpu_sim, cpu_sim) = match &sim_gpu {
+            Some(g) => (Some(GpuSimulation::new(g.clone(), coef.clone())?), None),
+            None => (None, Some(CpuSimulation::with_threads(coef.clone(), a.threads))),
+        };
+        let mut renderer = Renderer::new(draw_gpu.clone(), [coef.width(), coef.height()], [panel_w, size[1]]);
+        renderer.set_solid(coef.fields.mobile.as_deref());
+        panels.push(Panel { caption: caption.clone(), coef, gpu_sim, cpu_sim, renderer });
+    }
     let palette = match (a.axis, a.colormap) {
         (Some((lo, hi)), _) => Palette::Axis(lo, hi),
         (None, Some(m)) => {
@@ -250,8 +319,12 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
             Palette::Named(model.preview.colormap.as_deref().and_then(ColorMap::from_name).unwrap_or_default())
         }
     };
+    let mode = match (a.mode, model.preview.mode.as_deref().and_then(mode_named)) {
+        (Some(m), _) | (None, Some(m)) => m,
+        (None, None) => RenderMode::Colormap,
+    };
     let mut look = Look {
-        mode: match a.mode {
+        mode: match mode {
             RenderMode::Colormap => Mode::Colormap,
             RenderMode::Bump => Mode::Bump,
             RenderMode::Water => Mode::Water,
@@ -259,17 +332,17 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
         },
         palette,
         range: a.range.or(model.preview.range).unwrap_or(0.0),
-        overlay: a.overlay,
+        overlay: a.overlay || model.preview.overlay,
         ..Look::default()
     };
     if look.mode == Mode::Water {
         look.base = [0.78, 0.88, 0.92];
         look.relief = 6.0;
     }
-    if let Some(l) = a.light {
+    if let Some(l) = a.light.or(model.preview.light) {
         look.light = l;
     }
-    if let Some(c) = a.camera {
+    if let Some(c) = a.camera.or(model.preview.camera) {
         look.camera = c;
     }
     if let Some(h) = a.height {
@@ -290,20 +363,25 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
         };
         let bg = open(&a.background, phyxel_gpu::render::default_background)?;
         let sky = open(&a.reflection, phyxel_gpu::render::default_sky)?;
-        renderer.set_water_images(&bg, &sky);
+        for p in &mut panels {
+            p.renderer.set_water_images(&bg, &sky);
+        }
     }
-    let mut sink = Sink::open(&a.out, a.size, a.fps)?;
-    let backend_name = gpu_sim.as_ref().map(|s| s.describe()).or(cpu_sim.as_ref().map(|s| s.describe())).unwrap();
+    let mut sink = if still { Sink::Still(a.out.clone(), None) } else { Sink::open(&a.out, size, a.fps)? };
+    let backend_name = panels[0].sim().describe();
+    let (gw, gh) = (panels[0].coef.width(), panels[0].coef.height());
     println!(
-        "phyxel render: {} ({}×{} phyxels, {}), {} frames at {} fps, {}×{} {} drawn on {}, into {}",
+        "phyxel render: {}{} ({gw}×{gh} phyxels, {backend_name}), {} at {} fps ({seconds} s), {}×{} {} drawn on {}, into {}",
         model.name,
-        coef.width(),
-        coef.height(),
-        backend_name,
-        frames,
+        if n > 1 {
+            format!(" [{}]", panels.iter().map(|p| p.caption.as_str()).collect::<Vec<_>>().join(" | "))
+        } else {
+            String::new()
+        },
+        if still { format!("the last of {frames} frames") } else { format!("{frames} frames") },
         a.fps,
-        a.size[0],
-        a.size[1],
+        size[0],
+        size[1],
         match look.mode {
             Mode::Colormap => "colour-mapped",
             Mode::Bump => "bump-mapped",
@@ -319,63 +397,80 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
             .unwrap()
             .progress_chars("█▉▊▋▌▍▎▏ "),
     );
-    let tech = coef.tech;
+    let tech = panels[0].coef.tech;
     let mut batch: Vec<Vec<Marker>> = vec![Vec::new(); 64];
     let mut u = Vec::new();
     let mut last_markers: Vec<Marker> = Vec::new();
-    let on_gpu = gpu_sim.is_some();
+    let mut done = 0u64;
     for k in 0..frames {
-        // frame k shows the simulation at k/fps
-        let target = ((k as f64 / a.fps) / tech).round() as u64;
-        let sim: &mut dyn Backend = match (&mut gpu_sim, &mut cpu_sim) {
-            (Some(g), _) => g,
-            (_, Some(c)) => c,
-            _ => unreachable!(),
-        };
-        while sim.steps_done() < target {
-            let n = ((target - sim.steps_done()) as usize).min(batch.len());
-            let t0 = sim.steps_done();
-            for (s, f) in batch[..n].iter_mut().enumerate() {
-                src.markers_at((t0 + s as u64) as f64 * tech, f);
+        // frame k shows the simulation at k·frame_dt (a time-lapse ends on the
+        // length itself); every panel takes the same markers
+        let t = if a.timelapse.is_some() { (k + 1) as f64 * frame_dt } else { k as f64 * frame_dt };
+        let target = (t / tech).round() as u64;
+        while done < target {
+            let m = ((target - done) as usize).min(batch.len());
+            for (s, f) in batch[..m].iter_mut().enumerate() {
+                src.markers_at((done + s as u64) as f64 * tech, f);
             }
-            let refs: Vec<&[Marker]> = batch[..n].iter().map(Vec::as_slice).collect();
-            sim.step_many(&refs)?;
-            last_markers.clone_from(&batch[n - 1]);
+            let refs: Vec<&[Marker]> = batch[..m].iter().map(Vec::as_slice).collect();
+            for p in &mut panels {
+                p.sim().step_many(&refs).with_context(|| format!("{} ({})", model.name, p.caption))?;
+            }
+            last_markers.clone_from(&batch[m - 1]);
+            done += m as u64;
         }
-        if look.range <= 0.0 || !on_gpu {
-            sim.read_deformation(&mut u);
-            if look.range <= 0.0 {
-                // automatic: fixed by the first frame that moves, with headroom
-                let amp = robust_amplitude(&u);
-                if amp > 0.0 {
-                    look.range = 1.5 * amp;
+        if still && k + 1 < frames {
+            bar.inc(1);
+            continue;
+        }
+        let mut picture = image::RgbaImage::from_pixel(size[0], size[1], image::Rgba([24, 24, 24, 255]));
+        for (pi, p) in panels.iter_mut().enumerate() {
+            let on_gpu = p.gpu_sim.is_some();
+            if look.range <= 0.0 || !on_gpu {
+                p.sim().read_deformation(&mut u);
+                if look.range <= 0.0 {
+                    // automatic: fixed by the first frame that moves, with headroom
+                    let amp = robust_amplitude(&u);
+                    if amp > 0.0 {
+                        look.range = 1.5 * amp;
+                    }
                 }
             }
-        }
-        if look.overlay {
-            // the markers of the step shown, in phyxels
-            let p = &coef.placement;
-            let marks: Vec<[f32; 3]> = last_markers
-                .iter()
-                .map(|m| {
-                    let r = m.radius.unwrap_or(coef.markers.radius);
-                    [(m.x - p.origin[0]) / p.pitch[0] - 0.5, (m.y - p.origin[1]) / p.pitch[1] - 0.5, r / p.pitch[0]]
-                })
-                .collect();
-            renderer.set_overlay(&marks);
-        }
-        let img = match &gpu_sim {
-            Some(g) => {
-                let (buf, off) = g.heights_buffer();
-                renderer.render_buffer(buf, off, coef.ground.rest_length, &look)
+            if look.overlay {
+                // the markers of the step shown, in phyxels
+                let pl = &p.coef.placement;
+                let r0 = p.coef.markers.radius;
+                let marks: Vec<[f32; 3]> = last_markers
+                    .iter()
+                    .map(|m| {
+                        let r = m.radius.unwrap_or(r0);
+                        [
+                            (m.x - pl.origin[0]) / pl.pitch[0] - 0.5,
+                            (m.y - pl.origin[1]) / pl.pitch[1] - 0.5,
+                            r / pl.pitch[0],
+                        ]
+                    })
+                    .collect();
+                p.renderer.set_overlay(&marks);
             }
-            None => renderer.render_field(&u, &look),
-        };
-        sink.push(k, img, a.fps)?;
+            let img = match &p.gpu_sim {
+                Some(g) => {
+                    let (buf, off) = g.heights_buffer();
+                    p.renderer.render_buffer(buf, off, p.coef.ground.rest_length, &look)
+                }
+                None => p.renderer.render_field(&u, &look),
+            };
+            image::imageops::replace(&mut picture, &img, (pi as u32 * (panel_w + GAP)) as i64, 0);
+        }
+        sink.push(k, picture, a.fps)?;
         bar.inc(1);
     }
     bar.finish_and_clear();
     sink.finish()?;
-    println!("done: {frames} frames in {}", a.out.display());
+    if still {
+        println!("done: the picture at {seconds} s in {}", a.out.display());
+    } else {
+        println!("done: {frames} frames in {}", a.out.display());
+    }
     Ok(())
 }

@@ -36,7 +36,7 @@ fn presets_lists_the_built_ins() {
     let o = phyxel(&["presets"]);
     assert!(o.status.success());
     let t = text(&o);
-    for name in ["ripples", "tracks", "sand", "bench"] {
+    for name in ["ripples", "loose-soil-tracks", "sandy-terrain", "bench"] {
         assert!(t.lines().any(|l| l.starts_with(name)), "{t}");
     }
 }
@@ -80,7 +80,7 @@ fn run_writes_frames_index_and_animation() {
     let o = phyxel(&[
         "run",
         "--preset",
-        "tracks",
+        "loose-soil-tracks",
         "--grid",
         "64x64",
         "--steps",
@@ -127,7 +127,7 @@ fn run_takes_a_csv_motion_file_and_reports_its_errors() {
     let o = phyxel(&[
         "run",
         "--preset",
-        "tracks",
+        "loose-soil-tracks",
         "--grid",
         "48x48",
         "--steps",
@@ -143,7 +143,7 @@ fn run_takes_a_csv_motion_file_and_reports_its_errors() {
     let o = phyxel(&[
         "run",
         "--preset",
-        "tracks",
+        "loose-soil-tracks",
         "--steps",
         "3",
         "--markers",

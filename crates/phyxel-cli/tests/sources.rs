@@ -189,7 +189,8 @@ fn run_plays_a_gms_file_held_or_interpolated() {
     write_gms(&file, &motion(30));
     for extra in [&[][..], &["--interpolate"][..]] {
         let out = d.join("out");
-        let mut args = vec!["run", "--preset", "tracks", "--grid", "48x40", "--steps", "200", "--every", "100"];
+        let mut args =
+            vec!["run", "--preset", "loose-soil-tracks", "--grid", "48x40", "--steps", "200", "--every", "100"];
         args.extend(["--markers", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--gif", "false"]);
         args.extend(extra);
         let o = phyxel(&args);

@@ -38,8 +38,12 @@ fn max_diff(a: &[f32], b: &[f32]) -> f32 {
 #[test]
 fn gpu_agrees_with_cpu_on_every_preset() {
     let Some(g) = gpu() else { return };
-    for (name, _) in presets::BUILT_IN {
-        let m = presets::built_in(name).unwrap().resized(128, 128);
+    // every variant of a preset that compares some; quantised storage turns
+    // last-bit differences into whole levels at ties, so it has its own test
+    let all = presets::BUILT_IN.iter().flat_map(|(name, _)| presets::built_in(name).unwrap().variants().unwrap());
+    for (label, m) in all.filter(|(_, m)| m.storage.bits == 32) {
+        let name = format!("{} ({label})", m.name);
+        let m = m.resized(128, 128);
         let fr = phyxel::pipeline::scripted_frames(&m, 500);
         let refs: Vec<&[Marker]> = fr.iter().map(Vec::as_slice).collect();
         let mut cpu = CpuSimulation::new(coef(&m));
@@ -63,9 +67,40 @@ fn gpu_agrees_with_cpu_on_every_preset() {
 }
 
 #[test]
+fn gpu_agrees_with_cpu_on_quantised_storage() {
+    let Some(g) = gpu() else { return };
+    let (label, m) = presets::built_in("quantisation").unwrap().variants().unwrap().remove(0);
+    let m = m.resized(64, 64);
+    assert!(m.storage.bits < 32, "{label}");
+    let fr = phyxel::pipeline::scripted_frames(&m, 3000);
+    let refs: Vec<&[Marker]> = fr.iter().map(Vec::as_slice).collect();
+    let mut cpu = CpuSimulation::new(coef(&m));
+    let mut gpu = GpuSimulation::new(g, coef(&m)).unwrap();
+    cpu.step_many(&refs).unwrap();
+    gpu.step_many(&refs).unwrap();
+    let q = coef(&m).quantiser.unwrap();
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    gpu.read_heights(&mut b);
+    for z in &b {
+        let k = (z - q.lo) / q.step;
+        assert!((k - k.round()).abs() < 1e-3, "the GPU stored {z}, not on a level");
+    }
+    // the same deadband's noise (see the CPU kernels' test for the 25%)
+    cpu.read_deformation(&mut a);
+    gpu.read_deformation(&mut b);
+    let (sa, sb) = (std_dev(&a), std_dev(&b));
+    assert!(sa > 0.0 && (sa - sb).abs() <= 0.25 * sa, "the noise differs: CPU {sa:.3e}, GPU {sb:.3e}");
+}
+
+fn std_dev(u: &[f32]) -> f64 {
+    let m = u.iter().map(|&x| x as f64).sum::<f64>() / u.len() as f64;
+    (u.iter().map(|&x| (x as f64 - m).powi(2)).sum::<f64>() / u.len() as f64).sqrt()
+}
+
+#[test]
 fn the_rest_state_stays_exactly_at_rest_on_the_gpu() {
     let Some(g) = gpu() else { return };
-    for name in ["ripples", "sand", "oil-painting", "wide-waves"] {
+    for name in ["ripples", "sandy-terrain", "oil-painting", "wide-waves"] {
         let m = presets::built_in(name).unwrap().resized(64, 64);
         let mut s = GpuSimulation::new(g.clone(), coef(&m)).unwrap();
         let empty: Vec<&[Marker]> = vec![&[]; 2000];
@@ -96,7 +131,7 @@ fn a_non_finite_height_stops_at_its_step_keeping_the_last_finite_state() {
 #[test]
 fn reset_and_single_steps() {
     let Some(g) = gpu() else { return };
-    let m = presets::built_in("tracks").unwrap().resized(48, 40);
+    let m = presets::built_in("loose-soil-tracks").unwrap().resized(48, 40);
     let fr = phyxel::pipeline::scripted_frames(&m, 120);
     let mut cpu = CpuSimulation::new(coef(&m));
     let mut gpu = GpuSimulation::new(g, coef(&m)).unwrap();

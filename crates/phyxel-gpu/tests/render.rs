@@ -152,3 +152,28 @@ fn the_colour_map_follows_the_range_and_north_is_up() {
     let bottom = img.get_pixel(64, 94)[0];
     assert!(top > 240 && bottom < 15, "top {top}, bottom {bottom}");
 }
+
+#[test]
+fn a_solid_mask_is_drawn_as_rock_and_leaves_the_surface_alone() {
+    let Some(mut r) = renderer() else { return };
+    let u = field();
+    let look = Look { mode: Mode::Water, range: 1.0, ..Look::default() };
+    let plain = r.render_field(&u, &look);
+    // the right quarter of the grid solid (a coast)
+    let mobile: Vec<f32> = (0..GRID[0] * GRID[1]).map(|p| if p % GRID[0] >= 48 { 0.0 } else { 1.0 }).collect();
+    r.set_solid(Some(&mobile));
+    let coast = r.render_field(&u, &look);
+    check("water-coast", &coast);
+    // pixels well inside the water are untouched, those on the rock are stone-coloured
+    for y in 0..96 {
+        for x in 0..80 {
+            assert_eq!(plain.get_pixel(x, y), coast.get_pixel(x, y), "water at ({x}, {y}) changed");
+        }
+        for x in 104..128 {
+            let p = coast.get_pixel(x, y);
+            assert!(p[0] > p[2] && p[1] > p[2] && p[0] > 120, "rock at ({x}, {y}) is {p:?}");
+        }
+    }
+    r.set_solid(None);
+    assert_eq!(r.render_field(&u, &look), plain, "without the mask the picture is as before");
+}

@@ -23,12 +23,14 @@ pub fn marker_source(model: &Model, csv: Option<&Path>) -> Result<Box<dyn Marker
 }
 
 /// The markers of the first `steps` steps of a model's scripted paths. A
-/// model without paths (the bench preset) gets two seeded random walks
-/// across its grid, so that every preset has moving markers: the input the
-/// agreement tests of both backends share.
+/// model without paths (the bench preset, those driven by an upstream
+/// scene) or whose paths end early (a single poke) gets two seeded random
+/// walks across its grid as well, so that every preset has markers moving
+/// to the end: the input the agreement tests of both backends share.
 pub fn scripted_frames(model: &Model, steps: usize) -> Vec<Vec<Marker>> {
     let mut m = model.clone();
-    if m.paths.is_empty() {
+    let ends_early = m.paths.iter().all(|p| p.stop.is_some_and(|s| (s as f64) < steps as f64 * m.time.step));
+    if ends_early {
         let e = m.grid.extent();
         let r = 6.0 * m.grid.pitch()[0];
         m.paths = (0..2).map(|k| PathSpec::random_walk(k, [[0.0, 0.0], e], 0.3 * e[0], r)).collect();

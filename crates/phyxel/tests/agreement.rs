@@ -1,6 +1,9 @@
 //! The fast kernel against the naive reference kernel (issue: core engine,
 //! item 5): every built-in preset, small grid, moving markers, 1000 steps:
-//! the largest difference stays within 1e-5 of the field's amplitude.
+//! the largest difference stays within 1e-5 of the field's amplitude (for a
+//! preset that compares variants, each variant). Quantised storage turns
+//! the kernels' last-bit differences into whole levels at ties, and the
+//! deadband spreads them, so there the two agree on the noise they leave.
 //! Also the instruction sets against each other (they must give the same bits).
 
 mod common;
@@ -11,8 +14,10 @@ use phyxel::{Backend, CpuSimulation, Isa, Marker};
 
 #[test]
 fn fast_kernel_agrees_with_reference_on_every_preset() {
-    for (name, _) in presets::BUILT_IN {
-        let m = presets::built_in(name).unwrap().resized(48, 40);
+    let all = presets::BUILT_IN.iter().flat_map(|(name, _)| presets::built_in(name).unwrap().variants().unwrap());
+    for (label, m) in all.filter(|(_, m)| m.storage.bits == 32) {
+        let name = format!("{} ({label})", m.name);
+        let m = m.resized(48, 40);
         let fr = phyxel::pipeline::scripted_frames(&m, 1000);
         assert!(fr.iter().any(|f| !f.is_empty()), "{name}: no marker moves");
         let mut fast = cpu(&m);
@@ -32,8 +37,36 @@ fn fast_kernel_agrees_with_reference_on_every_preset() {
 }
 
 #[test]
+fn fast_kernel_agrees_with_reference_on_quantised_storage() {
+    let (label, m) = presets::built_in("quantisation").unwrap().variants().unwrap().remove(0);
+    let m = m.resized(64, 64);
+    assert!(m.storage.bits < 32, "{label}");
+    let fr = phyxel::pipeline::scripted_frames(&m, 3000);
+    let refs: Vec<&[Marker]> = fr.iter().map(Vec::as_slice).collect();
+    let mut fast = cpu(&m);
+    let mut slow = reference(&m);
+    fast.step_many(&refs).unwrap();
+    slow.step_many(&refs).unwrap();
+    let q = coef(&m).quantiser.unwrap();
+    for z in fast.heights().iter().chain(slow.heights()) {
+        let k = (z - q.lo) / q.step;
+        assert!((k - k.round()).abs() < 1e-3, "{z} is not on a level");
+    }
+    // two realisations of the same deadband: the spread of a 64×64 field of
+    // correlation length ~5 phyxels has ~160 independent samples, so its
+    // standard deviation is known to ~6%; 25% is four of those
+    let (a, b) = (std_dev(&deformation(&fast)), std_dev(&deformation(&slow)));
+    assert!(b > 0.0 && (a - b).abs() <= 0.25 * b, "the noise differs: fast {a:.3e}, reference {b:.3e}");
+}
+
+fn std_dev(u: &[f32]) -> f64 {
+    let m = u.iter().map(|&x| x as f64).sum::<f64>() / u.len() as f64;
+    (u.iter().map(|&x| (x as f64 - m).powi(2)).sum::<f64>() / u.len() as f64).sqrt()
+}
+
+#[test]
 fn instruction_sets_give_the_same_bits() {
-    for name in ["ripples", "sand", "oil-painting", "wide-waves", "pinscreen"] {
+    for name in ["ripples", "sandy-terrain", "oil-painting", "wide-waves", "pinscreen"] {
         let m = presets::built_in(name).unwrap().resized(64, 48);
         let fr = phyxel::pipeline::scripted_frames(&m, 200);
         let refs: Vec<&[Marker]> = fr.iter().map(Vec::as_slice).collect();

@@ -42,6 +42,41 @@ fn out_of_range_value_names_the_key_file_and_line() {
 }
 
 #[test]
+fn compared_variants_are_checked_at_load_naming_the_line() {
+    // a value the key cannot take
+    let e =
+        err("[grid]\nsize = [8, 8]\n\n[compare]\nkey = \"neighbours.topology\"\nvalues = [\"axis\", \"hexagonal\"]\n");
+    assert_eq!(e.key(), Some("compare.values"), "{e}");
+    assert_eq!(e.line(), Some(6), "{e}");
+    assert!(e.to_string().contains("hexagonal"), "{e}");
+    // a value out of range
+    let e = err("[grid]\nsize = [8, 8]\n[compare]\nkey = \"markers.radius\"\nvalues = [1.0, -2.0]\n");
+    assert!(e.to_string().contains("markers.radius"), "{e}");
+    // the grid is shared by the variants
+    let e = err("[grid]\nsize = [8, 8]\n[compare]\nkey = \"grid.size\"\nvalues = [[8, 8], [9, 9]]\n");
+    assert_eq!(e.key(), Some("compare.key"), "{e}");
+    // good ones give one model per value, captioned
+    let m = Model::from_toml(
+        "[grid]\nsize = [8, 8]\n[compare]\nkey = \"storage.bits\"\nvalues = [8, 32]\n",
+        &Source::BuiltIn("t".into()),
+    )
+    .unwrap();
+    let v = m.variants().unwrap();
+    assert_eq!(v.len(), 2);
+    assert_eq!((v[0].0.as_str(), v[0].1.storage.bits, v[1].1.storage.bits), ("storage.bits = 8", 8, 32));
+}
+
+#[test]
+fn storage_bits_and_range_are_checked() {
+    let e = err("[grid]\nsize = [8, 8]\n[storage]\nbits = 24\n");
+    assert_eq!((e.key(), e.line()), (Some("storage.bits"), Some(4)), "{e}");
+    let e = err("[grid]\nsize = [8, 8]\n[storage]\nbits = 8\nrange = [0.1, -0.1]\n");
+    assert_eq!(e.key(), Some("storage.range"), "{e}");
+    let e = err("upstream = \"boats\"\n[grid]\nsize = [8, 8]\n[[path]]\nkind = \"circle\"\n");
+    assert_eq!((e.key(), e.line()), (Some("upstream"), Some(1)), "{e}");
+}
+
+#[test]
 fn wrong_type_names_the_line() {
     let e = err("[grid]\nsize = [8, 8]\n[time]\nstep = \"fast\"\n");
     assert_eq!(e.line(), Some(4), "{e}");
@@ -81,7 +116,7 @@ fn non_finite_height_stops_with_step_and_phyxel() {
 
 #[test]
 fn reset_returns_to_the_rest_state() {
-    let m = presets::built_in("terrain").unwrap().resized(32, 32);
+    let m = presets::built_in("terrain-generation").unwrap().resized(32, 32);
     let mut sim = common::cpu(&m);
     common::pulse(&mut sim, 0.16, 0.16, 50, 10);
     assert!(common::amplitude(&common::deformation(&sim)) > 0.0);

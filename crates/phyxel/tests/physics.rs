@@ -219,16 +219,13 @@ fn symmetric_input_gives_symmetric_field() {
 /// Determinism: 1 and 2 threads, and blocked or single steps, give the same bits.
 #[test]
 fn thread_count_and_blocking_do_not_change_bits() {
-    for name in ["ripples", "sand", "oil-painting", "wide-waves", "tracks"] {
+    for name in ["ripples", "sandy-terrain", "oil-painting", "wide-waves", "loose-soil-tracks"] {
         let m = phyxel::model::presets::built_in(name).unwrap().resized(96, 80);
         let run = |threads: usize, block: usize| {
             let mut sim = CpuSimulation::with_threads(coef(&m), Some(threads));
             sim.set_block_steps(block);
-            let mut source = phyxel::pipeline::marker_source(&m, None).unwrap();
-            let mut frames = vec![Vec::new(); 300];
-            for (n, f) in frames.iter_mut().enumerate() {
-                source.markers_at(n as f64 * m.time.step, f);
-            }
+            // the presets' paths, or random walks for those driven by a scene
+            let frames = phyxel::pipeline::scripted_frames(&m, 300);
             let refs: Vec<&[Marker]> = frames.iter().map(Vec::as_slice).collect();
             sim.step_many(&refs).unwrap();
             (sim.heights().to_vec(), sim.rest_lengths().to_vec())

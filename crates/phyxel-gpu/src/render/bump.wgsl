@@ -7,7 +7,8 @@
 
 @fragment
 fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
-    let n = normal_at(grid_pos(in.pos.xy));
+    let g = grid_pos(in.pos.xy);
+    let n = normal_at(g);
     let l = normalize(V.light.xyz);
     let h = normalize(l + vec3<f32>(0.0, 0.0, 1.0));
     let diffuse = max(dot(n, l), 0.0);
@@ -17,5 +18,5 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
         albedo = textureSample(base_image, base_sampler, in.pos.xy / vec2<f32>(V.view_w, V.view_h)).rgb;
     }
     let c = albedo * (V.ambient + (1.0 - V.ambient) * diffuse) + vec3<f32>(specular);
-    return vec4<f32>(clamp(c, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
+    return vec4<f32>(shore(g, clamp(c, vec3<f32>(0.0), vec3<f32>(1.0))), 1.0);
 }

@@ -3,7 +3,8 @@
 
 @fragment
 fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
-    let u = bilinear(grid_pos(in.pos.xy), 0, 0);
+    let g = grid_pos(in.pos.xy);
+    let u = bilinear(g, 0, 0);
     let t = clamp((u + V.range) / (2.0 * V.range), 0.0, 1.0);
-    return unpack(lut[u32(round(t * 255.0))]);
+    return vec4<f32>(shore(g, unpack(lut[u32(round(t * 255.0))]).rgb), 1.0);
 }

@@ -19,11 +19,14 @@ struct View {
     ambient: f32,
     light: vec4<f32>, // direction towards the light (xyz)
     base: vec4<f32>,  // bump: base colour (rgb)
+    solid: vec4<u32>, // x: 1 when `mobile` holds the solid mask
 };
 
 @group(0) @binding(0) var<uniform> V: View;
 @group(0) @binding(1) var<storage, read> heights: array<f32>;
 @group(0) @binding(2) var<storage, read> lut: array<u32, 256>;
+// 1 for a mobile phyxel, 0 for a solid one (the model's mask), when V.solid.x
+@group(0) @binding(8) var<storage, read> mobile: array<f32>;
 
 struct VsOut {
     @builtin(position) pos: vec4<f32>,
@@ -101,4 +104,27 @@ fn normal_at(g: vec2<f32>) -> vec3<f32> {
     let dy = (bilinear(g, 0, 1) - bilinear(g, 0, -1)) * 0.5;
     let k = V.relief / V.range;
     return normalize(vec3<f32>(-dx * k, -dy * k, 1.0));
+}
+
+fn mobile_at(i: i32, j: i32) -> f32 {
+    let ii = clamp(i, 0, i32(V.grid_w) - 1);
+    let jj = clamp(j, 0, i32(V.grid_h) - 1);
+    return mobile[u32(jj) * V.grid_w + u32(ii)];
+}
+
+// Solid phyxels (a coast, an island, a wall) drawn as rock: a sandy stone
+// with a grain fixed to the grid, its edge smoothed bilinearly. Nothing
+// changes without a mask.
+fn shore(g: vec2<f32>, c: vec3<f32>) -> vec3<f32> {
+    if (V.solid.x == 0u) {
+        return c;
+    }
+    let i = i32(floor(g.x));
+    let j = i32(floor(g.y));
+    let f = g - floor(g);
+    let m = mix(mix(mobile_at(i, j), mobile_at(i + 1, j), f.x), mix(mobile_at(i, j + 1), mobile_at(i + 1, j + 1), f.x), f.y);
+    let land = smoothstep(0.65, 0.35, m);
+    let h = fract(sin(dot(floor(g * 0.5), vec2<f32>(12.9898, 78.233))) * 43758.5453);
+    let rock = vec3<f32>(0.70, 0.64, 0.52) * (0.85 + 0.15 * h);
+    return mix(c, rock, land);
 }

@@ -165,6 +165,7 @@ struct ViewUniform {
     ambient: f32,
     light: [f32; 4],
     base: [f32; 4],
+    solid: [u32; 4],
 }
 
 #[repr(C)]
@@ -252,6 +253,9 @@ pub struct Renderer {
     camera: wgpu::Buffer,
     overlay: wgpu::RenderPipeline,
     marks: wgpu::Buffer,
+    /// The model's solid mask (1 mobile, 0 solid), drawn as rock in 2D modes.
+    mobile: wgpu::Buffer,
+    has_mask: bool,
     depth: wgpu::TextureView,
     mesh: wgpu::Buffer,
     mesh_dims: [u32; 3],
@@ -293,6 +297,7 @@ impl Renderer {
                 },
                 entry(6, wgpu::BufferBindingType::Uniform),
                 entry(7, wgpu::BufferBindingType::Storage { read_only: true }),
+                entry(8, wgpu::BufferBindingType::Storage { read_only: true }),
             ],
         });
         let pl = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -380,6 +385,13 @@ impl Renderer {
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
+        // no mask until one is set: one word, unread
+        let mobile = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("solid mask"),
+            size: 16,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
         let view = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("render view"),
             size: std::mem::size_of::<ViewUniform>() as u64,
@@ -460,6 +472,8 @@ impl Renderer {
             camera,
             overlay,
             marks,
+            mobile,
+            has_mask: false,
             depth,
             mesh,
             mesh_dims: [mw as u32, mh as u32, step as u32],
@@ -509,6 +523,28 @@ impl Renderer {
 
     /// The markers the overlay draws: `(i, j, R)` in phyxels (fractional
     /// grid position, radius), as `Placement` gives them.
+    /// The model's solid mask (`Fields::mobile`: 1 mobile, 0 solid, one per
+    /// phyxel), drawn as rock by the 2D modes; `None` draws every phyxel as
+    /// the surface.
+    pub fn set_solid(&mut self, mobile: Option<&[f32]>) {
+        let Some(m) = mobile else {
+            self.has_mask = false;
+            return;
+        };
+        assert_eq!(m.len(), (self.grid[0] * self.grid[1]) as usize, "one mask value per phyxel");
+        let bytes = (m.len() * 4) as u64;
+        if self.mobile.size() != bytes {
+            self.mobile = self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("solid mask"),
+                size: bytes,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+        }
+        self.gpu.queue.write_buffer(&self.mobile, 0, bytemuck::cast_slice(m));
+        self.has_mask = true;
+    }
+
     pub fn set_overlay(&mut self, markers: &[[f32; 3]]) {
         let mut words: Vec<f32> = markers.iter().flat_map(|m| [m[0], m[1], m[2], 0.0]).collect();
         if words.is_empty() {
@@ -553,6 +589,7 @@ impl Renderer {
             ambient: look.ambient,
             light: [look.light[0], look.light[1], look.light[2], 0.0],
             base: [look.base[0], look.base[1], look.base[2], if look.base_image { 2.0 } else { 1.0 }],
+            solid: [self.has_mask as u32, 0, 0, 0],
         };
         let q = &self.gpu.queue;
         q.write_buffer(&self.view, 0, bytemuck::bytes_of(&v));
@@ -585,6 +622,7 @@ impl Renderer {
                 wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::Sampler(&self.sampler) },
                 wgpu::BindGroupEntry { binding: 6, resource: self.camera.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 7, resource: self.marks.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 8, resource: self.mobile.as_entire_binding() },
             ],
         });
         let view = self.target.create_view(&Default::default());

@@ -22,5 +22,5 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     let h = normalize(normalize(V.light.xyz) + vec3<f32>(0.0, 0.0, 1.0));
     let glint = pow(max(dot(n, h), 0.0), V.shininess * 4.0) * 0.6;
     let c = mix(below * V.base.rgb, above, clamp(fresnel * 6.0, 0.0, 1.0)) + vec3<f32>(glint);
-    return vec4<f32>(clamp(c, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
+    return vec4<f32>(shore(g, clamp(c, vec3<f32>(0.0), vec3<f32>(1.0))), 1.0);
 }

@@ -11,7 +11,7 @@ struct Params {
     edge: u32,
     tiles_x: u32,
     n: u32,
-    _pad0: u32,
+    q_max: u32,
     k0: f32,
     z0: f32,
     l0: f32,
@@ -25,9 +25,9 @@ struct Params {
     pitch_x: f32,
     pitch_y: f32,
     plane: f32,
-    _pad1: f32,
-    _pad2: f32,
-    _pad3: f32,
+    q_lo: f32,
+    q_step: f32,
+    q_inv: f32,
     // offsets into `model` (in floats)
     off_links: u32,
     off_k0: u32,
@@ -223,7 +223,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wg
     let ground = rounded(-k0 * (z - l)) - rounded(z0 * dz);
     let f = ((ground + nb) + mf) * mobile;
     let z1 = (z + dz) + f;
-    heights[S.z_next + p] = z1;
+    var stored = z1;
+    if (P.q_max != 0u) {
+        // quantised storage (the paper's Fig. 6): the level nearest, ties to even
+        let k = clamp(round(rounded((z1 - P.q_lo) * P.q_inv)), 0.0, f32(P.q_max));
+        stored = P.q_lo + rounded(k * P.q_step);
+    }
+    heights[S.z_next + p] = stored;
     // NaN or infinite: the exponent all ones (compilers may fold `z1 − z1`)
     if ((bitcast<u32>(z1) & 0x7f800000u) == 0x7f800000u) {
         // the first failure wins: its step, then its phyxel and value

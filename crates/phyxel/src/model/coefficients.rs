@@ -62,6 +62,37 @@ impl MarkerCoefficients {
     }
 }
 
+/// The levels of a quantised storage (SPEC §1 "Initialisation and
+/// precision"; the paper's Fig. 6): `z ← lo + clamp(round((z − lo)/step), 0, max)·step`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Quantiser {
+    /// The lowest level (absolute height).
+    pub lo: f32,
+    /// The distance between two levels, and its inverse (one product per phyxel).
+    pub step: f32,
+    pub inv: f32,
+    /// The highest level's index, `2^bits − 1`.
+    pub max: f32,
+}
+
+impl Quantiser {
+    fn new(s: &super::Storage, rest_length: f32) -> Option<Quantiser> {
+        if s.bits >= 32 {
+            return None;
+        }
+        let max = ((1u32 << s.bits) - 1) as f32;
+        let step = (s.range[1] - s.range[0]) / max;
+        Some(Quantiser { lo: rest_length + s.range[0], step, inv: 1.0 / step, max })
+    }
+
+    /// The stored value of a height; ties round to even, as WGSL's `round`.
+    #[inline]
+    pub fn apply(&self, z: f32) -> f32 {
+        let k = ((z - self.lo) * self.inv).round_ties_even().clamp(0.0, self.max);
+        self.lo + k * self.step
+    }
+}
+
 /// Per-phyxel fields (row-major, index `j·W + i`); `None` means uniform.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Fields {
@@ -97,6 +128,8 @@ pub struct Coefficients {
     pub markers: MarkerCoefficients,
     pub edge: Edge,
     pub fields: Fields,
+    /// Heights rounded to levels after every step (`storage.bits` < 32).
+    pub quantiser: Option<Quantiser>,
     /// Kn multiplier of each phyxel (for links to outside phyxels).
     kn_map: Option<Vec<f32>>,
     /// Largest marker stiffness and viscosity the preset's paths use.
@@ -192,11 +225,11 @@ impl Coefficients {
                 Some(d) => d.join(rel),
                 None => Path::new(rel).to_path_buf(),
             };
-            maps::load_grey(&path, w, h).map_err(|message| ModelError::Map {
-                source_name: src.clone(),
-                key: key.into(),
-                message,
-            })
+            let grey = match (source, super::presets::built_in_map(rel)) {
+                (Source::BuiltIn(_), Some(bytes)) => maps::load_grey_bytes(bytes, rel, w, h),
+                _ => maps::load_grey(&path, w, h),
+            };
+            grey.map_err(|message| ModelError::Map { source_name: src.clone(), key: key.into(), message })
         };
         let scaled = |key: &str, spec: &Option<super::MapSpec>, base: f32| -> Result<Option<Vec<f32>>, ModelError> {
             match spec {
@@ -243,6 +276,7 @@ impl Coefficients {
             markers,
             edge: model.boundary.edge,
             fields,
+            quantiser: Quantiser::new(&model.storage, g.rest_length),
             kn_map,
             max_marker,
         };

@@ -89,6 +89,17 @@ impl Model {
             let line = key_line(text, &v.key).unwrap_or(1);
             return Err(ModelError::Invalid { source_name: source.to_string(), line, key: v.key, message: v.message });
         }
+        if model.compare.is_some() {
+            if let Err(message) = model.variants() {
+                let line = key_line(text, "compare.values").unwrap_or(1);
+                return Err(ModelError::Invalid {
+                    source_name: source.to_string(),
+                    line,
+                    key: "compare.values".into(),
+                    message,
+                });
+            }
+        }
         Ok(model)
     }
 
@@ -219,6 +230,42 @@ impl Model {
         if let Some(c) = &self.preview.colormap {
             if crate::output::ColorMap::from_name(c).is_none() {
                 bad("preview.colormap", format!("`{c}` is not one of pinscreen, grey, viridis, magma, diverging"));
+            }
+        }
+        if let Some(m) = &self.preview.mode {
+            if !super::RENDER_MODES.contains(&m.as_str()) {
+                bad("preview.mode", format!("`{m}` is not one of {}", super::RENDER_MODES.join(", ")));
+            }
+        }
+        if let Some(s) = self.preview.seconds {
+            if !(s > 0.0 && s.is_finite()) {
+                bad("preview.seconds", format!("must be > 0, got {s}"));
+            }
+        }
+        let st = &self.storage;
+        if !(st.bits == 32 || (2..=16).contains(&st.bits)) {
+            bad("storage.bits", format!("must be 32 (float) or 2 to 16, got {}", st.bits));
+        }
+        if !(st.range[0] < st.range[1] && st.range.iter().all(|x| x.is_finite())) {
+            bad("storage.range", format!("must be [low, high] with low < high, got {:?}", st.range));
+        }
+        if let Some(u) = &self.upstream {
+            if !self.paths.is_empty() {
+                bad("upstream", format!("names the scene `{u}` that makes the markers: drop the [[path]] sections"));
+            }
+        }
+        if let Some(c) = &self.compare {
+            if c.values.len() < 2 {
+                bad("compare.values", format!("needs at least two values to compare, got {}", c.values.len()));
+            }
+            if !c.labels.is_empty() && c.labels.len() != c.values.len() {
+                bad(
+                    "compare.labels",
+                    format!("needs one label per value ({}), got {}", c.values.len(), c.labels.len()),
+                );
+            }
+            if c.key.starts_with("grid") || c.key == "compare" || c.key.starts_with("compare.") {
+                bad("compare.key", format!("`{}` cannot vary: the variants share the grid", c.key));
             }
         }
         for (i, p) in self.paths.iter().enumerate() {

@@ -13,6 +13,13 @@ pub fn load_grey(path: &Path, width: usize, height: usize) -> Result<Vec<f32>, S
     Ok(resample(g.as_raw(), g.width() as usize, g.height() as usize, width, height))
 }
 
+/// The same from an encoded image in memory (the built-in presets' maps).
+pub fn load_grey_bytes(bytes: &[u8], name: &str, width: usize, height: usize) -> Result<Vec<f32>, String> {
+    let img = image::load_from_memory(bytes).map_err(|e| format!("cannot decode image {name}: {e}"))?;
+    let g = img.to_luma32f();
+    Ok(resample(g.as_raw(), g.width() as usize, g.height() as usize, width, height))
+}
+
 /// Bilinear resampling of a row-major image (top row first) onto a grid (j = 0 at the bottom).
 pub fn resample(src: &[f32], sw: usize, sh: usize, width: usize, height: usize) -> Vec<f32> {
     let mut out = vec![0.0; width * height];

@@ -11,7 +11,9 @@ pub mod maps;
 pub mod params;
 pub mod presets;
 
-pub use coefficients::{Coefficients, Fields, GroundCoefficients, LinkCoefficients, MarkerCoefficients, Stability};
+pub use coefficients::{
+    Coefficients, Fields, GroundCoefficients, LinkCoefficients, MarkerCoefficients, Quantiser, Stability,
+};
 pub use load::{ModelError, Source};
 
 use serde::{Deserialize, Serialize};
@@ -42,9 +44,19 @@ pub struct Model {
     pub boundary: Boundary,
     #[serde(default)]
     pub maps: Maps,
+    /// How heights are stored between steps (float32, or quantised as in the paper's Fig. 6).
+    #[serde(default)]
+    pub storage: Storage,
     /// How previews of this preset look best (the CLI's defaults).
     #[serde(default)]
     pub preview: Preview,
+    /// The upstream scene (`smoke`, `boats`, …) whose markers this preset is
+    /// made for: `run` and `render` step it when no other source is given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub upstream: Option<String>,
+    /// Variants of this model shown side by side (one key, several values).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub compare: Option<Compare>,
     /// Scripted marker paths, so a preset runs without outside input.
     #[serde(default, rename = "path", skip_serializing_if = "Vec::is_empty")]
     pub paths: Vec<PathSpec>,
@@ -299,8 +311,8 @@ impl Default for Boundary {
     }
 }
 
-/// Preview hints of a preset: the deformation range and colour map that
-/// show it best (command-line options override them).
+/// Preview hints of a preset: how it looks best (command-line options and
+/// the app override them).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Preview {
@@ -310,6 +322,66 @@ pub struct Preview {
     /// A named colour map: pinscreen, grey, viridis, magma, diverging.
     #[serde(default)]
     pub colormap: Option<String>,
+    /// The rendering method: colormap, bump, water or displacement.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mode: Option<String>,
+    /// Bump and displacement: direction towards the light.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub light: Option<[f32; 3]>,
+    /// Displacement: the orbit camera (yaw°, pitch°, distance in half-diagonals).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<[f32; 3]>,
+    /// Markers drawn as spheres of their radius over the picture.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub overlay: bool,
+    /// Simulated seconds a render of this preset shows by default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seconds: Option<f64>,
+}
+
+/// Preview rendering methods, by their names in a preset.
+pub const RENDER_MODES: &[&str] = &["colormap", "bump", "water", "displacement"];
+
+/// How the heights are stored between two steps. The paper's first version
+/// kept them in 8-bit textures clamped to [0, 1], and its balance state was
+/// noisy (Fig. 6); float32 (the default) is exact at rest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Storage {
+    /// 32 (float32, no quantisation) or 2–16: heights rounded after every
+    /// step to one of 2^bits levels spread over `range`.
+    #[serde(default = "default_bits")]
+    pub bits: u32,
+    /// The deformations `z − L0` (world units) the levels span; values beyond clamp.
+    #[serde(default = "default_storage_range")]
+    pub range: [f32; 2],
+}
+
+fn default_bits() -> u32 {
+    32
+}
+fn default_storage_range() -> [f32; 2] {
+    [-0.5, 0.5]
+}
+
+impl Default for Storage {
+    fn default() -> Self {
+        Storage { bits: default_bits(), range: default_storage_range() }
+    }
+}
+
+/// Variants of a model side by side: the same model with one key set to
+/// each of `values` (for example `neighbours.topology = ["axis", "diagonal"]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Compare {
+    /// A dotted key of the model, like `neighbours.topology` or `storage.bits`.
+    pub key: String,
+    /// The values the key takes, one variant each.
+    pub values: Vec<toml::Value>,
+    /// Captions of the variants (default: `key = value`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub labels: Vec<String>,
 }
 
 /// A greyscale image resampled onto the grid. Grey 0 maps to `low`, 255 to `high`.
@@ -346,11 +418,53 @@ pub struct Maps {
 }
 
 impl Model {
+    /// The description's title: its words before the first `: ` (or its
+    /// first sentence), for one-line listings.
+    pub fn title(&self) -> String {
+        let d = self.description.split_whitespace().collect::<Vec<_>>().join(" ");
+        match d.find(": ") {
+            Some(k) => d[..k].to_string(),
+            None => d.split(". ").next().unwrap_or("").trim_end_matches('.').to_string(),
+        }
+    }
+
+    /// The models to show: the variants of `[compare]`, each with its
+    /// caption, or this model alone (captioned by its name).
+    pub fn variants(&self) -> Result<Vec<(String, Model)>, String> {
+        let Some(c) = &self.compare else {
+            return Ok(vec![(self.name.clone(), self.clone())]);
+        };
+        let mut base = self.clone();
+        base.compare = None;
+        let table = toml::Value::try_from(&base).map_err(|e| format!("cannot restate the model: {e}"))?;
+        let mut out = Vec::with_capacity(c.values.len());
+        for (k, value) in c.values.iter().enumerate() {
+            let mut t = table.clone();
+            set_dotted(&mut t, &c.key, value.clone())?;
+            let mut m: Model = t.try_into().map_err(|e: toml::de::Error| {
+                format!("value {value} does not fit `{}`: {}", c.key, e.message().trim())
+            })?;
+            m.validate().map_err(|e| format!("with `{} = {value}`: {e}", c.key))?;
+            m.name = format!("{}-{}", self.name, k + 1);
+            let label = c.labels.get(k).cloned().unwrap_or_else(|| format!("{} = {value}", c.key));
+            out.push((label, m));
+        }
+        Ok(out)
+    }
+
     /// A copy of this model on another grid size, keeping the world extent
     /// per phyxel and scaling scripted paths with the grid (used by tests
     /// and benchmarks to run presets small or large).
+    ///
+    /// A preset made for an upstream scene keeps its world instead (the
+    /// scene's bodies move in world units) and changes its pitch.
     pub fn resized(&self, width: usize, height: usize) -> Model {
         let mut m = self.clone();
+        if self.upstream.is_some() {
+            m.grid.size = [width, height];
+            m.grid.extent = Some(self.grid.extent());
+            return m;
+        }
         let sx = width as f32 / self.grid.size[0] as f32;
         let sy = height as f32 / self.grid.size[1] as f32;
         let e = self.grid.extent();
@@ -362,4 +476,19 @@ impl Model {
         }
         m
     }
+}
+
+/// Set `a.b.c` in a TOML table, creating the tables on the way.
+fn set_dotted(t: &mut toml::Value, key: &str, value: toml::Value) -> Result<(), String> {
+    let mut cur = t;
+    let parts: Vec<&str> = key.split('.').collect();
+    for (n, part) in parts.iter().enumerate() {
+        let table = cur.as_table_mut().ok_or_else(|| format!("`{key}`: `{part}` is not inside a table"))?;
+        if n + 1 == parts.len() {
+            table.insert(part.to_string(), value);
+            return Ok(());
+        }
+        cur = table.entry(part.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
+    }
+    Err(format!("`{key}` is not a key"))
 }

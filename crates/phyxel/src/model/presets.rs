@@ -5,15 +5,28 @@ use super::{Model, ModelError, Source};
 /// `(name, TOML text)` of every built-in preset.
 pub const BUILT_IN: &[(&str, &str)] = &[
     ("ripples", include_str!("../../presets/ripples.toml")),
-    ("tracks", include_str!("../../presets/tracks.toml")),
-    ("sand", include_str!("../../presets/sand.toml")),
-    ("terrain", include_str!("../../presets/terrain.toml")),
+    ("lake-boats", include_str!("../../presets/lake-boats.toml")),
+    ("smoke-coating", include_str!("../../presets/smoke-coating.toml")),
+    ("axis-vs-diagonal", include_str!("../../presets/axis-vs-diagonal.toml")),
     ("oil-painting", include_str!("../../presets/oil-painting.toml")),
+    ("loose-soil-tracks", include_str!("../../presets/loose-soil-tracks.toml")),
+    ("sandy-terrain", include_str!("../../presets/sandy-terrain.toml")),
+    ("terrain-generation", include_str!("../../presets/terrain-generation.toml")),
+    ("fossil-soft", include_str!("../../presets/fossil-soft.toml")),
+    ("fossil-hard", include_str!("../../presets/fossil-hard.toml")),
+    ("quantisation", include_str!("../../presets/quantisation.toml")),
     ("wide-waves", include_str!("../../presets/wide-waves.toml")),
     ("pinscreen", include_str!("../../presets/pinscreen.toml")),
-    ("smoke-coating", include_str!("../../presets/smoke-coating.toml")),
     ("bench", include_str!("../../presets/bench.toml")),
 ];
+
+/// The images the built-in presets' maps name, embedded with them.
+const BUILT_IN_MAPS: &[(&str, &[u8])] = &[("maps/lake-coast.png", include_bytes!("../../presets/maps/lake-coast.png"))];
+
+/// A built-in preset's map image, by the path its TOML gives.
+pub fn built_in_map(path: &str) -> Option<&'static [u8]> {
+    BUILT_IN_MAPS.iter().find(|(p, _)| *p == path).map(|(_, b)| *b)
+}
 
 /// The preset `cargo run` shows.
 pub const DEFAULT: &str = "ripples";

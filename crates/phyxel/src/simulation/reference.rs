@@ -99,7 +99,7 @@ impl Backend for ReferenceSimulation {
                 if !z1.is_finite() {
                     return Err(SimulationError { step: s.step + 1, i, j, value: z1 });
                 }
-                z_next[p] = z1;
+                z_next[p] = c.quantiser.map_or(z1, |q| q.apply(z1));
                 l_next[p] = l;
             }
         }

@@ -198,6 +198,9 @@ impl CpuSimulation {
         if let Some(k) = bad {
             return Err(SimulationError { step, i: k % w, j: k / w, value: self.z_next[k] });
         }
+        if let Some(q) = self.coef.quantiser {
+            self.z_next.par_chunks_mut(w * rpb).for_each(|c| c.iter_mut().for_each(|z| *z = q.apply(*z)));
+        }
         // rotate: n−1 ← n ← n+1 (the old n−1 buffer becomes scratch)
         std::mem::swap(&mut self.state.zp, &mut self.state.z);
         std::mem::swap(&mut self.state.z, &mut self.z_next);
@@ -212,7 +215,9 @@ impl CpuSimulation {
         let periodic = self.coef.edge == Edge::Periodic;
         for block in frames.chunks(self.block_steps) {
             match self.block_rows(block.len()) {
-                Some(rows) if block.len() > 1 && !periodic => self.step_block(block, rows)?,
+                Some(rows) if block.len() > 1 && !periodic && self.coef.quantiser.is_none() => {
+                    self.step_block(block, rows)?
+                }
                 _ => {
                     for f in block {
                         self.set_markers(f);
