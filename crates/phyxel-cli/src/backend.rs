@@ -6,10 +6,11 @@ use clap::ValueEnum;
 use phyxel::{Backend, Coefficients, CpuSimulation};
 use phyxel_gpu::{AdapterChoice, Gpu, GpuSimulation};
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Default)]
 pub enum Choice {
     /// A hardware GPU if there is one, else the CPU (the software Vulkan is
     /// slower than the CPU kernel, so it is never picked on its own).
+    #[default]
     Auto,
     Cpu,
     /// The GPU, a software one included.

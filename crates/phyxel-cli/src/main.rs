@@ -1,5 +1,6 @@
 //! `phyxel`: the command line of the DPCM engine.
 
+mod app;
 mod backend;
 mod render;
 mod sources;
@@ -37,6 +38,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The interactive application (what `phyxel` with no arguments opens).
+    App(app::AppArgs),
     /// Simulate a preset headless and write deformation frames.
     Run(RunArgs),
     /// List the built-in presets, one line each.
@@ -212,7 +215,21 @@ fn main() -> ExitCode {
         .init();
     let cli = Cli::parse();
     let result = match cli.command {
-        None => run(default_run()),
+        None => {
+            // the app on a display; the headless default run without one
+            if phyxel_app::display_available() {
+                app::app_cmd(app::AppArgs {
+                    preset: app::DEFAULT_PRESET.into(),
+                    after: 90,
+                    size: [1500.0, 900.0],
+                    ..Default::default()
+                })
+            } else {
+                println!("phyxel: no display, so no window: simulating the default scene headless instead (`phyxel app` opens the app where there is a display)");
+                run(default_run())
+            }
+        }
+        Some(Command::App(a)) => app::app_cmd(a),
         Some(Command::Run(a)) => run(a),
         Some(Command::Presets { long, markdown }) => list_presets(long, markdown.as_deref()),
         Some(Command::Check { preset, force }) => check(&preset, force),

@@ -1,9 +1,7 @@
 //! `phyxel render`: a preset simulated at its own step and drawn offscreen
 //! at the video rate, into an mp4 (through ffmpeg), a GIF or PNG frames.
 
-use std::io::Write;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
@@ -12,7 +10,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use phyxel::markers::MarkerSource;
 
-use phyxel::output::{robust_amplitude, ColorMap};
+use phyxel::output::{robust_amplitude, ColorMap, VideoSink};
 use phyxel::{Backend, CpuSimulation, Marker};
 use phyxel_gpu::render::{Look, Mode, Palette, Renderer};
 use phyxel_gpu::{AdapterChoice, Gpu, GpuSimulation};
@@ -138,90 +136,6 @@ fn parse_vec3(s: &str) -> Result<[f32; 3], String> {
     match v.as_slice() {
         [x, y, z] => Ok([p(x)?, p(y)?, p(z)?]),
         _ => Err(format!("expected X,Y,Z, got `{s}`")),
-    }
-}
-
-enum Sink {
-    /// One picture, the last frame (`--out FILE.png`).
-    Still(PathBuf, Option<image::RgbaImage>),
-    Frames(PathBuf),
-    Gif(image::codecs::gif::GifEncoder<std::io::BufWriter<std::fs::File>>),
-    Mp4(std::process::Child),
-}
-
-impl Sink {
-    fn open(out: &Path, size: [u32; 2], fps: f64) -> Result<Sink> {
-        let ext = out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-        match ext.as_deref() {
-            Some("mp4") | Some("mov") | Some("mkv") | Some("webm") => {
-                if Command::new("ffmpeg").arg("-version").stdout(Stdio::null()).stderr(Stdio::null()).status().is_err()
-                {
-                    bail!(
-                        "writing {} needs ffmpeg, which is not on PATH: install it (e.g. `apt-get install ffmpeg`), or render to a GIF (--out {}) or to PNG frames (--out {}/)",
-                        out.display(),
-                        out.with_extension("gif").display(),
-                        out.with_extension("").display()
-                    );
-                }
-                let child = Command::new("ffmpeg")
-                    .args(["-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgba", "-s"])
-                    .arg(format!("{}x{}", size[0], size[1]))
-                    .args(["-r", &format!("{fps}"), "-i", "-", "-pix_fmt", "yuv420p"])
-                    .arg(out)
-                    .stdin(Stdio::piped())
-                    .spawn()
-                    .context("cannot start ffmpeg")?;
-                Ok(Sink::Mp4(child))
-            }
-            Some("gif") => {
-                let f = std::fs::File::create(out).with_context(|| format!("cannot create {}", out.display()))?;
-                let mut g = image::codecs::gif::GifEncoder::new_with_speed(std::io::BufWriter::new(f), 10);
-                g.set_repeat(image::codecs::gif::Repeat::Infinite)?;
-                Ok(Sink::Gif(g))
-            }
-            None => {
-                std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-                Ok(Sink::Frames(out.to_path_buf()))
-            }
-            Some(e) => bail!("{}: unknown output kind `.{e}`: use .mp4, .gif or a folder", out.display()),
-        }
-    }
-
-    fn push(&mut self, k: u64, img: image::RgbaImage, fps: f64) -> Result<()> {
-        match self {
-            Sink::Still(_, last) => *last = Some(img),
-            Sink::Frames(dir) => {
-                let p = dir.join(format!("frame_{k:05}.png"));
-                img.save(&p).with_context(|| format!("cannot write {}", p.display()))?;
-            }
-            Sink::Gif(g) => {
-                let delay = image::Delay::from_numer_denom_ms(1000, fps.round().max(1.0) as u32);
-                g.encode_frame(image::Frame::from_parts(img, 0, 0, delay))?;
-            }
-            Sink::Mp4(child) => {
-                child
-                    .stdin
-                    .as_mut()
-                    .expect("ffmpeg's stdin")
-                    .write_all(img.as_raw())
-                    .context("ffmpeg stopped reading")?;
-            }
-        }
-        Ok(())
-    }
-
-    fn finish(self) -> Result<()> {
-        if let Sink::Still(p, Some(img)) = &self {
-            img.save(p).with_context(|| format!("cannot write {}", p.display()))?;
-        }
-        if let Sink::Mp4(mut child) = self {
-            drop(child.stdin.take());
-            let s = child.wait()?;
-            if !s.success() {
-                bail!("ffmpeg failed ({s})");
-            }
-        }
-        Ok(())
     }
 }
 
@@ -367,7 +281,7 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
             p.renderer.set_water_images(&bg, &sky);
         }
     }
-    let mut sink = if still { Sink::Still(a.out.clone(), None) } else { Sink::open(&a.out, size, a.fps)? };
+    let mut sink = if still { VideoSink::Still(a.out.clone(), None) } else { VideoSink::open(&a.out, size, a.fps)? };
     let backend_name = panels[0].sim().describe();
     let (gw, gh) = (panels[0].coef.width(), panels[0].coef.height());
     println!(

@@ -124,7 +124,7 @@ fn shore(g: vec2<f32>, c: vec3<f32>) -> vec3<f32> {
     let f = g - floor(g);
     let m = mix(mix(mobile_at(i, j), mobile_at(i + 1, j), f.x), mix(mobile_at(i, j + 1), mobile_at(i + 1, j + 1), f.x), f.y);
     let land = smoothstep(0.65, 0.35, m);
-    let h = fract(sin(dot(floor(g * 0.5), vec2<f32>(12.9898, 78.233))) * 43758.5453);
+    let h = fract(sin(dot(floor(g * 3.0), vec2<f32>(12.9898, 78.233))) * 43758.5453);
     let rock = vec3<f32>(0.70, 0.64, 0.52) * (0.85 + 0.15 * h);
     return mix(c, rock, land);
 }

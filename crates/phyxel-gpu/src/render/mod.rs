@@ -411,7 +411,10 @@ impl Renderer {
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
             format: FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            // sampled too: the app shows it as it is, without a copy
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::COPY_SRC
+                | wgpu::TextureUsages::TEXTURE_BINDING,
             view_formats: &[],
         });
         let row_bytes = (size[0] * 4).div_ceil(256) * 256;
@@ -568,9 +571,59 @@ impl Renderer {
         self.sky = Self::texture(&self.gpu, "reflection", reflection);
     }
 
-    /// Draw from a heights buffer on this renderer's device: `offset` floats
-    /// in, `l0` the rest length (u = z − L0).
+    /// Draw from a heights buffer on this renderer's device (`offset` floats
+    /// in, `l0` the rest length: u = z − L0) and read the picture back.
     pub fn render_buffer(&mut self, heights: &wgpu::Buffer, offset: u32, l0: f32, look: &Look) -> image::RgbaImage {
+        let enc = self.encode(heights, offset, l0, look);
+        self.gpu.queue.submit([enc.finish()]);
+        self.read_picture()
+    }
+
+    /// Draw into the renderer's picture without reading it back (the app
+    /// shows [`Renderer::picture_view`] as it is).
+    pub fn draw_buffer(&mut self, heights: &wgpu::Buffer, offset: u32, l0: f32, look: &Look) {
+        let enc = self.encode(heights, offset, l0, look);
+        self.gpu.queue.submit([enc.finish()]);
+    }
+
+    /// The picture the last draw made, as a texture view to sample.
+    pub fn picture_view(&self) -> wgpu::TextureView {
+        self.target.create_view(&Default::default())
+    }
+
+    /// The picture the last draw made, read back.
+    pub fn read_picture(&mut self) -> image::RgbaImage {
+        let d = &self.gpu.device;
+        let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("read picture") });
+        enc.copy_texture_to_buffer(
+            self.target.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &self.readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(self.row_bytes),
+                    rows_per_image: Some(self.size[1]),
+                },
+            },
+            wgpu::Extent3d { width: self.size[0], height: self.size[1], depth_or_array_layers: 1 },
+        );
+        self.gpu.queue.submit([enc.finish()]);
+        let slice = self.readback.slice(..);
+        slice.map_async(wgpu::MapMode::Read, |_| {});
+        let _ = d.poll(wgpu::PollType::wait_indefinitely());
+        let mut img = image::RgbaImage::new(self.size[0], self.size[1]);
+        if let Ok(data) = slice.get_mapped_range() {
+            for y in 0..self.size[1] as usize {
+                let row = &data[y * self.row_bytes as usize..][..self.size[0] as usize * 4];
+                img.as_mut()[y * self.size[0] as usize * 4..][..row.len()].copy_from_slice(row);
+            }
+        }
+        self.readback.unmap();
+        img
+    }
+
+    /// The draw of one picture, encoded.
+    fn encode(&mut self, heights: &wgpu::Buffer, offset: u32, l0: f32, look: &Look) -> wgpu::CommandEncoder {
         let k = look.kernel.unwrap_or([0.0; 9]);
         let v = ViewUniform {
             grid_w: self.grid[0],
@@ -667,31 +720,7 @@ impl Renderer {
                 }
             }
         }
-        enc.copy_texture_to_buffer(
-            self.target.as_image_copy(),
-            wgpu::TexelCopyBufferInfo {
-                buffer: &self.readback,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(self.row_bytes),
-                    rows_per_image: Some(self.size[1]),
-                },
-            },
-            wgpu::Extent3d { width: self.size[0], height: self.size[1], depth_or_array_layers: 1 },
-        );
-        q.submit([enc.finish()]);
-        let slice = self.readback.slice(..);
-        slice.map_async(wgpu::MapMode::Read, |_| {});
-        let _ = d.poll(wgpu::PollType::wait_indefinitely());
-        let mut img = image::RgbaImage::new(self.size[0], self.size[1]);
-        if let Ok(data) = slice.get_mapped_range() {
-            for y in 0..self.size[1] as usize {
-                let row = &data[y * self.row_bytes as usize..][..self.size[0] as usize * 4];
-                img.as_mut()[y * self.size[0] as usize * 4..][..row.len()].copy_from_slice(row);
-            }
-        }
-        self.readback.unmap();
-        img
+        enc
     }
 
     /// Draw a deformation field given on the CPU (one upload).
@@ -710,5 +739,22 @@ impl Renderer {
         let img = self.render_buffer(&buf, 0, 0.0, look);
         self.upload = Some(buf);
         img
+    }
+
+    /// Draw a deformation field given on the CPU, without reading it back.
+    pub fn draw_field(&mut self, u: &[f32], look: &Look) {
+        let bytes = (u.len() * 4) as u64;
+        if self.upload.as_ref().is_none_or(|b| b.size() < bytes) {
+            self.upload = Some(self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("uploaded field"),
+                size: bytes,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }));
+        }
+        let buf = self.upload.take().unwrap();
+        self.gpu.queue.write_buffer(&buf, 0, bytemuck::cast_slice(u));
+        self.draw_buffer(&buf, 0, 0.0, look);
+        self.upload = Some(buf);
     }
 }

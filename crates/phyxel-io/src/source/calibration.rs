@@ -1,5 +1,6 @@
 //! Per-source calibration: where a sender's coordinates land on the grid.
-//! Applied in this order: swap the axes, flip (negate) them, scale, offset;
+//! Applied in this order: swap the axes, flip (negate) them, rotate about
+//! the vertical axis, scale, offset;
 //! 2D markers may be given a height; ids are remapped.
 
 use phyxel::Marker;
@@ -12,6 +13,9 @@ pub struct Mapping {
     pub swap_xy: bool,
     pub flip_x: bool,
     pub flip_y: bool,
+    /// Rotation about the vertical axis, in degrees anticlockwise (the
+    /// sender's frame turned to meet the grid's).
+    pub rotation: f32,
     /// Multipliers of x, y and z.
     pub scale: [f32; 3],
     /// Added after scaling (world units).
@@ -31,6 +35,7 @@ impl Default for Mapping {
             swap_xy: false,
             flip_x: false,
             flip_y: false,
+            rotation: 0.0,
             scale: [1.0; 3],
             offset: [0.0; 3],
             height: None,
@@ -46,9 +51,11 @@ impl Mapping {
     }
 
     pub fn validate(&self) -> Result<(), String> {
-        if !self.scale.iter().chain(&self.offset).all(|v| v.is_finite()) || self.height.is_some_and(|h| !h.is_finite())
+        if !self.scale.iter().chain(&self.offset).all(|v| v.is_finite())
+            || self.height.is_some_and(|h| !h.is_finite())
+            || !self.rotation.is_finite()
         {
-            return Err("mapping: scale, offset and height must be finite".into());
+            return Err("mapping: scale, offset, rotation and height must be finite".into());
         }
         Ok(())
     }
@@ -60,6 +67,10 @@ impl Mapping {
         }
         if self.flip_y {
             y = -y;
+        }
+        if self.rotation != 0.0 {
+            let (sn, cs) = self.rotation.to_radians().sin_cos();
+            (x, y) = (cs * x - sn * y, sn * x + cs * y);
         }
         let z = match m.z {
             Some(z) => Some(z * self.scale[2] + self.offset[2]),
@@ -73,6 +84,13 @@ impl Mapping {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rotation_turns_anticlockwise_before_scale_and_offset() {
+        let m = Mapping { rotation: 90.0, scale: [2.0, 2.0, 1.0], offset: [1.0, 0.0, 0.0], ..Mapping::default() };
+        let a = m.apply(&Marker::new_2d(0, 1.0, 0.0));
+        assert!((a.x - 1.0).abs() < 1e-6 && (a.y - 2.0).abs() < 1e-6, "{a:?}");
+    }
 
     #[test]
     fn order_is_swap_flip_scale_offset() {

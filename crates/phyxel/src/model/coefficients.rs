@@ -225,8 +225,10 @@ impl Coefficients {
                 Some(d) => d.join(rel),
                 None => Path::new(rel).to_path_buf(),
             };
+            // a built-in preset's map, also when a scene saved from it names it
             let grey = match (source, super::presets::built_in_map(rel)) {
                 (Source::BuiltIn(_), Some(bytes)) => maps::load_grey_bytes(bytes, rel, w, h),
+                (_, Some(bytes)) if !path.exists() => maps::load_grey_bytes(bytes, rel, w, h),
                 _ => maps::load_grey(&path, w, h),
             };
             grey.map_err(|message| ModelError::Map { source_name: src.clone(), key: key.into(), message })

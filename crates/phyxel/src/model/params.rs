@@ -97,9 +97,9 @@ pub fn get(model: &Model, name: &str) -> Result<f64, ParamError> {
     }
 }
 
-/// Set a live parameter on a copy of `model` and return the copy with its
-/// coefficients, or why the change is refused. `model` itself never changes.
-pub fn with_param(model: &Model, source: &Source, name: &str, value: f64) -> Result<(Model, Coefficients), ParamError> {
+/// A copy of `model` with a live parameter set and checked for its range,
+/// not yet for stability (see [`with_param`]).
+pub fn set(model: &Model, name: &str, value: f64) -> Result<Model, ParamError> {
     let n = canonical(name);
     let mut m = model.clone();
     match slot(&mut m, &n) {
@@ -109,10 +109,17 @@ pub fn with_param(model: &Model, source: &Source, name: &str, value: f64) -> Res
         Some(Slot::F32(v)) => *v = value as f32,
     }
     m.validate().map_err(ParamError::OutOfRange)?;
+    Ok(m)
+}
+
+/// Set a live parameter on a copy of `model` and return the copy with its
+/// coefficients, or why the change is refused. `model` itself never changes.
+pub fn with_param(model: &Model, source: &Source, name: &str, value: f64) -> Result<(Model, Coefficients), ParamError> {
+    let m = set(model, name, value)?;
     let coef = Coefficients::new(&m, source).map_err(|e| ParamError::OutOfRange(e.to_string()))?;
     let s = coef.stability();
     if !s.is_stable() {
-        return Err(ParamError::Unstable { name: n, value, why: s.refusal() });
+        return Err(ParamError::Unstable { name: canonical(name), value, why: s.refusal() });
     }
     Ok((m, coef))
 }

@@ -2,6 +2,8 @@
 
 pub mod colormap;
 pub mod formats;
+pub mod video;
 
 pub use colormap::{robust_amplitude, ColorMap};
 pub use formats::{FrameFormat, FrameWriter};
+pub use video::VideoSink;

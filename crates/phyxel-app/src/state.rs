@@ -1,0 +1,515 @@
+//! What the application shows and edits, apart from any drawing: the mode,
+//! the model and its stability, the look, the transport, the gesture, the
+//! calibration. Every edit goes through here, so the tests can drive the
+//! app without a window; the UI only reads this and calls its methods.
+
+use phyxel::model::{params, presets, Coefficients, GroundLaw, Model, Source, Stability, TopologyKind};
+use phyxel::output::ColorMap;
+use phyxel::Marker;
+use phyxel_gpu::render::{Look, Mode, Palette};
+use serde::{Deserialize, Serialize};
+
+/// The two modes of the paper's §7.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum AppMode {
+    /// The simulation running, every parameter tuned live (§7.2).
+    #[default]
+    Simulation,
+    /// The grid placed against the markers in 3D (§7.1).
+    Calibration,
+}
+
+/// How fast the simulation runs against the wall clock.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Speed {
+    /// One second of model time per second (the model's time step).
+    RealTime,
+    /// N seconds of model time per second.
+    Times(f32),
+    /// As many steps as the machine does.
+    AsFastAsPossible,
+}
+
+/// The look of the view, as saved in a scene file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LookSettings {
+    /// colormap, bump, water or displacement.
+    pub mode: String,
+    /// A named colour map, or `axis` for the two colours below.
+    pub colormap: String,
+    /// The two-colour axis (low, high), RGB 0–255.
+    pub axis: [[u8; 3]; 2],
+    /// ± deformation shown; 0 sets it from the field.
+    pub range: f32,
+    pub light: [f32; 3],
+    pub camera: [f32; 3],
+    /// Markers drawn as spheres of their radius.
+    pub overlay: bool,
+}
+
+impl Default for LookSettings {
+    fn default() -> Self {
+        let l = Look::default();
+        LookSettings {
+            mode: "colormap".into(),
+            colormap: "pinscreen".into(),
+            axis: [[255, 255, 255], [0, 0, 0]],
+            range: 0.0,
+            light: l.light,
+            camera: l.camera,
+            overlay: false,
+        }
+    }
+}
+
+impl LookSettings {
+    /// A preset's preview hints over the defaults.
+    pub fn for_model(m: &Model) -> LookSettings {
+        let mut s = LookSettings::default();
+        if let Some(mode) = &m.preview.mode {
+            s.mode = mode.clone();
+        }
+        if let Some(c) = &m.preview.colormap {
+            s.colormap = c.clone();
+        }
+        s.range = m.preview.range.unwrap_or(0.0);
+        s.light = m.preview.light.unwrap_or(s.light);
+        s.camera = m.preview.camera.unwrap_or(s.camera);
+        s.overlay = m.preview.overlay;
+        s
+    }
+
+    /// The renderer's look (the range as given; the view fills in an automatic one).
+    pub fn look(&self) -> Look {
+        let mode = match self.mode.as_str() {
+            "bump" => Mode::Bump,
+            "water" => Mode::Water,
+            "displacement" => Mode::Displacement,
+            _ => Mode::Colormap,
+        };
+        let palette = match ColorMap::from_name(&self.colormap) {
+            Some(c) => Palette::Named(c),
+            None => Palette::Axis(self.axis[0], self.axis[1]),
+        };
+        let mut look = Look { mode, palette, range: self.range, overlay: self.overlay, ..Look::default() };
+        look.light = self.light;
+        look.camera = self.camera;
+        if mode == Mode::Water {
+            look.base = [0.78, 0.88, 0.92];
+            look.relief = 6.0;
+        }
+        look
+    }
+}
+
+/// The mouse or pen as a gesture captor: drag to engrave.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct GestureSettings {
+    pub enabled: bool,
+    /// The marker's radius R (world units); the wheel changes it.
+    pub radius: f32,
+    /// How deep the marker presses at full pressure (world units); shift + wheel.
+    pub depth: f32,
+}
+
+impl Default for GestureSettings {
+    fn default() -> Self {
+        GestureSettings { enabled: true, radius: 0.0, depth: 0.0 }
+    }
+}
+
+/// The id the gesture's marker takes (far from any source's ids).
+pub const GESTURE_ID: u32 = 0xFFFF_FF00;
+
+/// What an edit of the model came to.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Edit {
+    /// Applied; the coefficients to hand to the simulation.
+    Applied(Box<Coefficients>),
+    /// Refused: the model would be unstable. Kept in `pending` until confirmed or dropped.
+    Unstable(String),
+    /// Refused: a value out of its range, or a model that cannot be built.
+    Invalid(String),
+}
+
+/// An edit held back because it would make the model unstable.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pending {
+    pub what: String,
+    pub model: Model,
+    pub why: String,
+}
+
+/// Everything the app shows and edits.
+#[derive(Debug, Clone)]
+pub struct AppState {
+    pub mode: AppMode,
+    /// The preset (or file) the model came from.
+    pub preset: String,
+    pub model: Model,
+    pub source: Source,
+    /// The model's stability, kept current with every edit.
+    pub stability: Stability,
+    pub look: LookSettings,
+    pub paused: bool,
+    pub speed: Speed,
+    pub gesture: GestureSettings,
+    /// An unstable edit awaiting "apply anyway".
+    pub pending: Option<Pending>,
+    /// Which variant of a `[compare]` preset the view shows.
+    pub variant: usize,
+}
+
+impl AppState {
+    /// The state for a preset (a built-in name or a TOML file).
+    pub fn new(preset: &str) -> anyhow::Result<AppState> {
+        let (model, source) = presets::resolve(preset)?;
+        let coef = Coefficients::new(&model, &source)?;
+        let mut s = AppState {
+            mode: AppMode::Simulation,
+            preset: preset.to_string(),
+            look: LookSettings::for_model(&model),
+            stability: coef.stability(),
+            model,
+            source,
+            paused: false,
+            speed: Speed::RealTime,
+            gesture: GestureSettings::default(),
+            pending: None,
+            variant: 0,
+        };
+        s.fit_gesture();
+        Ok(s)
+    }
+
+    /// Switch to another preset: a new model, its look; the mode and the transport stay.
+    pub fn load_preset(&mut self, preset: &str) -> anyhow::Result<Coefficients> {
+        let (model, source) = presets::resolve(preset)?;
+        self.load_model(preset, model, source)
+    }
+
+    /// Take a model (from a preset or a scene file).
+    pub fn load_model(&mut self, name: &str, model: Model, source: Source) -> anyhow::Result<Coefficients> {
+        let coef = Coefficients::new(&model, &source)?;
+        if !coef.stability().is_stable() {
+            anyhow::bail!("{source}: {}", coef.stability().refusal());
+        }
+        self.preset = name.to_string();
+        self.look = LookSettings::for_model(&model);
+        self.stability = coef.stability();
+        self.model = model;
+        self.source = source;
+        self.pending = None;
+        self.variant = 0;
+        self.fit_gesture();
+        self.coefficients()
+    }
+
+    pub fn set_mode(&mut self, mode: AppMode) {
+        self.mode = mode;
+    }
+
+    /// The model the simulation runs: the chosen variant of a `[compare]` preset.
+    pub fn running_model(&self) -> Model {
+        match self.model.variants() {
+            Ok(v) if v.len() > 1 => v[self.variant.min(v.len() - 1)].1.clone(),
+            _ => self.model.clone(),
+        }
+    }
+
+    /// The coefficients of the running model.
+    pub fn coefficients(&self) -> anyhow::Result<Coefficients> {
+        Ok(Coefficients::new(&self.running_model(), &self.source)?)
+    }
+
+    /// A live parameter's value (see `phyxel::model::params::LIVE_PARAMS`).
+    pub fn param(&self, name: &str) -> f64 {
+        params::get(&self.model, name).unwrap_or(f64::NAN)
+    }
+
+    /// Set a live parameter: applied when the model stays stable, else held
+    /// in `pending` with the reason (the UI warns before anything changes).
+    pub fn set_param(&mut self, name: &str, value: f64) -> Edit {
+        match params::set(&self.model, name, value) {
+            Ok(m) => self.edit_model(name, |into| *into = m),
+            Err(e) => Edit::Invalid(e.to_string()),
+        }
+    }
+
+    /// Any other edit of the model (ground law, topology, calibration, …),
+    /// checked like a file: range, then stability.
+    pub fn edit_model(&mut self, what: &str, f: impl FnOnce(&mut Model)) -> Edit {
+        let mut m = self.model.clone();
+        f(&mut m);
+        if let Err(e) = m.validate() {
+            return Edit::Invalid(e);
+        }
+        match Coefficients::new(&m, &self.source) {
+            Err(e) => Edit::Invalid(e.to_string()),
+            Ok(c) if !c.stability().is_stable() => self.hold(what.to_string(), m, c.stability().refusal()),
+            Ok(_) => self.commit(m),
+        }
+    }
+
+    pub fn set_ground_law(&mut self, law: GroundLaw) -> Edit {
+        self.edit_model("ground.law", |m| m.ground.law = law)
+    }
+
+    pub fn set_topology(&mut self, t: TopologyKind) -> Edit {
+        self.edit_model("neighbours.topology", |m| {
+            m.neighbours.topology = t;
+            match t {
+                TopologyKind::Radius if m.neighbours.radius.is_none() => m.neighbours.radius = Some(2.0),
+                TopologyKind::Stochastic => {
+                    m.neighbours.probability.get_or_insert(0.5);
+                    m.neighbours.base.get_or_insert(TopologyKind::Moore);
+                }
+                TopologyKind::Custom if m.neighbours.stencil.is_none() => {
+                    m.neighbours.stencil = Some(vec![[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]]);
+                }
+                _ => {}
+            }
+        })
+    }
+
+    /// Apply the held unstable edit anyway (the user confirmed).
+    pub fn apply_pending(&mut self) -> Option<Edit> {
+        let p = self.pending.take()?;
+        Some(self.commit(p.model))
+    }
+
+    /// Drop the held edit.
+    pub fn drop_pending(&mut self) {
+        self.pending = None;
+    }
+
+    /// Calibration: move the grid by (dx, dy) world units.
+    pub fn move_grid(&mut self, dx: f32, dy: f32) -> Edit {
+        self.edit_model("grid.origin", |m| {
+            m.grid.origin[0] += dx;
+            m.grid.origin[1] += dy;
+        })
+    }
+
+    /// Calibration: scale the grid's extent by `k` about its centre.
+    pub fn resize_grid(&mut self, k: f32) -> Edit {
+        self.edit_model("grid.extent", |m| {
+            let e = m.grid.extent();
+            let c = [m.grid.origin[0] + 0.5 * e[0], m.grid.origin[1] + 0.5 * e[1]];
+            let ne = [e[0] * k, e[1] * k];
+            m.grid.extent = Some(ne);
+            m.grid.origin = [c[0] - 0.5 * ne[0], c[1] - 0.5 * ne[1]];
+        })
+    }
+
+    /// Calibration: the grid set to cover the markers' bounding box, with a
+    /// margin of twice the largest radius, keeping the phyxels square.
+    pub fn fit_to_markers(&mut self, markers: &[Marker]) -> Edit {
+        if markers.is_empty() {
+            return Edit::Invalid("no markers to fit: start a source first".into());
+        }
+        let r = markers.iter().map(|m| m.radius.unwrap_or(self.model.markers.radius)).fold(0.0f32, f32::max);
+        let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+        for m in markers {
+            lo = [lo[0].min(m.x), lo[1].min(m.y)];
+            hi = [hi[0].max(m.x), hi[1].max(m.y)];
+        }
+        let margin = 2.0 * r;
+        let (w, h) = (self.model.grid.width() as f32, self.model.grid.height() as f32);
+        let need = [(hi[0] - lo[0]) + 2.0 * margin, (hi[1] - lo[1]) + 2.0 * margin];
+        let pitch = (need[0] / w).max(need[1] / h).max(1e-6);
+        let e = [pitch * w, pitch * h];
+        let c = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
+        self.edit_model("grid", |m| {
+            m.grid.extent = Some(e);
+            m.grid.origin = [c[0] - 0.5 * e[0], c[1] - 0.5 * e[1]];
+        })
+    }
+
+    /// The gesture's marker under a grid position given as fractions (0–1,
+    /// y up), pressed with `pressure` (0–1).
+    pub fn gesture_marker(&self, fx: f32, fy: f32, pressure: f32) -> Marker {
+        let g = &self.model.grid;
+        let e = g.extent();
+        let (x, y) = (g.origin[0] + fx * e[0], g.origin[1] + fy * e[1]);
+        let surface = g.plane + self.model.ground.rest_length;
+        let z = surface + self.gesture.radius - self.gesture.depth * pressure.clamp(0.0, 1.0);
+        Marker::new_3d(GESTURE_ID, x, y, z).with_radius(self.gesture.radius)
+    }
+
+    /// Grow or shrink the gesture's radius (the wheel), or its depth (shift).
+    pub fn scale_gesture(&mut self, steps: f32, depth: bool) {
+        let k = 1.1f32.powf(steps);
+        let pitch = self.model.grid.pitch()[0];
+        if depth {
+            self.gesture.depth = (self.gesture.depth * k).clamp(0.1 * pitch, self.gesture.radius * 2.0);
+        } else {
+            self.gesture.radius = (self.gesture.radius * k).clamp(pitch, 0.5 * self.model.grid.extent()[0]);
+        }
+    }
+
+    /// Pressing one step further into the surface each way is enough for a
+    /// marker of R: start at the model's radius, half of it deep.
+    fn fit_gesture(&mut self) {
+        let r = self.model.markers.radius.max(2.0 * self.model.grid.pitch()[0]);
+        self.gesture.radius = r;
+        self.gesture.depth = 0.5 * r;
+    }
+
+    fn commit(&mut self, m: Model) -> Edit {
+        match Coefficients::new(&m, &self.source) {
+            Ok(c) => {
+                self.stability = c.stability();
+                let grid_kept = m.grid.size == self.model.grid.size;
+                self.model = m;
+                self.pending = None;
+                if !grid_kept {
+                    self.fit_gesture();
+                }
+                match self.coefficients() {
+                    Ok(c) => Edit::Applied(Box::new(c)),
+                    Err(e) => Edit::Invalid(e.to_string()),
+                }
+            }
+            Err(e) => Edit::Invalid(e.to_string()),
+        }
+    }
+
+    fn hold(&mut self, what: String, model: Model, why: String) -> Edit {
+        self.pending = Some(Pending { what, model, why: why.clone() });
+        Edit::Unstable(why)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state() -> AppState {
+        AppState::new("ripples").unwrap()
+    }
+
+    #[test]
+    fn starts_in_simulation_mode_on_the_preset_with_its_look() {
+        let s = AppState::new("lake-boats").unwrap();
+        assert_eq!(s.mode, AppMode::Simulation);
+        assert_eq!(s.look.mode, "water");
+        assert!(s.stability.is_stable());
+        assert!(s.gesture.radius > 0.0 && s.gesture.depth > 0.0);
+    }
+
+    #[test]
+    fn mode_switches_keep_the_model() {
+        let mut s = state();
+        let m = s.model.clone();
+        s.set_mode(AppMode::Calibration);
+        assert_eq!(s.mode, AppMode::Calibration);
+        s.set_mode(AppMode::Simulation);
+        assert_eq!((s.mode, &s.model), (AppMode::Simulation, &m));
+    }
+
+    #[test]
+    fn a_stable_parameter_edit_applies_at_once() {
+        let mut s = state();
+        let before = s.stability.margin;
+        match s.set_param("neighbours.stiffness", 40000.0) {
+            Edit::Applied(c) => assert!((c.links.kn - 0.04).abs() < 1e-6),
+            e => panic!("{e:?}"),
+        }
+        assert_eq!(s.param("neighbours.stiffness"), 40000.0);
+        assert!(s.stability.margin < before, "a stiffer link uses more of the margin");
+    }
+
+    #[test]
+    fn an_unstable_edit_is_held_until_confirmed() {
+        let mut s = state();
+        let m = s.model.clone();
+        match s.set_param("neighbours.stiffness", 1e7) {
+            Edit::Unstable(why) => assert!(why.contains("neighbours.stiffness"), "{why}"),
+            e => panic!("{e:?}"),
+        }
+        assert_eq!(s.model, m, "nothing changed yet");
+        assert!(s.pending.is_some());
+        s.drop_pending();
+        assert!(s.pending.is_none() && s.model == m);
+        // held again, then applied anyway
+        s.set_param("neighbours.stiffness", 1e7);
+        assert!(matches!(s.apply_pending(), Some(Edit::Applied(_))));
+        assert_eq!(s.param("neighbours.stiffness"), 1e7);
+        assert!(!s.stability.is_stable());
+    }
+
+    #[test]
+    fn out_of_range_edits_are_refused() {
+        let mut s = state();
+        assert!(matches!(s.set_param("markers.radius", -1.0), Edit::Invalid(_)));
+        assert!(matches!(s.set_param("nope", 1.0), Edit::Invalid(_)));
+        assert!(s.pending.is_none());
+    }
+
+    #[test]
+    fn loading_presets_replaces_the_model_and_look() {
+        let mut s = state();
+        s.set_mode(AppMode::Calibration);
+        s.load_preset("loose-soil-tracks").unwrap();
+        assert_eq!(s.model.name, "loose-soil-tracks");
+        assert_eq!(s.look.mode, "bump");
+        assert_eq!(s.mode, AppMode::Calibration, "the mode stays");
+        s.load_preset("quantisation").unwrap();
+        assert_eq!(s.running_model().storage.bits, 8, "a [compare] preset runs its first variant");
+        s.variant = 1;
+        assert_eq!(s.running_model().storage.bits, 32);
+        assert!(s.load_preset("no-such-preset").is_err());
+        assert_eq!(s.model.name, "quantisation", "a failed load changes nothing");
+    }
+
+    #[test]
+    fn law_and_topology_switches() {
+        let mut s = state();
+        assert!(matches!(s.set_ground_law(GroundLaw::Plastic), Edit::Applied(_)));
+        assert_eq!(s.model.ground.law, GroundLaw::Plastic);
+        assert!(matches!(s.set_topology(TopologyKind::Stochastic), Edit::Applied(_)));
+        assert_eq!(s.model.neighbours.probability, Some(0.5));
+        assert!(matches!(s.set_topology(TopologyKind::Radius), Edit::Applied(_)));
+    }
+
+    #[test]
+    fn calibration_moves_resizes_and_fits_the_grid() {
+        let mut s = state();
+        let o = s.model.grid.origin;
+        s.move_grid(0.5, -0.25);
+        assert_eq!(s.model.grid.origin, [o[0] + 0.5, o[1] - 0.25]);
+        let e = s.model.grid.extent();
+        s.resize_grid(2.0);
+        assert_eq!(s.model.grid.extent(), [2.0 * e[0], 2.0 * e[1]]);
+        let markers = [Marker::new_2d(1, 10.0, 10.0), Marker::new_2d(2, 12.0, 11.0)];
+        assert!(matches!(s.fit_to_markers(&markers), Edit::Applied(_)));
+        let (g, r) = (&s.model.grid, s.model.markers.radius);
+        let e = g.extent();
+        for m in &markers {
+            assert!(m.x - 2.0 * r >= g.origin[0] - 1e-4 && m.x + 2.0 * r <= g.origin[0] + e[0] + 1e-4);
+            assert!(m.y - 2.0 * r >= g.origin[1] - 1e-4 && m.y + 2.0 * r <= g.origin[1] + e[1] + 1e-4);
+        }
+        assert!((g.pitch()[0] - g.pitch()[1]).abs() < 1e-6, "square phyxels");
+        assert!(matches!(s.fit_to_markers(&[]), Edit::Invalid(_)));
+    }
+
+    #[test]
+    fn the_gesture_presses_at_the_pointer() {
+        let mut s = state();
+        let m = s.gesture_marker(0.5, 0.25, 1.0);
+        let e = s.model.grid.extent();
+        assert_eq!((m.id, m.x, m.y), (GESTURE_ID, 0.5 * e[0], 0.25 * e[1]));
+        let surface = s.model.grid.plane + s.model.ground.rest_length;
+        assert!((m.z.unwrap() - (surface + s.gesture.radius - s.gesture.depth)).abs() < 1e-6);
+        let r = s.gesture.radius;
+        s.scale_gesture(2.0, false);
+        assert!(s.gesture.radius > r);
+        let light = s.gesture_marker(0.5, 0.5, 0.0);
+        assert!((light.z.unwrap() - (surface + s.gesture.radius)).abs() < 1e-6, "no pressure: it only touches");
+    }
+}

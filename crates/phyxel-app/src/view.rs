@@ -1,0 +1,112 @@
+//! The rendering pass inside the window: phyxel-gpu's renderer draws the
+//! newest frame into its picture on the app's own wgpu device (from the
+//! simulation's heights buffer with the GPU backend, from one upload with the
+//! CPU one), and egui shows that texture as it is — no copy back to the CPU
+//! except for a screenshot or a video frame.
+
+use std::sync::Arc;
+
+use phyxel::output::robust_amplitude;
+use phyxel::Coefficients;
+use phyxel_gpu::render::{Look, Renderer};
+use phyxel_gpu::Gpu;
+
+use crate::engine::Frame;
+
+pub struct View {
+    gpu: Arc<Gpu>,
+    renderer: Option<Renderer>,
+    texture: Option<egui::TextureId>,
+    grid: [usize; 2],
+    size: [u32; 2],
+    /// The range set from the first frame that moved, when the look asks for an automatic one.
+    auto_range: f32,
+}
+
+impl View {
+    pub fn new(gpu: Arc<Gpu>) -> View {
+        View { gpu, renderer: None, texture: None, grid: [0, 0], size: [0, 0], auto_range: 0.0 }
+    }
+
+    /// Forget the automatic range (a new preset, a reset).
+    pub fn reset_range(&mut self) {
+        self.auto_range = 0.0;
+    }
+
+    /// Draw `frame` at `size` pixels (rounded to steps of 16, so that a
+    /// resize does not rebuild the renderer every pixel) and return the texture to show.
+    pub fn draw(
+        &mut self,
+        rs: &egui_wgpu::RenderState,
+        frame: &Frame,
+        coef: &Coefficients,
+        size: [u32; 2],
+        look: &Look,
+    ) -> Option<egui::TextureId> {
+        let size = [size[0].clamp(16, 8192) / 16 * 16, size[1].clamp(16, 8192) / 16 * 16];
+        let grid = [coef.width(), coef.height()];
+        let n = grid[0] * grid[1];
+        if frame.deformation.as_ref().is_some_and(|u| u.len() != n) {
+            return self.texture; // a frame of the previous grid, until the new one arrives
+        }
+        if self.renderer.is_none() || self.grid != grid || self.size != size {
+            let mut r = Renderer::new(self.gpu.clone(), grid, size);
+            r.set_solid(coef.fields.mobile.as_deref());
+            let view = r.picture_view();
+            let mut egui_r = rs.renderer.write();
+            self.texture = Some(match self.texture {
+                Some(id) => {
+                    egui_r.update_egui_texture_from_wgpu_texture(&rs.device, &view, wgpu::FilterMode::Linear, id);
+                    id
+                }
+                None => egui_r.register_native_texture(&rs.device, &view, wgpu::FilterMode::Linear),
+            });
+            self.renderer = Some(r);
+            self.grid = grid;
+            self.size = size;
+        }
+        let r = self.renderer.as_mut()?;
+        let mut look = look.clone();
+        if look.range <= 0.0 {
+            if self.auto_range <= 0.0 {
+                if let Some(u) = &frame.deformation {
+                    let a = robust_amplitude(u);
+                    if a > 0.0 {
+                        self.auto_range = 1.5 * a;
+                    }
+                } else {
+                    // the GPU's heights stay on the GPU: a marker's depth is the scale
+                    self.auto_range = 0.5 * coef.markers.radius;
+                }
+            }
+            look.range = if self.auto_range > 0.0 { self.auto_range } else { 1.0 };
+        }
+        if look.overlay {
+            let p = &coef.placement;
+            let marks: Vec<[f32; 3]> = frame
+                .markers
+                .iter()
+                .map(|m| {
+                    let r = m.radius.unwrap_or(coef.markers.radius);
+                    [(m.x - p.origin[0]) / p.pitch[0] - 0.5, (m.y - p.origin[1]) / p.pitch[1] - 0.5, r / p.pitch[0]]
+                })
+                .collect();
+            r.set_overlay(&marks);
+        }
+        match (&frame.heights, &frame.deformation) {
+            (Some((buf, off)), _) => r.draw_buffer(buf, *off, frame.rest_length, &look),
+            (None, Some(u)) => r.draw_field(u, &look),
+            (None, None) => {}
+        }
+        self.texture
+    }
+
+    /// The picture last drawn, read back (a screenshot, a video frame).
+    pub fn picture(&mut self) -> Option<image::RgbaImage> {
+        self.renderer.as_mut().map(|r| r.read_picture())
+    }
+
+    pub fn size(&self) -> [u32; 2] {
+        self.size
+    }
+}

@@ -1,0 +1,189 @@
+//! The interactive app as a user starts it: in a real window under Xvfb on
+//! Mesa's software Vulkan, each mode opened on a fixed scene (a fixed number
+//! of steps, then paused) and its screenshot compared with a golden image
+//! within a tolerance, as wgpu's examples test themselves. Without a
+//! display the app says so; `phyxel` with no arguments falls back to the
+//! headless run. `PHYXEL_UPDATE_GOLDEN=1` rewrites the references.
+//!
+//! The tests start their own Xvfb when `DISPLAY` is not set; where there is
+//! no Xvfb they are skipped with a notice, or fail under `PHYXEL_REQUIRE_GPU=1`
+//! (as `.ci/run` sets).
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("phyxel-app-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// An X display for the test: the one in `DISPLAY`, or an Xvfb of our own.
+struct Display {
+    name: String,
+    xvfb: Option<Child>,
+}
+
+impl Drop for Display {
+    fn drop(&mut self) {
+        if let Some(x) = &mut self.xvfb {
+            let _ = x.kill();
+            let _ = x.wait();
+        }
+    }
+}
+
+fn display(test: &str) -> Option<Display> {
+    if let Ok(d) = std::env::var("DISPLAY") {
+        if !d.is_empty() {
+            return Some(Display { name: d, xvfb: None });
+        }
+    }
+    // a free display number: no socket, no lock
+    let n = (0..200).map(|k| 120 + (std::process::id() as usize + k * 7 + test.len()) % 400).find(|n| {
+        !Path::new(&format!("/tmp/.X11-unix/X{n}")).exists() && !Path::new(&format!("/tmp/.X{n}-lock")).exists()
+    })?;
+    let started = Command::new("Xvfb")
+        .args([format!(":{n}").as_str(), "-screen", "0", "1280x800x24", "-nolisten", "tcp"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn();
+    let child = match started {
+        Ok(c) => c,
+        Err(e) => {
+            if std::env::var("PHYXEL_REQUIRE_GPU").is_ok_and(|v| v == "1") {
+                panic!("PHYXEL_REQUIRE_GPU=1 but Xvfb cannot start: {e} (apt-get install xvfb)");
+            }
+            eprintln!("NOTICE: app screenshot tests skipped: no DISPLAY and no Xvfb ({e})");
+            return None;
+        }
+    };
+    let sock = PathBuf::from(format!("/tmp/.X11-unix/X{n}"));
+    let t = Instant::now();
+    while !sock.exists() && t.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    Some(Display { name: format!(":{n}"), xvfb: Some(child) })
+}
+
+/// Run `phyxel app ARGS --screenshot FILE` on the display; the picture.
+fn screenshot(d: &Display, dir: &Path, args: &[&str]) -> image::RgbaImage {
+    let shot = dir.join("shot.png");
+    let xdg = dir.join("xdg");
+    std::fs::create_dir_all(&xdg).unwrap();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&xdg, std::fs::Permissions::from_mode(0o700)).unwrap();
+    }
+    let mut child = Command::new(env!("CARGO_BIN_EXE_phyxel"))
+        .arg("app")
+        .args(args)
+        .args(["--backend", "cpu", "--size", "1100x680", "--after", "5", "--screenshot"])
+        .arg(&shot)
+        .env("DISPLAY", &d.name)
+        .env_remove("WAYLAND_DISPLAY")
+        .env("XDG_RUNTIME_DIR", &xdg)
+        .current_dir(dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start phyxel app");
+    let t = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            let out = child.wait_with_output().unwrap();
+            assert!(
+                status.success() && shot.exists(),
+                "phyxel app {args:?} failed ({status}): {}{}",
+                String::from_utf8_lossy(&out.stdout),
+                String::from_utf8_lossy(&out.stderr)
+            );
+            break;
+        }
+        if t.elapsed() > Duration::from_secs(240) {
+            let _ = child.kill();
+            panic!("phyxel app {args:?} did not write its screenshot within 240 s");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    image::open(&shot).unwrap().to_rgba8()
+}
+
+/// Within a tolerance: fonts and llvmpipe's rasteriser are the same from
+/// run to run, the heads-up display's rates are not (a few hundred pixels
+/// of digits), nor is the exact moment a frame is read.
+fn check(name: &str, img: &image::RgbaImage) {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden").join(format!("{name}.png"));
+    if std::env::var("PHYXEL_UPDATE_GOLDEN").is_ok_and(|v| v == "1") {
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        img.save(&path).unwrap();
+        eprintln!("wrote {}", path.display());
+        return;
+    }
+    let golden = image::open(&path)
+        .unwrap_or_else(|e| panic!("{}: {e} (PHYXEL_UPDATE_GOLDEN=1 writes it)", path.display()))
+        .to_rgba8();
+    assert_eq!(golden.dimensions(), img.dimensions(), "{name}: size");
+    let (mut off, mut total) = (0usize, 0u64);
+    for (a, b) in golden.pixels().zip(img.pixels()) {
+        let d = (0..3).map(|c| (a[c] as i32 - b[c] as i32).unsigned_abs()).max().unwrap();
+        total += d as u64;
+        if d > 24 {
+            off += 1;
+        }
+    }
+    let n = (img.width() * img.height()) as usize;
+    let mean = total as f64 / n as f64;
+    if off * 50 > n || mean > 3.0 {
+        let failed = path.with_extension("actual.png");
+        img.save(&failed).ok();
+        panic!(
+            "{name}: {off} of {n} pixels differ by more than 24, mean {mean:.2}; the image is in {}",
+            failed.display()
+        );
+    }
+}
+
+#[test]
+fn simulation_mode_on_the_lake_matches_its_reference() {
+    let Some(d) = display("sim") else { return };
+    let dir = tmp("sim");
+    let img = screenshot(&d, &dir, &["--preset", "lake-boats", "--steps", "1500"]);
+    check("app-simulation", &img);
+}
+
+#[test]
+fn calibration_mode_on_the_smoke_matches_its_reference() {
+    let Some(d) = display("calib") else { return };
+    let dir = tmp("calib");
+    let img = screenshot(&d, &dir, &["--preset", "smoke-coating", "--calibration", "--steps", "2000"]);
+    check("app-calibration", &img);
+}
+
+#[test]
+fn without_a_display_the_app_says_so_and_the_default_runs_headless() {
+    let dir = tmp("headless");
+    let o = Command::new(env!("CARGO_BIN_EXE_phyxel"))
+        .arg("app")
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("no display") && err.lines().count() == 1, "{err}");
+    // `phyxel` alone (`cargo run --release`): one line, then the headless default
+    let o = Command::new(env!("CARGO_BIN_EXE_phyxel"))
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{out}{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.lines().next().unwrap().contains("no display"), "{out}");
+    assert!(dir.join("out/ripples/animation.gif").exists(), "{out}");
+}

@@ -1,0 +1,97 @@
+//! Pictures into a video: an mp4 (through ffmpeg), a GIF, a folder of PNG
+//! frames, or one still (the last frame). `phyxel render` and the app's
+//! recorder share it.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+use anyhow::{bail, Context, Result};
+
+/// Where rendered pictures go.
+pub enum VideoSink {
+    /// One picture, the last frame (`--out FILE.png`).
+    Still(PathBuf, Option<image::RgbaImage>),
+    Frames(PathBuf),
+    Gif(image::codecs::gif::GifEncoder<std::io::BufWriter<std::fs::File>>),
+    Mp4(std::process::Child),
+}
+
+impl VideoSink {
+    /// Open by the path's kind: `.mp4`/`.mov`/`.mkv`/`.webm` (through ffmpeg), `.gif`, or a folder.
+    pub fn open(out: &Path, size: [u32; 2], fps: f64) -> Result<VideoSink> {
+        let ext = out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        match ext.as_deref() {
+            Some("mp4") | Some("mov") | Some("mkv") | Some("webm") => {
+                if Command::new("ffmpeg").arg("-version").stdout(Stdio::null()).stderr(Stdio::null()).status().is_err()
+                {
+                    bail!(
+                        "writing {} needs ffmpeg, which is not on PATH: install it (e.g. `apt-get install ffmpeg`), or render to a GIF (--out {}) or to PNG frames (--out {}/)",
+                        out.display(),
+                        out.with_extension("gif").display(),
+                        out.with_extension("").display()
+                    );
+                }
+                let child = Command::new("ffmpeg")
+                    .args(["-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgba", "-s"])
+                    .arg(format!("{}x{}", size[0], size[1]))
+                    .args(["-r", &format!("{fps}"), "-i", "-", "-pix_fmt", "yuv420p"])
+                    .arg(out)
+                    .stdin(Stdio::piped())
+                    .spawn()
+                    .context("cannot start ffmpeg")?;
+                Ok(VideoSink::Mp4(child))
+            }
+            Some("gif") => {
+                let f = std::fs::File::create(out).with_context(|| format!("cannot create {}", out.display()))?;
+                let mut g = image::codecs::gif::GifEncoder::new_with_speed(std::io::BufWriter::new(f), 10);
+                g.set_repeat(image::codecs::gif::Repeat::Infinite)?;
+                Ok(VideoSink::Gif(g))
+            }
+            None => {
+                std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+                Ok(VideoSink::Frames(out.to_path_buf()))
+            }
+            Some(e) => bail!("{}: unknown output kind `.{e}`: use .mp4, .gif or a folder", out.display()),
+        }
+    }
+
+    /// Add frame `k`.
+    pub fn push(&mut self, k: u64, img: image::RgbaImage, fps: f64) -> Result<()> {
+        match self {
+            VideoSink::Still(_, last) => *last = Some(img),
+            VideoSink::Frames(dir) => {
+                let p = dir.join(format!("frame_{k:05}.png"));
+                img.save(&p).with_context(|| format!("cannot write {}", p.display()))?;
+            }
+            VideoSink::Gif(g) => {
+                let delay = image::Delay::from_numer_denom_ms(1000, fps.round().max(1.0) as u32);
+                g.encode_frame(image::Frame::from_parts(img, 0, 0, delay))?;
+            }
+            VideoSink::Mp4(child) => {
+                child
+                    .stdin
+                    .as_mut()
+                    .expect("ffmpeg's stdin")
+                    .write_all(img.as_raw())
+                    .context("ffmpeg stopped reading")?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Close the file (a still is written now).
+    pub fn finish(self) -> Result<()> {
+        if let VideoSink::Still(p, Some(img)) = &self {
+            img.save(p).with_context(|| format!("cannot write {}", p.display()))?;
+        }
+        if let VideoSink::Mp4(mut child) = self {
+            drop(child.stdin.take());
+            let s = child.wait()?;
+            if !s.success() {
+                bail!("ffmpeg failed ({s})");
+            }
+        }
+        Ok(())
+    }
+}
