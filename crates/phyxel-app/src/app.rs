@@ -920,10 +920,17 @@ impl PhyxelApp {
         painter.rect_filled(rect, 0.0, Color32::from_rgb(28, 30, 36));
         let g = self.state.model.grid.clone();
         let e = g.extent();
-        let c = [g.origin[0] + 0.5 * e[0], g.origin[1] + 0.5 * e[1], g.plane];
         let markers = self.frame.as_ref().map(|f| f.markers.clone()).unwrap_or_default();
-        // the view frames the grid and the markers
-        let mut reach = 0.5 * e[0].hypot(e[1]);
+        // the view is fixed on the markers (their centre), so that dragging
+        // the plane moves the plane; without markers, on the grid
+        let gc = [g.origin[0] + 0.5 * e[0], g.origin[1] + 0.5 * e[1]];
+        let c = if markers.is_empty() {
+            [gc[0], gc[1], g.plane]
+        } else {
+            let n = markers.len() as f32;
+            [markers.iter().map(|m| m.x).sum::<f32>() / n, markers.iter().map(|m| m.y).sum::<f32>() / n, g.plane]
+        };
+        let mut reach = (gc[0] - c[0]).hypot(gc[1] - c[1]) + 0.5 * e[0].hypot(e[1]);
         for m in &markers {
             reach = reach.max((m.x - c[0]).abs()).max((m.y - c[1]).abs());
         }
@@ -988,7 +995,7 @@ impl PhyxelApp {
             );
         }
         // handles: drag the plane's centre to move it, a corner to resize it
-        let centre = project(c[0], c[1], c[2]);
+        let centre = project(gc[0], gc[1], g.plane);
         painter.circle_filled(centre, 6.0, Color32::WHITE);
         for p in &corners {
             painter.rect_filled(Rect::from_center_size(*p, Vec2::splat(9.0)), 1.0, Color32::WHITE);

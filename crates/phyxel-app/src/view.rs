@@ -21,11 +21,13 @@ pub struct View {
     size: [u32; 2],
     /// The range set from the first frame that moved, when the look asks for an automatic one.
     auto_range: f32,
+    /// The solid mask the renderer has (a new preset may bring another on the same grid).
+    mask: Option<Vec<f32>>,
 }
 
 impl View {
     pub fn new(gpu: Arc<Gpu>) -> View {
-        View { gpu, renderer: None, texture: None, grid: [0, 0], size: [0, 0], auto_range: 0.0 }
+        View { gpu, renderer: None, texture: None, grid: [0, 0], size: [0, 0], auto_range: 0.0, mask: None }
     }
 
     /// Forget the automatic range (a new preset, a reset).
@@ -52,6 +54,7 @@ impl View {
         if self.renderer.is_none() || self.grid != grid || self.size != size {
             let mut r = Renderer::new(self.gpu.clone(), grid, size);
             r.set_solid(coef.fields.mobile.as_deref());
+            self.mask.clone_from(&coef.fields.mobile);
             let view = r.picture_view();
             let mut egui_r = rs.renderer.write();
             self.texture = Some(match self.texture {
@@ -66,6 +69,10 @@ impl View {
             self.size = size;
         }
         let r = self.renderer.as_mut()?;
+        if self.mask != coef.fields.mobile {
+            r.set_solid(coef.fields.mobile.as_deref());
+            self.mask.clone_from(&coef.fields.mobile);
+        }
         let mut look = look.clone();
         if look.range <= 0.0 {
             if self.auto_range <= 0.0 {
