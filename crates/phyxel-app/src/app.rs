@@ -113,6 +113,7 @@ pub struct PhyxelApp {
     screenshot_requested: bool,
     frames_shown: u32,
     pointer_down: bool,
+    coef_cache: Option<(phyxel::model::Model, phyxel::Coefficients)>,
 }
 
 impl PhyxelApp {
@@ -186,6 +187,7 @@ impl PhyxelApp {
             screenshot_requested: false,
             frames_shown: 0,
             pointer_down: false,
+            coef_cache: None,
             state,
         };
         // the preset's own scene or paths, unless sources were named
@@ -196,6 +198,20 @@ impl PhyxelApp {
             app.add_source(s);
         }
         Ok(app)
+    }
+
+    /// The running model's coefficients, rebuilt only when the model changed
+    /// (maps are read from their images: not once a frame).
+    fn coefficients(&mut self) -> anyhow::Result<phyxel::Coefficients> {
+        let m = self.state.running_model();
+        if let Some((cm, c)) = &self.coef_cache {
+            if *cm == m {
+                return Ok(c.clone());
+            }
+        }
+        let c = self.state.coefficients()?;
+        self.coef_cache = Some((m, c.clone()));
+        Ok(c)
     }
 
     fn say(&mut self, text: impl Into<String>, error: bool) {
@@ -673,7 +689,7 @@ impl PhyxelApp {
             ui.centered_and_justified(|ui| ui.spinner());
             return;
         };
-        let coef = match self.state.coefficients() {
+        let coef = match self.coefficients() {
             Ok(c) => c,
             Err(e) => return self.say(format!("{e:#}"), true),
         };
