@@ -725,20 +725,8 @@ impl Renderer {
 
     /// Draw a deformation field given on the CPU (one upload).
     pub fn render_field(&mut self, u: &[f32], look: &Look) -> image::RgbaImage {
-        let bytes = (u.len() * 4) as u64;
-        if self.upload.as_ref().is_none_or(|b| b.size() < bytes) {
-            self.upload = Some(self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("uploaded field"),
-                size: bytes,
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            }));
-        }
-        let buf = self.upload.take().unwrap();
-        self.gpu.queue.write_buffer(&buf, 0, bytemuck::cast_slice(u));
-        let img = self.render_buffer(&buf, 0, 0.0, look);
-        self.upload = Some(buf);
-        img
+        self.draw_field(u, look);
+        self.read_picture()
     }
 
     /// Draw a deformation field given on the CPU, without reading it back.
