@@ -291,8 +291,7 @@ impl Worker {
                 for (k, (_, src)) in self.sources.iter_mut().enumerate() {
                     src.markers_at(t, &mut tmp);
                     // each source's ids in their own range, as `phyxel listen` merges them
-                    let off = (k as u32) << 24;
-                    f.extend(tmp.iter().map(|m| Marker { id: m.id.wrapping_add(off), ..*m }));
+                    f.extend(tmp.iter().map(|m| Marker { id: phyxel_io::source::merged_id(k, m.id), ..*m }));
                 }
                 f.extend(self.stroke.at(t0 + s as u64));
             }

@@ -89,16 +89,7 @@ impl View {
             look.range = if self.auto_range > 0.0 { self.auto_range } else { 1.0 };
         }
         if look.overlay {
-            let p = &coef.placement;
-            let marks: Vec<[f32; 3]> = frame
-                .markers
-                .iter()
-                .map(|m| {
-                    let r = m.radius.unwrap_or(coef.markers.radius);
-                    [(m.x - p.origin[0]) / p.pitch[0] - 0.5, (m.y - p.origin[1]) / p.pitch[1] - 0.5, r / p.pitch[0]]
-                })
-                .collect();
-            r.set_overlay(&marks);
+            r.set_overlay_markers(&frame.markers, coef);
         }
         match (&frame.heights, &frame.deformation) {
             (Some((buf, off)), _) => r.draw_buffer(buf, *off, frame.rest_length, &look),

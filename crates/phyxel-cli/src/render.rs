@@ -351,21 +351,8 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
                 }
             }
             if look.overlay {
-                // the markers of the step shown, in phyxels
-                let pl = &p.coef.placement;
-                let r0 = p.coef.markers.radius;
-                let marks: Vec<[f32; 3]> = last_markers
-                    .iter()
-                    .map(|m| {
-                        let r = m.radius.unwrap_or(r0);
-                        [
-                            (m.x - pl.origin[0]) / pl.pitch[0] - 0.5,
-                            (m.y - pl.origin[1]) / pl.pitch[1] - 0.5,
-                            r / pl.pitch[0],
-                        ]
-                    })
-                    .collect();
-                p.renderer.set_overlay(&marks);
+                // the markers of the step shown
+                p.renderer.set_overlay_markers(&last_markers, &p.coef);
             }
             let img = match &p.gpu_sim {
                 Some(g) => {

@@ -548,6 +548,20 @@ impl Renderer {
         self.has_mask = true;
     }
 
+    /// The overlay's spheres from a step's markers, placed by the model's
+    /// calibration (each marker's radius, or the model's R).
+    pub fn set_overlay_markers(&mut self, markers: &[phyxel::Marker], coef: &phyxel::Coefficients) {
+        let p = &coef.placement;
+        let marks: Vec<[f32; 3]> = markers
+            .iter()
+            .map(|m| {
+                let r = m.radius.unwrap_or(coef.markers.radius);
+                [(m.x - p.origin[0]) / p.pitch[0] - 0.5, (m.y - p.origin[1]) / p.pitch[1] - 0.5, r / p.pitch[0]]
+            })
+            .collect();
+        self.set_overlay(&marks);
+    }
+
     pub fn set_overlay(&mut self, markers: &[[f32; 3]]) {
         let mut words: Vec<f32> = markers.iter().flat_map(|m| [m[0], m[1], m[2], 0.0]).collect();
         if words.is_empty() {

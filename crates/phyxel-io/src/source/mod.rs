@@ -56,6 +56,11 @@ pub fn interpolate(a: &[Marker], b: &[Marker], alpha: f32, out: &mut Vec<Marker>
 /// `k·2²⁴ + (id mod 2²⁴)`; a lone source's ids are unchanged.
 pub const IDS_PER_SOURCE: u32 = 1 << 24;
 
+/// Marker `id` of the k-th source, as a merge numbers it.
+pub fn merged_id(k: usize, id: u32) -> u32 {
+    (k as u32) << 24 | (id % IDS_PER_SOURCE)
+}
+
 /// Several sources as one.
 pub struct Merge {
     sources: Vec<Box<dyn MarkerSource + Send>>,
@@ -76,7 +81,7 @@ impl MarkerSource for Merge {
         }
         for (k, s) in self.sources.iter_mut().enumerate() {
             s.markers_at(t, &mut self.scratch);
-            out.extend(self.scratch.iter().map(|m| Marker { id: (k as u32) << 24 | (m.id % IDS_PER_SOURCE), ..*m }));
+            out.extend(self.scratch.iter().map(|m| Marker { id: merged_id(k, m.id), ..*m }));
         }
     }
 }
