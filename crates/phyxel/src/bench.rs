@@ -62,7 +62,8 @@ pub type MakeBackend<'a> = dyn FnMut(Coefficients) -> Box<dyn Backend> + 'a;
 
 /// Time `steps` steps of a model with `markers` markers on random paths
 /// (radius 10 phyxels); `tick` is called after each step. Returns steps/s
-/// and the backend's description.
+/// (from the median time of the batches of [`crate::pipeline::BATCH`]
+/// steps) and the backend's description.
 pub fn time_steps(
     model: &Model,
     markers: usize,
@@ -100,19 +101,28 @@ pub fn time_steps(
     // a backend that queues work (the GPU) finishes it before the clock starts and stops
     let mut sink = Vec::new();
     sim.read_rest_lengths(&mut sink);
-    let t0 = Instant::now();
+    // each batch timed on its own: a shared machine that stops the process
+    // now and then slows some batches, and the median ignores them
+    let mut per_step = Vec::new();
     let mut left = cfg.steps;
     while left > 0 {
         let n = left.min(block);
+        let t0 = Instant::now();
         advance(&mut sim, n);
+        sim.read_rest_lengths(&mut sink);
+        per_step.push(t0.elapsed().as_secs_f64() / n as f64);
         left -= n;
         for _ in 0..n {
             tick();
         }
     }
-    sim.read_rest_lengths(&mut sink);
-    let s = t0.elapsed().as_secs_f64();
-    (cfg.steps as f64 / s, sim.describe())
+    (1.0 / median(&mut per_step), sim.describe())
+}
+
+/// The median of some timings (the upper one of an even count).
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::INFINITY)
 }
 
 /// Run the whole table on one backend.

@@ -114,6 +114,52 @@ impl<B: Backend + ?Sized> Backend for Box<B> {
     }
 }
 
+/// Make this thread's float arithmetic flush subnormal numbers to zero
+/// (inputs and results), as GPUs do; returns the previous mode, for
+/// [`restore_subnormals`]. Part of the model: every kernel computes so.
+/// Waves decay toward the rest state through magnitudes below 1e-38,
+/// where a CPU would otherwise take a microcode assist of ~100 cycles per
+/// operation; and a law with a sign at 0 (the marker's `s`) must see the
+/// same zero in every kernel.
+pub(crate) fn flush_subnormals() -> u64 {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: reads and writes this thread's own MXCSR; FTZ (bit 15) and DAZ (bit 6) only change subnormals
+    unsafe {
+        let mut csr: u32 = 0;
+        std::arch::asm!("stmxcsr [{}]", in(reg) &mut csr, options(nostack));
+        let old = csr;
+        csr |= 0x8040;
+        std::arch::asm!("ldmxcsr [{}]", in(reg) &csr, options(nostack, readonly));
+        old as u64
+    }
+    #[cfg(target_arch = "aarch64")]
+    // SAFETY: sets FPCR.FZ (bit 24) of this thread only
+    unsafe {
+        let fpcr: u64;
+        std::arch::asm!("mrs {}, fpcr", out(reg) fpcr, options(nomem, nostack));
+        std::arch::asm!("msr fpcr, {}", in(reg) fpcr | (1 << 24), options(nomem, nostack));
+        fpcr
+    }
+    #[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
+    0
+}
+
+/// Put back the mode [`flush_subnormals`] returned.
+pub(crate) fn restore_subnormals(old: u64) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: writes back a value read from this thread's MXCSR
+    unsafe {
+        let csr = old as u32;
+        std::arch::asm!("ldmxcsr [{}]", in(reg) &csr, options(nostack, readonly));
+    }
+    #[cfg(target_arch = "aarch64")]
+    // SAFETY: as above, FPCR
+    unsafe {
+        std::arch::asm!("msr fpcr, {}", in(reg) old, options(nomem, nostack));
+    }
+    let _ = old;
+}
+
 /// The state both backends keep, at rest.
 #[derive(Debug, Clone)]
 pub(crate) struct State {

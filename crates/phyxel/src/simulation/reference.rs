@@ -24,24 +24,9 @@ impl ReferenceSimulation {
     pub fn rest_lengths(&self) -> &[f32] {
         &self.state.l
     }
-}
 
-impl Backend for ReferenceSimulation {
-    fn coefficients(&self) -> &Coefficients {
-        &self.coef
-    }
-
-    fn set_coefficients(&mut self, coef: Coefficients) -> Result<(), GridMismatch> {
-        State::check_grid(&self.coef, &coef)?;
-        self.coef = coef;
-        Ok(())
-    }
-
-    fn set_markers(&mut self, markers: &[Marker]) {
-        self.state.markers.update(markers, &self.coef);
-    }
-
-    fn step(&mut self) -> Result<(), SimulationError> {
+    /// One step, subnormals flushed (see [`super::flush_subnormals`]).
+    fn step_flushed(&mut self) -> Result<(), SimulationError> {
         let c = &self.coef;
         let (w, h) = (c.width(), c.height());
         let s = &self.state;
@@ -88,14 +73,14 @@ impl Backend for ReferenceSimulation {
                     mobile: f.mobile.as_ref().map_or(1.0, |v| v[p]),
                 };
                 let l = if c.ground.law == GroundLaw::Plastic {
-                    law::plastic::<true>(z, s.l[p], l0, g.threshold, c.ground.recovery)
+                    law::plastic::<true, _>(z, s.l[p], l0, g.threshold, c.ground.recovery)
                 } else {
                     l0
                 };
 
                 // 4. the new height
                 let nb = law::neighbours(c.links.kn, c.links.zn, acc);
-                let z1 = law::integrate::<true>(z, zp, l, g, nb, marker_force);
+                let z1 = law::integrate::<true, _>(z, zp, l, g, nb, marker_force);
                 if !z1.is_finite() {
                     return Err(SimulationError { step: s.step + 1, i, j, value: z1 });
                 }
@@ -108,6 +93,29 @@ impl Backend for ReferenceSimulation {
         s.l = l_next;
         s.step += 1;
         Ok(())
+    }
+}
+
+impl Backend for ReferenceSimulation {
+    fn coefficients(&self) -> &Coefficients {
+        &self.coef
+    }
+
+    fn set_coefficients(&mut self, coef: Coefficients) -> Result<(), GridMismatch> {
+        State::check_grid(&self.coef, &coef)?;
+        self.coef = coef;
+        Ok(())
+    }
+
+    fn set_markers(&mut self, markers: &[Marker]) {
+        self.state.markers.update(markers, &self.coef);
+    }
+
+    fn step(&mut self) -> Result<(), SimulationError> {
+        let mode = super::flush_subnormals();
+        let r = self.step_flushed();
+        super::restore_subnormals(mode);
+        r
     }
 
     fn steps_done(&self) -> u64 {

@@ -9,14 +9,14 @@
 //! **Temporal blocking.** One step streams ~20 bytes per phyxel through
 //! memory, so a plain step is bound by memory bandwidth, not arithmetic.
 //! When several steps' markers are known ahead ([`Backend::step_many`]),
-//! each band of rows is copied with a halo of `T·reach` rows into a window
-//! that stays in the core's L2 cache, advanced `T` steps there (the valid
-//! rows shrinking by `reach` each step), and copied back. Each phyxel is
-//! still computed by the same code from the same inputs, so the result is
+//! the grouped kernel of [`wavefront`] advances each band of rows `T` steps
+//! in one walk down it, its intermediate rows kept in cache; the result is
 //! bit-identical to `T` single steps.
 
+mod lanes;
 mod rows;
 mod splat;
+mod wavefront;
 
 use rayon::prelude::*;
 
@@ -24,8 +24,8 @@ use std::cell::RefCell;
 use std::sync::Arc;
 
 use super::{Backend, GridMismatch, SimulationError, State};
-use crate::markers::{Marker, MarkerSet};
-use crate::model::{Coefficients, Edge};
+use crate::markers::{ActiveMarker, Marker, MarkerSet};
+use crate::model::Coefficients;
 
 /// The instruction set the kernels run with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -75,7 +75,8 @@ pub struct CpuSimulation {
     z_next: Vec<f32>,
     zp_next: Vec<f32>,
     l_next: Vec<f32>,
-    bins: Vec<Vec<u32>>,
+    /// Per band and step, the markers that may reach the band.
+    bins: Vec<Vec<Vec<u32>>>,
     rows_per_band: usize,
     /// Steps per temporal block (1: no blocking).
     block_steps: usize,
@@ -99,6 +100,9 @@ impl CpuSimulation {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .thread_name(|k| format!("phyxel-cpu-{k}"))
+                .start_handler(|_| {
+                    super::flush_subnormals();
+                })
                 .build()
                 .expect("cannot start the simulation threads"),
         );
@@ -165,8 +169,39 @@ impl CpuSimulation {
 
     fn step_inner(&mut self) -> Result<(), SimulationError> {
         let w = self.coef.width();
+        let step = self.state.step + 1;
+        let bad = if wavefront::eligible(&self.params, &self.coef) {
+            let markers = std::mem::take(&mut self.state.markers);
+            let bad = self.wave(&[markers.as_slice()]);
+            self.state.markers = markers;
+            bad
+        } else {
+            self.bands()
+        };
+        if bad {
+            let k = self.z_next.iter().position(|v| !v.is_finite()).unwrap_or(0);
+            return Err(SimulationError { step, i: k % w, j: k / w, value: self.z_next[k] });
+        }
+        if let Some(q) = self.coef.quantiser {
+            let rpb = self.rows_per_band;
+            self.z_next.par_chunks_mut(w * rpb).for_each(|c| c.iter_mut().for_each(|z| *z = q.apply(*z)));
+        }
+        // rotate: n−1 ← n ← n+1 (the old n−1 buffer becomes scratch)
+        std::mem::swap(&mut self.state.zp, &mut self.state.z);
+        std::mem::swap(&mut self.state.z, &mut self.z_next);
+        if self.params.plastic {
+            std::mem::swap(&mut self.state.l, &mut self.l_next);
+        }
+        self.state.step = step;
+        Ok(())
+    }
+
+    /// One step of any model on the row kernels of [`rows`], into the
+    /// scratch buffers. Returns whether a value became non-finite.
+    fn bands(&mut self) -> bool {
+        let w = self.coef.width();
         let rpb = self.rows_per_band;
-        splat::bin_by_band(self.state.markers.as_slice(), &self.coef.placement, rpb, &mut self.bins);
+        splat::bin_by_band(&[self.state.markers.as_slice()], &self.coef.placement, rpb, 0, &mut self.bins);
         let ctx = rows::Ctx {
             w,
             h: self.coef.height(),
@@ -181,72 +216,92 @@ impl CpuSimulation {
         };
         let isa = self.isa;
         let bins = &self.bins;
-        let plastic = self.params.plastic;
         let mut l_chunks: Vec<&mut [f32]> =
-            if plastic { self.l_next.chunks_mut(w * rpb).collect() } else { Vec::new() };
+            if self.params.plastic { self.l_next.chunks_mut(w * rpb).collect() } else { Vec::new() };
         l_chunks.resize_with(self.z_next.len().div_ceil(w * rpb), || &mut []);
+        let z_next = &mut self.z_next;
         let work = || {
-            self.z_next
+            z_next
                 .par_chunks_mut(w * rpb)
                 .zip(l_chunks.into_par_iter())
                 .enumerate()
-                .filter_map(|(b, (oz, ol))| run_band(isa, &ctx, b * rpb, oz, ol, &bins[b]).map(|k| b * rpb * w + k))
-                .min()
+                .map(|(b, (oz, ol))| run_band(isa, &ctx, b * rpb, oz, ol, &bins[b][0]).is_some())
+                .reduce(|| false, |a, b| a | b)
         };
-        let bad = work();
-        let step = self.state.step + 1;
-        if let Some(k) = bad {
-            return Err(SimulationError { step, i: k % w, j: k / w, value: self.z_next[k] });
+        work()
+    }
+
+    /// Advance the wavefront kernel by `sets.len()` steps, the markers of
+    /// each given, into the scratch buffers (and the heights at n+T−1 into
+    /// `zp_next` when T > 1). Returns whether a value became non-finite.
+    fn wave(&mut self, sets: &[&[ActiveMarker]]) -> bool {
+        let t = sets.len();
+        let (w, h) = (self.coef.width(), self.coef.height());
+        // one band per thread amortises the rows each band recomputes of
+        // its neighbours; a single step recomputes none, so smaller bands balance better
+        let band_rows = if t == 1 {
+            self.rows_per_band
+        } else {
+            let per_thread = std::env::var("PHYXEL_BANDS").ok().and_then(|v| v.parse().ok()).unwrap_or(1usize);
+            h.div_ceil(self.threads() * per_thread.max(1)).max(1)
+        };
+        splat::bin_by_band(sets, &self.coef.placement, band_rows, t, &mut self.bins);
+        let nb = h.div_ceil(band_rows);
+        let chunk = w * band_rows;
+        let mut l_chunks: Vec<&mut [f32]> =
+            if self.params.plastic { self.l_next.chunks_mut(chunk).collect() } else { Vec::new() };
+        l_chunks.resize_with(nb, || &mut []);
+        let mut zp_chunks: Vec<Option<&mut [f32]>> = Vec::new();
+        if t > 1 {
+            if self.zp_next.len() != w * h {
+                self.zp_next = vec![0.0; w * h];
+            }
+            zp_chunks.extend(self.zp_next.chunks_mut(chunk).map(Some));
         }
-        if let Some(q) = self.coef.quantiser {
-            self.z_next.par_chunks_mut(w * rpb).for_each(|c| c.iter_mut().for_each(|z| *z = q.apply(*z)));
-        }
-        // rotate: n−1 ← n ← n+1 (the old n−1 buffer becomes scratch)
-        std::mem::swap(&mut self.state.zp, &mut self.state.z);
-        std::mem::swap(&mut self.state.z, &mut self.z_next);
-        if plastic {
-            std::mem::swap(&mut self.state.l, &mut self.l_next);
-        }
-        self.state.step = step;
-        Ok(())
+        zp_chunks.resize_with(nb, || None);
+        let pass = wavefront::Pass {
+            w,
+            h,
+            z: &self.state.z,
+            zp: &self.state.zp,
+            l: &self.state.l,
+            placement: &self.coef.placement,
+            p: &self.params,
+            sets,
+            splat: splat::row_forces_for(self.isa),
+        };
+        let (isa, bins, z_next) = (self.isa, &self.bins, &mut self.z_next);
+        let work = || {
+            z_next
+                .par_chunks_mut(chunk)
+                .zip(zp_chunks.into_par_iter())
+                .zip(l_chunks.into_par_iter())
+                .enumerate()
+                .map(|(b, ((z, zp), l))| run_wave(isa, &pass, wavefront::Out { a: b * band_rows, z, zp, l }, &bins[b]))
+                .reduce(|| false, |a, b| a | b)
+        };
+        work()
     }
 
     fn step_many_inner(&mut self, frames: &[&[Marker]]) -> Result<(), SimulationError> {
-        let periodic = self.coef.edge == Edge::Periodic;
-        for block in frames.chunks(self.block_steps) {
-            match self.block_rows(block.len()) {
-                Some(rows) if block.len() > 1 && !periodic && self.coef.quantiser.is_none() => {
-                    self.step_block(block, rows)?
-                }
-                _ => {
-                    for f in block {
-                        self.set_markers(f);
-                        self.step_inner()?;
-                    }
-                }
+        let blocked =
+            self.block_steps > 1 && wavefront::eligible(&self.params, &self.coef) && wavefront::blocks(&self.coef);
+        if !blocked {
+            for f in frames {
+                self.set_markers(f);
+                self.step_inner()?;
             }
+            return Ok(());
+        }
+        for block in frames.chunks(self.block_steps) {
+            self.step_block(block)?;
         }
         Ok(())
     }
 
-    /// Rows of the band a window advances, for `t` steps: as many as fit in
-    /// the L2 budget with their halo, or `None` when blocking cannot pay.
-    fn block_rows(&self, t: usize) -> Option<usize> {
-        let r = self.params.reach;
-        let arrays = if self.params.plastic { 5 } else { 3 };
-        let per_row = self.coef.width() * 4 * arrays;
-        let rows = window_bytes() / per_row;
-        let band = rows.checked_sub(2 * t * r)?;
-        // the halo is recomputed: below a band of 4·t·reach rows it costs more than it saves
-        (band >= 4 * t * r && band < self.coef.height()).then_some(band)
-    }
-
-    /// Advance `frames.len()` ≥ 2 steps in L2-resident windows (see the module doc).
-    fn step_block(&mut self, frames: &[&[Marker]], band_rows: usize) -> Result<(), SimulationError> {
+    /// Advance `frames.len()` steps in one pass of the wavefront kernel.
+    fn step_block(&mut self, frames: &[&[Marker]]) -> Result<(), SimulationError> {
         let t = frames.len();
-        let (w, h) = (self.coef.width(), self.coef.height());
-        let r = self.params.reach;
-        let plastic = self.params.plastic;
         // the marker sets of every step of the block
         let mut sets: Vec<MarkerSet> = Vec::with_capacity(t);
         let mut ms = self.state.markers.clone();
@@ -254,44 +309,8 @@ impl CpuSimulation {
             ms.update(f, &self.coef);
             sets.push(ms.clone());
         }
-        // per band and step, the markers that reach its window
-        let nb = h.div_ceil(band_rows);
-        let mut lists: Vec<Vec<Vec<u32>>> = vec![vec![Vec::new(); t]; nb];
-        for (s, set) in sets.iter().enumerate() {
-            for (k, m) in set.as_slice().iter().enumerate() {
-                let rr = self.coef.placement.rows_within(m.p[1], m.radius);
-                if rr.is_empty() {
-                    continue;
-                }
-                let b0 = rr.start.saturating_sub(t * r) / band_rows;
-                let b1 = ((rr.end - 1 + t * r) / band_rows).min(nb - 1);
-                for list in &mut lists[b0..=b1] {
-                    list[s].push(k as u32);
-                }
-            }
-        }
-        if self.zp_next.len() != w * h {
-            self.zp_next = vec![0.0; w * h];
-        }
-        let chunk = w * band_rows;
-        let mut l_chunks: Vec<&mut [f32]> = if plastic { self.l_next.chunks_mut(chunk).collect() } else { Vec::new() };
-        l_chunks.resize_with(nb, || &mut []);
-        let isa = self.isa;
-        let (state, params, coef) = (&self.state, &self.params, &self.coef);
-        let work = || {
-            self.z_next
-                .par_chunks_mut(chunk)
-                .zip(self.zp_next.par_chunks_mut(chunk))
-                .zip(l_chunks.into_par_iter())
-                .enumerate()
-                .map(|(b, ((oz, ozp), ol))| {
-                    let win = BlockWindow { isa, state, params, coef, sets: &sets, band_rows, t };
-                    win.advance(b, oz, ozp, ol, &lists[b])
-                })
-                .reduce(|| false, |a, b| a | b)
-        };
-        let bad = work();
-        if bad {
+        let slices: Vec<&[ActiveMarker]> = sets.iter().map(MarkerSet::as_slice).collect();
+        if self.wave(&slices) {
             // redo the block one step at a time: it stops at the exact step
             // and phyxel, keeping the last finite state
             for f in frames {
@@ -300,9 +319,13 @@ impl CpuSimulation {
             }
             return Ok(());
         }
+        if t > 1 {
+            std::mem::swap(&mut self.state.zp, &mut self.zp_next);
+        } else {
+            std::mem::swap(&mut self.state.zp, &mut self.state.z);
+        }
         std::mem::swap(&mut self.state.z, &mut self.z_next);
-        std::mem::swap(&mut self.state.zp, &mut self.zp_next);
-        if plastic {
+        if self.params.plastic {
             std::mem::swap(&mut self.state.l, &mut self.l_next);
         }
         self.state.markers = sets.pop().unwrap_or_default();
@@ -312,99 +335,7 @@ impl CpuSimulation {
 }
 
 /// Default steps per temporal block.
-const DEFAULT_BLOCK: usize = 8;
-/// L2 budget of one window (the state rows of a band and its halo).
-fn window_bytes() -> usize {
-    std::env::var("PHYXEL_WINDOW_KB").ok().and_then(|v| v.parse::<usize>().ok()).map_or(1536 * 1024, |k| k * 1024)
-}
-
-/// A worker thread's window buffers, kept between blocks.
-#[derive(Default)]
-struct Window {
-    z: Vec<f32>,
-    zp: Vec<f32>,
-    l: Vec<f32>,
-    zn: Vec<f32>,
-    ln: Vec<f32>,
-}
-
-thread_local! {
-    static WINDOW: RefCell<Window> = RefCell::new(Window::default());
-}
-
-/// What one band of a temporal block needs.
-struct BlockWindow<'a> {
-    isa: Isa,
-    state: &'a State,
-    params: &'a rows::Params,
-    coef: &'a Coefficients,
-    sets: &'a [MarkerSet],
-    band_rows: usize,
-    t: usize,
-}
-
-impl BlockWindow<'_> {
-    /// Advance band b by `t` steps in this thread's window and write its rows
-    /// at n+t and n+t−1. Returns whether a value became non-finite.
-    fn advance(&self, b: usize, oz: &mut [f32], ozp: &mut [f32], ol: &mut [f32], lists: &[Vec<u32>]) -> bool {
-        let (w, h) = (self.coef.width(), self.coef.height());
-        let r = self.params.reach;
-        let plastic = self.params.plastic;
-        let (a, end) = (b * self.band_rows, ((b + 1) * self.band_rows).min(h));
-        let lo = a.saturating_sub(self.t * r);
-        let hi = (end + self.t * r).min(h);
-        WINDOW.with(|cell| {
-            let mut guard = cell.borrow_mut();
-            let win = &mut *guard;
-            let n = (hi - lo) * w;
-            for v in [&mut win.z, &mut win.zp, &mut win.zn] {
-                v.resize(n, 0.0);
-            }
-            win.z.copy_from_slice(&self.state.z[lo * w..hi * w]);
-            win.zp.copy_from_slice(&self.state.zp[lo * w..hi * w]);
-            if plastic {
-                win.l.resize(n, 0.0);
-                win.ln.resize(n, 0.0);
-                win.l.copy_from_slice(&self.state.l[lo * w..hi * w]);
-            }
-            #[allow(clippy::needless_range_loop)] // s names the step: its markers and its lists
-            for s in 0..self.t {
-                // rows still valid after s + 1 steps (the grid's own edges do not shrink)
-                let lo_s = if lo == 0 { 0 } else { lo + (s + 1) * r };
-                let hi_s = if hi == h { h } else { hi - (s + 1) * r };
-                let ctx = rows::Ctx {
-                    w,
-                    h,
-                    row0: lo,
-                    z: &win.z,
-                    zp: &win.zp,
-                    l: &win.l,
-                    placement: &self.coef.placement,
-                    markers: self.sets[s].as_slice(),
-                    p: self.params,
-                    fields: &self.coef.fields,
-                };
-                let out_z = &mut win.zn[(lo_s - lo) * w..(hi_s - lo) * w];
-                let out_l: &mut [f32] = if plastic { &mut win.ln[(lo_s - lo) * w..(hi_s - lo) * w] } else { &mut [] };
-                if run_band(self.isa, &ctx, lo_s, out_z, out_l, &lists[s]).is_some() {
-                    return true;
-                }
-                std::mem::swap(&mut win.zp, &mut win.z);
-                std::mem::swap(&mut win.z, &mut win.zn);
-                if plastic {
-                    std::mem::swap(&mut win.l, &mut win.ln);
-                }
-            }
-            let (x, y) = ((a - lo) * w, (end - lo) * w);
-            oz.copy_from_slice(&win.z[x..y]);
-            ozp.copy_from_slice(&win.zp[x..y]);
-            if plastic {
-                ol.copy_from_slice(&win.l[x..y]);
-            }
-            false
-        })
-    }
-}
+const DEFAULT_BLOCK: usize = 16;
 
 impl Isa {
     fn min_with(self, other: Isa) -> Isa {
@@ -438,8 +369,24 @@ fn run_band(isa: Isa, ctx: &rows::Ctx, j0: usize, oz: &mut [f32], ol: &mut [f32]
     })
 }
 
+/// One band of the wavefront kernel on the chosen instruction set.
+fn run_wave(isa: Isa, pass: &wavefront::Pass, out: wavefront::Out, bins: &[Vec<u32>]) -> bool {
+    WAVE.with(|cell| {
+        let buf = &mut *cell.borrow_mut();
+        match isa {
+            // SAFETY: `Isa::detect` only returns these when the CPU has the features.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { wave_avx512(pass, out, bins, buf) },
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => unsafe { wave_avx2(pass, out, bins, buf) },
+            _ => wavefront::band(pass, out, bins, buf),
+        }
+    })
+}
+
 thread_local! {
     static SCRATCH: RefCell<rows::Scratch> = RefCell::new(rows::Scratch::default());
+    static WAVE: RefCell<wavefront::Buffers> = RefCell::new(wavefront::Buffers::default());
 }
 
 // No fused multiply-add is written anywhere, and Rust never contracts
@@ -462,6 +409,23 @@ macro_rules! band_with_features {
 }
 band_with_features!(band_avx512, "avx512f,avx512vl,avx512bw,avx512dq,avx2,fma");
 band_with_features!(band_avx2, "avx2,fma");
+
+macro_rules! wave_with_features {
+    ($name:ident, $features:literal) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        unsafe fn $name(
+            pass: &wavefront::Pass,
+            out: wavefront::Out,
+            bins: &[Vec<u32>],
+            buf: &mut wavefront::Buffers,
+        ) -> bool {
+            wavefront::band(pass, out, bins, buf)
+        }
+    };
+}
+wave_with_features!(wave_avx512, "avx512f,avx512vl,avx512bw,avx512dq,avx2,fma");
+wave_with_features!(wave_avx2, "avx2,fma");
 
 impl Backend for CpuSimulation {
     fn coefficients(&self) -> &Coefficients {

@@ -7,10 +7,12 @@
 //! phyxels one by one with the edge rules. Every path calls the laws of
 //! [`law`] in the same order, so their results agree to the bit.
 
+use super::lanes::{chunks, LANES, V};
 use super::splat;
 use crate::geometry::{neighbour, Link, Neighbour, Placement, Stencil};
 use crate::markers::ActiveMarker;
 use crate::model::Edge;
+use crate::simulation::law::Real;
 use crate::simulation::law::{self, GroundAt};
 
 /// The read-only inputs of one step. The state slices may be a window of
@@ -58,6 +60,11 @@ impl Ctx<'_> {
 }
 
 impl Params {
+    /// The link potential of a phyxel at rest (what lies beyond a fixed edge).
+    pub fn rest_potential(&self) -> f32 {
+        law::potential(self.kn, self.zn, self.l0, 0.0)
+    }
+
     pub fn new(c: &crate::model::Coefficients) -> Params {
         let st: &Stencil = &c.links.stencil;
         let dirs: Vec<(i32, i32)> = st.links.iter().map(|l| (l.di, l.dj)).collect();
@@ -96,8 +103,10 @@ impl Params {
 pub(super) trait GroundRow<'a>: Copy {
     /// Whether some phyxels may be solid (mobility read per phyxel).
     const MASKED: bool;
-    fn new(ctx: &Ctx<'a>, off: usize) -> Self;
+    fn new(p: &'a Params, w: usize, off: usize) -> Self;
     fn at(&self, i: usize) -> GroundAt;
+    /// Columns `x0 .. x0 + LANES`.
+    fn chunk(&self, x0: usize) -> GroundAt<V>;
 }
 
 #[derive(Clone, Copy)]
@@ -106,12 +115,22 @@ pub(super) struct UniformGround(pub GroundAt);
 impl<'a> GroundRow<'a> for UniformGround {
     const MASKED: bool = false;
     #[inline(always)]
-    fn new(ctx: &Ctx<'a>, _: usize) -> Self {
-        UniformGround(ctx.p.ground)
+    fn new(p: &'a Params, _: usize, _: usize) -> Self {
+        UniformGround(p.ground)
     }
     #[inline(always)]
     fn at(&self, _: usize) -> GroundAt {
         self.0
+    }
+    #[inline(always)]
+    fn chunk(&self, _: usize) -> GroundAt<V> {
+        let g = self.0;
+        GroundAt {
+            k0: V::splat(g.k0),
+            z0: V::splat(g.z0),
+            threshold: V::splat(g.threshold),
+            mobile: V::splat(g.mobile),
+        }
     }
 }
 
@@ -126,14 +145,22 @@ pub(super) struct MappedGround<'a> {
 impl<'a> GroundRow<'a> for MappedGround<'a> {
     const MASKED: bool = true;
     #[inline(always)]
-    fn new(ctx: &Ctx<'a>, off: usize) -> Self {
-        let [k0, z0, th, mob] = ctx.p.ground_fields.as_ref().expect("mapped ground without fields");
-        let w = ctx.w;
+    fn new(p: &'a Params, w: usize, off: usize) -> Self {
+        let [k0, z0, th, mob] = p.ground_fields.as_ref().expect("mapped ground without fields");
         MappedGround { k0: &k0[off..off + w], z0: &z0[off..off + w], th: &th[off..off + w], mobile: &mob[off..off + w] }
     }
     #[inline(always)]
     fn at(&self, i: usize) -> GroundAt {
         GroundAt { k0: self.k0[i], z0: self.z0[i], threshold: self.th[i], mobile: self.mobile[i] }
+    }
+    #[inline(always)]
+    fn chunk(&self, x0: usize) -> GroundAt<V> {
+        GroundAt {
+            k0: V::load(self.k0, x0),
+            z0: V::load(self.z0, x0),
+            threshold: V::load(self.th, x0),
+            mobile: V::load(self.mobile, x0),
+        }
     }
 }
 
@@ -261,6 +288,7 @@ fn by_ground<const M: u8, const P: u8, const S: bool>(
 #[derive(Default)]
 pub(super) struct Scratch {
     force: Vec<f32>,
+    xs: Vec<f32>,
     lists: splat::RowLists,
     acc: Vec<(f32, f32)>,
     ring: Ring,
@@ -281,24 +309,24 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
     let rows = out_z.len() / w;
     let r = ctx.p.reach;
     let plastic = P != 0;
-    let grouped = M != 0 && !SLOPE && !L::PER_LINK;
-    let Scratch { force, lists, acc, ring } = scratch;
+    // the grouped form needs whole vectors inside the border columns
+    let grouped = M != 0 && !SLOPE && !L::PER_LINK && w >= 2 + LANES;
+    let Scratch { force, xs, lists, acc, ring } = scratch;
     force.clear();
     force.resize(w, 0.0);
+    splat::column_xs(ctx.placement, xs, w);
     let mut dirty = false;
     lists.build(ctx.markers, ctx.placement, bin, j0, rows);
     if M == 0 {
         acc.resize(w, (0.0, 0.0));
     }
-    // grouped path: potentials y and their horizontal pair sums of rows j−1, j, j+1, by j mod 3;
-    // with any edge but a free one it covers the border too
-    let full = grouped && ctx.p.edge != Edge::Free && w >= LANES;
-    let exists = |jj: isize| full || (0..ctx.h as isize).contains(&jj);
+    // grouped path: potentials y and their horizontal pair sums of rows j−1, j, j+1, by j mod 3
+    let exists = |jj: isize| (0..ctx.h as isize).contains(&jj);
     if grouped {
         ring.reset(w);
         for jj in (j0 as isize - 1)..=(j0 as isize) {
             if exists(jj) {
-                ring.fill(ctx, jj);
+                ring.fill(ctx, jj as usize);
             }
         }
     }
@@ -313,6 +341,7 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
         }
         dirty = splat::row_forces(
             force,
+            xs,
             &ctx.z[so..so + w],
             &ctx.zp[so..so + w],
             j,
@@ -321,14 +350,12 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
             lists.row(jr),
         );
         if grouped && exists(j as isize + 1) {
-            ring.fill(ctx, j as isize + 1);
+            ring.fill(ctx, j + 1);
         }
         let interior_row = j >= r && j + r < ctx.h;
         let mut bad = false;
-        if full {
-            bad |= grouped_row::<M, P, G>(ctx, j, 0..w, force, G::new(ctx, off), L::new(ctx, off), ring, oz, ol);
-        } else if interior_row && w >= 2 * r + LANES {
-            let g = G::new(ctx, off);
+        if interior_row && w >= 2 * r + LANES {
+            let g = G::new(ctx.p, ctx.w, off);
             if grouped {
                 bad |= grouped_row::<M, P, G>(ctx, j, 1..w - 1, force, g, L::new(ctx, off), ring, oz, ol);
             } else if M != 0 {
@@ -355,10 +382,9 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
 /// Link potentials `y` ([`law::potential`]) and their horizontal pair sums
 /// `y[i−1] + y[i+1]` for three consecutive rows, each computed once and
 /// read by the three rows around it. Rows carry one virtual column on each
-/// side, and rows −1 and H exist, holding what the edge rule puts there: the
-/// rest potential beyond a fixed or absorbing edge, the wrapped row or column
-/// on a periodic one. So with those edges the grouped kernel runs over the
-/// whole grid, border included, without the per-phyxel border path.
+/// side. This is the grouped kernel of a free edge, whose border phyxels
+/// lack links and go through [`border_phyxel`]; every other edge runs the
+/// same rows in [`super::wavefront`], border included.
 #[derive(Default)]
 pub(super) struct Ring {
     y: Vec<f32>,
@@ -370,43 +396,53 @@ impl Ring {
     fn reset(&mut self, w: usize) {
         self.w = w;
         self.y.resize(3 * (w + 2), 0.0);
-        self.pairs.resize(3 * (w + 2), 0.0);
+        self.pairs.resize(3 * w, 0.0);
     }
 
-    /// Compute row j (−1 ≤ j ≤ H; virtual rows only under a fixed, absorbing or periodic edge).
+    /// Compute row j of the grid.
     #[inline(always)]
-    fn fill(&mut self, ctx: &Ctx, j: isize) {
+    fn fill(&mut self, ctx: &Ctx, j: usize) {
         let w = self.w;
-        let stride = w + 2;
-        let slot = (j.rem_euclid(3) as usize) * stride;
-        let p = ctx.p;
-        let rest = law::potential(p.kn, p.zn, p.l0, 0.0);
-        let y = &mut self.y[slot..slot + stride];
-        let h = ctx.h as isize;
-        let periodic = p.edge == Edge::Periodic;
-        if (0..h).contains(&j) || periodic {
-            let so = ctx.state(j.rem_euclid(h) as usize);
-            let (z, zp) = (&ctx.z[so..so + w], &ctx.zp[so..so + w]);
-            for ((y, &z), &zp) in y[1..w + 1].iter_mut().zip(z).zip(zp) {
-                *y = law::potential(p.kn, p.zn, z, z - zp);
-            }
-            (y[0], y[w + 1]) = if periodic { (y[w], y[1]) } else { (rest, rest) };
-        } else {
-            y.fill(rest);
-        }
-        let y = &self.y[slot..slot + stride];
-        let pairs = &mut self.pairs[slot + 1..slot + w + 1];
-        for (x, q) in pairs.iter_mut().enumerate() {
-            *q = y[x] + y[x + 2];
-        }
+        let s = j % 3;
+        let so = ctx.state(j);
+        let y = &mut self.y[s * (w + 2)..(s + 1) * (w + 2)];
+        potentials(ctx.p, &ctx.z[so..so + w], &ctx.zp[so..so + w], y);
+        pair_sums(y, &mut self.pairs[s * w..(s + 1) * w]);
     }
 
     /// Potentials and pair sums of row j, for columns 0..W.
     #[inline(always)]
     fn row(&self, j: isize) -> (&[f32], &[f32]) {
-        let stride = self.w + 2;
-        let slot = (j.rem_euclid(3) as usize) * stride + 1;
-        (&self.y[slot..slot + self.w], &self.pairs[slot..slot + self.w])
+        let (w, s) = (self.w, j.rem_euclid(3) as usize);
+        (&self.y[s * (w + 2) + 1..][..w], &self.pairs[s * w..][..w])
+    }
+}
+
+/// Potentials of a row of heights at m and m−1 into `y[1..W+1]`, and its
+/// virtual columns by the edge rule.
+#[inline(always)]
+pub(super) fn potentials(p: &Params, z: &[f32], zp: &[f32], y: &mut [f32]) {
+    let (kn, zn) = (V::splat(p.kn), V::splat(p.zn));
+    for x0 in chunks(z.len()) {
+        let (z, zp) = (V::load(z, x0), V::load(zp, x0));
+        law::potential(kn, zn, z, z - zp).store(&mut y[1..], x0);
+    }
+    virtual_columns(p, y);
+}
+
+/// The potentials beyond the row's ends: the wrapped columns on a periodic
+/// edge, the rest potential on any other.
+#[inline(always)]
+pub(super) fn virtual_columns(p: &Params, y: &mut [f32]) {
+    let w = y.len() - 2;
+    (y[0], y[w + 1]) = if p.edge == Edge::Periodic { (y[w], y[1]) } else { (p.rest_potential(), p.rest_potential()) };
+}
+
+/// `pairs[x] = y[x−1] + y[x+1]` over the columns of a padded potential row.
+#[inline(always)]
+pub(super) fn pair_sums(y: &[f32], pairs: &mut [f32]) {
+    for x0 in chunks(pairs.len()) {
+        (V::load(y, x0) + V::load(y, x0 + 2)).store(pairs, x0);
     }
 }
 
@@ -603,13 +639,13 @@ fn finish<'a, const P: u8, G: GroundRow<'a>>(
     let ga = g.at(i);
     let l = match P {
         0 => p.l0,
-        1 => law::plastic::<false>(z, lr[x], p.l0, ga.threshold, p.recovery),
-        _ => law::plastic::<true>(z, lr[x], p.l0, ga.threshold, p.recovery),
+        1 => law::plastic::<false, _>(z, lr[x], p.l0, ga.threshold, p.recovery),
+        _ => law::plastic::<true, _>(z, lr[x], p.l0, ga.threshold, p.recovery),
     };
     let z1 = if G::MASKED {
-        law::integrate::<true>(z, zp, l, ga, nb, force)
+        law::integrate::<true, _>(z, zp, l, ga, nb, force)
     } else {
-        law::integrate::<false>(z, zp, l, ga, nb, force)
+        law::integrate::<false, _>(z, zp, l, ga, nb, force)
     };
     oz[x] = z1;
     if P != 0 {
@@ -623,9 +659,6 @@ fn finish<'a, const P: u8, G: GroundRow<'a>>(
 const fn rank_of(m: u8, k: u32) -> usize {
     (m & ((1u8 << k) - 1)).count_ones() as usize
 }
-
-/// Columns of one AVX-512 vector.
-pub(super) const LANES: usize = 16;
 
 /// `lo..hi` as two spans that the vectorised loops cover without a scalar
 /// remainder: whole vectors, then one last vector ending at `hi` (which
@@ -677,8 +710,8 @@ pub(super) fn border_phyxel(
         Some([k0, z0, th, mob]) => GroundAt { k0: k0[idx], z0: z0[idx], threshold: th[idx], mobile: mob[idx] },
         None => p.ground,
     };
-    let l = if p.plastic { law::plastic::<true>(zi, ctx.l[sidx], p.l0, g.threshold, p.recovery) } else { p.l0 };
-    let z1 = law::integrate::<true>(zi, zpi, l, g, law::neighbours(p.kn, p.zn, acc), force);
+    let l = if p.plastic { law::plastic::<true, _>(zi, ctx.l[sidx], p.l0, g.threshold, p.recovery) } else { p.l0 };
+    let z1 = law::integrate::<true, _>(zi, zpi, l, g, law::neighbours(p.kn, p.zn, acc), force);
     *out_z = z1;
     if let Some(ol) = out_l {
         *ol = l;

@@ -1,0 +1,380 @@
+//! The grouped kernel (uniform axis, diagonal or Moore links, no slope
+//! threshold, an edge with virtual neighbours) advanced `T` steps per pass
+//! over memory, row by row in a wavefront.
+//!
+//! One step reads ~12 and writes ~8 bytes per phyxel, so plain steps are
+//! bound by memory bandwidth. Here a thread takes a band of rows and walks
+//! down it once: at each row of the walk it computes row `t` of step n+1,
+//! row `t − 1` of step n+2, …, row `t − T + 1` of step n+T. A step only
+//! needs the three rows around it from the step before, so every level
+//! keeps a ring of four rows that stays in the core's cache, and only the
+//! state at n is read from memory and only the state at n+T written. Bands
+//! are computed independently; each one recomputes `T − k` rows of its
+//! neighbours at level k (a few percent of a band of hundreds of rows).
+//!
+//! Every phyxel is computed by the same expressions from the same inputs as
+//! in a single step (one chunk of [`LANES`] columns at a time, the last
+//! chunk moved back to end the row), so `T` steps here give the bits of `T`
+//! single steps, whatever `T` and the number of bands.
+
+use super::lanes::{chunks, LANES, V};
+use super::rows::{pair_sums, potentials, virtual_columns, GroundRow, MappedGround, Params, UniformGround};
+use super::splat;
+use crate::geometry::Placement;
+use crate::markers::ActiveMarker;
+use crate::model::{Coefficients, Edge};
+use crate::simulation::law::{self, Real};
+
+/// Whether a model runs on this kernel: the grouped link form, and an edge
+/// whose outside neighbours are known (fixed, absorbing, periodic), on a
+/// grid at least one vector wide.
+pub(super) fn eligible(p: &Params, coef: &Coefficients) -> bool {
+    let grouped = p.mask != 0 && p.slope <= 0.0 && coef.fields.link_k.is_none();
+    grouped && p.edge != Edge::Free && coef.width() >= LANES && coef.height() >= 2
+}
+
+/// Whether `T > 1` steps may share a pass: not across a periodic edge (its
+/// rows wrap to another band) nor with quantised storage (rounded between
+/// steps, by the caller).
+pub(super) fn blocks(coef: &Coefficients) -> bool {
+    coef.edge != Edge::Periodic && coef.quantiser.is_none()
+}
+
+/// The read-only inputs of one pass.
+pub(super) struct Pass<'a> {
+    pub w: usize,
+    pub h: usize,
+    /// State at step n.
+    pub z: &'a [f32],
+    pub zp: &'a [f32],
+    pub l: &'a [f32],
+    pub placement: &'a Placement,
+    pub p: &'a Params,
+    /// The markers of steps n, n+1, …, n+T−1.
+    pub sets: &'a [&'a [ActiveMarker]],
+    /// [`splat::row_forces`] compiled for the instruction set of the pass
+    /// (kept out of the row kernel, whose code it would otherwise perturb).
+    pub splat: splat::RowForces,
+}
+
+/// A band's output: rows `a .. a + rows` at n+T (heights, rest lengths when
+/// plastic) and, when `T > 1`, the heights at n+T−1.
+pub(super) struct Out<'o> {
+    pub a: usize,
+    pub z: &'o mut [f32],
+    pub zp: Option<&'o mut [f32]>,
+    pub l: &'o mut [f32],
+}
+
+/// Rows of one array, each starting on a 64-byte boundary, so that a chunk
+/// load touches one cache line and not two. Column x of a row is at index
+/// `x + pad` (`pad` columns before it, for virtual ones, a whole vector so
+/// that column 0 stays aligned).
+#[derive(Default)]
+struct Rows {
+    buf: Vec<f32>,
+    base: usize,
+    stride: usize,
+}
+
+impl Rows {
+    fn resize(&mut self, rows: usize, w: usize, pad: usize) {
+        self.stride = (w + 2 * pad).next_multiple_of(LANES);
+        self.buf.resize(rows * self.stride + LANES, 0.0);
+        self.base = self.buf.as_ptr().align_offset(64).min(LANES);
+    }
+
+    #[inline(always)]
+    fn row(&self, s: usize) -> &[f32] {
+        &self.buf[self.base + s * self.stride..][..self.stride]
+    }
+
+    #[inline(always)]
+    fn row_mut(&mut self, s: usize) -> &mut [f32] {
+        &mut self.buf[self.base + s * self.stride..][..self.stride]
+    }
+}
+
+/// Columns before column 0 in a row of potentials (its virtual column at `PAD − 1`).
+const PAD: usize = LANES;
+
+/// One level of the wavefront: a ring of four rows of the state at one
+/// step (row j in slot j mod 4), with its link potentials `y` (a virtual
+/// column each side) and their horizontal pair sums.
+#[derive(Default)]
+struct Level {
+    z: Rows,
+    l: Rows,
+    y: Rows,
+    pairs: Rows,
+}
+
+/// Ring slots per level, plus two for the wrapped rows −1 and H of a periodic edge.
+const SLOTS: usize = 4;
+
+impl Level {
+    fn resize(&mut self, w: usize, plastic: bool) {
+        self.z.resize(SLOTS, w, 0);
+        self.l.resize(if plastic { SLOTS } else { 0 }, w, 0);
+        self.y.resize(SLOTS + 2, w, PAD);
+        self.pairs.resize(SLOTS + 2, w, 0);
+    }
+
+    /// Compute the pair sums of the potentials in slot s.
+    #[inline(always)]
+    fn pair_sums(&mut self, s: usize, w: usize) {
+        pair_sums(&self.y.row(s)[PAD - 1..PAD + w + 1], &mut self.pairs.row_mut(s)[..w]);
+    }
+}
+
+/// A worker thread's buffers, kept between passes so that a pass allocates nothing.
+#[derive(Default)]
+pub(super) struct Buffers {
+    levels: Vec<Level>,
+    lists: Vec<splat::RowLists>,
+    force: Rows,
+    /// World x of each column (padding included).
+    xs: Rows,
+    /// The heights at n−1 (level 0 keeps those at n, and its rest lengths).
+    zp0: Rows,
+    /// The potentials and pair sums of the rest state (beyond a fixed edge).
+    rest: Level,
+    /// Where the last level's outputs that no level reads go.
+    spare: Level,
+}
+
+/// Slot of row j (−1 ≤ j ≤ H) of a level's potentials.
+#[inline(always)]
+fn slot(j: isize, h: usize) -> usize {
+    if j < 0 {
+        SLOTS
+    } else if j as usize >= h {
+        SLOTS + 1
+    } else {
+        j as usize % SLOTS
+    }
+}
+
+/// Advance one band by `T = sets.len()` steps. Returns whether a value became non-finite.
+#[inline(always)]
+pub(super) fn band(pass: &Pass, out: Out, bins: &[Vec<u32>], buf: &mut Buffers) -> bool {
+    let p = pass.p;
+    let mode = match (p.plastic, p.recovery > 0.0) {
+        (false, _) => 0,
+        (true, false) => 1,
+        (true, true) => 2,
+    };
+    macro_rules! go {
+        ($m:literal) => {
+            match (mode, p.ground_fields.is_some()) {
+                (0, false) => walk::<$m, 0, UniformGround>(pass, out, bins, buf),
+                (0, true) => walk::<$m, 0, MappedGround>(pass, out, bins, buf),
+                (1, false) => walk::<$m, 1, UniformGround>(pass, out, bins, buf),
+                (1, true) => walk::<$m, 1, MappedGround>(pass, out, bins, buf),
+                (_, false) => walk::<$m, 2, UniformGround>(pass, out, bins, buf),
+                (_, true) => walk::<$m, 2, MappedGround>(pass, out, bins, buf),
+            }
+        };
+    }
+    match p.mask {
+        0x0F => go!(0x0F),
+        0xF0 => go!(0xF0),
+        _ => go!(0xFF),
+    }
+}
+
+#[inline(always)]
+fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
+    pass: &Pass<'a>,
+    mut out: Out,
+    bins: &[Vec<u32>],
+    buf: &mut Buffers,
+) -> bool {
+    let (w, h, p) = (pass.w, pass.h, pass.p);
+    let t = pass.sets.len();
+    let plastic = P != 0;
+    let (a, b) = (out.a, out.a + out.z.len() / w);
+    // rows of level k (the state at n+k): the band, widened by T − k
+    let range = |k: usize| (a.saturating_sub(t - k), (b + t - k).min(h));
+    let Buffers { levels, lists, force, xs, zp0, rest, spare } = buf;
+    levels.resize_with(t, Level::default);
+    for lv in levels.iter_mut().chain([&mut *rest, &mut *spare]) {
+        lv.resize(w, plastic);
+    }
+    lists.resize_with(t, Default::default);
+    for k in 1..=t {
+        let (lo, hi) = range(k);
+        lists[k - 1].build(pass.sets[k - 1], pass.placement, &bins[k - 1], lo, hi - lo);
+    }
+    force.resize(1, w, 0);
+    force.row_mut(0).fill(0.0);
+    xs.resize(1, w, 0);
+    for (i, x) in xs.row_mut(0).iter_mut().enumerate() {
+        *x = pass.placement.x(i);
+    }
+    let xs = xs.row(0);
+    zp0.resize(SLOTS, w, 0);
+    rest.y.row_mut(0).fill(p.rest_potential());
+    rest.pair_sums(0, w);
+    // link weights of the axis and diagonal groups (links in `Stencil::DIRS` order)
+    let weight = |k: usize| p.links.get(k).map_or(0.0, |l| l.w);
+    let links = (weight(0), weight(if M & 0x0F != 0 { 4 } else { 0 }));
+
+    // level 0: the rows at n, copied from memory into aligned rows, and their potentials
+    let fill0 = |lv: &mut Level, zp0: &mut Rows, j: isize| level0(pass, lv, zp0, j);
+    if p.edge == Edge::Periodic {
+        fill0(&mut levels[0], zp0, -1);
+        fill0(&mut levels[0], zp0, h as isize);
+    }
+    let (lo1, hi1) = range(1);
+    let (p0, p1) = (lo1.saturating_sub(1), (hi1 + 1).min(h));
+    let end = (1..=t).map(|k| range(k).1 + k).max().unwrap_or(0);
+    let mut bad = false;
+    for it in p0..end {
+        if it < p1 {
+            fill0(&mut levels[0], zp0, it as isize);
+        }
+        for k in 1..=t {
+            let Some(j) = it.checked_sub(k) else { break };
+            let (lo, hi) = range(k);
+            if j < lo || j >= hi {
+                continue;
+            }
+            let (done, later) = levels.split_at_mut(k);
+            let prev = &done[k - 1];
+            let s = j % SLOTS;
+            // heights of row j at n+k−1 and n+k−2 (whole padded rows), rest length at n+k−1
+            let zr = prev.z.row(s);
+            let zpr = if k == 1 { zp0.row(s) } else { done[k - 2].z.row(s) };
+            let lr: &[f32] = if plastic { &prev.l.row(s)[..w] } else { &[] };
+            // potentials and pair sums of row jj at n+k−1
+            let pot = |jj: isize| -> (&[f32], &[f32]) {
+                let (lv, sj) = if (0..h as isize).contains(&jj) || (k == 1 && p.edge == Edge::Periodic) {
+                    (prev, slot(jj, h))
+                } else {
+                    (&*rest, 0)
+                };
+                (&lv.y.row(sj)[PAD..PAD + w], &lv.pairs.row(sj)[..w])
+            };
+            let ji = j as isize;
+            let around = [pot(ji - 1), pot(ji), pot(ji + 1)];
+            let force = force.row_mut(0);
+            let list = lists[k - 1].row(j - lo);
+            // SAFETY: `pass.splat` was chosen for an instruction set this CPU has
+            let touched = unsafe { (pass.splat)(force, xs, zr, zpr, j, pass.placement, pass.sets[k - 1], list) };
+            let (zr, zpr, force) = (&zr[..w], &zpr[..w], &mut force[..w]);
+            let g = G::new(p, w, j * w);
+            let inputs = (zr, zpr, lr);
+            if k == t {
+                // the last level: into the band's output, its potentials unused
+                let o = (j - a) * w;
+                let (oz, ol) = (&mut out.z[o..o + w], if plastic { &mut out.l[o..o + w] } else { &mut [][..] });
+                let oy = &mut spare.y.row_mut(0)[PAD..PAD + w];
+                bad |= step_row::<M, P, G>(p, &g, links, inputs, force, around, oz, ol, oy);
+                if let Some(ozp) = out.zp.as_deref_mut() {
+                    ozp[o..o + w].copy_from_slice(zr);
+                }
+            } else {
+                let cur = &mut later[0];
+                let oz = &mut cur.z.row_mut(s)[..w];
+                let ol = if plastic { &mut cur.l.row_mut(s)[..w] } else { &mut [][..] };
+                let oy = &mut cur.y.row_mut(s)[PAD..PAD + w];
+                bad |= step_row::<M, P, G>(p, &g, links, inputs, force, around, oz, ol, oy);
+                virtual_columns(p, &mut cur.y.row_mut(s)[PAD - 1..PAD + w + 1]);
+                cur.pair_sums(s, w);
+            }
+            if touched {
+                force.fill(0.0);
+            }
+        }
+    }
+    bad
+}
+
+/// Row j (−1 ≤ j ≤ H) of level 0: the state at n copied from memory into
+/// aligned rows (rows −1 and H: only the potentials of the wrapped rows of a
+/// periodic edge), and its potentials and pair sums.
+#[inline(always)]
+fn level0(pass: &Pass, lv: &mut Level, zp0: &mut Rows, j: isize) {
+    let (w, h, p) = (pass.w, pass.h, pass.p);
+    let row = |j: usize| j * w..(j + 1) * w;
+    let s = slot(j, h);
+    if (0..h as isize).contains(&j) {
+        let r = row(j as usize);
+        lv.z.row_mut(s)[..w].copy_from_slice(&pass.z[r.clone()]);
+        zp0.row_mut(s)[..w].copy_from_slice(&pass.zp[r.clone()]);
+        if p.plastic {
+            lv.l.row_mut(s)[..w].copy_from_slice(&pass.l[r]);
+        }
+        potentials(p, &lv.z.row(s)[..w], &zp0.row(s)[..w], &mut lv.y.row_mut(s)[PAD - 1..PAD + w + 1]);
+    } else {
+        let r = row(j.rem_euclid(h as isize) as usize);
+        potentials(p, &pass.z[r.clone()], &pass.zp[r], &mut lv.y.row_mut(s)[PAD - 1..PAD + w + 1]);
+    }
+    lv.pair_sums(s, w);
+}
+
+/// One row of one step, chunk by chunk: the links from the potentials of
+/// the rows around it and their pair sums (the grouped form of
+/// [`law::group4`]), the plastic memory, the ground, the markers' force and
+/// the step; and the row's new potentials, for the next level.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn step_row<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
+    p: &Params,
+    g: &G,
+    (wa, wd): (f32, f32),
+    (z, zp, l): (&[f32], &[f32], &[f32]),
+    force: &[f32],
+    [(ys, hs), (yc, hc), (yn, hn)]: [(&[f32], &[f32]); 3],
+    oz: &mut [f32],
+    ol: &mut [f32],
+    oy: &mut [f32],
+) -> bool {
+    let (wa, wd, four) = (V::splat(wa), V::splat(wd), V::splat(4.0));
+    let (l0, recovery, kn, zn) = (V::splat(p.l0), V::splat(p.recovery), V::splat(p.kn), V::splat(p.zn));
+    // x − x is 0 for every finite x: the sum stays 0 while every height is finite
+    let mut check = V::splat(0.0);
+    let w = z.len();
+    // every chunk lies within 0..W: checked here once, not per load
+    let plastic = P != 0;
+    assert!([zp, force, ys, hs, yc, hc, yn, hn].iter().all(|s| s.len() >= w) && w >= LANES);
+    assert!(oz.len() >= w && oy.len() >= w && (!plastic || (l.len() >= w && ol.len() >= w)));
+    let (ld, st) = (V::load_unchecked, V::store_unchecked);
+    for x0 in chunks(w) {
+        // SAFETY: x0 + LANES <= W (chunks) and every slice holds W (asserted above)
+        unsafe {
+            let (zi, zpi) = (ld(z, x0), ld(zp, x0));
+            let yi4 = four * ld(yc, x0);
+            // axis: (E + W) + (N + S); diagonal: (NE + NW) + (SE + SW)
+            let axis = law::group4(ld(hc, x0) + (ld(yn, x0) + ld(ys, x0)), yi4, wa);
+            let diagonal = law::group4(ld(hn, x0) + ld(hs, x0), yi4, wd);
+            let nb = match M {
+                0x0F => axis,
+                0xF0 => diagonal,
+                _ => axis + diagonal,
+            };
+            let ga = g.chunk(x0);
+            let lk = match P {
+                0 => l0,
+                1 => law::plastic::<false, _>(zi, ld(l, x0), l0, ga.threshold, recovery),
+                _ => law::plastic::<true, _>(zi, ld(l, x0), l0, ga.threshold, recovery),
+            };
+            let f = ld(force, x0);
+            let v = if G::MASKED {
+                law::integrate::<true, _>(zi, zpi, lk, ga, nb, f)
+            } else {
+                law::integrate::<false, _>(zi, zpi, lk, ga, nb, f)
+            };
+            st(v, oz, x0);
+            if plastic {
+                st(lk, ol, x0);
+            }
+            #[allow(clippy::eq_op)]
+            let finite = v - v;
+            check = check + finite;
+            st(law::potential(kn, zn, v, v - zi), oy, x0);
+        }
+    }
+    check.any_nonzero()
+}
