@@ -110,9 +110,9 @@ pub fn row_forces(
         if !(dy.abs() < m.radius) || !(r2 > 0.0) {
             continue;
         }
-        // the columns this row of the footprint can reach, one pitch wider
-        // than |dx| < √(R² − dy²) so that rounding never leaves a phyxel out
-        let cols = placement.columns_within(m.p[0], r2.sqrt() + placement.pitch[0]);
+        // the columns this row of the footprint can reach: |dx| < √(R² − dy²)
+        // (`columns_within` widens by a phyxel, so rounding never leaves one out)
+        let cols = placement.columns_within(m.p[0], r2.sqrt());
         if cols.is_empty() {
             continue;
         }
