@@ -205,7 +205,6 @@ impl CpuSimulation {
         let ctx = rows::Ctx {
             w,
             h: self.coef.height(),
-            row0: 0,
             z: &self.state.z,
             zp: &self.state.zp,
             l: &self.state.l,

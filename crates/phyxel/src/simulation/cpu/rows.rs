@@ -12,16 +12,12 @@ use super::splat;
 use crate::geometry::{neighbour, Link, Neighbour, Placement, Stencil};
 use crate::markers::ActiveMarker;
 use crate::model::Edge;
-use crate::simulation::law::Real;
-use crate::simulation::law::{self, GroundAt};
+use crate::simulation::law::{self, GroundAt, Real};
 
-/// The read-only inputs of one step. The state slices may be a window of
-/// rows starting at global row `row0` (temporal blocking); the fields are
-/// always whole-grid. Rows are always named by their global index.
+/// The read-only inputs of one step, all whole-grid.
 pub(super) struct Ctx<'a> {
     pub w: usize,
     pub h: usize,
-    pub row0: usize,
     pub z: &'a [f32],
     pub zp: &'a [f32],
     pub l: &'a [f32],
@@ -52,10 +48,10 @@ pub(super) struct Params {
 }
 
 impl Ctx<'_> {
-    /// Offset of global row j in the state slices.
+    /// Offset of row j in the state slices.
     #[inline(always)]
     fn state(&self, j: usize) -> usize {
-        (j - self.row0) * self.w
+        j * self.w
     }
 }
 
@@ -516,7 +512,7 @@ fn fused_row<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
     let n = w - 2;
     // row j + dj shifted by di: element x is phyxel (x + 1 + di, j + dj); all n long
     let at = |b: &'a [f32], di: usize, dj: i32| -> &'a [f32] {
-        let o = ((j as i64 + dj as i64) as usize - ctx.row0) * w + di;
+        let o = (j as i64 + dj as i64) as usize * w + di;
         &b[o..o + n]
     };
     let (zsw, zs, zse) = (at(ctx.z, 0, -1), at(ctx.z, 1, -1), at(ctx.z, 2, -1));
@@ -587,7 +583,7 @@ fn general_row<'a, const P: u8, const SLOPE: bool, G: GroundRow<'a>>(
     acc.fill((0.0, 0.0));
     let slope = ctx.p.slope;
     for (li, link) in ctx.p.links.iter().enumerate() {
-        let o = ((j as i64 + link.dj as i64) as usize - ctx.row0) * w;
+        let o = (j as i64 + link.dj as i64) as usize * w;
         let s = (r as i64 + link.di as i64) as usize;
         let zn = &ctx.z[o + s..o + s + acc.len()];
         let pn = &ctx.zp[o + s..o + s + acc.len()];
@@ -692,7 +688,7 @@ pub(super) fn border_phyxel(
     let mut acc = (0.0f32, 0.0f32);
     for (li, link) in p.links.iter().enumerate() {
         let (zj, zpj) = match neighbour(p.edge, ctx.w, ctx.h, i, j, link.di, link.dj) {
-            Neighbour::Phyxel(n) => (ctx.z[n - ctx.row0 * ctx.w], ctx.zp[n - ctx.row0 * ctx.w]),
+            Neighbour::Phyxel(n) => (ctx.z[n], ctx.zp[n]),
             Neighbour::Rest => (p.l0, p.l0),
             Neighbour::Absent => continue,
         };
