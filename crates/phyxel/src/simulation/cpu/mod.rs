@@ -80,6 +80,8 @@ pub struct CpuSimulation {
     rows_per_band: usize,
     /// Steps per temporal block (1: no blocking).
     block_steps: usize,
+    /// Bands per thread in a temporal block (`PHYXEL_BANDS`, default 1).
+    bands_per_thread: usize,
     isa: Isa,
     /// The simulation's own threads. Every entry point runs inside
     /// `pool.install`, so a run of many steps wakes the workers once, not
@@ -122,6 +124,7 @@ impl CpuSimulation {
             bins: Vec::new(),
             rows_per_band,
             block_steps,
+            bands_per_thread: std::env::var("PHYXEL_BANDS").ok().and_then(|v| v.parse().ok()).unwrap_or(1usize).max(1),
             isa: Isa::detect(),
             pool,
             coef,
@@ -238,12 +241,8 @@ impl CpuSimulation {
         let (w, h) = (self.coef.width(), self.coef.height());
         // one band per thread amortises the rows each band recomputes of
         // its neighbours; a single step recomputes none, so smaller bands balance better
-        let band_rows = if t == 1 {
-            self.rows_per_band
-        } else {
-            let per_thread = std::env::var("PHYXEL_BANDS").ok().and_then(|v| v.parse().ok()).unwrap_or(1usize);
-            h.div_ceil(self.threads() * per_thread.max(1)).max(1)
-        };
+        let band_rows =
+            if t == 1 { self.rows_per_band } else { h.div_ceil(self.threads() * self.bands_per_thread).max(1) };
         splat::bin_by_band(sets, &self.coef.placement, band_rows, t, &mut self.bins);
         let nb = h.div_ceil(band_rows);
         let chunk = w * band_rows;

@@ -139,8 +139,8 @@ pub(super) struct Buffers {
     zp0: Rows,
     /// The potentials and pair sums of the rest state (beyond a fixed edge).
     rest: Level,
-    /// Where the last level's outputs that no level reads go.
-    spare: Level,
+    /// Where the last level's potentials go (no level reads them).
+    spare: Rows,
 }
 
 /// Slot of row j (−1 ≤ j ≤ H) of a level's potentials.
@@ -198,9 +198,10 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
     let range = |k: usize| (a.saturating_sub(t - k), (b + t - k).min(h));
     let Buffers { levels, lists, force, xs, zp0, rest, spare } = buf;
     levels.resize_with(t, Level::default);
-    for lv in levels.iter_mut().chain([&mut *rest, &mut *spare]) {
+    for lv in levels.iter_mut().chain([&mut *rest]) {
         lv.resize(w, plastic);
     }
+    spare.resize(1, w, PAD);
     lists.resize_with(t, Default::default);
     for k in 1..=t {
         let (lo, hi) = range(k);
@@ -269,7 +270,7 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
                 // the last level: into the band's output, its potentials unused
                 let o = (j - a) * w;
                 let (oz, ol) = (&mut out.z[o..o + w], if plastic { &mut out.l[o..o + w] } else { &mut [][..] });
-                let oy = &mut spare.y.row_mut(0)[PAD..PAD + w];
+                let oy = &mut spare.row_mut(0)[PAD..PAD + w];
                 bad |= step_row::<M, P, G>(p, &g, links, inputs, force, around, oz, ol, oy);
                 if let Some(ozp) = out.zp.as_deref_mut() {
                     ozp[o..o + w].copy_from_slice(zr);
