@@ -90,29 +90,41 @@ impl MarkerSet {
     /// one no longer given vanishes. Of repeated ids the first is kept.
     pub fn update(&mut self, input: &[Marker], coef: &Coefficients) {
         let mut next = std::mem::take(&mut self.spare);
-        next.clear();
-        next.extend(input.iter().map(|m| coef.markers.resolve(m)));
-        // sources usually send markers in id order already: then this is one pass
-        if !next.windows(2).all(|p| p[0].id < p[1].id) {
-            next.sort_by_key(|m| m.id);
-            next.dedup_by_key(|m| m.id);
-        }
-        // both lists are sorted by id: carry n−1 over in one merge
-        let mut k = 0;
-        for m in &mut next {
-            while k < self.markers.len() && self.markers[k].id < m.id {
-                k += 1;
-            }
-            if k < self.markers.len() && self.markers[k].id == m.id {
-                m.prev = self.markers[k].p;
-            }
-        }
+        resolve_after(&self.markers, input, coef, &mut next);
         self.spare = std::mem::replace(&mut self.markers, next);
+    }
+
+    /// Become the set that follows `prev` when the source gives `input`
+    /// (what [`MarkerSet::update`] makes of `prev`), reusing this set's buffer.
+    pub fn follow(&mut self, prev: &MarkerSet, input: &[Marker], coef: &Coefficients) {
+        resolve_after(&prev.markers, input, coef, &mut self.markers);
     }
 
     /// Remove every marker (the next update starts them at rest).
     pub fn clear(&mut self) {
         self.markers.clear();
+    }
+}
+
+/// The active markers of `input`, sorted by id, each keeping its position
+/// in `prev` (sorted by id) as n−1, into `next`.
+fn resolve_after(prev: &[ActiveMarker], input: &[Marker], coef: &Coefficients, next: &mut Vec<ActiveMarker>) {
+    next.clear();
+    next.extend(input.iter().map(|m| coef.markers.resolve(m)));
+    // sources usually send markers in id order already: then this is one pass
+    if !next.windows(2).all(|p| p[0].id < p[1].id) {
+        next.sort_by_key(|m| m.id);
+        next.dedup_by_key(|m| m.id);
+    }
+    // both lists are sorted by id: carry n−1 over in one merge
+    let mut k = 0;
+    for m in next.iter_mut() {
+        while k < prev.len() && prev[k].id < m.id {
+            k += 1;
+        }
+        if k < prev.len() && prev[k].id == m.id {
+            m.prev = prev[k].p;
+        }
     }
 }
 

@@ -195,6 +195,9 @@ struct Track {
     /// Vertices and cumulative arc length (lines, polylines, random walks).
     vertices: Vec<[f32; 2]>,
     arc: Vec<f32>,
+    /// The segment the last position fell on: a marker moves on to the
+    /// same or the next one from step to step, so most lookups need no search.
+    segment: std::cell::Cell<usize>,
 }
 
 /// Markers moving along scripted paths.
@@ -222,7 +225,7 @@ impl Script {
                     let d = ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt();
                     arc.push(arc.last().unwrap() + d);
                 }
-                Track { spec: spec.clone(), first_id, vertices, arc }
+                Track { spec: spec.clone(), first_id, vertices, arc, segment: std::cell::Cell::new(1) }
             })
             .collect();
         Script { tracks }
@@ -267,6 +270,20 @@ impl MarkerSource for Script {
 }
 
 impl Track {
+    /// The segment k (1 ≤ k < vertices) whose arc holds distance d: the
+    /// first vertex beyond d, within the path's ends.
+    fn segment_at(&self, d: f32) -> usize {
+        let (arc, last) = (&self.arc, self.arc.len() - 1);
+        let holds = |k: usize| (k == 1 || arc[k - 1] <= d) && (k == last || arc[k] > d);
+        let hint = self.segment.get();
+        let k = [hint, hint + 1]
+            .into_iter()
+            .find(|&k| (1..=last).contains(&k) && holds(k))
+            .unwrap_or_else(|| arc.partition_point(|&a| a <= d).clamp(1, last));
+        self.segment.set(k);
+        k
+    }
+
     /// Position `t` seconds after the marker set off.
     fn position(&self, t: f32) -> Option<[f32; 2]> {
         let s = &self.spec;
@@ -300,7 +317,7 @@ impl Track {
                     PathEnd::Once if d > total => return None,
                     PathEnd::Once => {}
                 }
-                let k = self.arc.partition_point(|&a| a <= d).clamp(1, self.arc.len() - 1);
+                let k = self.segment_at(d);
                 let (a0, a1) = (self.arc[k - 1], self.arc[k]);
                 let f = if a1 > a0 { (d - a0) / (a1 - a0) } else { 0.0 };
                 let (p, q) = (self.vertices[k - 1], self.vertices[k]);
@@ -375,6 +392,24 @@ mod tests {
         assert!((out[0].x - 5.0).abs() < 1e-5);
         s.markers_at(2.5, &mut out);
         assert!((out[0].x - 2.5).abs() < 1e-4);
+    }
+
+    /// The remembered segment gives what a search from scratch gives, for
+    /// distances that move on, jump back and run past both ends.
+    #[test]
+    fn segment_hint_matches_a_search() {
+        let s = Script::new(&[PathSpec::random_walk(3, [[0.0, 0.0], [4.0, 3.0]], 2.0, 1.0)], [[0.0; 2]; 2]);
+        let tr = &s.tracks[0];
+        let last = tr.arc.len() - 1;
+        let total = tr.arc[last];
+        let mut d = -0.5f32;
+        for k in 0..4000 {
+            d = if k % 997 == 0 { total * (k % 7) as f32 / 7.0 } else { d + 0.013 * total * (k % 5) as f32 / 4.0 };
+            let want = tr.arc.partition_point(|&a| a <= d).clamp(1, last);
+            assert_eq!(tr.segment_at(d), want, "distance {d} of {total}");
+        }
+        assert_eq!(tr.segment_at(total + 1.0), last);
+        assert_eq!(tr.segment_at(-1.0), 1);
     }
 
     #[test]

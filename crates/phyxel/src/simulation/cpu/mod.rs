@@ -77,6 +77,8 @@ pub struct CpuSimulation {
     l_next: Vec<f32>,
     /// Per band and step, the markers that may reach the band.
     bins: Vec<Vec<Vec<u32>>>,
+    /// The marker sets of the steps of a temporal block.
+    block_sets: Vec<MarkerSet>,
     rows_per_band: usize,
     /// Steps per temporal block (1: no blocking).
     block_steps: usize,
@@ -122,6 +124,7 @@ impl CpuSimulation {
             zp_next: Vec::new(),
             l_next: if plastic { vec![0.0; n] } else { Vec::new() },
             bins: Vec::new(),
+            block_sets: Vec::new(),
             rows_per_band,
             block_steps,
             bands_per_thread: std::env::var("PHYXEL_BANDS").ok().and_then(|v| v.parse().ok()).unwrap_or(1usize).max(1),
@@ -300,15 +303,18 @@ impl CpuSimulation {
     /// Advance `frames.len()` steps in one pass of the wavefront kernel.
     fn step_block(&mut self, frames: &[&[Marker]]) -> Result<(), SimulationError> {
         let t = frames.len();
-        // the marker sets of every step of the block
-        let mut sets: Vec<MarkerSet> = Vec::with_capacity(t);
-        let mut ms = self.state.markers.clone();
-        for f in frames {
-            ms.update(f, &self.coef);
-            sets.push(ms.clone());
+        // the marker sets of every step of the block, each following the one
+        // before (buffers kept from block to block)
+        let mut sets = std::mem::take(&mut self.block_sets);
+        sets.resize_with(t, MarkerSet::new);
+        for (i, f) in frames.iter().enumerate() {
+            let (done, next) = sets.split_at_mut(i);
+            next[0].follow(done.last().unwrap_or(&self.state.markers), f, &self.coef);
         }
         let slices: Vec<&[ActiveMarker]> = sets.iter().map(MarkerSet::as_slice).collect();
-        if self.wave(&slices) {
+        let bad = self.wave(&slices);
+        if bad {
+            self.block_sets = sets;
             // redo the block one step at a time: it stops at the exact step
             // and phyxel, keeping the last finite state
             for f in frames {
@@ -326,7 +332,10 @@ impl CpuSimulation {
         if self.params.plastic {
             std::mem::swap(&mut self.state.l, &mut self.l_next);
         }
-        self.state.markers = sets.pop().unwrap_or_default();
+        if let Some(last) = sets.last_mut() {
+            std::mem::swap(&mut self.state.markers, last);
+        }
+        self.block_sets = sets;
         self.state.step += t as u64;
         Ok(())
     }

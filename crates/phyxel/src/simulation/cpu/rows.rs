@@ -335,16 +335,7 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
         if dirty {
             force.fill(0.0);
         }
-        dirty = splat::row_forces(
-            force,
-            xs,
-            &ctx.z[so..so + w],
-            &ctx.zp[so..so + w],
-            j,
-            ctx.placement,
-            ctx.markers,
-            lists.row(jr),
-        );
+        dirty = splat::row_forces(force, xs, &ctx.z[so..so + w], &ctx.zp[so..so + w], j, ctx.placement, lists, jr);
         if grouped && exists(j as isize + 1) {
             ring.fill(ctx, j + 1);
         }

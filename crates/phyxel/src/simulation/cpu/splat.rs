@@ -37,56 +37,145 @@ pub fn bin_by_band(
     }
 }
 
+/// What the splat needs of one marker in one step, gathered once per band
+/// and step into one half cache line (the row loop then reads the markers
+/// of a band in order, not scattered over the whole set).
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(32))]
+struct Footprint {
+    px: f32,
+    py: f32,
+    pz: f32,
+    inv_flattening: f32,
+    radius: f32,
+    km: f32,
+    zm: f32,
+    /// The marker's height velocity.
+    dzm: f32,
+}
+
+impl Footprint {
+    fn of(m: &ActiveMarker) -> Footprint {
+        Footprint {
+            px: m.p[0],
+            py: m.p[1],
+            pz: m.p[2],
+            inv_flattening: 1.0 / m.flattening,
+            radius: m.radius,
+            km: m.km,
+            zm: m.zm,
+            dzm: m.dz(),
+        }
+    }
+}
+
+/// One marker's reach on one row: its footprint and the chunks of
+/// [`LANES`] columns that hold the columns within `√(R² − dy²)` of it.
+#[derive(Clone, Copy, Debug)]
+struct Reach {
+    footprint: u32,
+    /// Chunks `first .. end` (a grid side is at most 65,536 phyxels, 4,096 chunks).
+    first: u16,
+    end: u16,
+}
+
 /// The markers of each row of a band, as one flat list (row `j0 + r` owns
-/// `items[start[r]..start[r + 1]]`), in marker order.
+/// `items[start[r]..start[r + 1]]`), in marker order, each with the chunks
+/// of that row it reaches: everything the splat computes once per marker
+/// and row, computed here, away from the row kernel.
 #[derive(Default)]
 pub struct RowLists {
+    footprints: Vec<Footprint>,
     start: Vec<u32>,
-    items: Vec<u32>,
+    items: Vec<Reach>,
+    /// Where each row's next reach goes, while building.
+    fill: Vec<u32>,
 }
 
 impl RowLists {
     /// Sort a band's markers into its rows `j0 .. j0 + rows`.
     pub fn build(&mut self, markers: &[ActiveMarker], placement: &Placement, bin: &[u32], j0: usize, rows: usize) {
-        self.start.clear();
-        self.start.resize(rows + 1, 0);
-        let span = |k: u32| {
-            let m = &markers[k as usize];
+        let clip = |m: &ActiveMarker| {
             let r = placement.rows_within(m.p[1], m.radius);
-            r.start.max(j0).min(j0 + rows)..r.end.max(j0).min(j0 + rows)
+            let lo = r.start.max(j0);
+            lo..r.end.min(j0 + rows).max(lo)
         };
+        // every row a marker's row range covers gets one reach (an empty one
+        // where its circle misses the row), so the rows' counts come from
+        // the ranges alone and each reach is written straight into place
+        self.fill.clear();
+        self.fill.resize(rows + 1, 0);
         for &k in bin {
-            for j in span(k) {
-                self.start[j - j0 + 1] += 1;
+            let r = clip(&markers[k as usize]);
+            if !r.is_empty() {
+                // a difference array: +1 where the range opens, −1 (wrapping) where it closes
+                self.fill[r.start - j0] = self.fill[r.start - j0].wrapping_add(1);
+                self.fill[r.end - j0] = self.fill[r.end - j0].wrapping_sub(1);
             }
         }
+        self.start.clear();
+        self.start.push(0);
+        let mut open = 0u32;
         for r in 0..rows {
-            self.start[r + 1] += self.start[r];
+            open = open.wrapping_add(self.fill[r]);
+            self.start.push(self.start[r] + open);
         }
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.start[..rows]);
         self.items.clear();
-        self.items.resize(self.start[rows] as usize, 0);
-        let mut fill: Vec<u32> = self.start[..rows].to_vec();
+        self.items.resize(self.start[rows] as usize, Reach { footprint: 0, first: 0, end: 0 });
+        self.footprints.clear();
+        let (w, inv_pitch) = (placement.width as f32, 1.0 / placement.pitch[0]);
         for &k in bin {
-            for j in span(k) {
-                let f = &mut fill[j - j0];
-                self.items[*f as usize] = k;
-                *f += 1;
+            let m = &markers[k as usize];
+            let r = clip(m);
+            if r.is_empty() {
+                continue;
+            }
+            let f = self.footprints.len() as u32;
+            self.footprints.push(Footprint::of(m));
+            // the marker's column, in columns from the centre of column 0
+            let cx = (m.p[0] - placement.origin[0]) * inv_pitch - 0.5;
+            for j in r {
+                let dy = placement.y(j) - m.p[1];
+                let r2 = m.radius * m.radius - dy * dy;
+                // the columns this row of the footprint can reach, |dx| < √(R² − dy²),
+                // widened by a column each side so that rounding never leaves one out
+                // (any wider span gives the same bits: the law is exactly 0 beyond R)
+                let (first, end) = if dy.abs() < m.radius && r2 > 0.0 {
+                    let half = r2.sqrt() * inv_pitch;
+                    // clamped into [0, W] (`max` and `min` drop a NaN), so the conversions cannot overflow
+                    let (lo, hi) = ((cx - half - 1.0).max(0.0).min(w), (cx + half + 2.0).min(w).max(0.0));
+                    if lo < hi {
+                        // SAFETY: 0 ≤ lo < hi ≤ W ≤ 65,536, finite
+                        let (lo, hi): (u32, u32) = unsafe { (lo.to_int_unchecked(), hi.to_int_unchecked()) };
+                        ((lo / LANES as u32) as u16, hi.div_ceil(LANES as u32) as u16)
+                    } else {
+                        (0, 0)
+                    }
+                } else {
+                    (0, 0)
+                };
+                let slot = &mut self.fill[j - j0];
+                self.items[*slot as usize] = Reach { footprint: f, first, end };
+                *slot += 1;
             }
         }
     }
 
-    /// The markers of the band's row `r`.
-    pub fn row(&self, r: usize) -> &[u32] {
+    /// The reaches of the band's row `r`.
+    fn row(&self, r: usize) -> &[Reach] {
         &self.items[self.start[r] as usize..self.start[r + 1] as usize]
     }
 }
 
-/// Add the marker forces on row j into `force` (zero where no marker
-/// reaches), from the heights of that row at n and n−1; `xs` holds the
-/// world x of each column. All four slices have one length, at least W:
-/// rows padded to whole vectors let every chunk sit on its vector boundary,
-/// else a chunk past the end moves back and masks the columns it repeats.
-/// Returns whether any marker touched the row (so the caller re-zeroes only then).
+/// Add the marker forces on row j (the band's row `r` of `lists`) into
+/// `force` (zero where no marker reaches), from the heights of that row at
+/// n and n−1; `xs` holds the world x of each column. All four slices have
+/// one length, at least W: rows padded to whole vectors let every chunk sit
+/// on its vector boundary, else a chunk past the end moves back and masks
+/// the columns it repeats. Returns whether any marker touched the row (so
+/// the caller re-zeroes only then).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn row_forces(
@@ -96,48 +185,36 @@ pub fn row_forces(
     zp: &[f32],
     j: usize,
     placement: &Placement,
-    markers: &[ActiveMarker],
-    list: &[u32],
+    lists: &RowLists,
+    r: usize,
 ) -> bool {
     let n = force.len();
     assert!(xs.len() == n && z.len() == n && zp.len() == n && n >= LANES);
-    let y = placement.y(j);
-    let mut touched = false;
-    for &k in list {
-        let m = &markers[k as usize];
-        let dy = y - m.p[1];
-        let r2 = m.radius * m.radius - dy * dy;
-        if !(dy.abs() < m.radius) || !(r2 > 0.0) {
-            continue;
-        }
-        // the columns this row of the footprint can reach: |dx| < √(R² − dy²)
-        // (`columns_within` widens by a phyxel, so rounding never leaves one out)
-        let cols = placement.columns_within(m.p[0], r2.sqrt());
-        if cols.is_empty() {
-            continue;
-        }
-        touched = true;
-        let (px, pz, inv_f, dzm) = (m.p[0], m.p[2], 1.0 / m.flattening, m.dz());
-        let mut x0 = cols.start / LANES * LANES;
-        while x0 < cols.end {
+    let (y, plane) = (placement.y(j), placement.plane);
+    let reaches = lists.row(r);
+    for reach in reaches {
+        let m = lists.footprints[reach.footprint as usize];
+        let dy = y - m.py;
+        for c in reach.first as usize..reach.end as usize {
+            let x0 = c * LANES;
             // a chunk past the end moves back; the columns before `x0` are done
             let (at, done) = if x0 + LANES <= n { (x0, 0) } else { (n - LANES, x0 - (n - LANES)) };
             let (zc, zpc, xc) = (lanes(z, at), lanes(zp, at), lanes(xs, at));
             let fo = lanes_mut(force, at);
             // a plain lane loop: the compiler vectorises it whole (sqrt and selects included)
             for k in 0..LANES {
-                let dz = placement.plane + zc[k] - pz;
-                let f = law::marker(xc[k] - px, dy, dz, inv_f, m.radius, m.km, m.zm, zc[k] - zpc[k], dzm);
+                let dz = plane + zc[k] - m.pz;
+                let f =
+                    law::marker(xc[k] - m.px, dy, dz, m.inv_flattening, m.radius, m.km, m.zm, zc[k] - zpc[k], m.dzm);
                 fo[k] += if k >= done { f } else { 0.0 };
             }
-            x0 += LANES;
         }
     }
-    touched
+    !reaches.is_empty()
 }
 
 /// [`row_forces`] as compiled for one instruction set.
-pub type RowForces = unsafe fn(&mut [f32], &[f32], &[f32], &[f32], usize, &Placement, &[ActiveMarker], &[u32]) -> bool;
+pub type RowForces = unsafe fn(&mut [f32], &[f32], &[f32], &[f32], usize, &Placement, &RowLists, usize) -> bool;
 
 /// [`row_forces`] for an instruction set this CPU has.
 pub fn row_forces_for(isa: super::Isa) -> RowForces {
@@ -161,10 +238,10 @@ macro_rules! row_forces_with {
             zp: &[f32],
             j: usize,
             placement: &Placement,
-            markers: &[ActiveMarker],
-            list: &[u32],
+            lists: &RowLists,
+            r: usize,
         ) -> bool {
-            row_forces(force, xs, z, zp, j, placement, markers, list)
+            row_forces(force, xs, z, zp, j, placement, lists, r)
         }
     };
 }
@@ -213,10 +290,12 @@ mod tests {
         let zp: Vec<f32> = z.iter().map(|v| v - 0.001 * next()).collect();
         let mut xs = Vec::new();
         column_xs(&pl, &mut xs, w);
-        let list: Vec<u32> = (0..markers.len() as u32).collect();
+        let bin: Vec<u32> = (0..markers.len() as u32).collect();
+        let mut lists = RowLists::default();
+        lists.build(&markers, &pl, &bin, 0, 40);
         for j in 0..40 {
             let mut force = vec![0.0; w];
-            row_forces(&mut force, &xs, &z, &zp, j, &pl, &markers, &list);
+            row_forces(&mut force, &xs, &z, &zp, j, &pl, &lists, j);
             for i in 0..w {
                 let mut f = 0.0f32;
                 for m in &markers {

@@ -260,9 +260,8 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
             let ji = j as isize;
             let around = [pot(ji - 1), pot(ji), pot(ji + 1)];
             let force = force.row_mut(0);
-            let list = lists[k - 1].row(j - lo);
             // SAFETY: `pass.splat` was chosen for an instruction set this CPU has
-            let touched = unsafe { (pass.splat)(force, xs, zr, zpr, j, pass.placement, pass.sets[k - 1], list) };
+            let touched = unsafe { (pass.splat)(force, xs, zr, zpr, j, pass.placement, &lists[k - 1], j - lo) };
             let (zr, zpr, force) = (&zr[..w], &zpr[..w], &mut force[..w]);
             let g = G::new(p, w, j * w);
             let inputs = (zr, zpr, lr);
