@@ -36,6 +36,27 @@ fn fast_kernel_agrees_with_reference_on_every_preset() {
     }
 }
 
+/// Grids narrower than one vector (and than one splat chunk) take the
+/// scalar ends of every row: a marker crossing them must not trip a chunk
+/// past the row's end.
+#[test]
+fn fast_kernel_agrees_with_reference_on_grids_narrower_than_a_vector() {
+    for w in [3, 6, 13] {
+        let m = presets::built_in("loose-soil-tracks").unwrap().resized(w, 40);
+        let fr = phyxel::pipeline::scripted_frames(&m, 300);
+        let mut fast = cpu(&m);
+        let mut slow = reference(&m);
+        let refs: Vec<&[Marker]> = fr.iter().map(Vec::as_slice).collect();
+        fast.step_many(&refs).unwrap();
+        slow.step_many(&refs).unwrap();
+        let (a, b) = (deformation(&fast), deformation(&slow));
+        let amp = amplitude(&b);
+        let diff = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        assert!(amp > 0.0, "{w} wide: no marker reached the grid");
+        assert!(diff <= 1e-5 * amp, "{w} wide: fast and reference differ by {diff} (amplitude {amp})");
+    }
+}
+
 #[test]
 fn fast_kernel_agrees_with_reference_on_quantised_storage() {
     let (label, m) = presets::built_in("quantisation").unwrap().variants().unwrap().remove(0);

@@ -2,7 +2,6 @@
 //! reach (its footprint), never markers × phyxels: each row visits only the
 //! markers whose footprint covers it, each over its own span of columns.
 
-use super::lanes::{lanes, lanes_mut, LANES};
 use crate::geometry::Placement;
 use crate::markers::ActiveMarker;
 use crate::simulation::law;
@@ -69,12 +68,17 @@ impl Footprint {
     }
 }
 
+/// Columns per chunk of the splat: half an AVX-512 vector, because a
+/// footprint row is some 17 columns wide and the square root costs the same
+/// per lane at either width, so narrower chunks waste fewer lanes at its ends.
+const SPAN: usize = 8;
+
 /// One marker's reach on one row: its footprint and the chunks of
-/// [`LANES`] columns that hold the columns within `√(R² − dy²)` of it.
+/// [`SPAN`] columns that hold the columns within `√(R² − dy²)` of it.
 #[derive(Clone, Copy, Debug)]
 struct Reach {
     footprint: u32,
-    /// Chunks `first .. end` (a grid side is at most 65,536 phyxels, 4,096 chunks).
+    /// Chunks `first .. end` (a grid side is at most 65,536 phyxels, 8,192 chunks).
     first: u16,
     end: u16,
 }
@@ -90,6 +94,10 @@ pub struct RowLists {
     items: Vec<Reach>,
     /// Where each row's next reach goes, while building.
     fill: Vec<u32>,
+    /// Where the next footprint first reaching each row goes, while building.
+    first_row: Vec<u32>,
+    /// Each binned marker's rows in the band, while building.
+    spans: Vec<(u32, u32)>,
 }
 
 impl RowLists {
@@ -102,16 +110,23 @@ impl RowLists {
         };
         // every row a marker's row range covers gets one reach (an empty one
         // where its circle misses the row), so the rows' counts come from
-        // the ranges alone and each reach is written straight into place
+        // the ranges alone and each reach is written straight into place;
+        // the footprints are ordered by their first row, so that the rows
+        // walked in order read a sliding window of them, not the whole set
         self.fill.clear();
         self.fill.resize(rows + 1, 0);
+        self.first_row.clear();
+        self.first_row.resize(rows + 1, 0);
+        self.spans.clear();
         for &k in bin {
             let r = clip(&markers[k as usize]);
             if !r.is_empty() {
                 // a difference array: +1 where the range opens, −1 (wrapping) where it closes
                 self.fill[r.start - j0] = self.fill[r.start - j0].wrapping_add(1);
                 self.fill[r.end - j0] = self.fill[r.end - j0].wrapping_sub(1);
+                self.first_row[r.start - j0 + 1] += 1;
             }
+            self.spans.push((r.start as u32, r.end as u32));
         }
         self.start.clear();
         self.start.push(0);
@@ -119,37 +134,42 @@ impl RowLists {
         for r in 0..rows {
             open = open.wrapping_add(self.fill[r]);
             self.start.push(self.start[r] + open);
+            self.first_row[r + 1] += self.first_row[r];
         }
         self.fill.clear();
         self.fill.extend_from_slice(&self.start[..rows]);
         self.items.clear();
         self.items.resize(self.start[rows] as usize, Reach { footprint: 0, first: 0, end: 0 });
         self.footprints.clear();
+        self.footprints.resize(self.first_row[rows] as usize, Footprint::default());
         let (w, inv_pitch) = (placement.width as f32, 1.0 / placement.pitch[0]);
-        for &k in bin {
-            let m = &markers[k as usize];
-            let r = clip(m);
+        for (&k, &(r0, r1)) in bin.iter().zip(&self.spans) {
+            let (m, r) = (&markers[k as usize], r0 as usize..r1 as usize);
             if r.is_empty() {
                 continue;
             }
-            let f = self.footprints.len() as u32;
-            self.footprints.push(Footprint::of(m));
+            let f = self.first_row[r.start - j0];
+            self.first_row[r.start - j0] += 1;
+            self.footprints[f as usize] = Footprint::of(m);
             // the marker's column, in columns from the centre of column 0
             let cx = (m.p[0] - placement.origin[0]) * inv_pitch - 0.5;
             for j in r {
                 let dy = placement.y(j) - m.p[1];
                 let r2 = m.radius * m.radius - dy * dy;
-                // the columns this row of the footprint can reach, |dx| < √(R² − dy²),
-                // widened by a column each side so that rounding never leaves one out
+                // the columns this row of the footprint can reach, |i − cx| < √(R² − dy²)
+                // in columns, widened by more than the rounding of cx and of the root
                 // (any wider span gives the same bits: the law is exactly 0 beyond R)
                 let (first, end) = if dy.abs() < m.radius && r2 > 0.0 {
                     let half = r2.sqrt() * inv_pitch;
+                    let margin = 0.05 + 1e-6 * (cx.abs() + half);
                     // clamped into [0, W] (`max` and `min` drop a NaN), so the conversions cannot overflow
-                    let (lo, hi) = ((cx - half - 1.0).max(0.0).min(w), (cx + half + 2.0).min(w).max(0.0));
+                    let lo = (cx - half - margin).max(0.0).min(w);
+                    let hi = (cx + half + margin + 1.0).min(w).max(0.0);
                     if lo < hi {
                         // SAFETY: 0 ≤ lo < hi ≤ W ≤ 65,536, finite
                         let (lo, hi): (u32, u32) = unsafe { (lo.to_int_unchecked(), hi.to_int_unchecked()) };
-                        ((lo / LANES as u32) as u16, hi.div_ceil(LANES as u32) as u16)
+                        let span = SPAN as u32;
+                        ((lo / span) as u16, hi.div_ceil(span) as u16)
                     } else {
                         (0, 0)
                     }
@@ -172,10 +192,10 @@ impl RowLists {
 /// Add the marker forces on row j (the band's row `r` of `lists`) into
 /// `force` (zero where no marker reaches), from the heights of that row at
 /// n and n−1; `xs` holds the world x of each column. All four slices have
-/// one length, at least W: rows padded to whole vectors let every chunk sit
-/// on its vector boundary, else a chunk past the end moves back and masks
-/// the columns it repeats. Returns whether any marker touched the row (so
-/// the caller re-zeroes only then).
+/// one length, at least W: rows padded to whole chunks (the wavefront's)
+/// are all chunks; otherwise the columns of a last partial chunk are
+/// computed one by one. Returns whether any marker touched the row (so the
+/// caller re-zeroes only then).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn row_forces(
@@ -189,28 +209,55 @@ pub fn row_forces(
     r: usize,
 ) -> bool {
     let n = force.len();
-    assert!(xs.len() == n && z.len() == n && zp.len() == n && n >= LANES);
+    assert!(xs.len() == n && z.len() == n && zp.len() == n);
     let (y, plane) = (placement.y(j), placement.plane);
     let reaches = lists.row(r);
     for reach in reaches {
         let m = lists.footprints[reach.footprint as usize];
         let dy = y - m.py;
+        let force_at = |k: usize| {
+            let dz = plane + z[k] - m.pz;
+            law::marker(xs[k] - m.px, dy, dz, m.inv_flattening, m.radius, m.km, m.zm, z[k] - zp[k], m.dzm)
+        };
         for c in reach.first as usize..reach.end as usize {
-            let x0 = c * LANES;
-            // a chunk past the end moves back; the columns before `x0` are done
-            let (at, done) = if x0 + LANES <= n { (x0, 0) } else { (n - LANES, x0 - (n - LANES)) };
-            let (zc, zpc, xc) = (lanes(z, at), lanes(zp, at), lanes(xs, at));
-            let fo = lanes_mut(force, at);
-            // a plain lane loop: the compiler vectorises it whole (sqrt and selects included)
-            for k in 0..LANES {
-                let dz = plane + zc[k] - m.pz;
-                let f =
-                    law::marker(xc[k] - m.px, dy, dz, m.inv_flattening, m.radius, m.km, m.zm, zc[k] - zpc[k], m.dzm);
-                fo[k] += if k >= done { f } else { 0.0 };
+            let x0 = c * SPAN;
+            if x0 + SPAN <= n {
+                let (zc, zpc, xc) = (chunk(z, x0), chunk(zp, x0), chunk(xs, x0));
+                let fo = chunk_mut(force, x0);
+                // a plain lane loop: the compiler vectorises it whole (sqrt and selects included)
+                for k in 0..SPAN {
+                    let dz = plane + zc[k] - m.pz;
+                    let f = law::marker(
+                        xc[k] - m.px,
+                        dy,
+                        dz,
+                        m.inv_flattening,
+                        m.radius,
+                        m.km,
+                        m.zm,
+                        zc[k] - zpc[k],
+                        m.dzm,
+                    );
+                    fo[k] += f;
+                }
+            } else {
+                // past the end of a row that is not padded to whole chunks:
+                // column by column (a row end, not the common case)
+                (x0..n).for_each(|k| force[k] += force_at(k));
             }
         }
     }
     !reaches.is_empty()
+}
+
+#[inline(always)]
+fn chunk(s: &[f32], x0: usize) -> &[f32; SPAN] {
+    s[x0..x0 + SPAN].try_into().unwrap()
+}
+
+#[inline(always)]
+fn chunk_mut(s: &mut [f32], x0: usize) -> &mut [f32; SPAN] {
+    (&mut s[x0..x0 + SPAN]).try_into().unwrap()
 }
 
 /// [`row_forces`] as compiled for one instruction set.
@@ -263,7 +310,13 @@ mod tests {
     /// one, for markers of every size, at the row's ends too.
     #[test]
     fn row_forces_match_every_phyxel_one_by_one() {
-        let w = 53;
+        // rows of several chunks, of one, and narrower than one
+        for w in [53, 8, 5] {
+            row_forces_match_one_by_one(w);
+        }
+    }
+
+    fn row_forces_match_one_by_one(w: usize) {
         let pl = Placement { width: w, height: 40, origin: [-0.3, 0.1], pitch: [0.05, 0.05], plane: 0.2 };
         let mut rng = 12345u64;
         let mut next = || {
