@@ -4,39 +4,11 @@
 //!
 //! All values are per-step (forces already divided by m/Tech²).
 //!
-//! The laws a vectorised kernel evaluates are generic over [`Real`]: one
-//! phyxel (`f32`, for the reference kernel and the border code) or one
-//! chunk of lanes (the CPU kernels' vector type), by the same expressions.
-
-use std::ops::{Add, Mul, Neg, Sub};
-
-/// A number the laws compute with: `f32`, or several `f32` lanes computed
-/// alike (each operation lane by lane, with the same IEEE rounding).
-pub trait Real: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Neg<Output = Self> {
-    fn splat(x: f32) -> Self;
-    /// `if a < b { x } else { y }`, lane by lane.
-    fn lt_select(a: Self, b: Self, x: Self, y: Self) -> Self;
-    fn sqrt(self) -> Self;
-}
-
-impl Real for f32 {
-    #[inline(always)]
-    fn splat(x: f32) -> f32 {
-        x
-    }
-    #[inline(always)]
-    fn lt_select(a: f32, b: f32, x: f32, y: f32) -> f32 {
-        if a < b {
-            x
-        } else {
-            y
-        }
-    }
-    #[inline(always)]
-    fn sqrt(self) -> f32 {
-        f32::sqrt(self)
-    }
-}
+//! Each law is a function of one phyxel's numbers; the CPU kernels call
+//! them in plain loops over a row's columns, which the compiler vectorises
+//! (written as loops over slices, not as hand-made vector values: LLVM's
+//! loop vectorizer turns them into clean wide code where its SLP
+//! vectorizer, given fixed-size lane arrays, mixed in shuffles).
 
 /// Add link j's force terms on phyxel i: the elastic term, with the slope
 /// threshold `s` when `SLOPE` (`Δh − sign(Δh)·s` beyond it, 0 within), and
@@ -79,7 +51,7 @@ pub fn link_terms<const SLOPE: bool>(zi: f32, dzi: f32, zj: f32, dzj: f32, wk: f
 /// viscous terms together), so a kernel can compute `y` once per phyxel and
 /// sum it over the stencil.
 #[inline(always)]
-pub fn potential<T: Real>(kn: T, zn: T, z: T, dz: T) -> T {
+pub fn potential(kn: f32, zn: f32, z: f32, dz: f32) -> f32 {
     kn * z + zn * dz
 }
 
@@ -89,7 +61,7 @@ pub fn potential<T: Real>(kn: T, zn: T, z: T, dz: T) -> T {
 /// times it and the force is exactly 0, so the rest state stays at rest to
 /// the bit (SPEC §1, the paper's Fig. 6).
 #[inline(always)]
-pub fn group4<T: Real>(s: T, yi4: T, w: T) -> T {
+pub fn group4(s: f32, yi4: f32, w: f32) -> f32 {
     w * (s - yi4)
 }
 
@@ -102,11 +74,11 @@ pub fn neighbours(kn: f32, zn: f32, acc: (f32, f32)) -> f32 {
 /// Per-phyxel ground parameters: K0, Z0, plastic threshold S, mobility
 /// (1 mobile, 0 solid).
 #[derive(Debug, Clone, Copy)]
-pub struct GroundAt<T = f32> {
-    pub k0: T,
-    pub z0: T,
-    pub threshold: T,
-    pub mobile: T,
+pub struct GroundAt {
+    pub k0: f32,
+    pub z0: f32,
+    pub threshold: f32,
+    pub mobile: f32,
 }
 
 /// The plastic update of the rest length, `L ← L + sign(e)·(|e| − S)` when
@@ -115,10 +87,10 @@ pub struct GroundAt<T = f32> {
 /// two comparisons). Then, when `RECOVERY`, recovery toward `L0`; with
 /// `recovery = 0` both forms give the same bits.
 #[inline(always)]
-pub fn plastic<const RECOVERY: bool, T: Real>(z: T, l: T, l0: T, threshold: T, recovery: T) -> T {
+pub fn plastic<const RECOVERY: bool>(z: f32, l: f32, l0: f32, threshold: f32, recovery: f32) -> f32 {
     let (lo, hi) = (z - threshold, z + threshold);
-    let l = T::lt_select(l, lo, lo, l);
-    let l = T::lt_select(hi, l, hi, l);
+    let l = if l < lo { lo } else { l };
+    let l = if hi < l { hi } else { l };
     if RECOVERY {
         l + recovery * (l0 - l)
     } else {
@@ -131,7 +103,7 @@ pub fn plastic<const RECOVERY: bool, T: Real>(z: T, l: T, l0: T, threshold: T, r
 /// plastic-updated rest length. `MASKED`: multiply F by the mobility (0 on
 /// solid phyxels); without a mask the mobility is 1 and the product is skipped.
 #[inline(always)]
-pub fn integrate<const MASKED: bool, T: Real>(z: T, zp: T, l: T, g: GroundAt<T>, neighbour: T, marker: T) -> T {
+pub fn integrate<const MASKED: bool>(z: f32, zp: f32, l: f32, g: GroundAt, neighbour: f32, marker: f32) -> f32 {
     let dz = z - zp;
     let ground = -g.k0 * (z - l) - g.z0 * dz;
     let f = ground + neighbour + marker;
@@ -153,20 +125,26 @@ pub fn non_finite(x: f32) -> bool {
 /// `d = |(dx, dy, dz/f)|`. Takes `1/f` (a product, not a division per phyxel).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub fn marker<T: Real>(
-    dx: T,
-    dy: T,
-    dz: T,
-    inv_flattening: T,
-    radius: T,
-    km: T,
-    zm: T,
-    dz_phyxel: T,
-    dz_marker: T,
-) -> T {
+pub fn marker(
+    dx: f32,
+    dy: f32,
+    dz: f32,
+    inv_flattening: f32,
+    radius: f32,
+    km: f32,
+    zm: f32,
+    dz_phyxel: f32,
+    dz_marker: f32,
+) -> f32 {
     let t = dz * inv_flattening;
     let d = (dx * dx + dy * dy + t * t).sqrt();
-    let (zero, one) = (T::splat(0.0), T::splat(1.0));
-    let s = T::lt_select(zero, dz, one, -one);
-    T::lt_select(d, radius, s * km * (radius - d) - zm * (dz_phyxel - dz_marker), zero)
+    let s = if 0.0 < dz { 1.0 } else { -1.0 };
+    // computed before the test, so that the test is a select, not a branch
+    // (a branch keeps the compiler from vectorising the splat's lanes)
+    let f = s * km * (radius - d) - zm * (dz_phyxel - dz_marker);
+    if d < radius {
+        f
+    } else {
+        0.0
+    }
 }

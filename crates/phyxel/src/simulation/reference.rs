@@ -73,14 +73,14 @@ impl ReferenceSimulation {
                     mobile: f.mobile.as_ref().map_or(1.0, |v| v[p]),
                 };
                 let l = if c.ground.law == GroundLaw::Plastic {
-                    law::plastic::<true, _>(z, s.l[p], l0, g.threshold, c.ground.recovery)
+                    law::plastic::<true>(z, s.l[p], l0, g.threshold, c.ground.recovery)
                 } else {
                     l0
                 };
 
                 // 4. the new height
                 let nb = law::neighbours(c.links.kn, c.links.zn, acc);
-                let z1 = law::integrate::<true, _>(z, zp, l, g, nb, marker_force);
+                let z1 = law::integrate::<true>(z, zp, l, g, nb, marker_force);
                 if !z1.is_finite() {
                     return Err(SimulationError { step: s.step + 1, i, j, value: z1 });
                 }

@@ -13,10 +13,13 @@
 //! in one walk down it, its intermediate rows kept in cache; the result is
 //! bit-identical to `T` single steps.
 
-mod lanes;
 mod rows;
 mod splat;
 mod wavefront;
+
+/// Columns per vector of the widest instruction set (AVX-512): the
+/// wavefront's rows are padded to it and start on 64-byte boundaries.
+const LANES: usize = 16;
 
 use rayon::prelude::*;
 

@@ -7,12 +7,12 @@
 //! phyxels one by one with the edge rules. Every path calls the laws of
 //! [`law`] in the same order, so their results agree to the bit.
 
-use super::lanes::{chunks, LANES, V};
 use super::splat;
+use super::LANES;
 use crate::geometry::{neighbour, Link, Neighbour, Placement, Stencil};
 use crate::markers::ActiveMarker;
 use crate::model::Edge;
-use crate::simulation::law::{self, GroundAt, Real};
+use crate::simulation::law::{self, GroundAt};
 
 /// The read-only inputs of one step, all whole-grid.
 pub(super) struct Ctx<'a> {
@@ -101,8 +101,6 @@ pub(super) trait GroundRow<'a>: Copy {
     const MASKED: bool;
     fn new(p: &'a Params, w: usize, off: usize) -> Self;
     fn at(&self, i: usize) -> GroundAt;
-    /// Columns `x0 .. x0 + LANES`.
-    fn chunk(&self, x0: usize) -> GroundAt<V>;
 }
 
 #[derive(Clone, Copy)]
@@ -117,16 +115,6 @@ impl<'a> GroundRow<'a> for UniformGround {
     #[inline(always)]
     fn at(&self, _: usize) -> GroundAt {
         self.0
-    }
-    #[inline(always)]
-    fn chunk(&self, _: usize) -> GroundAt<V> {
-        let g = self.0;
-        GroundAt {
-            k0: V::splat(g.k0),
-            z0: V::splat(g.z0),
-            threshold: V::splat(g.threshold),
-            mobile: V::splat(g.mobile),
-        }
     }
 }
 
@@ -148,15 +136,6 @@ impl<'a> GroundRow<'a> for MappedGround<'a> {
     #[inline(always)]
     fn at(&self, i: usize) -> GroundAt {
         GroundAt { k0: self.k0[i], z0: self.z0[i], threshold: self.th[i], mobile: self.mobile[i] }
-    }
-    #[inline(always)]
-    fn chunk(&self, x0: usize) -> GroundAt<V> {
-        GroundAt {
-            k0: V::load(self.k0, x0),
-            z0: V::load(self.z0, x0),
-            threshold: V::load(self.th, x0),
-            mobile: V::load(self.mobile, x0),
-        }
     }
 }
 
@@ -409,10 +388,10 @@ impl Ring {
 /// virtual columns by the edge rule.
 #[inline(always)]
 pub(super) fn potentials(p: &Params, z: &[f32], zp: &[f32], y: &mut [f32]) {
-    let (kn, zn) = (V::splat(p.kn), V::splat(p.zn));
-    for x0 in chunks(z.len()) {
-        let (z, zp) = (V::load(z, x0), V::load(zp, x0));
-        law::potential(kn, zn, z, z - zp).store(&mut y[1..], x0);
+    let (kn, zn, w) = (p.kn, p.zn, z.len());
+    let (zp, out) = (&zp[..w], &mut y[1..w + 1]);
+    for i in 0..w {
+        out[i] = law::potential(kn, zn, z[i], z[i] - zp[i]);
     }
     virtual_columns(p, y);
 }
@@ -428,8 +407,10 @@ pub(super) fn virtual_columns(p: &Params, y: &mut [f32]) {
 /// `pairs[x] = y[x−1] + y[x+1]` over the columns of a padded potential row.
 #[inline(always)]
 pub(super) fn pair_sums(y: &[f32], pairs: &mut [f32]) {
-    for x0 in chunks(pairs.len()) {
-        (V::load(y, x0) + V::load(y, x0 + 2)).store(pairs, x0);
+    let w = pairs.len();
+    let y = &y[..w + 2];
+    for i in 0..w {
+        pairs[i] = y[i] + y[i + 2];
     }
 }
 
@@ -626,13 +607,13 @@ fn finish<'a, const P: u8, G: GroundRow<'a>>(
     let ga = g.at(i);
     let l = match P {
         0 => p.l0,
-        1 => law::plastic::<false, _>(z, lr[x], p.l0, ga.threshold, p.recovery),
-        _ => law::plastic::<true, _>(z, lr[x], p.l0, ga.threshold, p.recovery),
+        1 => law::plastic::<false>(z, lr[x], p.l0, ga.threshold, p.recovery),
+        _ => law::plastic::<true>(z, lr[x], p.l0, ga.threshold, p.recovery),
     };
     let z1 = if G::MASKED {
-        law::integrate::<true, _>(z, zp, l, ga, nb, force)
+        law::integrate::<true>(z, zp, l, ga, nb, force)
     } else {
-        law::integrate::<false, _>(z, zp, l, ga, nb, force)
+        law::integrate::<false>(z, zp, l, ga, nb, force)
     };
     oz[x] = z1;
     if P != 0 {
@@ -697,8 +678,8 @@ pub(super) fn border_phyxel(
         Some([k0, z0, th, mob]) => GroundAt { k0: k0[idx], z0: z0[idx], threshold: th[idx], mobile: mob[idx] },
         None => p.ground,
     };
-    let l = if p.plastic { law::plastic::<true, _>(zi, ctx.l[sidx], p.l0, g.threshold, p.recovery) } else { p.l0 };
-    let z1 = law::integrate::<true, _>(zi, zpi, l, g, law::neighbours(p.kn, p.zn, acc), force);
+    let l = if p.plastic { law::plastic::<true>(zi, ctx.l[sidx], p.l0, g.threshold, p.recovery) } else { p.l0 };
+    let z1 = law::integrate::<true>(zi, zpi, l, g, law::neighbours(p.kn, p.zn, acc), force);
     *out_z = z1;
     if let Some(ol) = out_l {
         *ol = l;

@@ -13,17 +13,17 @@
 //! neighbours at level k (a few percent of a band of hundreds of rows).
 //!
 //! Every phyxel is computed by the same expressions from the same inputs as
-//! in a single step (one chunk of [`LANES`] columns at a time, the last
-//! chunk moved back to end the row), so `T` steps here give the bits of `T`
-//! single steps, whatever `T` and the number of bands.
+//! in a single step (the laws of [`law`] in a plain loop over the row's
+//! columns, vectorised by the compiler), so `T` steps here give the bits of
+//! `T` single steps, whatever `T` and the number of bands.
 
-use super::lanes::{chunks, LANES, V};
-use super::rows::{pair_sums, potentials, virtual_columns, GroundRow, MappedGround, Params, UniformGround};
+use super::rows::{potentials, virtual_columns, GroundRow, MappedGround, Params, UniformGround};
 use super::splat;
+use super::LANES;
 use crate::geometry::Placement;
 use crate::markers::ActiveMarker;
 use crate::model::{Coefficients, Edge};
-use crate::simulation::law::{self, Real};
+use crate::simulation::law;
 
 /// Whether a model runs on this kernel: the grouped link form, and an edge
 /// whose outside neighbours are known (fixed, absorbing, periodic), on a
@@ -100,13 +100,15 @@ const PAD: usize = LANES;
 
 /// One level of the wavefront: a ring of four rows of the state at one
 /// step (row j in slot j mod 4), with its link potentials `y` (a virtual
-/// column each side) and their horizontal pair sums.
+/// column each side). The horizontal pair sums `y[x−1] + y[x+1]` are not
+/// kept: summed where they are used, from rows already in cache, they cost
+/// less than a quarter more rows per level would in a cache that holds
+/// all the levels only just.
 #[derive(Default)]
 struct Level {
     z: Rows,
     l: Rows,
     y: Rows,
-    pairs: Rows,
 }
 
 /// Ring slots per level, plus two for the wrapped rows −1 and H of a periodic edge.
@@ -117,13 +119,6 @@ impl Level {
         self.z.resize(SLOTS, w, 0);
         self.l.resize(if plastic { SLOTS } else { 0 }, w, 0);
         self.y.resize(SLOTS + 2, w, PAD);
-        self.pairs.resize(SLOTS + 2, w, 0);
-    }
-
-    /// Compute the pair sums of the potentials in slot s.
-    #[inline(always)]
-    fn pair_sums(&mut self, s: usize, w: usize) {
-        pair_sums(&self.y.row(s)[PAD - 1..PAD + w + 1], &mut self.pairs.row_mut(s)[..w]);
     }
 }
 
@@ -137,7 +132,7 @@ pub(super) struct Buffers {
     xs: Rows,
     /// The heights at n−1 (level 0 keeps those at n, and its rest lengths).
     zp0: Rows,
-    /// The potentials and pair sums of the rest state (beyond a fixed edge).
+    /// The potentials of the rest state (beyond a fixed edge).
     rest: Level,
     /// Where the last level's potentials go (no level reads them).
     spare: Rows,
@@ -216,7 +211,6 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
     let xs = xs.row(0);
     zp0.resize(SLOTS, w, 0);
     rest.y.row_mut(0).fill(p.rest_potential());
-    rest.pair_sums(0, w);
     // link weights of the axis and diagonal groups (links in `Stencil::DIRS` order)
     let weight = |k: usize| p.links.get(k).map_or(0.0, |l| l.w);
     let links = (weight(0), weight(if M & 0x0F != 0 { 4 } else { 0 }));
@@ -248,14 +242,14 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
             let zr = prev.z.row(s);
             let zpr = if k == 1 { zp0.row(s) } else { done[k - 2].z.row(s) };
             let lr: &[f32] = if plastic { &prev.l.row(s)[..w] } else { &[] };
-            // potentials and pair sums of row jj at n+k−1
-            let pot = |jj: isize| -> (&[f32], &[f32]) {
+            // potentials of row jj at n+k−1 (the padded row: column x at PAD + x)
+            let pot = |jj: isize| -> &[f32] {
                 let (lv, sj) = if (0..h as isize).contains(&jj) || (k == 1 && p.edge == Edge::Periodic) {
                     (prev, slot(jj, h))
                 } else {
                     (&*rest, 0)
                 };
-                (&lv.y.row(sj)[PAD..PAD + w], &lv.pairs.row(sj)[..w])
+                lv.y.row(sj)
             };
             let ji = j as isize;
             let around = [pot(ji - 1), pot(ji), pot(ji + 1)];
@@ -281,7 +275,6 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
                 let oy = &mut cur.y.row_mut(s)[PAD..PAD + w];
                 bad |= step_row::<M, P, G>(p, &g, links, inputs, force, around, oz, ol, oy);
                 virtual_columns(p, &mut cur.y.row_mut(s)[PAD - 1..PAD + w + 1]);
-                cur.pair_sums(s, w);
             }
             if touched {
                 force.fill(0.0);
@@ -293,7 +286,7 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
 
 /// Row j (−1 ≤ j ≤ H) of level 0: the state at n copied from memory into
 /// aligned rows (rows −1 and H: only the potentials of the wrapped rows of a
-/// periodic edge), and its potentials and pair sums.
+/// periodic edge), and its potentials.
 #[inline(always)]
 fn level0(pass: &Pass, lv: &mut Level, zp0: &mut Rows, j: isize) {
     let (w, h, p) = (pass.w, pass.h, pass.p);
@@ -311,13 +304,13 @@ fn level0(pass: &Pass, lv: &mut Level, zp0: &mut Rows, j: isize) {
         let r = row(j.rem_euclid(h as isize) as usize);
         potentials(p, &pass.z[r.clone()], &pass.zp[r], &mut lv.y.row_mut(s)[PAD - 1..PAD + w + 1]);
     }
-    lv.pair_sums(s, w);
 }
 
-/// One row of one step, chunk by chunk: the links from the potentials of
-/// the rows around it and their pair sums (the grouped form of
-/// [`law::group4`]), the plastic memory, the ground, the markers' force and
-/// the step; and the row's new potentials, for the next level.
+/// One row of one step: the links from the potentials of the rows around
+/// it (the grouped form of [`law::group4`]), the plastic memory, the
+/// ground, the markers' force and the step; and the row's new potentials,
+/// for the next level. A plain loop over the columns, which the compiler
+/// vectorises whole at the instruction set it is compiled for.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn step_row<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
@@ -326,55 +319,49 @@ fn step_row<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
     (wa, wd): (f32, f32),
     (z, zp, l): (&[f32], &[f32], &[f32]),
     force: &[f32],
-    [(ys, hs), (yc, hc), (yn, hn)]: [(&[f32], &[f32]); 3],
+    [ys, yc, yn]: [&[f32]; 3],
     oz: &mut [f32],
     ol: &mut [f32],
     oy: &mut [f32],
 ) -> bool {
-    let (wa, wd, four) = (V::splat(wa), V::splat(wd), V::splat(4.0));
-    let (l0, recovery, kn, zn) = (V::splat(p.l0), V::splat(p.recovery), V::splat(p.kn), V::splat(p.zn));
-    // x − x is 0 for every finite x: the sum stays 0 while every height is finite
-    let mut check = V::splat(0.0);
+    let (l0, recovery, kn, zn) = (p.l0, p.recovery, p.kn, p.zn);
     let w = z.len();
-    // every chunk lies within 0..W: checked here once, not per load
     let plastic = P != 0;
-    assert!([zp, force, ys, hs, yc, hc, yn, hn].iter().all(|s| s.len() >= w) && w >= LANES);
-    assert!(oz.len() >= w && oy.len() >= w && (!plastic || (l.len() >= w && ol.len() >= w)));
-    let (ld, st) = (V::load_unchecked, V::store_unchecked);
-    for x0 in chunks(w) {
-        // SAFETY: x0 + LANES <= W (chunks) and every slice holds W (asserted above)
-        unsafe {
-            let (zi, zpi) = (ld(z, x0), ld(zp, x0));
-            let yi4 = four * ld(yc, x0);
-            // axis: (E + W) + (N + S); diagonal: (NE + NW) + (SE + SW)
-            let axis = law::group4(ld(hc, x0) + (ld(yn, x0) + ld(ys, x0)), yi4, wa);
-            let diagonal = law::group4(ld(hn, x0) + ld(hs, x0), yi4, wd);
-            let nb = match M {
-                0x0F => axis,
-                0xF0 => diagonal,
-                _ => axis + diagonal,
-            };
-            let ga = g.chunk(x0);
-            let lk = match P {
-                0 => l0,
-                1 => law::plastic::<false, _>(zi, ld(l, x0), l0, ga.threshold, recovery),
-                _ => law::plastic::<true, _>(zi, ld(l, x0), l0, ga.threshold, recovery),
-            };
-            let f = ld(force, x0);
-            let v = if G::MASKED {
-                law::integrate::<true, _>(zi, zpi, lk, ga, nb, f)
-            } else {
-                law::integrate::<false, _>(zi, zpi, lk, ga, nb, f)
-            };
-            st(v, oz, x0);
-            if plastic {
-                st(lk, ol, x0);
-            }
-            #[allow(clippy::eq_op)]
-            let finite = v - v;
-            check = check + finite;
-            st(law::potential(kn, zn, v, v - zi), oy, x0);
+    // every slice cut to its columns once, so the loop needs no bounds checks
+    let (zp, force, oz, oy) = (&zp[..w], &force[..w], &mut oz[..w], &mut oy[..w]);
+    let (l, ol) = if plastic { (&l[..w], &mut ol[..w]) } else { (&[][..], &mut [][..]) };
+    // potentials from column −1 to W (the virtual columns at both ends)
+    let cols = PAD - 1..PAD + w + 1;
+    let (ys, yc, yn) = (&ys[cols.clone()], &yc[cols.clone()], &yn[cols]);
+    let mut bad = false;
+    for i in 0..w {
+        let (zi, zpi) = (z[i], zp[i]);
+        let yi4 = 4.0 * yc[i + 1];
+        // axis: (E + W) + (N + S); diagonal: (NE + NW) + (SE + SW)
+        let axis = law::group4((yc[i] + yc[i + 2]) + (yn[i + 1] + ys[i + 1]), yi4, wa);
+        let diagonal = law::group4((yn[i] + yn[i + 2]) + (ys[i] + ys[i + 2]), yi4, wd);
+        let nb = match M {
+            0x0F => axis,
+            0xF0 => diagonal,
+            _ => axis + diagonal,
+        };
+        let ga = g.at(i);
+        let lk = match P {
+            0 => l0,
+            1 => law::plastic::<false>(zi, l[i], l0, ga.threshold, recovery),
+            _ => law::plastic::<true>(zi, l[i], l0, ga.threshold, recovery),
+        };
+        let v = if G::MASKED {
+            law::integrate::<true>(zi, zpi, lk, ga, nb, force[i])
+        } else {
+            law::integrate::<false>(zi, zpi, lk, ga, nb, force[i])
+        };
+        oz[i] = v;
+        if plastic {
+            ol[i] = lk;
         }
+        bad |= law::non_finite(v);
+        oy[i] = law::potential(kn, zn, v, v - zi);
     }
-    check.any_nonzero()
+    bad
 }
