@@ -130,8 +130,6 @@ pub(super) struct Buffers {
     force: Rows,
     /// World x of each column (padding included).
     xs: Rows,
-    /// The heights at n−1 (level 0 keeps those at n, and its rest lengths).
-    zp0: Rows,
     /// The potentials of the rest state (beyond a fixed edge).
     rest: Level,
     /// Where the last level's potentials go (no level reads them).
@@ -191,7 +189,7 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
     let (a, b) = (out.a, out.a + out.z.len() / w);
     // rows of level k (the state at n+k): the band, widened by T − k
     let range = |k: usize| (a.saturating_sub(t - k), (b + t - k).min(h));
-    let Buffers { levels, lists, force, xs, zp0, rest, spare } = buf;
+    let Buffers { levels, lists, force, xs, rest, spare } = buf;
     levels.resize_with(t, Level::default);
     for lv in levels.iter_mut().chain([&mut *rest]) {
         lv.resize(w, plastic);
@@ -209,17 +207,15 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
         *x = pass.placement.x(i);
     }
     let xs = xs.row(0);
-    zp0.resize(SLOTS, w, 0);
     rest.y.row_mut(0).fill(p.rest_potential());
     // link weights of the axis and diagonal groups (links in `Stencil::DIRS` order)
     let weight = |k: usize| p.links.get(k).map_or(0.0, |l| l.w);
     let links = (weight(0), weight(if M & 0x0F != 0 { 4 } else { 0 }));
 
-    // level 0: the rows at n, copied from memory into aligned rows, and their potentials
-    let fill0 = |lv: &mut Level, zp0: &mut Rows, j: isize| level0(pass, lv, zp0, j);
+    // level 0 is the state at n, read where it lies; only its potentials are computed
     if p.edge == Edge::Periodic {
-        fill0(&mut levels[0], zp0, -1);
-        fill0(&mut levels[0], zp0, h as isize);
+        level0(pass, &mut levels[0], -1);
+        level0(pass, &mut levels[0], h as isize);
     }
     let (lo1, hi1) = range(1);
     let (p0, p1) = (lo1.saturating_sub(1), (hi1 + 1).min(h));
@@ -227,7 +223,7 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
     let mut bad = false;
     for it in p0..end {
         if it < p1 {
-            fill0(&mut levels[0], zp0, it as isize);
+            level0(pass, &mut levels[0], it as isize);
         }
         for k in 1..=t {
             let Some(j) = it.checked_sub(k) else { break };
@@ -238,10 +234,18 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
             let (done, later) = levels.split_at_mut(k);
             let prev = &done[k - 1];
             let s = j % SLOTS;
-            // heights of row j at n+k−1 and n+k−2 (whole padded rows), rest length at n+k−1
-            let zr = prev.z.row(s);
-            let zpr = if k == 1 { zp0.row(s) } else { done[k - 2].z.row(s) };
-            let lr: &[f32] = if plastic { &prev.l.row(s)[..w] } else { &[] };
+            // heights of row j at n+k−1 and n+k−2, rest length at n+k−1 (level 0: the state itself)
+            let state = |a: &'a [f32]| &a[j * w..(j + 1) * w];
+            let (zr, zpr) = match k {
+                1 => (state(pass.z), state(pass.zp)),
+                2 => (&prev.z.row(s)[..w], state(pass.z)),
+                _ => (&prev.z.row(s)[..w], &done[k - 2].z.row(s)[..w]),
+            };
+            let lr: &[f32] = match (plastic, k) {
+                (false, _) => &[],
+                (true, 1) => state(pass.l),
+                (true, _) => &prev.l.row(s)[..w],
+            };
             // potentials of row jj at n+k−1 (the padded row: column x at PAD + x)
             let pot = |jj: isize| -> &[f32] {
                 let (lv, sj) = if (0..h as isize).contains(&jj) || (k == 1 && p.edge == Edge::Periodic) {
@@ -253,10 +257,9 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
             };
             let ji = j as isize;
             let around = [pot(ji - 1), pot(ji), pot(ji + 1)];
-            let force = force.row_mut(0);
+            let force = &mut force.row_mut(0)[..w];
             // SAFETY: `pass.splat` was chosen for an instruction set this CPU has
-            let touched = unsafe { (pass.splat)(force, xs, zr, zpr, j, pass.placement, &lists[k - 1], j - lo) };
-            let (zr, zpr, force) = (&zr[..w], &zpr[..w], &mut force[..w]);
+            let touched = unsafe { (pass.splat)(force, &xs[..w], zr, zpr, j, pass.placement, &lists[k - 1], j - lo) };
             let g = G::new(p, w, j * w);
             let inputs = (zr, zpr, lr);
             if k == t {
@@ -284,26 +287,14 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
     bad
 }
 
-/// Row j (−1 ≤ j ≤ H) of level 0: the state at n copied from memory into
-/// aligned rows (rows −1 and H: only the potentials of the wrapped rows of a
-/// periodic edge), and its potentials.
+/// The potentials of row j (−1 ≤ j ≤ H) of level 0, the state at n (rows
+/// −1 and H: the wrapped rows of a periodic edge).
 #[inline(always)]
-fn level0(pass: &Pass, lv: &mut Level, zp0: &mut Rows, j: isize) {
-    let (w, h, p) = (pass.w, pass.h, pass.p);
-    let row = |j: usize| j * w..(j + 1) * w;
-    let s = slot(j, h);
-    if (0..h as isize).contains(&j) {
-        let r = row(j as usize);
-        lv.z.row_mut(s)[..w].copy_from_slice(&pass.z[r.clone()]);
-        zp0.row_mut(s)[..w].copy_from_slice(&pass.zp[r.clone()]);
-        if p.plastic {
-            lv.l.row_mut(s)[..w].copy_from_slice(&pass.l[r]);
-        }
-        potentials(p, &lv.z.row(s)[..w], &zp0.row(s)[..w], &mut lv.y.row_mut(s)[PAD - 1..PAD + w + 1]);
-    } else {
-        let r = row(j.rem_euclid(h as isize) as usize);
-        potentials(p, &pass.z[r.clone()], &pass.zp[r], &mut lv.y.row_mut(s)[PAD - 1..PAD + w + 1]);
-    }
+fn level0(pass: &Pass, lv: &mut Level, j: isize) {
+    let (w, h) = (pass.w, pass.h);
+    let r = j.rem_euclid(h as isize) as usize * w..;
+    let (z, zp) = (&pass.z[r.clone()][..w], &pass.zp[r][..w]);
+    potentials(pass.p, z, zp, &mut lv.y.row_mut(slot(j, h))[PAD - 1..PAD + w + 1]);
 }
 
 /// One row of one step: the links from the potentials of the rows around
