@@ -99,8 +99,7 @@ pub fn time_steps(
         left -= n;
     }
     // a backend that queues work (the GPU) finishes it before the clock starts and stops
-    let mut sink = Vec::new();
-    sim.read_rest_lengths(&mut sink);
+    sim.finish();
     // each batch timed on its own: a shared machine that stops the process
     // now and then slows some batches, and the median ignores them
     let mut per_step = Vec::new();
@@ -109,7 +108,7 @@ pub fn time_steps(
         let n = left.min(block);
         let t0 = Instant::now();
         advance(&mut sim, n);
-        sim.read_rest_lengths(&mut sink);
+        sim.finish();
         per_step.push(t0.elapsed().as_secs_f64() / n as f64);
         left -= n;
         for _ in 0..n {

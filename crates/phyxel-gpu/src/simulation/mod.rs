@@ -597,6 +597,10 @@ impl Backend for GpuSimulation {
         Ok(())
     }
 
+    fn finish(&self) {
+        let _ = self.gpu.device.poll(wgpu::PollType::wait_indefinitely());
+    }
+
     fn steps_done(&self) -> u64 {
         self.step
     }

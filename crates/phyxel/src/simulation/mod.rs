@@ -54,6 +54,9 @@ pub trait Backend {
         }
         Ok(())
     }
+    /// Wait until the steps asked for are done: a backend that queues work
+    /// (the GPU) finishes it; one that steps where it is called has nothing to do.
+    fn finish(&self) {}
     /// Steps taken since the rest state.
     fn steps_done(&self) -> u64;
     /// Heights `z` at step n, row-major (`j·W + i`).
@@ -90,6 +93,9 @@ impl<B: Backend + ?Sized> Backend for Box<B> {
     }
     fn step_many(&mut self, frames: &[&[Marker]]) -> Result<(), SimulationError> {
         (**self).step_many(frames)
+    }
+    fn finish(&self) {
+        (**self).finish()
     }
     fn steps_done(&self) -> u64 {
         (**self).steps_done()
