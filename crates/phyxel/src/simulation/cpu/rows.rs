@@ -290,7 +290,7 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
     force.clear();
     force.resize(w, 0.0);
     splat::column_xs(ctx.placement, xs, w);
-    let mut dirty = false;
+    let mut dirty = 0..0;
     lists.build(ctx.markers, ctx.placement, bin, j0, rows);
     if M == 0 {
         acc.resize(w, (0.0, 0.0));
@@ -311,9 +311,7 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
         let so = ctx.state(j);
         let oz = &mut out_z[jr * w..(jr + 1) * w];
         let ol: &mut [f32] = if plastic { &mut out_l[jr * w..(jr + 1) * w] } else { &mut [] };
-        if dirty {
-            force.fill(0.0);
-        }
+        force[dirty].fill(0.0);
         dirty = splat::row_forces(force, xs, &ctx.z[so..so + w], &ctx.zp[so..so + w], j, ctx.placement, lists, jr);
         if grouped && exists(j as isize + 1) {
             ring.fill(ctx, j + 1);

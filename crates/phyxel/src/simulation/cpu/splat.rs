@@ -2,6 +2,8 @@
 //! reach (its footprint), never markers × phyxels: each row visits only the
 //! markers whose footprint covers it, each over its own span of columns.
 
+use std::ops::Range;
+
 use crate::geometry::Placement;
 use crate::markers::ActiveMarker;
 use crate::simulation::law;
@@ -194,8 +196,8 @@ impl RowLists {
 /// n and n−1; `xs` holds the world x of each column. All four slices have
 /// one length, at least W: rows padded to whole chunks (the wavefront's)
 /// are all chunks; otherwise the columns of a last partial chunk are
-/// computed one by one. Returns whether any marker touched the row (so the
-/// caller re-zeroes only then).
+/// computed one by one. Returns the columns any marker touched (empty when
+/// none), so that the caller re-zeroes only those.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn row_forces(
@@ -207,12 +209,16 @@ pub fn row_forces(
     placement: &Placement,
     lists: &RowLists,
     r: usize,
-) -> bool {
+) -> Range<usize> {
     let n = force.len();
     assert!(xs.len() == n && z.len() == n && zp.len() == n);
     let (y, plane) = (placement.y(j), placement.plane);
     let reaches = lists.row(r);
+    let (mut first, mut end) = (usize::MAX, 0);
     for reach in reaches {
+        if reach.first < reach.end {
+            (first, end) = (first.min(reach.first as usize), end.max(reach.end as usize));
+        }
         let m = lists.footprints[reach.footprint as usize];
         let dy = y - m.py;
         let force_at = |k: usize| {
@@ -247,7 +253,11 @@ pub fn row_forces(
             }
         }
     }
-    !reaches.is_empty()
+    if first < end {
+        (first * SPAN).min(n)..(end * SPAN).min(n)
+    } else {
+        0..0
+    }
 }
 
 #[inline(always)]
@@ -261,7 +271,7 @@ fn chunk_mut(s: &mut [f32], x0: usize) -> &mut [f32; SPAN] {
 }
 
 /// [`row_forces`] as compiled for one instruction set.
-pub type RowForces = unsafe fn(&mut [f32], &[f32], &[f32], &[f32], usize, &Placement, &RowLists, usize) -> bool;
+pub type RowForces = unsafe fn(&mut [f32], &[f32], &[f32], &[f32], usize, &Placement, &RowLists, usize) -> Range<usize>;
 
 /// [`row_forces`] for an instruction set this CPU has.
 pub fn row_forces_for(isa: super::Isa) -> RowForces {
@@ -287,7 +297,7 @@ macro_rules! row_forces_with {
             placement: &Placement,
             lists: &RowLists,
             r: usize,
-        ) -> bool {
+        ) -> Range<usize> {
             row_forces(force, xs, z, zp, j, placement, lists, r)
         }
     };
@@ -348,7 +358,10 @@ mod tests {
         lists.build(&markers, &pl, &bin, 0, 40);
         for j in 0..40 {
             let mut force = vec![0.0; w];
-            row_forces(&mut force, &xs, &z, &zp, j, &pl, &lists, j);
+            let touched = row_forces(&mut force, &xs, &z, &zp, j, &pl, &lists, j);
+            // the caller re-zeroes only the touched columns: they must hold every force
+            let outside = (0..w).find(|&i| force[i] != 0.0 && !touched.contains(&i));
+            assert!(outside.is_none(), "row {j}: column {outside:?} has a force outside {touched:?}");
             for i in 0..w {
                 let mut f = 0.0f32;
                 for m in &markers {

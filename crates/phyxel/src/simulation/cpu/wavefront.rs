@@ -279,9 +279,7 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
                 bad |= step_row::<M, P, G>(p, &g, links, inputs, force, around, oz, ol, oy);
                 virtual_columns(p, &mut cur.y.row_mut(s)[PAD - 1..PAD + w + 1]);
             }
-            if touched {
-                force.fill(0.0);
-            }
+            force[touched].fill(0.0);
         }
     }
     bad
