@@ -490,6 +490,7 @@ impl Backend for CpuSimulation {
     }
 
     fn describe(&self) -> String {
-        format!("cpu ({}, {} threads)", self.isa.name(), self.threads())
+        let n = self.threads();
+        format!("cpu ({}, {n} thread{})", self.isa.name(), if n == 1 { "" } else { "s" })
     }
 }
