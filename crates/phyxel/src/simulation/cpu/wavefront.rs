@@ -100,7 +100,9 @@ const PAD: usize = LANES;
 
 /// One level of the wavefront: a ring of four rows of the state at one
 /// step (row j in slot j mod 4), with its link potentials `y` (a virtual
-/// column each side). The horizontal pair sums `y[x−1] + y[x+1]` are not
+/// column each side). Level 0 and the rest state use only their
+/// potentials: the heights and rest lengths at n are read from the state
+/// itself. The horizontal pair sums `y[x−1] + y[x+1]` are not
 /// kept: summed where they are used, from rows already in cache, they cost
 /// less than a quarter more rows per level would in a cache that holds
 /// all the levels only just.
