@@ -142,9 +142,11 @@ impl PhyxelApp {
         }
         let sim = Simulator::start(state.coefficients()?, backend.clone())?;
         sim.send(Command::Speed(state.speed));
-        if let Some(n) = opts.stop_after {
+        if opts.stop_after.is_some() {
+            // held still until its sources are in (below), so that the picture
+            // after N steps does not depend on how fast this thread gets there
             state.paused = true;
-            sim.send(Command::RunFor(n));
+            sim.send(Command::Pause(true));
         }
         let mut app = PhyxelApp {
             sim,
@@ -196,6 +198,9 @@ impl PhyxelApp {
         }
         for s in start_sources {
             app.add_source(s);
+        }
+        if let Some(n) = opts.stop_after {
+            app.sim.send(Command::RunFor(n));
         }
         Ok(app)
     }
