@@ -10,7 +10,20 @@ mod common;
 
 use common::*;
 use phyxel::model::presets;
-use phyxel::{Backend, CpuSimulation, Isa, Marker};
+use phyxel::{Backend, CpuSimulation, Isa, Marker, Model, ReferenceSimulation};
+
+/// The fast and the reference kernel after the same frames of markers.
+fn run_both(m: &Model, frames: &[Vec<Marker>]) -> (CpuSimulation, ReferenceSimulation) {
+    let (mut fast, mut slow) = (cpu(m), reference(m));
+    let refs: Vec<&[Marker]> = frames.iter().map(Vec::as_slice).collect();
+    fast.step_many(&refs).unwrap();
+    slow.step_many(&refs).unwrap();
+    (fast, slow)
+}
+
+fn max_difference(a: &[f32], b: &[f32]) -> f32 {
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max)
+}
 
 #[test]
 fn fast_kernel_agrees_with_reference_on_every_preset() {
@@ -20,18 +33,13 @@ fn fast_kernel_agrees_with_reference_on_every_preset() {
         let m = m.resized(48, 40);
         let fr = phyxel::pipeline::scripted_frames(&m, 1000);
         assert!(fr.iter().any(|f| !f.is_empty()), "{name}: no marker moves");
-        let mut fast = cpu(&m);
-        let mut slow = reference(&m);
-        let refs: Vec<&[Marker]> = fr.iter().map(Vec::as_slice).collect();
-        fast.step_many(&refs).unwrap();
-        slow.step_many(&refs).unwrap();
+        let (fast, slow) = run_both(&m, &fr);
         let (a, b) = (deformation(&fast), deformation(&slow));
         let amp = amplitude(&b);
         assert!(amp > 0.0, "{name}: the reference did not move");
-        let diff = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        let diff = max_difference(&a, &b);
         assert!(diff <= 1e-5 * amp, "{name}: fast and reference differ by {diff} (amplitude {amp})");
-        let (la, lb) = (fast.rest_lengths(), slow.rest_lengths());
-        let ldiff = la.iter().zip(lb).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        let ldiff = max_difference(fast.rest_lengths(), slow.rest_lengths());
         assert!(ldiff <= 1e-5 * amp, "{name}: rest lengths differ by {ldiff}");
     }
 }
@@ -43,15 +51,10 @@ fn fast_kernel_agrees_with_reference_on_every_preset() {
 fn fast_kernel_agrees_with_reference_on_grids_narrower_than_a_vector() {
     for w in [3, 6, 13] {
         let m = presets::built_in("loose-soil-tracks").unwrap().resized(w, 40);
-        let fr = phyxel::pipeline::scripted_frames(&m, 300);
-        let mut fast = cpu(&m);
-        let mut slow = reference(&m);
-        let refs: Vec<&[Marker]> = fr.iter().map(Vec::as_slice).collect();
-        fast.step_many(&refs).unwrap();
-        slow.step_many(&refs).unwrap();
+        let (fast, slow) = run_both(&m, &phyxel::pipeline::scripted_frames(&m, 300));
         let (a, b) = (deformation(&fast), deformation(&slow));
         let amp = amplitude(&b);
-        let diff = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        let diff = max_difference(&a, &b);
         assert!(amp > 0.0, "{w} wide: no marker reached the grid");
         assert!(diff <= 1e-5 * amp, "{w} wide: fast and reference differ by {diff} (amplitude {amp})");
     }
