@@ -117,9 +117,11 @@ struct Level {
 const SLOTS: usize = 4;
 
 impl Level {
-    fn resize(&mut self, w: usize, plastic: bool) {
-        self.z.resize(SLOTS, w, 0);
-        self.l.resize(if plastic { SLOTS } else { 0 }, w, 0);
+    /// Rings for a row width; `state`: heights and rest lengths too (not
+    /// for level 0 and the rest state, which keep only potentials).
+    fn resize(&mut self, w: usize, plastic: bool, state: bool) {
+        self.z.resize(if state { SLOTS } else { 0 }, w, 0);
+        self.l.resize(if state && plastic { SLOTS } else { 0 }, w, 0);
         self.y.resize(SLOTS + 2, w, PAD);
     }
 }
@@ -193,9 +195,10 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
     let range = |k: usize| (a.saturating_sub(t - k), (b + t - k).min(h));
     let Buffers { levels, lists, force, xs, rest, spare } = buf;
     levels.resize_with(t, Level::default);
-    for lv in levels.iter_mut().chain([&mut *rest]) {
-        lv.resize(w, plastic);
+    for (k, lv) in levels.iter_mut().enumerate() {
+        lv.resize(w, plastic, k > 0);
     }
+    rest.resize(w, plastic, false);
     spare.resize(1, w, PAD);
     lists.resize_with(t, Default::default);
     for k in 1..=t {
