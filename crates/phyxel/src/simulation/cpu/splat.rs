@@ -56,6 +56,14 @@ struct Footprint {
 }
 
 impl Footprint {
+    /// The marker's force on the phyxel at world x, `dy` from the marker's
+    /// row, with heights `z` and `zp` at n and n−1 over a plane at `plane`.
+    #[inline(always)]
+    fn force(&self, x: f32, dy: f32, plane: f32, z: f32, zp: f32) -> f32 {
+        let dz = plane + z - self.pz;
+        law::marker(x - self.px, dy, dz, self.inv_flattening, self.radius, self.km, self.zm, z - zp, self.dzm)
+    }
+
     fn of(m: &ActiveMarker) -> Footprint {
         Footprint {
             px: m.p[0],
@@ -70,25 +78,32 @@ impl Footprint {
     }
 }
 
-/// Columns per chunk of the splat: half an AVX-512 vector, because a
-/// footprint row is some 17 columns wide and the square root costs the same
-/// per lane at either width, so narrower chunks waste fewer lanes at its ends.
+/// Columns per chunk of the splat: half an AVX-512 vector, because the
+/// square root costs the same per lane at either width, so narrower chunks
+/// waste fewer lanes at a footprint's ends.
 const SPAN: usize = 8;
 
-/// One marker's reach on one row: its footprint and the chunks of
-/// [`SPAN`] columns that hold the columns within `√(R² − dy²)` of it.
+/// One marker's reach on one row: its footprint and the window of `chunks`
+/// chunks of [`SPAN`] columns from column `first` that holds every column
+/// the marker can reach on any row. Every row of a marker gets the same
+/// window (the footprint's bounding box, not its circle row by row): then
+/// all markers of one radius run the chunk loop the same number of times,
+/// which the branch predictor learns, and the lists need no square root
+/// per row. The bounding box evaluates some 10 % more lanes than the
+/// circle's rows rounded to chunks would; a mispredicted loop exit per
+/// marker row cost more than that.
 #[derive(Clone, Copy, Debug)]
 struct Reach {
     footprint: u32,
-    /// Chunks `first .. end` (a grid side is at most 65,536 phyxels, 8,192 chunks).
+    /// The window's first column (a grid side is at most 65,536 phyxels).
     first: u16,
-    end: u16,
+    chunks: u16,
 }
 
 /// The markers of each row of a band, as one flat list (row `j0 + r` owns
-/// `items[start[r]..start[r + 1]]`), in marker order, each with the chunks
-/// of that row it reaches: everything the splat computes once per marker
-/// and row, computed here, away from the row kernel.
+/// `items[start[r]..start[r + 1]]`), in marker order, each with its window
+/// of columns: everything the splat computes once per marker, computed
+/// here, away from the row kernel.
 #[derive(Default)]
 pub struct RowLists {
     footprints: Vec<Footprint>,
@@ -103,18 +118,18 @@ pub struct RowLists {
 }
 
 impl RowLists {
-    /// Sort a band's markers into its rows `j0 .. j0 + rows`.
+    /// Sort a band's markers into its rows `j0 .. j0 + rows`, for rows of
+    /// `n` columns (at least W: the wavefront pads its rows).
     pub fn build(&mut self, markers: &[ActiveMarker], placement: &Placement, bin: &[u32], j0: usize, rows: usize) {
         let clip = |m: &ActiveMarker| {
             let r = placement.rows_within(m.p[1], m.radius);
             let lo = r.start.max(j0);
             lo..r.end.min(j0 + rows).max(lo)
         };
-        // every row a marker's row range covers gets one reach (an empty one
-        // where its circle misses the row), so the rows' counts come from
-        // the ranges alone and each reach is written straight into place;
-        // the footprints are ordered by their first row, so that the rows
-        // walked in order read a sliding window of them, not the whole set
+        // the rows' counts come from the markers' row ranges alone, so each
+        // reach is written straight into place; the footprints are ordered
+        // by their first row, so that the rows walked in order read a
+        // sliding window of them, not the whole set
         self.fill.clear();
         self.fill.resize(rows + 1, 0);
         self.first_row.clear();
@@ -141,10 +156,10 @@ impl RowLists {
         self.fill.clear();
         self.fill.extend_from_slice(&self.start[..rows]);
         self.items.clear();
-        self.items.resize(self.start[rows] as usize, Reach { footprint: 0, first: 0, end: 0 });
+        self.items.resize(self.start[rows] as usize, Reach { footprint: 0, first: 0, chunks: 0 });
         self.footprints.clear();
         self.footprints.resize(self.first_row[rows] as usize, Footprint::default());
-        let (w, inv_pitch) = (placement.width as f32, 1.0 / placement.pitch[0]);
+        let w = placement.width;
         for (&k, &(r0, r1)) in bin.iter().zip(&self.spans) {
             let (m, r) = (&markers[k as usize], r0 as usize..r1 as usize);
             if r.is_empty() {
@@ -153,33 +168,11 @@ impl RowLists {
             let f = self.first_row[r.start - j0];
             self.first_row[r.start - j0] += 1;
             self.footprints[f as usize] = Footprint::of(m);
-            // the marker's column, in columns from the centre of column 0
-            let cx = (m.p[0] - placement.origin[0]) * inv_pitch - 0.5;
+            let (first, chunks) = window(m, placement, w);
+            let reach = Reach { footprint: f, first, chunks };
             for j in r {
-                let dy = placement.y(j) - m.p[1];
-                let r2 = m.radius * m.radius - dy * dy;
-                // the columns this row of the footprint can reach, |i − cx| < √(R² − dy²)
-                // in columns, widened by more than the rounding of cx and of the root
-                // (any wider span gives the same bits: the law is exactly 0 beyond R)
-                let (first, end) = if dy.abs() < m.radius && r2 > 0.0 {
-                    let half = r2.sqrt() * inv_pitch;
-                    let margin = 0.05 + 1e-6 * (cx.abs() + half);
-                    // clamped into [0, W] (`max` and `min` drop a NaN), so the conversions cannot overflow
-                    let lo = (cx - half - margin).max(0.0).min(w);
-                    let hi = (cx + half + margin + 1.0).min(w).max(0.0);
-                    if lo < hi {
-                        // SAFETY: 0 ≤ lo < hi ≤ W ≤ 65,536, finite
-                        let (lo, hi): (u32, u32) = unsafe { (lo.to_int_unchecked(), hi.to_int_unchecked()) };
-                        let span = SPAN as u32;
-                        ((lo / span) as u16, hi.div_ceil(span) as u16)
-                    } else {
-                        (0, 0)
-                    }
-                } else {
-                    (0, 0)
-                };
                 let slot = &mut self.fill[j - j0];
-                self.items[*slot as usize] = Reach { footprint: f, first, end };
+                self.items[*slot as usize] = reach;
                 *slot += 1;
             }
         }
@@ -191,13 +184,40 @@ impl RowLists {
     }
 }
 
+/// A marker's window on a row `w` columns wide: its first column and its
+/// number of chunks. The columns within `R` of the marker's centre,
+/// `|i − cx| < R` in columns, widened by more than the rounding of `cx`
+/// (any wider window gives the same bits: the law is exactly 0 beyond R),
+/// are at most `⌊2·(R + margin)⌋ + 2`; the window is that many columns
+/// rounded up to whole chunks, moved inside the row where it would stick
+/// out (and cut to the row when the row is narrower than the window).
+fn window(m: &ActiveMarker, placement: &Placement, w: usize) -> (u16, u16) {
+    let inv_pitch = 1.0 / placement.pitch[0];
+    // the marker's column, in columns from the centre of column 0
+    let cx = (m.p[0] - placement.origin[0]) * inv_pitch - 0.5;
+    let half = m.radius * inv_pitch;
+    let margin = 0.05 + 1e-6 * (cx.abs() + half);
+    let lo = (cx - half - margin).floor();
+    let hi = (cx + half + margin).floor() + 1.0;
+    // `!(a < b)` also catches a NaN; a marker wholly left or right of the grid reaches nothing
+    if !(lo < w as f32 && 0.0 < hi && lo < hi) {
+        return (0, 0);
+    }
+    // the same count for every marker of one radius (what the branch
+    // predictor learns), unless rounding made this one's span a column wider
+    let cols = ((2.0 * (half + margin)).floor() as usize + 2).max((hi - lo) as usize);
+    let chunks = cols.min(w.div_ceil(SPAN) * SPAN).div_ceil(SPAN);
+    // inside the row: [lo, hi) ⊂ [first, first + chunks·SPAN) whenever it fits
+    let first = (lo.max(0.0) as usize).min(w.saturating_sub(chunks * SPAN));
+    (first as u16, chunks as u16)
+}
+
 /// Add the marker forces on row j (the band's row `r` of `lists`) into
 /// `force` (zero where no marker reaches), from the heights of that row at
 /// n and n−1; `xs` holds the world x of each column. All four slices have
-/// one length, at least W: rows padded to whole chunks (the wavefront's)
-/// are all chunks; otherwise the columns of a last partial chunk are
-/// computed one by one. Returns the columns any marker touched (empty when
-/// none), so that the caller re-zeroes only those.
+/// one length, at least W; a window that runs past it (a row narrower than
+/// the window) is computed column by column there. Returns the columns any
+/// marker touched (empty when none), so that the caller re-zeroes only those.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn row_forces(
@@ -216,45 +236,29 @@ pub fn row_forces(
     let reaches = lists.row(r);
     let (mut first, mut end) = (usize::MAX, 0);
     for reach in reaches {
-        if reach.first < reach.end {
-            (first, end) = (first.min(reach.first as usize), end.max(reach.end as usize));
-        }
-        let m = lists.footprints[reach.footprint as usize];
+        let x0 = reach.first as usize;
+        let x1 = x0 + reach.chunks as usize * SPAN;
+        (first, end) = (first.min(x0), end.max(x1));
+        let m = &lists.footprints[reach.footprint as usize];
         let dy = y - m.py;
-        let force_at = |k: usize| {
-            let dz = plane + z[k] - m.pz;
-            law::marker(xs[k] - m.px, dy, dz, m.inv_flattening, m.radius, m.km, m.zm, z[k] - zp[k], m.dzm)
-        };
-        for c in reach.first as usize..reach.end as usize {
-            let x0 = c * SPAN;
-            if x0 + SPAN <= n {
+        if x1 <= n {
+            for x0 in (x0..x1).step_by(SPAN) {
                 let (zc, zpc, xc) = (chunk(z, x0), chunk(zp, x0), chunk(xs, x0));
                 let fo = chunk_mut(force, x0);
                 // a plain lane loop: the compiler vectorises it whole (sqrt and selects included)
                 for k in 0..SPAN {
-                    let dz = plane + zc[k] - m.pz;
-                    let f = law::marker(
-                        xc[k] - m.px,
-                        dy,
-                        dz,
-                        m.inv_flattening,
-                        m.radius,
-                        m.km,
-                        m.zm,
-                        zc[k] - zpc[k],
-                        m.dzm,
-                    );
-                    fo[k] += f;
+                    fo[k] += m.force(xc[k], dy, plane, zc[k], zpc[k]);
                 }
-            } else {
-                // past the end of a row that is not padded to whole chunks:
-                // column by column (a row end, not the common case)
-                (x0..n).for_each(|k| force[k] += force_at(k));
+            }
+        } else {
+            // a row narrower than the window: column by column
+            for k in x0..n {
+                force[k] += m.force(xs[k], dy, plane, z[k], zp[k]);
             }
         }
     }
     if first < end {
-        (first * SPAN).min(n)..(end * SPAN).min(n)
+        first.min(n)..end.min(n)
     } else {
         0..0
     }
