@@ -112,7 +112,8 @@ fn instruction_sets_give_the_same_bits() {
 }
 
 /// Any order of the markers in a frame gives the same heights, bit for bit
-/// (forces are summed in id order, whatever the source sent).
+/// (the set sorts markers by id, whatever the source sent, and forces are
+/// summed in an order that follows from the markers alone).
 mod order {
     use super::*;
     use proptest::prelude::*;

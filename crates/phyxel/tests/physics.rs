@@ -246,6 +246,32 @@ fn thread_count_and_blocking_do_not_change_bits() {
     }
 }
 
+/// Determinism with crowds: many overlapping markers crossing the edges of
+/// every band partition (bands of 10 rows for single steps, halves for
+/// blocks) sum to the same bits whatever the threads and blocks.
+#[test]
+fn overlapping_markers_across_bands_do_not_change_bits() {
+    let mut m = phyxel::model::presets::built_in("loose-soil-tracks").unwrap().resized(96, 80);
+    let e = m.grid.extent();
+    let r = 7.0 * m.grid.pitch()[0];
+    m.paths =
+        (0..60).map(|k| phyxel::markers::script::PathSpec::random_walk(k, [[0.0, 0.0], e], 0.3 * e[0], r)).collect();
+    let frames = phyxel::pipeline::scripted_frames(&m, 120);
+    let refs: Vec<&[Marker]> = frames.iter().map(Vec::as_slice).collect();
+    let run = |threads: usize, block: usize| {
+        let mut sim = CpuSimulation::with_threads(coef(&m), Some(threads));
+        sim.set_block_steps(block);
+        sim.step_many(&refs).unwrap();
+        sim.heights().to_vec()
+    };
+    let one = run(1, 1);
+    assert!(amplitude(&one) > 0.0, "nothing happened");
+    for (t, b) in [(2, 1), (3, 1), (2, 16), (3, 7)] {
+        let other = run(t, b);
+        assert!(one.iter().zip(&other).all(|(a, b)| a.to_bits() == b.to_bits()), "{t} threads, blocks of {b}");
+    }
+}
+
 /// A solid phyxel (mask 0) never moves, and reflects waves.
 #[test]
 fn solid_mask_phyxels_never_move() {

@@ -107,26 +107,45 @@ impl MarkerSet {
 }
 
 /// The active markers of `input`, sorted by id, each keeping its position
-/// in `prev` (sorted by id) as n−1, into `next`.
+/// in `prev` (sorted by id) as n−1, into `next`. Thousands of markers are
+/// resolved in groups on the rayon threads.
 fn resolve_after(prev: &[ActiveMarker], input: &[Marker], coef: &Coefficients, next: &mut Vec<ActiveMarker>) {
+    use rayon::prelude::*;
+    let parallel = input.len() >= PARALLEL_MARKERS;
     next.clear();
-    next.extend(input.iter().map(|m| coef.markers.resolve(m)));
+    if parallel {
+        next.par_extend(input.par_iter().map(|m| coef.markers.resolve(m)));
+    } else {
+        next.extend(input.iter().map(|m| coef.markers.resolve(m)));
+    }
     // sources usually send markers in id order already: then this is one pass
     if !next.windows(2).all(|p| p[0].id < p[1].id) {
         next.sort_by_key(|m| m.id);
         next.dedup_by_key(|m| m.id);
     }
-    // both lists are sorted by id: carry n−1 over in one merge
-    let mut k = 0;
-    for m in next.iter_mut() {
-        while k < prev.len() && prev[k].id < m.id {
-            k += 1;
+    // both lists are sorted by id: carry n−1 over in one merge per group,
+    // each group starting where its first id falls in `prev`
+    let carry = |group: &mut [ActiveMarker]| {
+        let Some(first) = group.first() else { return };
+        let mut k = prev.partition_point(|p| p.id < first.id);
+        for m in group.iter_mut() {
+            while k < prev.len() && prev[k].id < m.id {
+                k += 1;
+            }
+            if k < prev.len() && prev[k].id == m.id {
+                m.prev = prev[k].p;
+            }
         }
-        if k < prev.len() && prev[k].id == m.id {
-            m.prev = prev[k].p;
-        }
+    };
+    if parallel {
+        next.par_chunks_mut(1024).for_each(carry);
+    } else {
+        carry(next);
     }
 }
+
+/// Markers from which [`resolve_after`] works in parallel.
+const PARALLEL_MARKERS: usize = 4096;
 
 /// Anything that says where the markers are at a time: a script, a motion
 /// file, later a network source.

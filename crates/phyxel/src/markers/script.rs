@@ -1,6 +1,7 @@
 //! Scripted marker paths: lines, polylines, circles, Lissajous figures and
 //! seeded random walks, so that a preset runs without outside input.
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{Marker, MarkerSource};
@@ -240,31 +241,54 @@ impl Script {
 impl MarkerSource for Script {
     fn markers_at(&mut self, t: f64, out: &mut Vec<Marker>) {
         out.clear();
-        for tr in &self.tracks {
-            let s = &tr.spec;
-            for k in 0..s.count {
-                let tk = t as f32 - s.start - k as f32 * s.spacing;
-                if tk < 0.0 || s.stop.is_some_and(|stop| t as f32 > stop) {
-                    continue;
-                }
-                let Some([x, y]) = tr.position(tk) else {
-                    continue;
-                };
-                let z = match (s.z, s.bob) {
-                    (Some(z), Some([a, f])) => Some(z + a * (std::f32::consts::TAU * f * tk).sin()),
-                    (z, _) => z,
-                };
-                out.push(Marker {
-                    id: tr.first_id + k,
-                    x,
-                    y,
-                    z,
-                    radius: s.radius,
-                    stiffness: s.stiffness,
-                    viscosity: s.viscosity,
-                    flattening: s.flattening,
-                });
+        let markers: usize = self.tracks.iter().map(|tr| tr.spec.count as usize).sum();
+        if markers < PARALLEL_TRACKS {
+            self.tracks.iter().for_each(|tr| tr.markers_at(t, out));
+            return;
+        }
+        // thousands of paths: groups of them on the rayon threads, joined in path order
+        let groups: Vec<Vec<Marker>> = self
+            .tracks
+            .par_chunks_mut(256)
+            .map(|group| {
+                let mut v = Vec::new();
+                group.iter().for_each(|tr| tr.markers_at(t, &mut v));
+                v
+            })
+            .collect();
+        groups.iter().for_each(|v| out.extend_from_slice(v));
+    }
+}
+
+/// Markers from which [`Script`] places its paths' markers in parallel.
+const PARALLEL_TRACKS: usize = 2048;
+
+impl Track {
+    /// Push this path's markers at time `t`.
+    fn markers_at(&self, t: f64, out: &mut Vec<Marker>) {
+        let s = &self.spec;
+        for k in 0..s.count {
+            let tk = t as f32 - s.start - k as f32 * s.spacing;
+            if tk < 0.0 || s.stop.is_some_and(|stop| t as f32 > stop) {
+                continue;
             }
+            let Some([x, y]) = self.position(tk) else {
+                continue;
+            };
+            let z = match (s.z, s.bob) {
+                (Some(z), Some([a, f])) => Some(z + a * (std::f32::consts::TAU * f * tk).sin()),
+                (z, _) => z,
+            };
+            out.push(Marker {
+                id: self.first_id + k,
+                x,
+                y,
+                z,
+                radius: s.radius,
+                stiffness: s.stiffness,
+                viscosity: s.viscosity,
+                flattening: s.flattening,
+            });
         }
     }
 }
@@ -410,6 +434,26 @@ mod tests {
         }
         assert_eq!(tr.segment_at(total + 1.0), last);
         assert_eq!(tr.segment_at(-1.0), 1);
+    }
+
+    /// Thousands of paths, placed in parallel groups, give every path's
+    /// markers in path order, as one path at a time does.
+    #[test]
+    fn many_paths_give_their_markers_in_order() {
+        let area = [[0.0, 0.0], [4.0, 3.0]];
+        let paths: Vec<PathSpec> = (0..(PARALLEL_TRACKS as u64 + 500))
+            .map(|k| PathSpec { count: 1 + (k % 3) as u32, spacing: 0.1, ..PathSpec::random_walk(k, area, 2.0, 0.1) })
+            .collect();
+        let mut s = Script::new(&paths, area);
+        let mut out = vec![];
+        for t in [0.0, 0.35, 7.0] {
+            s.markers_at(t, &mut out);
+            let mut one_by_one = vec![];
+            s.tracks.iter().for_each(|tr| tr.markers_at(t, &mut one_by_one));
+            assert!(out.len() > PARALLEL_TRACKS);
+            assert_eq!(out, one_by_one, "at t = {t}");
+            assert!(out.windows(2).all(|p| p[0].id < p[1].id));
+        }
     }
 
     #[test]

@@ -4,7 +4,8 @@
 //!
 //! Results are bit-identical whatever the thread count: every phyxel is
 //! computed by the same code from the same inputs in the same order, and
-//! marker forces are summed in marker-id order.
+//! marker forces are summed in one order that depends only on the markers
+//! (by their first row, then by id; not on where a band starts).
 //!
 //! **Temporal blocking.** One step streams ~20 bytes per phyxel through
 //! memory, so a plain step is bound by memory bandwidth, not arithmetic.

@@ -4,13 +4,15 @@
 
 use std::ops::Range;
 
+use rayon::prelude::*;
+
 use crate::geometry::Placement;
 use crate::markers::ActiveMarker;
 use crate::simulation::law;
 
 /// For each band of `rows` rows and each step's marker set, the indices
 /// (in marker order) of the markers whose footprint reaches the band or
-/// `halo` rows around it.
+/// `halo` rows around it. Many markers are binned a step per thread.
 pub fn bin_by_band(
     sets: &[&[ActiveMarker]],
     placement: &Placement,
@@ -22,21 +24,38 @@ pub fn bin_by_band(
     bands.resize_with(n, Vec::new);
     for band in bands.iter_mut() {
         band.resize_with(sets.len(), Vec::new);
-        band.iter_mut().for_each(Vec::clear);
     }
-    for (s, markers) in sets.iter().enumerate() {
+    // each step's lists of every band, taken out (their buffers kept) so that steps bin apart
+    let mut steps: Vec<Vec<Vec<u32>>> =
+        (0..sets.len()).map(|s| bands.iter_mut().map(|b| std::mem::take(&mut b[s])).collect()).collect();
+    let bin_step = |(lists, markers): (&mut Vec<Vec<u32>>, &&[ActiveMarker])| {
+        lists.iter_mut().for_each(Vec::clear);
         for (k, m) in markers.iter().enumerate() {
             let r = placement.rows_within(m.p[1], m.radius);
             if r.is_empty() {
                 continue;
             }
             let (b0, b1) = (r.start.saturating_sub(halo) / rows, ((r.end - 1 + halo) / rows).min(n - 1));
-            for band in &mut bands[b0..=b1] {
-                band[s].push(k as u32);
+            for list in &mut lists[b0..=b1] {
+                list.push(k as u32);
             }
+        }
+    };
+    // below some thousands of markers a step bins faster than threads wake
+    if sets.iter().map(|s| s.len()).sum::<usize>() >= PARALLEL_BINNING {
+        steps.par_iter_mut().zip(sets.par_iter()).for_each(bin_step);
+    } else {
+        steps.iter_mut().zip(sets.iter()).for_each(bin_step);
+    }
+    for (s, lists) in steps.into_iter().enumerate() {
+        for (band, list) in bands.iter_mut().zip(lists) {
+            band[s] = list;
         }
     }
 }
+
+/// Markers in a block from which [`bin_by_band`] bins its steps in parallel.
+const PARALLEL_BINNING: usize = 8192;
 
 /// What the splat needs of one marker in one step, gathered once per band
 /// and step into one half cache line (the row loop then reads the markers
@@ -83,104 +102,138 @@ impl Footprint {
 /// waste fewer lanes at a footprint's ends.
 const SPAN: usize = 8;
 
-/// One marker's reach on one row: its footprint and the window of `chunks`
-/// chunks of [`SPAN`] columns from column `first` that holds every column
-/// the marker can reach on any row. Every row of a marker gets the same
-/// window (the footprint's bounding box, not its circle row by row): then
-/// all markers of one radius run the chunk loop the same number of times,
-/// which the branch predictor learns, and the lists need no square root
-/// per row. The bounding box evaluates some 10 % more lanes than the
-/// circle's rows rounded to chunks would; a mispredicted loop exit per
-/// marker row cost more than that.
+/// Where one marker reaches in a band: its rows (its first grid row `top`,
+/// and its last band row before `end`) and its window of `chunks` chunks of [`SPAN`] columns from column
+/// `first`, which holds every column the marker can reach on any of its
+/// rows. Every row of a marker gets the same window (the footprint's
+/// bounding box, not its circle row by row): then the lists need no square
+/// root per row, and all markers of one radius run the chunk loop the same
+/// number of times, which the branch predictor learns. The box evaluates
+/// some 10 % more lanes than the circle's rows would; a mispredicted loop
+/// exit per marker row cost more than that.
 #[derive(Clone, Copy, Debug)]
 struct Reach {
-    footprint: u32,
+    /// The marker's first row in the grid (above the band for some).
+    top: u32,
+    end: u32,
     /// The window's first column (a grid side is at most 65,536 phyxels).
     first: u16,
     chunks: u16,
 }
 
-/// The markers of each row of a band, as one flat list (row `j0 + r` owns
-/// `items[start[r]..start[r + 1]]`), in marker order, each with its window
-/// of columns: everything the splat computes once per marker, computed
-/// here, away from the row kernel.
+/// A band's markers, and the ones that reach the row being computed.
+///
+/// The markers are kept ordered by their first row, then by marker order;
+/// each with its [`Reach`]. The row loop keeps the list of markers reaching
+/// its row in that same order: at each row it drops the markers that ended
+/// (a stable compaction) and appends those that start. Summing in that
+/// order does not depend on where a band starts (a marker's first row is
+/// its own, not clipped to the band), so results stay the same whatever the
+/// thread count; and the list is a few hundred bytes per row, in cache,
+/// where a list of every marker of every row, built ahead for all the
+/// levels of a wavefront, took megabytes and pushed the wavefront's own
+/// rows out of the cache.
 #[derive(Default)]
 pub struct RowLists {
     footprints: Vec<Footprint>,
-    start: Vec<u32>,
-    items: Vec<Reach>,
-    /// Where each row's next reach goes, while building.
+    reaches: Vec<Reach>,
+    /// The markers whose rows start at band row r: `first[r]..first[r + 1]`
+    /// (at row 0: the markers from above the band too).
+    first: Vec<u32>,
+    /// How many markers' rows end at each band row.
+    ending: Vec<u32>,
+    /// The markers reaching row `at − 1`, as (index, end row), in order.
+    active: Vec<(u32, u32)>,
+    at: usize,
+    /// Each binned marker's first grid row, rows in the band and window, while building.
+    found: Vec<(u32, u32, u32, u16, u16)>,
     fill: Vec<u32>,
-    /// Where the next footprint first reaching each row goes, while building.
-    first_row: Vec<u32>,
-    /// Each binned marker's rows in the band, while building.
-    spans: Vec<(u32, u32)>,
 }
 
 impl RowLists {
-    /// Sort a band's markers into its rows `j0 .. j0 + rows`, for rows of
-    /// `n` columns (at least W: the wavefront pads its rows).
+    /// Take a band's markers, for its rows `j0 .. j0 + rows`.
     pub fn build(&mut self, markers: &[ActiveMarker], placement: &Placement, bin: &[u32], j0: usize, rows: usize) {
-        let clip = |m: &ActiveMarker| {
-            let r = placement.rows_within(m.p[1], m.radius);
-            let lo = r.start.max(j0);
-            lo..r.end.min(j0 + rows).max(lo)
-        };
-        // the rows' counts come from the markers' row ranges alone, so each
-        // reach is written straight into place; the footprints are ordered
-        // by their first row, so that the rows walked in order read a
-        // sliding window of them, not the whole set
-        self.fill.clear();
-        self.fill.resize(rows + 1, 0);
-        self.first_row.clear();
-        self.first_row.resize(rows + 1, 0);
-        self.spans.clear();
+        self.found.clear();
+        self.first.clear();
+        self.first.resize(rows + 1, 0);
+        self.ending.clear();
+        self.ending.resize(rows + 1, 0);
         for &k in bin {
-            let r = clip(&markers[k as usize]);
-            if !r.is_empty() {
-                // a difference array: +1 where the range opens, −1 (wrapping) where it closes
-                self.fill[r.start - j0] = self.fill[r.start - j0].wrapping_add(1);
-                self.fill[r.end - j0] = self.fill[r.end - j0].wrapping_sub(1);
-                self.first_row[r.start - j0 + 1] += 1;
+            let m = &markers[k as usize];
+            let r = placement.rows_within(m.p[1], m.radius);
+            let (lo, hi) = (r.start.max(j0), r.end.min(j0 + rows));
+            let (first, chunks) = window(m, placement, placement.width);
+            if lo < hi && chunks > 0 {
+                self.found.push((r.start as u32, (lo - j0) as u32, (hi - j0) as u32, first, chunks));
+                self.first[lo - j0 + 1] += 1;
+                self.ending[hi - j0] += 1;
+            } else {
+                self.found.push((0, 0, 0, 0, 0));
             }
-            self.spans.push((r.start as u32, r.end as u32));
         }
-        self.start.clear();
-        self.start.push(0);
-        let mut open = 0u32;
         for r in 0..rows {
-            open = open.wrapping_add(self.fill[r]);
-            self.start.push(self.start[r] + open);
-            self.first_row[r + 1] += self.first_row[r];
+            self.first[r + 1] += self.first[r];
         }
-        self.fill.clear();
-        self.fill.extend_from_slice(&self.start[..rows]);
-        self.items.clear();
-        self.items.resize(self.start[rows] as usize, Reach { footprint: 0, first: 0, chunks: 0 });
+        // a counting sort by first row in the band, in marker order within a row
+        let n = self.first[rows] as usize;
         self.footprints.clear();
-        self.footprints.resize(self.first_row[rows] as usize, Footprint::default());
-        let w = placement.width;
-        for (&k, &(r0, r1)) in bin.iter().zip(&self.spans) {
-            let (m, r) = (&markers[k as usize], r0 as usize..r1 as usize);
-            if r.is_empty() {
-                continue;
-            }
-            let f = self.first_row[r.start - j0];
-            self.first_row[r.start - j0] += 1;
-            self.footprints[f as usize] = Footprint::of(m);
-            let (first, chunks) = window(m, placement, w);
-            let reach = Reach { footprint: f, first, chunks };
-            for j in r {
-                let slot = &mut self.fill[j - j0];
-                self.items[*slot as usize] = reach;
+        self.footprints.resize(n, Footprint::default());
+        self.reaches.clear();
+        self.reaches.resize(n, Reach { top: 0, end: 0, first: 0, chunks: 0 });
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.first[..rows]);
+        for (&k, &(top, lo, hi, first, chunks)) in bin.iter().zip(&self.found) {
+            if lo < hi {
+                let slot = &mut self.fill[lo as usize];
+                self.footprints[*slot as usize] = Footprint::of(&markers[k as usize]);
+                self.reaches[*slot as usize] = Reach { top, end: hi, first, chunks };
                 *slot += 1;
             }
         }
+        // the markers that come into the band from above: by their own first row
+        // (a stable sort keeps marker order within a row)
+        if rows > 0 {
+            let r0 = self.first[0] as usize..self.first[1] as usize;
+            let (f, r) = (&mut self.footprints[r0.clone()], &mut self.reaches[r0]);
+            if !r.windows(2).all(|p| p[0].top <= p[1].top) {
+                let mut both: Vec<(Reach, Footprint)> = r.iter().copied().zip(f.iter().copied()).collect();
+                both.sort_by_key(|p| p.0.top);
+                for (i, (a, b)) in both.into_iter().enumerate() {
+                    (r[i], f[i]) = (a, b);
+                }
+            }
+        }
+        self.active.clear();
+        self.at = 0;
     }
 
-    /// The reaches of the band's row `r`.
-    fn row(&self, r: usize) -> &[Reach] {
-        &self.items[self.start[r] as usize..self.start[r + 1] as usize]
+    /// Walk the active list on to band row `r` (rows are visited in order;
+    /// a row before the last one restarts the walk).
+    fn advance(&mut self, r: usize) {
+        if r + 1 < self.at {
+            self.active.clear();
+            self.at = 0;
+        }
+        let rows = self.first.len() - 1;
+        while self.at <= r && self.at < rows {
+            let row = self.at as u32;
+            if self.ending[row as usize] > 0 {
+                // a stable compaction without branches: every entry is written, the kept ones advance
+                let mut kept = 0;
+                for i in 0..self.active.len() {
+                    let a = self.active[i];
+                    self.active[kept] = a;
+                    kept += (a.1 > row) as usize;
+                }
+                self.active.truncate(kept);
+            }
+            let new = self.first[row as usize]..self.first[row as usize + 1];
+            self.active.extend(new.map(|i| (i, self.reaches[i as usize].end)));
+            self.at += 1;
+        }
+        if r >= rows {
+            self.active.clear();
+        }
     }
 }
 
@@ -227,27 +280,32 @@ pub fn row_forces(
     zp: &[f32],
     j: usize,
     placement: &Placement,
-    lists: &RowLists,
+    lists: &mut RowLists,
     r: usize,
 ) -> Range<usize> {
     let n = force.len();
     assert!(xs.len() == n && z.len() == n && zp.len() == n);
     let (y, plane) = (placement.y(j), placement.plane);
-    let reaches = lists.row(r);
+    lists.advance(r);
     let (mut first, mut end) = (usize::MAX, 0);
-    for reach in reaches {
+    for &(a, _) in &lists.active {
+        let (reach, m) = (&lists.reaches[a as usize], &lists.footprints[a as usize]);
         let x0 = reach.first as usize;
         let x1 = x0 + reach.chunks as usize * SPAN;
         (first, end) = (first.min(x0), end.max(x1));
-        let m = &lists.footprints[reach.footprint as usize];
         let dy = y - m.py;
         if x1 <= n {
-            for x0 in (x0..x1).step_by(SPAN) {
-                let (zc, zpc, xc) = (chunk(z, x0), chunk(zp, x0), chunk(xs, x0));
-                let fo = chunk_mut(force, x0);
-                // a plain lane loop: the compiler vectorises it whole (sqrt and selects included)
-                for k in 0..SPAN {
-                    fo[k] += m.force(xc[k], dy, plane, zc[k], zpc[k]);
+            // small windows with their count known to the compiler, so that
+            // their chunks are computed side by side (their square roots overlap)
+            match reach.chunks {
+                1 => window_forces::<1>(force, xs, z, zp, m, dy, plane, x0),
+                2 => window_forces::<2>(force, xs, z, zp, m, dy, plane, x0),
+                3 => window_forces::<3>(force, xs, z, zp, m, dy, plane, x0),
+                4 => window_forces::<4>(force, xs, z, zp, m, dy, plane, x0),
+                c => {
+                    for x0 in (x0..).step_by(SPAN).take(c as usize) {
+                        window_forces::<1>(force, xs, z, zp, m, dy, plane, x0);
+                    }
                 }
             }
         } else {
@@ -264,6 +322,29 @@ pub fn row_forces(
     }
 }
 
+/// Add one marker's forces over the `C` chunks from column `x0`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn window_forces<const C: usize>(
+    force: &mut [f32],
+    xs: &[f32],
+    z: &[f32],
+    zp: &[f32],
+    m: &Footprint,
+    dy: f32,
+    plane: f32,
+    x0: usize,
+) {
+    for x0 in (x0..).step_by(SPAN).take(C) {
+        let (zc, zpc, xc) = (chunk(z, x0), chunk(zp, x0), chunk(xs, x0));
+        let fo = chunk_mut(force, x0);
+        // a plain lane loop: the compiler vectorises it whole (sqrt and selects included)
+        for k in 0..SPAN {
+            fo[k] += m.force(xc[k], dy, plane, zc[k], zpc[k]);
+        }
+    }
+}
+
 #[inline(always)]
 fn chunk(s: &[f32], x0: usize) -> &[f32; SPAN] {
     s[x0..x0 + SPAN].try_into().unwrap()
@@ -275,7 +356,8 @@ fn chunk_mut(s: &mut [f32], x0: usize) -> &mut [f32; SPAN] {
 }
 
 /// [`row_forces`] as compiled for one instruction set.
-pub type RowForces = unsafe fn(&mut [f32], &[f32], &[f32], &[f32], usize, &Placement, &RowLists, usize) -> Range<usize>;
+pub type RowForces =
+    unsafe fn(&mut [f32], &[f32], &[f32], &[f32], usize, &Placement, &mut RowLists, usize) -> Range<usize>;
 
 /// [`row_forces`] for an instruction set this CPU has.
 pub fn row_forces_for(isa: super::Isa) -> RowForces {
@@ -299,7 +381,7 @@ macro_rules! row_forces_with {
             zp: &[f32],
             j: usize,
             placement: &Placement,
-            lists: &RowLists,
+            lists: &mut RowLists,
             r: usize,
         ) -> Range<usize> {
             row_forces(force, xs, z, zp, j, placement, lists, r)
@@ -360,15 +442,19 @@ mod tests {
         let bin: Vec<u32> = (0..markers.len() as u32).collect();
         let mut lists = RowLists::default();
         lists.build(&markers, &pl, &bin, 0, 40);
-        for j in 0..40 {
+        // rows in order, as the kernels walk them, then some again out of order
+        for j in (0..40).chain([20, 5, 6, 39]) {
             let mut force = vec![0.0; w];
-            let touched = row_forces(&mut force, &xs, &z, &zp, j, &pl, &lists, j);
+            let touched = row_forces(&mut force, &xs, &z, &zp, j, &pl, &mut lists, j);
             // the caller re-zeroes only the touched columns: they must hold every force
             let outside = (0..w).find(|&i| force[i] != 0.0 && !touched.contains(&i));
             assert!(outside.is_none(), "row {j}: column {outside:?} has a force outside {touched:?}");
+            // summed in the lists' order: by first row, then marker order
+            let mut order: Vec<&ActiveMarker> = markers.iter().collect();
+            order.sort_by_key(|m| pl.rows_within(m.p[1], m.radius).start);
             for i in 0..w {
                 let mut f = 0.0f32;
-                for m in &markers {
+                for m in &order {
                     let dz = pl.plane + z[i] - m.p[2];
                     let g = law::marker(
                         pl.x(i) - m.p[0],
