@@ -270,6 +270,19 @@ fn overlapping_markers_across_bands_do_not_change_bits() {
         let other = run(t, b);
         assert!(one.iter().zip(&other).all(|(a, b)| a.to_bits() == b.to_bits()), "{t} threads, blocks of {b}");
     }
+    // single steps and blocks in turn on one simulation (their bands differ)
+    let mut sim = CpuSimulation::with_threads(coef(&m), Some(2));
+    for (k, chunk) in refs.chunks(20).enumerate() {
+        if k % 2 == 0 {
+            for f in chunk {
+                sim.set_markers(f);
+                sim.step().unwrap();
+            }
+        } else {
+            sim.step_many(chunk).unwrap();
+        }
+    }
+    assert!(one.iter().zip(sim.heights()).all(|(a, b)| a.to_bits() == b.to_bits()), "steps and blocks in turn");
 }
 
 /// A solid phyxel (mask 0) never moves, and reflects waves.

@@ -114,7 +114,9 @@ fn resolve_after(prev: &[ActiveMarker], input: &[Marker], coef: &Coefficients, n
     let parallel = input.len() >= PARALLEL_MARKERS;
     next.clear();
     if parallel {
-        next.par_extend(input.par_iter().map(|m| coef.markers.resolve(m)));
+        // into the buffer's own room (a parallel extend would collect into lists first)
+        next.resize(input.len(), coef.markers.resolve(&input[0]));
+        next.par_iter_mut().zip(input.par_iter()).for_each(|(a, m)| *a = coef.markers.resolve(m));
     } else {
         next.extend(input.iter().map(|m| coef.markers.resolve(m)));
     }

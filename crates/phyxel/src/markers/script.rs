@@ -205,6 +205,8 @@ struct Track {
 #[derive(Debug, Clone)]
 pub struct Script {
     tracks: Vec<Track>,
+    /// Each group's markers, when placed in parallel.
+    groups: Vec<Vec<Marker>>,
 }
 
 impl Script {
@@ -229,7 +231,7 @@ impl Script {
                 Track { spec: spec.clone(), first_id, vertices, arc, segment: std::cell::Cell::new(1) }
             })
             .collect();
-        Script { tracks }
+        Script { tracks, groups: Vec::new() }
     }
 
     /// Number of markers when all paths are active.
@@ -246,22 +248,21 @@ impl MarkerSource for Script {
             self.tracks.iter().for_each(|tr| tr.markers_at(t, out));
             return;
         }
-        // thousands of paths: groups of them on the rayon threads, joined in path order
-        let groups: Vec<Vec<Marker>> = self
-            .tracks
-            .par_chunks_mut(256)
-            .map(|group| {
-                let mut v = Vec::new();
-                group.iter().for_each(|tr| tr.markers_at(t, &mut v));
-                v
-            })
-            .collect();
-        groups.iter().for_each(|v| out.extend_from_slice(v));
+        // thousands of paths: groups of them on the rayon threads, each into
+        // its own buffer (kept from frame to frame), joined in path order
+        self.groups.resize_with(self.tracks.len().div_ceil(GROUP), Vec::new);
+        self.tracks.par_chunks_mut(GROUP).zip(self.groups.par_iter_mut()).for_each(|(group, v)| {
+            v.clear();
+            group.iter().for_each(|tr| tr.markers_at(t, v));
+        });
+        self.groups.iter().for_each(|v| out.extend_from_slice(v));
     }
 }
 
-/// Markers from which [`Script`] places its paths' markers in parallel.
+/// Markers from which [`Script`] places its paths' markers in parallel,
+/// in groups of [`GROUP`] paths.
 const PARALLEL_TRACKS: usize = 2048;
+const GROUP: usize = 256;
 
 impl Track {
     /// Push this path's markers at time `t`.

@@ -79,8 +79,10 @@ pub struct CpuSimulation {
     z_next: Vec<f32>,
     zp_next: Vec<f32>,
     l_next: Vec<f32>,
-    /// Per band and step, the markers that may reach the band.
+    /// Per band and step, the markers that may reach the band (and the
+    /// same lists by step, while binning).
     bins: Vec<Vec<Vec<u32>>>,
+    bins_by_step: Vec<Vec<Vec<u32>>>,
     /// The marker sets of the steps of a temporal block.
     block_sets: Vec<MarkerSet>,
     rows_per_band: usize,
@@ -128,6 +130,7 @@ impl CpuSimulation {
             zp_next: Vec::new(),
             l_next: if plastic { vec![0.0; n] } else { Vec::new() },
             bins: Vec::new(),
+            bins_by_step: Vec::new(),
             block_sets: Vec::new(),
             rows_per_band,
             block_steps,
@@ -211,7 +214,8 @@ impl CpuSimulation {
     fn bands(&mut self) -> bool {
         let w = self.coef.width();
         let rpb = self.rows_per_band;
-        splat::bin_by_band(&[self.state.markers.as_slice()], &self.coef.placement, rpb, 0, &mut self.bins);
+        let sets = [self.state.markers.as_slice()];
+        splat::bin_by_band(&sets, &self.coef.placement, rpb, 0, &mut self.bins, &mut self.bins_by_step);
         let ctx = rows::Ctx {
             w,
             h: self.coef.height(),
@@ -250,7 +254,7 @@ impl CpuSimulation {
         // its neighbours; a single step recomputes none, so smaller bands balance better
         let band_rows =
             if t == 1 { self.rows_per_band } else { h.div_ceil(self.threads() * self.bands_per_thread).max(1) };
-        splat::bin_by_band(sets, &self.coef.placement, band_rows, t, &mut self.bins);
+        splat::bin_by_band(sets, &self.coef.placement, band_rows, t, &mut self.bins, &mut self.bins_by_step);
         let nb = h.div_ceil(band_rows);
         let chunk = w * band_rows;
         let mut l_chunks: Vec<&mut [f32]> =

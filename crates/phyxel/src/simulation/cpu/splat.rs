@@ -19,15 +19,23 @@ pub fn bin_by_band(
     rows: usize,
     halo: usize,
     bands: &mut Vec<Vec<Vec<u32>>>,
+    steps: &mut Vec<Vec<Vec<u32>>>,
 ) {
     let n = placement.height.div_ceil(rows);
     bands.resize_with(n, Vec::new);
     for band in bands.iter_mut() {
         band.resize_with(sets.len(), Vec::new);
     }
-    // each step's lists of every band, taken out (their buffers kept) so that steps bin apart
-    let mut steps: Vec<Vec<Vec<u32>>> =
-        (0..sets.len()).map(|s| bands.iter_mut().map(|b| std::mem::take(&mut b[s])).collect()).collect();
+    // each step's lists of every band swapped out into `steps` (kept from
+    // call to call, so nothing is allocated), so that steps bin apart
+    steps.resize_with(sets.len(), Vec::new);
+    for (s, lists) in steps.iter_mut().enumerate() {
+        lists.resize_with(n, Vec::new);
+        for (band, list) in bands.iter_mut().zip(lists.iter_mut()) {
+            std::mem::swap(&mut band[s], list);
+        }
+    }
+    let steps = &mut steps[..sets.len()];
     let bin_step = |(lists, markers): (&mut Vec<Vec<u32>>, &&[ActiveMarker])| {
         lists.iter_mut().for_each(Vec::clear);
         for (k, m) in markers.iter().enumerate() {
@@ -47,9 +55,9 @@ pub fn bin_by_band(
     } else {
         steps.iter_mut().zip(sets.iter()).for_each(bin_step);
     }
-    for (s, lists) in steps.into_iter().enumerate() {
-        for (band, list) in bands.iter_mut().zip(lists) {
-            band[s] = list;
+    for (s, lists) in steps.iter_mut().enumerate() {
+        for (band, list) in bands.iter_mut().zip(lists.iter_mut()) {
+            std::mem::swap(&mut band[s], list);
         }
     }
 }
@@ -102,10 +110,10 @@ impl Footprint {
 /// waste fewer lanes at a footprint's ends.
 const SPAN: usize = 8;
 
-/// Where one marker reaches in a band: its rows (its first grid row `top`,
-/// and its last band row before `end`) and its window of `chunks` chunks of [`SPAN`] columns from column
-/// `first`, which holds every column the marker can reach on any of its
-/// rows. Every row of a marker gets the same window (the footprint's
+/// Where one marker reaches in a band: its rows (from its first grid row
+/// `top`, to the band row before `end`) and its window of `chunks` chunks
+/// of [`SPAN`] columns from column `first`, which holds every column the
+/// marker can reach on any of its rows. Every row of a marker gets the same window (the footprint's
 /// bounding box, not its circle row by row): then the lists need no square
 /// root per row, and all markers of one radius run the chunk loop the same
 /// number of times, which the branch predictor learns. The box evaluates
@@ -115,6 +123,7 @@ const SPAN: usize = 8;
 struct Reach {
     /// The marker's first row in the grid (above the band for some).
     top: u32,
+    /// The band row after its last.
     end: u32,
     /// The window's first column (a grid side is at most 65,536 phyxels).
     first: u16,
@@ -148,6 +157,8 @@ pub struct RowLists {
     /// Each binned marker's first grid row, rows in the band and window, while building.
     found: Vec<(u32, u32, u32, u16, u16)>,
     fill: Vec<u32>,
+    /// The markers coming into the band from above, while sorting them.
+    from_above: Vec<(u32, Reach, Footprint)>,
 }
 
 impl RowLists {
@@ -190,15 +201,17 @@ impl RowLists {
                 *slot += 1;
             }
         }
-        // the markers that come into the band from above: by their own first row
-        // (a stable sort keeps marker order within a row)
+        // the markers that come into the band from above: by their own first
+        // row, then marker order (their place now), sorted in a buffer kept
+        // from call to call (an unstable sort of unique keys allocates nothing)
         if rows > 0 {
             let r0 = self.first[0] as usize..self.first[1] as usize;
             let (f, r) = (&mut self.footprints[r0.clone()], &mut self.reaches[r0]);
             if !r.windows(2).all(|p| p[0].top <= p[1].top) {
-                let mut both: Vec<(Reach, Footprint)> = r.iter().copied().zip(f.iter().copied()).collect();
-                both.sort_by_key(|p| p.0.top);
-                for (i, (a, b)) in both.into_iter().enumerate() {
+                self.from_above.clear();
+                self.from_above.extend(r.iter().zip(f.iter()).enumerate().map(|(i, (a, b))| (i as u32, *a, *b)));
+                self.from_above.sort_unstable_by_key(|p| (p.1.top, p.0));
+                for (i, &(_, a, b)) in self.from_above.iter().enumerate() {
                     (r[i], f[i]) = (a, b);
                 }
             }
