@@ -209,6 +209,8 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    #[cfg(unix)]
+    quiet_wayland_probe();
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("PHYXEL_LOG").unwrap_or_else(|_| "warn".into()))
         .with_writer(std::io::stderr)
@@ -250,6 +252,29 @@ fn main() -> ExitCode {
 }
 
 /// What `phyxel` (and so `cargo run --release`) does with no arguments.
+/// Without `XDG_RUNTIME_DIR` (a headless machine, a container), the system's
+/// Vulkan driver prints "error: XDG_RUNTIME_DIR is invalid" twice each time
+/// phyxel looks for a GPU (its window-system part probes for Wayland), which
+/// reads like a failure of phyxel's own. With no Wayland display there is
+/// nothing to find: the variable is pointed at a private folder of this
+/// user's, so that the probe stays quiet. Called before any thread starts.
+#[cfg(unix)]
+fn quiet_wayland_probe() {
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt};
+    if std::env::var_os("XDG_RUNTIME_DIR").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some() {
+        return;
+    }
+    // SAFETY: getuid cannot fail
+    let uid = unsafe { libc::getuid() };
+    let dir = std::env::temp_dir().join(format!("phyxel-runtime-{uid}"));
+    let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+    // only a folder of this user's that no one else may enter
+    let ours = std::fs::symlink_metadata(&dir).is_ok_and(|m| m.is_dir() && m.uid() == uid && m.mode() & 0o077 == 0);
+    if ours {
+        std::env::set_var("XDG_RUNTIME_DIR", &dir);
+    }
+}
+
 fn default_run() -> RunArgs {
     RunArgs {
         preset: None,

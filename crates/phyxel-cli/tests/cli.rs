@@ -31,6 +31,24 @@ fn help_lists_every_subcommand() {
     }
 }
 
+/// On a machine with no display and no `XDG_RUNTIME_DIR` (a fresh
+/// container, CI), looking for a GPU prints nothing from the system's
+/// Vulkan driver: the README's first command shows only phyxel's own lines.
+#[test]
+fn a_headless_run_without_a_runtime_dir_prints_no_driver_errors() {
+    let d = tmp("no-runtime-dir");
+    let out = d.join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_phyxel"))
+        .args(["run", "--preset", "ripples", "--grid", "32x32", "--steps", "4", "--out", out.to_str().unwrap()])
+        .env_remove("XDG_RUNTIME_DIR")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .expect("run phyxel");
+    assert!(o.status.success(), "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
+}
+
 #[test]
 fn presets_lists_the_built_ins() {
     let o = phyxel(&["presets"]);
