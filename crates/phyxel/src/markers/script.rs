@@ -243,8 +243,7 @@ impl Script {
 impl MarkerSource for Script {
     fn markers_at(&mut self, t: f64, out: &mut Vec<Marker>) {
         out.clear();
-        let markers: usize = self.tracks.iter().map(|tr| tr.spec.count as usize).sum();
-        if markers < PARALLEL_TRACKS {
+        if self.max_markers() < PARALLEL_TRACKS {
             self.tracks.iter().for_each(|tr| tr.markers_at(t, out));
             return;
         }

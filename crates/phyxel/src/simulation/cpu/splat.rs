@@ -29,13 +29,17 @@ pub fn bin_by_band(
     // each step's lists of every band swapped out into `steps` (kept from
     // call to call, so nothing is allocated), so that steps bin apart
     steps.resize_with(sets.len(), Vec::new);
-    for (s, lists) in steps.iter_mut().enumerate() {
-        lists.resize_with(n, Vec::new);
-        for (band, list) in bands.iter_mut().zip(lists.iter_mut()) {
-            std::mem::swap(&mut band[s], list);
-        }
-    }
+    steps.iter_mut().for_each(|lists| lists.resize_with(n, Vec::new));
     let steps = &mut steps[..sets.len()];
+    // the lists of step s and band b trade places: bands[b][s] ↔ steps[s][b]
+    let trade = |bands: &mut [Vec<Vec<u32>>], steps: &mut [Vec<Vec<u32>>]| {
+        for (s, lists) in steps.iter_mut().enumerate() {
+            for (band, list) in bands.iter_mut().zip(lists.iter_mut()) {
+                std::mem::swap(&mut band[s], list);
+            }
+        }
+    };
+    trade(bands, steps);
     let bin_step = |(lists, markers): (&mut Vec<Vec<u32>>, &&[ActiveMarker])| {
         lists.iter_mut().for_each(Vec::clear);
         for (k, m) in markers.iter().enumerate() {
@@ -55,11 +59,7 @@ pub fn bin_by_band(
     } else {
         steps.iter_mut().zip(sets.iter()).for_each(bin_step);
     }
-    for (s, lists) in steps.iter_mut().enumerate() {
-        for (band, list) in bands.iter_mut().zip(lists.iter_mut()) {
-            std::mem::swap(&mut band[s], list);
-        }
-    }
+    trade(bands, steps);
 }
 
 /// Markers in a block from which [`bin_by_band`] bins its steps in parallel.
