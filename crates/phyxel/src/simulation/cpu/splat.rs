@@ -151,11 +151,13 @@ pub struct RowLists {
     first: Vec<u32>,
     /// How many markers' rows end at each band row.
     ending: Vec<u32>,
-    /// The markers reaching row `at − 1`, as (index, end row), in order.
+    /// The markers reaching row `at − 1`, as (index, end row), in order
+    /// (the end row copied from the reach, so that dropping the ended ones
+    /// reads only this list).
     active: Vec<(u32, u32)>,
     at: usize,
-    /// Each binned marker's first grid row, rows in the band and window, while building.
-    found: Vec<(u32, u32, u32, u16, u16)>,
+    /// The binned markers that reach the band: (marker, first band row, reach), while building.
+    found: Vec<(u32, u32, Reach)>,
     fill: Vec<u32>,
     /// The markers coming into the band from above, while sorting them.
     from_above: Vec<(u32, Reach, Footprint)>,
@@ -175,11 +177,10 @@ impl RowLists {
             let (lo, hi) = (r.start.max(j0), r.end.min(j0 + rows));
             let (first, chunks) = window(m, placement, placement.width);
             if lo < hi && chunks > 0 {
-                self.found.push((r.start as u32, (lo - j0) as u32, (hi - j0) as u32, first, chunks));
+                let reach = Reach { top: r.start as u32, end: (hi - j0) as u32, first, chunks };
+                self.found.push((k, (lo - j0) as u32, reach));
                 self.first[lo - j0 + 1] += 1;
                 self.ending[hi - j0] += 1;
-            } else {
-                self.found.push((0, 0, 0, 0, 0));
             }
         }
         for r in 0..rows {
@@ -193,13 +194,11 @@ impl RowLists {
         self.reaches.resize(n, Reach { top: 0, end: 0, first: 0, chunks: 0 });
         self.fill.clear();
         self.fill.extend_from_slice(&self.first[..rows]);
-        for (&k, &(top, lo, hi, first, chunks)) in bin.iter().zip(&self.found) {
-            if lo < hi {
-                let slot = &mut self.fill[lo as usize];
-                self.footprints[*slot as usize] = Footprint::of(&markers[k as usize]);
-                self.reaches[*slot as usize] = Reach { top, end: hi, first, chunks };
-                *slot += 1;
-            }
+        for &(k, lo, reach) in &self.found {
+            let slot = &mut self.fill[lo as usize];
+            self.footprints[*slot as usize] = Footprint::of(&markers[k as usize]);
+            self.reaches[*slot as usize] = reach;
+            *slot += 1;
         }
         // the markers that come into the band from above: by their own first
         // row, then marker order (their place now), sorted in a buffer kept
