@@ -30,13 +30,17 @@ impl Placement {
         self.origin[1] + (j as i32 as f32 + 0.5) * self.pitch[1]
     }
     /// Columns whose phyxel centre lies strictly within `half` of world x `cx`
-    /// (clamped to the grid; empty when outside).
+    /// (clamped to the grid; empty when outside), widened by just more than
+    /// f32 rounding can move a centre: every phyxel that the force law
+    /// (which tests the exact distance) can reach, and none a whole
+    /// phyxel beyond.
     pub fn columns_within(&self, cx: f32, half: f32) -> std::ops::Range<usize> {
-        span(cx - self.origin[0], half, self.pitch[0], self.width)
+        span(cx, self.origin[0], half, self.pitch[0], self.width)
     }
-    /// Rows whose phyxel centre lies strictly within `half` of world y `cy`.
+    /// Rows whose phyxel centre lies strictly within `half` of world y `cy`
+    /// (widened likewise).
     pub fn rows_within(&self, cy: f32, half: f32) -> std::ops::Range<usize> {
-        span(cy - self.origin[1], half, self.pitch[1], self.height)
+        span(cy, self.origin[1], half, self.pitch[1], self.height)
     }
     /// World extent `[width, height]`.
     pub fn extent(&self) -> [f32; 2] {
@@ -44,19 +48,34 @@ impl Placement {
     }
 }
 
-/// Indices k in [0, n) with |(k + 0.5)·pitch − c| < half, widened by one on
-/// each side so that rounding never drops a phyxel (the force law itself
-/// tests the exact distance).
-fn span(c: f32, half: f32, pitch: f32, n: usize) -> std::ops::Range<usize> {
-    if !(c.is_finite() && half.is_finite()) || half <= 0.0 {
+/// Indices k in [0, n) with |o + (k + 0.5)·pitch − c| < half, widened on
+/// each side by a twentieth of a phyxel plus 10⁻⁶ of the magnitudes
+/// involved, more than the rounding of `x(k)`, of `c` and of their
+/// difference: a phyxel left out is then more than `half` away however
+/// the kernels round, and its force is exactly 0. (An older span widened
+/// by a whole phyxel each side: for markers of radius 10, 23 rows where
+/// 20 are reached, an eighth of the splat spent on rows of zeros.)
+fn span(c: f32, o: f32, half: f32, pitch: f32, n: usize) -> std::ops::Range<usize> {
+    if !(c.is_finite() && half.is_finite() && o.is_finite() && pitch > 0.0) || half <= 0.0 {
         return 0..0;
     }
-    // truncation instead of floor/ceil: the one-phyxel widening covers it
-    let lo = ((c - half) / pitch - 0.5) as i64 - 1;
-    let hi = ((c + half) / pitch - 0.5) as i64 + 2;
+    // in phyxels from the centre of phyxel 0
+    let u = (c - o) / pitch - 0.5;
+    let h = half / pitch;
+    let reach = h + 0.05 + 1e-6 * (c.abs() + o.abs() + half) / pitch;
+    // k > u − reach and k < u + reach
+    let lo = floor(u - reach) + 1;
+    let hi = -floor(-(u + reach));
     let lo = lo.clamp(0, n as i64) as usize;
     let hi = hi.clamp(0, n as i64) as usize;
     lo..hi.max(lo)
+}
+
+/// ⌊x⌋ as an integer (saturating), without a call into libm on CPUs
+/// without a rounding instruction.
+fn floor(x: f32) -> i64 {
+    let t = x as i64;
+    t - ((t as f32) > x) as i64
 }
 
 use crate::model::Edge;
@@ -84,5 +103,50 @@ pub fn neighbour(edge: Edge, w: usize, h: usize, i: usize, j: usize, di: i32, dj
         Edge::Periodic => Neighbour::Phyxel(y.rem_euclid(hi) as usize * w + x.rem_euclid(wi) as usize),
         Edge::Fixed | Edge::Absorbing => Neighbour::Rest,
         Edge::Free => Neighbour::Absent,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The spans hold every phyxel whose centre, as the kernels compute it
+    /// in f32, is within reach, and none a whole phyxel beyond; near the
+    /// world's origin and far from it (where f32 positions are coarse).
+    #[test]
+    fn spans_hold_every_reached_phyxel_and_no_more() {
+        let mut rng = 99u64;
+        let mut next = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 40) as f32 / (1u64 << 24) as f32
+        };
+        for origin in [0.0f32, -0.37, 1234.5] {
+            let pl = Placement { width: 64, height: 48, origin: [origin, -origin], pitch: [0.05, 0.07], plane: 0.0 };
+            for _ in 0..2000 {
+                let (cx, cy) = (origin - 0.5 + 4.2 * next(), -origin - 0.5 + 4.4 * next());
+                let half = 0.4 * next();
+                let (cols, rows) = (pl.columns_within(cx, half), pl.rows_within(cy, half));
+                for i in 0..pl.width {
+                    let d = (pl.x(i) - cx).abs();
+                    assert!(d >= half || cols.contains(&i), "column {i} at {d} < {half} left out of {cols:?}");
+                    assert!(d < half + pl.pitch[0] || !cols.contains(&i), "column {i} at {d} in {cols:?}");
+                }
+                for j in 0..pl.height {
+                    let d = (pl.y(j) - cy).abs();
+                    assert!(d >= half || rows.contains(&j), "row {j} at {d} < {half} left out of {rows:?}");
+                    assert!(d < half + pl.pitch[1] || !rows.contains(&j), "row {j} at {d} in {rows:?}");
+                }
+                // at most ⌊2·(R + 0.05)⌋ + 1 phyxels (the splat's window is sized by it)
+                assert!(cols.len() <= (2.0 * (half / pl.pitch[0] + 0.05)) as usize + 2);
+            }
+        }
+        let pl = Placement { width: 10, height: 10, origin: [0.0, 0.0], pitch: [1.0, 1.0], plane: 0.0 };
+        assert_eq!(pl.columns_within(4.3, 2.0), 2..6);
+        assert_eq!(pl.rows_within(4.5, 2.0), 2..7, "centres exactly at R are within the margin");
+        assert_eq!(pl.columns_within(-30.0, 2.0), 0..0);
+        assert_eq!(pl.columns_within(f32::NAN, 2.0), 0..0);
+        assert_eq!(pl.rows_within(0.2, 0.0), 0..0);
     }
 }

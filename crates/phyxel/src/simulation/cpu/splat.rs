@@ -250,30 +250,24 @@ impl RowLists {
 }
 
 /// A marker's window on a row `w` columns wide: its first column and its
-/// number of chunks. The columns within `R` of the marker's centre,
-/// `|i − cx| < R` in columns, widened by more than the rounding of `cx`
-/// (any wider window gives the same bits: the law is exactly 0 beyond R),
-/// are at most `⌊2·(R + margin)⌋ + 2`; the window is that many columns
-/// rounded up to whole chunks, moved inside the row where it would stick
-/// out (and cut to the row when the row is narrower than the window).
+/// number of chunks. The columns the marker can reach
+/// ([`Placement::columns_within`]: `|i − cx| < R` and a twentieth of a
+/// column) are at most `⌊2·(R + 0.05)⌋ + 1`; the window is that many
+/// columns rounded up to whole chunks (any wider window gives the same
+/// bits: the law is exactly 0 beyond R), moved inside the row where it
+/// would stick out (and cut to the row when the row is narrower).
 fn window(m: &ActiveMarker, placement: &Placement, w: usize) -> (u16, u16) {
-    let inv_pitch = 1.0 / placement.pitch[0];
-    // the marker's column, in columns from the centre of column 0
-    let cx = (m.p[0] - placement.origin[0]) * inv_pitch - 0.5;
-    let half = m.radius * inv_pitch;
-    let margin = 0.05 + 1e-6 * (cx.abs() + half);
-    let lo = (cx - half - margin).floor();
-    let hi = (cx + half + margin).floor() + 1.0;
-    // `!(a < b)` also catches a NaN; a marker wholly left or right of the grid reaches nothing
-    if !(lo < w as f32 && 0.0 < hi && lo < hi) {
+    let reached = placement.columns_within(m.p[0], m.radius);
+    if reached.is_empty() {
         return (0, 0);
     }
     // the same count for every marker of one radius (what the branch
-    // predictor learns), unless rounding made this one's span a column wider
-    let cols = ((2.0 * (half + margin)).floor() as usize + 2).max((hi - lo) as usize);
+    // predictor learns), unless rounding gave this one a column more
+    let widest = (2.0 * (m.radius / placement.pitch[0] + 0.05)) as usize + 1;
+    let cols = widest.max(reached.len());
     let chunks = cols.min(w.div_ceil(SPAN) * SPAN).div_ceil(SPAN);
-    // inside the row: [lo, hi) ⊂ [first, first + chunks·SPAN) whenever it fits
-    let first = (lo.max(0.0) as usize).min(w.saturating_sub(chunks * SPAN));
+    // inside the row: the reached columns ⊂ [first, first + chunks·SPAN) whenever it fits
+    let first = reached.start.min(w.saturating_sub(chunks * SPAN));
     (first as u16, chunks as u16)
 }
 
@@ -347,7 +341,10 @@ fn window_forces<const C: usize>(
     plane: f32,
     x0: usize,
 ) {
-    for x0 in (x0..).step_by(SPAN).take(C) {
+    // one bounds check for the window, none per chunk
+    let span = x0..x0 + C * SPAN;
+    let (force, xs, z, zp) = (&mut force[span.clone()], &xs[span.clone()], &z[span.clone()], &zp[span]);
+    for x0 in (0..).step_by(SPAN).take(C) {
         let (zc, zpc, xc) = (chunk(z, x0), chunk(zp, x0), chunk(xs, x0));
         let fo = chunk_mut(force, x0);
         // a plain lane loop: the compiler vectorises it whole (sqrt and selects included)
