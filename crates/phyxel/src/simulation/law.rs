@@ -138,10 +138,11 @@ pub fn marker(
 ) -> f32 {
     let t = dz * inv_flattening;
     let d = (dx * dx + dy * dy + t * t).sqrt();
-    let s = if 0.0 < dz { 1.0 } else { -1.0 };
+    // s·Km with s = ±1, exactly: a select, not a product
+    let s_km = if 0.0 < dz { km } else { -km };
     // computed before the test, so that the test is a select, not a branch
     // (a branch keeps the compiler from vectorising the splat's lanes)
-    let f = s * km * (radius - d) - zm * (dz_phyxel - dz_marker);
+    let f = s_km * (radius - d) - zm * (dz_phyxel - dz_marker);
     if d < radius {
         f
     } else {

@@ -105,9 +105,11 @@ impl Footprint {
     }
 }
 
-/// Columns per chunk of the splat: half an AVX-512 vector, because the
-/// square root costs the same per lane at either width, so narrower chunks
-/// waste fewer lanes at a footprint's ends.
+/// Columns per chunk of the splat's windows: half an AVX-512 vector, so
+/// that a window wastes few lanes at a footprint's ends (a marker of radius
+/// 10 reaches 21 columns: 3 chunks, where 16-lane chunks would take 32).
+/// The chunks are computed two by two as 16 lanes, which cost fewer
+/// instructions per lane (measured: a tenth faster at 10,000 markers).
 const SPAN: usize = 8;
 
 /// Where one marker reaches in a band: its rows (from its first grid row
@@ -309,8 +311,12 @@ pub fn row_forces(
                 3 => window_forces::<3>(force, xs, z, zp, m, dy, plane, x0),
                 4 => window_forces::<4>(force, xs, z, zp, m, dy, plane, x0),
                 c => {
-                    for x0 in (x0..).step_by(SPAN).take(c as usize) {
-                        window_forces::<1>(force, xs, z, zp, m, dy, plane, x0);
+                    // larger markers: two chunks at a time, then the last one
+                    for x0 in (x0..).step_by(2 * SPAN).take(c as usize / 2) {
+                        window_forces::<2>(force, xs, z, zp, m, dy, plane, x0);
+                    }
+                    if c % 2 == 1 {
+                        window_forces::<1>(force, xs, z, zp, m, dy, plane, x1 - SPAN);
                     }
                 }
             }
@@ -344,24 +350,25 @@ fn window_forces<const C: usize>(
     // one bounds check for the window, none per chunk
     let span = x0..x0 + C * SPAN;
     let (force, xs, z, zp) = (&mut force[span.clone()], &xs[span.clone()], &z[span.clone()], &zp[span]);
-    for x0 in (0..).step_by(SPAN).take(C) {
-        let (zc, zpc, xc) = (chunk(z, x0), chunk(zp, x0), chunk(xs, x0));
-        let fo = chunk_mut(force, x0);
-        // a plain lane loop: the compiler vectorises it whole (sqrt and selects included)
-        for k in 0..SPAN {
-            fo[k] += m.force(xc[k], dy, plane, zc[k], zpc[k]);
-        }
+    // chunks two by two: a 16-lane loop is one AVX-512 vector, and a wide
+    // vector costs fewer instructions per lane (then one last half)
+    for x0 in (0..).step_by(2 * SPAN).take(C / 2) {
+        lanes::<{ 2 * SPAN }>(&mut force[x0..], &xs[x0..], &z[x0..], &zp[x0..], m, dy, plane);
+    }
+    if C % 2 == 1 {
+        let x0 = (C - 1) * SPAN;
+        lanes::<SPAN>(&mut force[x0..], &xs[x0..], &z[x0..], &zp[x0..], m, dy, plane);
     }
 }
 
+/// One marker's forces on the first `L` lanes of a row's slices.
 #[inline(always)]
-fn chunk(s: &[f32], x0: usize) -> &[f32; SPAN] {
-    s[x0..x0 + SPAN].try_into().unwrap()
-}
-
-#[inline(always)]
-fn chunk_mut(s: &mut [f32], x0: usize) -> &mut [f32; SPAN] {
-    (&mut s[x0..x0 + SPAN]).try_into().unwrap()
+fn lanes<const L: usize>(force: &mut [f32], xs: &[f32], z: &[f32], zp: &[f32], m: &Footprint, dy: f32, plane: f32) {
+    let (fo, xc, zc, zpc) = (&mut force[..L], &xs[..L], &z[..L], &zp[..L]);
+    // a plain lane loop: the compiler vectorises it whole (sqrt and selects included)
+    for k in 0..L {
+        fo[k] += m.force(xc[k], dy, plane, zc[k], zpc[k]);
+    }
 }
 
 /// [`row_forces`] as compiled for one instruction set.
@@ -415,8 +422,8 @@ mod tests {
     /// one, for markers of every size, at the row's ends too.
     #[test]
     fn row_forces_match_every_phyxel_one_by_one() {
-        // rows of several chunks, of one, and narrower than one
-        for w in [53, 8, 5] {
+        // rows of many chunks, of several, of one, and narrower than one
+        for w in [97, 53, 8, 5] {
             row_forces_match_one_by_one(w);
         }
     }
@@ -437,7 +444,8 @@ mod tests {
                     id: k,
                     p,
                     prev: [p[0], p[1], p[2] + 0.01 * next()],
-                    radius: 0.02 + 0.6 * next(),
+                    // windows of 1 to 7 chunks (up to 21 phyxels)
+                    radius: 0.02 + 1.05 * next(),
                     km: 0.2,
                     zm: 0.1,
                     flattening: 0.5 + next(),
