@@ -55,14 +55,16 @@ impl Placement {
 /// the kernels round, and its force is exactly 0. (An older span widened
 /// by a whole phyxel each side: for markers of radius 10, 23 rows where
 /// 20 are reached, an eighth of the splat spent on rows of zeros.)
+#[inline]
 fn span(c: f32, o: f32, half: f32, pitch: f32, n: usize) -> std::ops::Range<usize> {
     if !(c.is_finite() && half.is_finite() && o.is_finite() && pitch > 0.0) || half <= 0.0 {
         return 0..0;
     }
-    // in phyxels from the centre of phyxel 0
-    let u = (c - o) / pitch - 0.5;
-    let h = half / pitch;
-    let reach = h + 0.05 + 1e-6 * (c.abs() + o.abs() + half) / pitch;
+    // in phyxels from the centre of phyxel 0 (one division: the margin
+    // covers the rounding of products by 1/pitch too)
+    let ip = 1.0 / pitch;
+    let u = (c - o) * ip - 0.5;
+    let reach = (half + 0.05 * pitch + 1e-6 * (c.abs() + o.abs() + half)) * ip;
     // k > u − reach and k < u + reach
     let lo = floor(u - reach) + 1;
     let hi = -floor(-(u + reach));
@@ -73,6 +75,7 @@ fn span(c: f32, o: f32, half: f32, pitch: f32, n: usize) -> std::ops::Range<usiz
 
 /// ⌊x⌋ as an integer (saturating), without a call into libm on CPUs
 /// without a rounding instruction.
+#[inline(always)]
 fn floor(x: f32) -> i64 {
     let t = x as i64;
     t - ((t as f32) > x) as i64
