@@ -196,9 +196,23 @@ struct Track {
     /// Vertices and cumulative arc length (lines, polylines, random walks).
     vertices: Vec<[f32; 2]>,
     arc: Vec<f32>,
-    /// The segment the last position fell on: a marker moves on to the
-    /// same or the next one from step to step, so most lookups need no search.
-    segment: std::cell::Cell<usize>,
+    /// The path's length (the last arc length).
+    total: f32,
+    /// The segment the last position fell on, with its ends: a marker moves
+    /// on to the same or the next one from step to step, so most positions
+    /// need no search, and read only this track (not its vertices, which
+    /// for thousands of paths lie all over the cache).
+    segment: std::cell::Cell<Segment>,
+}
+
+/// Segment k of a path (1 ≤ k < vertices): from vertex k − 1 to vertex k,
+/// their arc lengths and positions.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Segment {
+    k: usize,
+    a: [f32; 2],
+    p: [f32; 2],
+    q: [f32; 2],
 }
 
 /// Markers moving along scripted paths.
@@ -228,7 +242,12 @@ impl Script {
                     let d = ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt();
                     arc.push(arc.last().unwrap() + d);
                 }
-                Track { spec: spec.clone(), first_id, vertices, arc, segment: std::cell::Cell::new(1) }
+                let total = *arc.last().unwrap();
+                let track = Track { spec: spec.clone(), first_id, vertices, arc, total, segment: Default::default() };
+                if track.vertices.len() >= 2 {
+                    track.segment.set(track.segment(1));
+                }
+                track
             })
             .collect();
         Script { tracks, groups: Vec::new() }
@@ -294,18 +313,29 @@ impl Track {
 }
 
 impl Track {
-    /// The segment k (1 ≤ k < vertices) whose arc holds distance d: the
+    /// The segment (1 ≤ k < vertices) whose arc holds distance d: the
     /// first vertex beyond d, within the path's ends.
-    fn segment_at(&self, d: f32) -> usize {
-        let (arc, last) = (&self.arc, self.arc.len() - 1);
-        let holds = |k: usize| (k == 1 || arc[k - 1] <= d) && (k == last || arc[k] > d);
-        let hint = self.segment.get();
-        let k = [hint, hint + 1]
-            .into_iter()
-            .find(|&k| (1..=last).contains(&k) && holds(k))
-            .unwrap_or_else(|| arc.partition_point(|&a| a <= d).clamp(1, last));
-        self.segment.set(k);
-        k
+    fn segment_at(&self, d: f32) -> Segment {
+        let last = self.arc.len() - 1;
+        let holds = |k: usize, a: [f32; 2]| (k == 1 || a[0] <= d) && (k == last || a[1] > d);
+        let s = self.segment.get();
+        if holds(s.k, s.a) {
+            return s;
+        }
+        let arc = &self.arc;
+        let next = s.k + 1;
+        let k = if next <= last && holds(next, [arc[next - 1], arc[next]]) {
+            next
+        } else {
+            arc.partition_point(|&a| a <= d).clamp(1, last)
+        };
+        let s = self.segment(k);
+        self.segment.set(s);
+        s
+    }
+
+    fn segment(&self, k: usize) -> Segment {
+        Segment { k, a: [self.arc[k - 1], self.arc[k]], p: self.vertices[k - 1], q: self.vertices[k] }
     }
 
     /// Position `t` seconds after the marker set off.
@@ -325,7 +355,10 @@ impl Track {
                 ])
             }
             PathKind::Line | PathKind::Polyline | PathKind::RandomWalk => {
-                let total = *self.arc.last()?;
+                let total = self.total;
+                if self.vertices.is_empty() {
+                    return None;
+                }
                 if total <= 0.0 {
                     return self.vertices.first().copied();
                 }
@@ -341,10 +374,8 @@ impl Track {
                     PathEnd::Once if d > total => return None,
                     PathEnd::Once => {}
                 }
-                let k = self.segment_at(d);
-                let (a0, a1) = (self.arc[k - 1], self.arc[k]);
+                let Segment { a: [a0, a1], p, q, .. } = self.segment_at(d);
                 let f = if a1 > a0 { (d - a0) / (a1 - a0) } else { 0.0 };
-                let (p, q) = (self.vertices[k - 1], self.vertices[k]);
                 Some([p[0] + f * (q[0] - p[0]), p[1] + f * (q[1] - p[1])])
             }
         }
@@ -418,8 +449,9 @@ mod tests {
         assert!((out[0].x - 2.5).abs() < 1e-4);
     }
 
-    /// The remembered segment gives what a search from scratch gives, for
-    /// distances that move on, jump back and run past both ends.
+    /// The remembered segment (with its ends) gives what a search from
+    /// scratch gives, for distances that move on, jump back and run past
+    /// both ends.
     #[test]
     fn segment_hint_matches_a_search() {
         let s = Script::new(&[PathSpec::random_walk(3, [[0.0, 0.0], [4.0, 3.0]], 2.0, 1.0)], [[0.0; 2]; 2]);
@@ -430,10 +462,10 @@ mod tests {
         for k in 0..4000 {
             d = if k % 997 == 0 { total * (k % 7) as f32 / 7.0 } else { d + 0.013 * total * (k % 5) as f32 / 4.0 };
             let want = tr.arc.partition_point(|&a| a <= d).clamp(1, last);
-            assert_eq!(tr.segment_at(d), want, "distance {d} of {total}");
+            assert_eq!(tr.segment_at(d), tr.segment(want), "distance {d} of {total}");
         }
-        assert_eq!(tr.segment_at(total + 1.0), last);
-        assert_eq!(tr.segment_at(-1.0), 1);
+        assert_eq!(tr.segment_at(total + 1.0).k, last);
+        assert_eq!(tr.segment_at(-1.0).k, 1);
     }
 
     /// Thousands of paths, placed in parallel groups, give every path's
