@@ -79,10 +79,8 @@ pub struct CpuSimulation {
     z_next: Vec<f32>,
     zp_next: Vec<f32>,
     l_next: Vec<f32>,
-    /// Per band and step, the markers that may reach the band (and the
-    /// same lists by step, while binning).
-    bins: Vec<Vec<Vec<u32>>>,
-    bins_by_step: Vec<Vec<Vec<u32>>>,
+    /// Each step's markers, placed on the grid for the splat.
+    steps: Vec<splat::StepMarkers>,
     /// The marker sets of the steps of a temporal block.
     block_sets: Vec<MarkerSet>,
     rows_per_band: usize,
@@ -129,8 +127,7 @@ impl CpuSimulation {
             z_next: vec![0.0; n],
             zp_next: Vec::new(),
             l_next: if plastic { vec![0.0; n] } else { Vec::new() },
-            bins: Vec::new(),
-            bins_by_step: Vec::new(),
+            steps: Vec::new(),
             block_sets: Vec::new(),
             rows_per_band,
             block_steps,
@@ -215,7 +212,7 @@ impl CpuSimulation {
         let w = self.coef.width();
         let rpb = self.rows_per_band;
         let sets = [self.state.markers.as_slice()];
-        splat::bin_by_band(&sets, &self.coef.placement, rpb, 0, &mut self.bins, &mut self.bins_by_step);
+        splat::place_steps(&sets, &self.coef.placement, &mut self.steps);
         let ctx = rows::Ctx {
             w,
             h: self.coef.height(),
@@ -223,12 +220,11 @@ impl CpuSimulation {
             zp: &self.state.zp,
             l: &self.state.l,
             placement: &self.coef.placement,
-            markers: self.state.markers.as_slice(),
             p: &self.params,
             fields: &self.coef.fields,
         };
         let isa = self.isa;
-        let bins = &self.bins;
+        let step = &self.steps[0];
         let mut l_chunks: Vec<&mut [f32]> =
             if self.params.plastic { self.l_next.chunks_mut(w * rpb).collect() } else { Vec::new() };
         l_chunks.resize_with(self.z_next.len().div_ceil(w * rpb), || &mut []);
@@ -238,7 +234,7 @@ impl CpuSimulation {
                 .par_chunks_mut(w * rpb)
                 .zip(l_chunks.into_par_iter())
                 .enumerate()
-                .map(|(b, (oz, ol))| run_band(isa, &ctx, b * rpb, oz, ol, &bins[b][0]).is_some())
+                .map(|(b, (oz, ol))| run_band(isa, &ctx, b * rpb, oz, ol, step).is_some())
                 .reduce(|| false, |a, b| a | b)
         };
         work()
@@ -254,7 +250,7 @@ impl CpuSimulation {
         // its neighbours; a single step recomputes none, so smaller bands balance better
         let band_rows =
             if t == 1 { self.rows_per_band } else { h.div_ceil(self.threads() * self.bands_per_thread).max(1) };
-        splat::bin_by_band(sets, &self.coef.placement, band_rows, t, &mut self.bins, &mut self.bins_by_step);
+        splat::place_steps(sets, &self.coef.placement, &mut self.steps);
         let nb = h.div_ceil(band_rows);
         let chunk = w * band_rows;
         let mut l_chunks: Vec<&mut [f32]> =
@@ -279,14 +275,14 @@ impl CpuSimulation {
             sets,
             splat: splat::row_forces_for(self.isa),
         };
-        let (isa, bins, z_next) = (self.isa, &self.bins, &mut self.z_next);
+        let (isa, steps, z_next) = (self.isa, &self.steps[..t], &mut self.z_next);
         let work = || {
             z_next
                 .par_chunks_mut(chunk)
                 .zip(zp_chunks.into_par_iter())
                 .zip(l_chunks.into_par_iter())
                 .enumerate()
-                .map(|(b, ((z, zp), l))| run_wave(isa, &pass, wavefront::Out { a: b * band_rows, z, zp, l }, &bins[b]))
+                .map(|(b, ((z, zp), l))| run_wave(isa, &pass, wavefront::Out { a: b * band_rows, z, zp, l }, steps))
                 .reduce(|| false, |a, b| a | b)
         };
         work()
@@ -368,7 +364,14 @@ impl Isa {
 }
 
 /// One band on the chosen instruction set.
-fn run_band(isa: Isa, ctx: &rows::Ctx, j0: usize, oz: &mut [f32], ol: &mut [f32], bin: &[u32]) -> Option<usize> {
+fn run_band(
+    isa: Isa,
+    ctx: &rows::Ctx,
+    j0: usize,
+    oz: &mut [f32],
+    ol: &mut [f32],
+    step: &splat::StepMarkers,
+) -> Option<usize> {
     // the thread's scratch is taken here, outside the `#[target_feature]`
     // functions: a closure inside them would be compiled without the features
     SCRATCH.with(|cell| {
@@ -376,25 +379,25 @@ fn run_band(isa: Isa, ctx: &rows::Ctx, j0: usize, oz: &mut [f32], ol: &mut [f32]
         match isa {
             // SAFETY: `Isa::detect` only returns these when the CPU has the features.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { band_avx512(ctx, j0, oz, ol, bin, sc) },
+            Isa::Avx512 => unsafe { band_avx512(ctx, j0, oz, ol, step, sc) },
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe { band_avx2(ctx, j0, oz, ol, bin, sc) },
-            _ => rows::band(ctx, j0, oz, ol, bin, sc),
+            Isa::Avx2 => unsafe { band_avx2(ctx, j0, oz, ol, step, sc) },
+            _ => rows::band(ctx, j0, oz, ol, step, sc),
         }
     })
 }
 
 /// One band of the wavefront kernel on the chosen instruction set.
-fn run_wave(isa: Isa, pass: &wavefront::Pass, out: wavefront::Out, bins: &[Vec<u32>]) -> bool {
+fn run_wave(isa: Isa, pass: &wavefront::Pass, out: wavefront::Out, steps: &[splat::StepMarkers]) -> bool {
     WAVE.with(|cell| {
         let buf = &mut *cell.borrow_mut();
         match isa {
             // SAFETY: `Isa::detect` only returns these when the CPU has the features.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { wave_avx512(pass, out, bins, buf) },
+            Isa::Avx512 => unsafe { wave_avx512(pass, out, steps, buf) },
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe { wave_avx2(pass, out, bins, buf) },
-            _ => wavefront::band(pass, out, bins, buf),
+            Isa::Avx2 => unsafe { wave_avx2(pass, out, steps, buf) },
+            _ => wavefront::band(pass, out, steps, buf),
         }
     })
 }
@@ -415,10 +418,10 @@ macro_rules! band_with_features {
             j0: usize,
             oz: &mut [f32],
             ol: &mut [f32],
-            bin: &[u32],
+            step: &splat::StepMarkers,
             sc: &mut rows::Scratch,
         ) -> Option<usize> {
-            rows::band(ctx, j0, oz, ol, bin, sc)
+            rows::band(ctx, j0, oz, ol, step, sc)
         }
     };
 }
@@ -432,10 +435,10 @@ macro_rules! wave_with_features {
         unsafe fn $name(
             pass: &wavefront::Pass,
             out: wavefront::Out,
-            bins: &[Vec<u32>],
+            steps: &[splat::StepMarkers],
             buf: &mut wavefront::Buffers,
         ) -> bool {
-            wavefront::band(pass, out, bins, buf)
+            wavefront::band(pass, out, steps, buf)
         }
     };
 }

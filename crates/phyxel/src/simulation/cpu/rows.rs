@@ -10,7 +10,6 @@
 use super::splat;
 use super::LANES;
 use crate::geometry::{neighbour, Link, Neighbour, Placement, Stencil};
-use crate::markers::ActiveMarker;
 use crate::model::Edge;
 use crate::simulation::law::{self, GroundAt};
 
@@ -22,7 +21,6 @@ pub(super) struct Ctx<'a> {
     pub zp: &'a [f32],
     pub l: &'a [f32],
     pub placement: &'a Placement,
-    pub markers: &'a [ActiveMarker],
     pub p: &'a Params,
     pub fields: &'a crate::model::Fields,
 }
@@ -201,14 +199,14 @@ pub(super) fn band(
     j0: usize,
     out_z: &mut [f32],
     out_l: &mut [f32],
-    bin: &[u32],
+    step: &splat::StepMarkers,
     sc: &mut Scratch,
 ) -> Option<usize> {
     match ctx.p.mask {
-        0x0F => by_plastic::<0x0F>(ctx, j0, out_z, out_l, bin, sc),
-        0xF0 => by_plastic::<0xF0>(ctx, j0, out_z, out_l, bin, sc),
-        0xFF => by_plastic::<0xFF>(ctx, j0, out_z, out_l, bin, sc),
-        _ => by_plastic::<0>(ctx, j0, out_z, out_l, bin, sc),
+        0x0F => by_plastic::<0x0F>(ctx, j0, out_z, out_l, step, sc),
+        0xF0 => by_plastic::<0xF0>(ctx, j0, out_z, out_l, step, sc),
+        0xFF => by_plastic::<0xFF>(ctx, j0, out_z, out_l, step, sc),
+        _ => by_plastic::<0>(ctx, j0, out_z, out_l, step, sc),
     }
 }
 
@@ -218,7 +216,7 @@ fn by_plastic<const M: u8>(
     j0: usize,
     oz: &mut [f32],
     ol: &mut [f32],
-    bin: &[u32],
+    step: &splat::StepMarkers,
     sc: &mut Scratch,
 ) -> Option<usize> {
     // ground mode: 0 not plastic, 1 plastic, 2 plastic with recovery
@@ -230,12 +228,12 @@ fn by_plastic<const M: u8>(
         1
     };
     match (mode, ctx.p.slope > 0.0) {
-        (0, false) => by_ground::<M, 0, false>(ctx, j0, oz, ol, bin, sc),
-        (0, true) => by_ground::<M, 0, true>(ctx, j0, oz, ol, bin, sc),
-        (1, false) => by_ground::<M, 1, false>(ctx, j0, oz, ol, bin, sc),
-        (1, true) => by_ground::<M, 1, true>(ctx, j0, oz, ol, bin, sc),
-        (_, false) => by_ground::<M, 2, false>(ctx, j0, oz, ol, bin, sc),
-        (_, true) => by_ground::<M, 2, true>(ctx, j0, oz, ol, bin, sc),
+        (0, false) => by_ground::<M, 0, false>(ctx, j0, oz, ol, step, sc),
+        (0, true) => by_ground::<M, 0, true>(ctx, j0, oz, ol, step, sc),
+        (1, false) => by_ground::<M, 1, false>(ctx, j0, oz, ol, step, sc),
+        (1, true) => by_ground::<M, 1, true>(ctx, j0, oz, ol, step, sc),
+        (_, false) => by_ground::<M, 2, false>(ctx, j0, oz, ol, step, sc),
+        (_, true) => by_ground::<M, 2, true>(ctx, j0, oz, ol, step, sc),
     }
 }
 
@@ -245,16 +243,16 @@ fn by_ground<const M: u8, const P: u8, const S: bool>(
     j0: usize,
     oz: &mut [f32],
     ol: &mut [f32],
-    bin: &[u32],
+    step: &splat::StepMarkers,
     sc: &mut Scratch,
 ) -> Option<usize> {
     let mapped = ctx.p.ground_fields.is_some();
     let per_link = ctx.fields.link_k.is_some();
     match (mapped, per_link) {
-        (false, false) => band_rows::<M, P, S, UniformGround, UniformLinks>(ctx, j0, oz, ol, bin, sc),
-        (false, true) => band_rows::<M, P, S, UniformGround, PerLinks>(ctx, j0, oz, ol, bin, sc),
-        (true, false) => band_rows::<M, P, S, MappedGround, UniformLinks>(ctx, j0, oz, ol, bin, sc),
-        (true, true) => band_rows::<M, P, S, MappedGround, PerLinks>(ctx, j0, oz, ol, bin, sc),
+        (false, false) => band_rows::<M, P, S, UniformGround, UniformLinks>(ctx, j0, oz, ol, step, sc),
+        (false, true) => band_rows::<M, P, S, UniformGround, PerLinks>(ctx, j0, oz, ol, step, sc),
+        (true, false) => band_rows::<M, P, S, MappedGround, UniformLinks>(ctx, j0, oz, ol, step, sc),
+        (true, true) => band_rows::<M, P, S, MappedGround, PerLinks>(ctx, j0, oz, ol, step, sc),
     }
 }
 
@@ -277,7 +275,7 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
     j0: usize,
     out_z: &mut [f32],
     out_l: &mut [f32],
-    bin: &[u32],
+    step: &splat::StepMarkers,
     scratch: &mut Scratch,
 ) -> Option<usize> {
     let w = ctx.w;
@@ -291,7 +289,7 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
     force.resize(w, 0.0);
     splat::column_xs(ctx.placement, xs, w);
     let mut dirty = 0..0;
-    lists.build(ctx.markers, ctx.placement, bin, j0, rows);
+    lists.start(j0);
     if M == 0 {
         acc.resize(w, (0.0, 0.0));
     }
@@ -312,7 +310,7 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
         let oz = &mut out_z[jr * w..(jr + 1) * w];
         let ol: &mut [f32] = if plastic { &mut out_l[jr * w..(jr + 1) * w] } else { &mut [] };
         force[dirty].fill(0.0);
-        dirty = splat::row_forces(force, xs, &ctx.z[so..so + w], &ctx.zp[so..so + w], j, ctx.placement, lists, jr);
+        dirty = splat::row_forces(force, xs, &ctx.z[so..so + w], &ctx.zp[so..so + w], j, ctx.placement, step, lists, jr);
         if grouped && exists(j as isize + 1) {
             ring.fill(ctx, j + 1);
         }

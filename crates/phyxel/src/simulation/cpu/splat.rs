@@ -10,60 +10,21 @@ use crate::geometry::Placement;
 use crate::markers::ActiveMarker;
 use crate::simulation::law;
 
-/// For each band of `rows` rows and each step's marker set, the indices
-/// (in marker order) of the markers whose footprint reaches the band or
-/// `halo` rows around it. Many markers are binned a step per thread.
-pub fn bin_by_band(
-    sets: &[&[ActiveMarker]],
-    placement: &Placement,
-    rows: usize,
-    halo: usize,
-    bands: &mut Vec<Vec<Vec<u32>>>,
-    steps: &mut Vec<Vec<Vec<u32>>>,
-) {
-    let n = placement.height.div_ceil(rows);
-    bands.resize_with(n, Vec::new);
-    for band in bands.iter_mut() {
-        band.resize_with(sets.len(), Vec::new);
-    }
-    // each step's lists of every band swapped out into `steps` (kept from
-    // call to call, so nothing is allocated), so that steps bin apart
-    steps.resize_with(sets.len(), Vec::new);
-    steps.iter_mut().for_each(|lists| lists.resize_with(n, Vec::new));
+/// Each step's markers as the splat reads them ([`StepMarkers`]), for the
+/// steps of a block; many markers are placed a step per thread.
+pub fn place_steps(sets: &[&[ActiveMarker]], placement: &Placement, steps: &mut Vec<StepMarkers>) {
+    steps.resize_with(steps.len().max(sets.len()), Default::default);
     let steps = &mut steps[..sets.len()];
-    // the lists of step s and band b trade places: bands[b][s] ↔ steps[s][b]
-    let trade = |bands: &mut [Vec<Vec<u32>>], steps: &mut [Vec<Vec<u32>>]| {
-        for (s, lists) in steps.iter_mut().enumerate() {
-            for (band, list) in bands.iter_mut().zip(lists.iter_mut()) {
-                std::mem::swap(&mut band[s], list);
-            }
-        }
-    };
-    trade(bands, steps);
-    let bin_step = |(lists, markers): (&mut Vec<Vec<u32>>, &&[ActiveMarker])| {
-        lists.iter_mut().for_each(Vec::clear);
-        for (k, m) in markers.iter().enumerate() {
-            let r = placement.rows_within(m.p[1], m.radius);
-            if r.is_empty() {
-                continue;
-            }
-            let (b0, b1) = (r.start.saturating_sub(halo) / rows, ((r.end - 1 + halo) / rows).min(n - 1));
-            for list in &mut lists[b0..=b1] {
-                list.push(k as u32);
-            }
-        }
-    };
-    // below some thousands of markers a step bins faster than threads wake
-    if sets.iter().map(|s| s.len()).sum::<usize>() >= PARALLEL_BINNING {
-        steps.par_iter_mut().zip(sets.par_iter()).for_each(bin_step);
+    // below some thousands of markers a step is placed faster than threads wake
+    if sets.iter().map(|s| s.len()).sum::<usize>() >= PARALLEL_PLACING {
+        steps.par_iter_mut().zip(sets.par_iter()).for_each(|(st, m)| st.place(m, placement));
     } else {
-        steps.iter_mut().zip(sets.iter()).for_each(bin_step);
+        steps.iter_mut().zip(sets.iter()).for_each(|(st, m)| st.place(m, placement));
     }
-    trade(bands, steps);
 }
 
-/// Markers in a block from which [`bin_by_band`] bins its steps in parallel.
-const PARALLEL_BINNING: usize = 8192;
+/// Markers in a block from which [`place_steps`] places its steps in parallel.
+const PARALLEL_PLACING: usize = 8192;
 
 /// What the splat needs of one marker in one step, gathered once per band
 /// and step into one half cache line (the row loop then reads the markers
@@ -112,10 +73,10 @@ impl Footprint {
 /// instructions per lane (measured: a tenth faster at 10,000 markers).
 const SPAN: usize = 8;
 
-/// Where one marker reaches in a band: its rows (from its first grid row
-/// `top`, to the band row before `end`) and its window of `chunks` chunks
-/// of [`SPAN`] columns from column `first`, which holds every column the
-/// marker can reach on any of its rows. Every row of a marker gets the same window (the footprint's
+/// Where one marker reaches: its rows (from its first grid row `top` to
+/// the row before `end`) and its window of `chunks` chunks of [`SPAN`]
+/// columns from column `first`, which holds every column the marker can
+/// reach on any of its rows. Every row of a marker gets the same window (the footprint's
 /// bounding box, not its circle row by row): then the lists need no square
 /// root per row, and all markers of one radius run the chunk loop the same
 /// number of times, which the branch predictor learns. The box evaluates
@@ -123,115 +84,126 @@ const SPAN: usize = 8;
 /// exit per marker row cost more than that.
 #[derive(Clone, Copy, Debug)]
 struct Reach {
-    /// The marker's first row in the grid (above the band for some).
     top: u32,
-    /// The band row after its last.
     end: u32,
     /// The window's first column (a grid side is at most 65,536 phyxels).
     first: u16,
     chunks: u16,
 }
 
-/// A band's markers, and the ones that reach the row being computed.
+/// One step's markers as the splat reads them, placed once for every band
+/// and level: each reaching marker's footprint and [`Reach`], ordered by
+/// first row, then by marker order; and per grid row, where its starting
+/// markers begin and how many markers end there.
 ///
-/// The markers are kept ordered by their first row, then by marker order;
-/// each with its [`Reach`]. The row loop keeps the list of markers reaching
-/// its row in that same order: at each row it drops the markers that ended
-/// (a stable compaction) and appends those that start. Summing in that
-/// order does not depend on where a band starts (a marker's first row is
-/// its own, not clipped to the band), so results stay the same whatever the
-/// thread count; and the list is a few hundred bytes per row, in cache,
-/// where a list of every marker of every row, built ahead for all the
-/// levels of a wavefront, took megabytes and pushed the wavefront's own
-/// rows out of the cache.
+/// Summing in that order does not depend on where a band starts (a
+/// marker's first row is its own), so results stay the same whatever the
+/// thread count. (Binning per band, then sorting each band's markers, had
+/// computed each marker's reach once per band and step, and half again
+/// to bin it: a tenth of a 10,000-marker run.)
 #[derive(Default)]
-pub struct RowLists {
+pub struct StepMarkers {
     footprints: Vec<Footprint>,
     reaches: Vec<Reach>,
-    /// The markers whose rows start at band row r: `first[r]..first[r + 1]`
-    /// (at row 0: the markers from above the band too).
-    first: Vec<u32>,
-    /// How many markers' rows end at each band row.
+    /// The markers whose rows start at row j: `starts[j]..starts[j + 1]`.
+    starts: Vec<u32>,
+    /// How many markers' rows end at each row (the row after their last).
     ending: Vec<u32>,
-    /// The markers reaching row `at − 1`, as (index, end row), in order
-    /// (the end row copied from the reach, so that dropping the ended ones
-    /// reads only this list).
-    active: Vec<(u32, u32)>,
-    at: usize,
-    /// The binned markers that reach the band: (marker, first band row, reach), while building.
-    found: Vec<(u32, u32, Reach)>,
+    /// The most rows any marker reaches.
+    tallest: u32,
+    /// The reaching markers (marker, reach), while placing.
+    found: Vec<(u32, Reach)>,
     fill: Vec<u32>,
-    /// The markers coming into the band from above, while sorting them.
-    from_above: Vec<(u32, Reach, Footprint)>,
 }
 
-impl RowLists {
-    /// Take a band's markers, for its rows `j0 .. j0 + rows`.
-    pub fn build(&mut self, markers: &[ActiveMarker], placement: &Placement, bin: &[u32], j0: usize, rows: usize) {
+impl StepMarkers {
+    /// Place one step's markers on the grid.
+    pub fn place(&mut self, markers: &[ActiveMarker], placement: &Placement) {
+        let h = placement.height;
         self.found.clear();
-        self.first.clear();
-        self.first.resize(rows + 1, 0);
+        self.starts.clear();
+        self.starts.resize(h + 1, 0);
         self.ending.clear();
-        self.ending.resize(rows + 1, 0);
-        for &k in bin {
-            let m = &markers[k as usize];
-            let r = placement.rows_within(m.p[1], m.radius);
-            let (lo, hi) = (r.start.max(j0), r.end.min(j0 + rows));
+        self.ending.resize(h + 1, 0);
+        self.tallest = 0;
+        for (k, m) in markers.iter().enumerate() {
+            let rows = placement.rows_within(m.p[1], m.radius);
             let (first, chunks) = window(m, placement, placement.width);
-            if lo < hi && chunks > 0 {
-                let reach = Reach { top: r.start as u32, end: (hi - j0) as u32, first, chunks };
-                self.found.push((k, (lo - j0) as u32, reach));
-                self.first[lo - j0 + 1] += 1;
-                self.ending[hi - j0] += 1;
+            if !rows.is_empty() && chunks > 0 {
+                self.found.push((k as u32, Reach { top: rows.start as u32, end: rows.end as u32, first, chunks }));
+                self.starts[rows.start + 1] += 1;
+                self.ending[rows.end] += 1;
+                self.tallest = self.tallest.max(rows.len() as u32);
             }
         }
-        for r in 0..rows {
-            self.first[r + 1] += self.first[r];
+        for j in 0..h {
+            self.starts[j + 1] += self.starts[j];
         }
-        // a counting sort by first row in the band, in marker order within a row
-        let n = self.first[rows] as usize;
+        // a counting sort by first row, in marker order within a row
+        let n = self.found.len();
         self.footprints.clear();
         self.footprints.resize(n, Footprint::default());
         self.reaches.clear();
         self.reaches.resize(n, Reach { top: 0, end: 0, first: 0, chunks: 0 });
         self.fill.clear();
-        self.fill.extend_from_slice(&self.first[..rows]);
-        for &(k, lo, reach) in &self.found {
-            let slot = &mut self.fill[lo as usize];
+        self.fill.extend_from_slice(&self.starts[..h]);
+        for &(k, reach) in &self.found {
+            let slot = &mut self.fill[reach.top as usize];
             self.footprints[*slot as usize] = Footprint::of(&markers[k as usize]);
             self.reaches[*slot as usize] = reach;
             *slot += 1;
         }
-        // the markers that come into the band from above: by their own first
-        // row, then marker order (their place now), sorted in a buffer kept
-        // from call to call (an unstable sort of unique keys allocates nothing)
-        if rows > 0 {
-            let r0 = self.first[0] as usize..self.first[1] as usize;
-            let (f, r) = (&mut self.footprints[r0.clone()], &mut self.reaches[r0]);
-            if !r.windows(2).all(|p| p[0].top <= p[1].top) {
-                self.from_above.clear();
-                self.from_above.extend(r.iter().zip(f.iter()).enumerate().map(|(i, (a, b))| (i as u32, *a, *b)));
-                self.from_above.sort_unstable_by_key(|p| (p.1.top, p.0));
-                for (i, &(_, a, b)) in self.from_above.iter().enumerate() {
-                    (r[i], f[i]) = (a, b);
-                }
-            }
-        }
+    }
+}
+
+/// The markers reaching the row being computed, for a walk down the rows
+/// of a band (one per band and level: the walks of a wavefront's levels
+/// advance side by side).
+///
+/// The walk keeps the list of markers reaching its row in the order of
+/// [`StepMarkers`]: at each row it drops the markers that ended (a stable
+/// compaction) and appends those that start. The list is a few hundred
+/// bytes, in cache, where a list of every marker of every row, built ahead
+/// for all the levels of a wavefront, took megabytes and pushed the
+/// wavefront's own rows out of the cache.
+#[derive(Default)]
+pub struct RowLists {
+    /// The band's first row.
+    j0: usize,
+    /// The markers reaching row `j0 + at − 1`, as (index, end row), in
+    /// order (the end row copied from the reach, so that dropping the ended
+    /// ones reads only this list).
+    active: Vec<(u32, u32)>,
+    at: usize,
+}
+
+impl RowLists {
+    /// Start a walk down the band whose first row is `j0`.
+    pub fn start(&mut self, j0: usize) {
+        self.j0 = j0;
         self.active.clear();
         self.at = 0;
     }
 
     /// Walk the active list on to band row `r` (rows are visited in order;
-    /// a row before the last one restarts the walk).
-    fn advance(&mut self, r: usize) {
+    /// a row before the last one starts again).
+    fn advance(&mut self, step: &StepMarkers, r: usize) {
+        let h = step.starts.len() - 1;
         if r + 1 < self.at {
             self.active.clear();
             self.at = 0;
         }
-        let rows = self.first.len() - 1;
-        while self.at <= r && self.at < rows {
-            let row = self.at as u32;
-            if self.ending[row as usize] > 0 {
+        if self.at == 0 && self.j0 + r < h {
+            // the markers from above the walk's first row that still reach it
+            let j = (self.j0 + r) as u32;
+            let above = step.starts[j.saturating_sub(step.tallest) as usize]..step.starts[j as usize];
+            let reaches = &step.reaches;
+            self.active.extend(above.filter(|&i| reaches[i as usize].end > j).map(|i| (i, reaches[i as usize].end)));
+            self.at = r;
+        }
+        while self.at <= r && self.j0 + self.at < h {
+            let row = (self.j0 + self.at) as u32;
+            if step.ending[row as usize] > 0 {
                 // a stable compaction without branches: every entry is written, the kept ones advance
                 let mut kept = 0;
                 for i in 0..self.active.len() {
@@ -241,11 +213,11 @@ impl RowLists {
                 }
                 self.active.truncate(kept);
             }
-            let new = self.first[row as usize]..self.first[row as usize + 1];
-            self.active.extend(new.map(|i| (i, self.reaches[i as usize].end)));
+            let new = step.starts[row as usize]..step.starts[row as usize + 1];
+            self.active.extend(new.map(|i| (i, step.reaches[i as usize].end)));
             self.at += 1;
         }
-        if r >= rows {
+        if self.j0 + r >= h {
             self.active.clear();
         }
     }
@@ -273,7 +245,7 @@ fn window(m: &ActiveMarker, placement: &Placement, w: usize) -> (u16, u16) {
     (first as u16, chunks as u16)
 }
 
-/// Add the marker forces on row j (the band's row `r` of `lists`) into
+/// Add the marker forces of `step` on row j (the row `r` of the walk `lists`) into
 /// `force` (zero where no marker reaches), from the heights of that row at
 /// n and n−1; `xs` holds the world x of each column. All four slices have
 /// one length, at least W; a window that runs past it (a row narrower than
@@ -288,16 +260,17 @@ pub fn row_forces(
     zp: &[f32],
     j: usize,
     placement: &Placement,
+    step: &StepMarkers,
     lists: &mut RowLists,
     r: usize,
 ) -> Range<usize> {
     let n = force.len();
     assert!(xs.len() == n && z.len() == n && zp.len() == n);
     let (y, plane) = (placement.y(j), placement.plane);
-    lists.advance(r);
+    lists.advance(step, r);
     let (mut first, mut end) = (usize::MAX, 0);
     for &(a, _) in &lists.active {
-        let (reach, m) = (&lists.reaches[a as usize], &lists.footprints[a as usize]);
+        let (reach, m) = (&step.reaches[a as usize], &step.footprints[a as usize]);
         let x0 = reach.first as usize;
         let x1 = x0 + reach.chunks as usize * SPAN;
         (first, end) = (first.min(x0), end.max(x1));
@@ -372,8 +345,17 @@ fn lanes<const L: usize>(force: &mut [f32], xs: &[f32], z: &[f32], zp: &[f32], m
 }
 
 /// [`row_forces`] as compiled for one instruction set.
-pub type RowForces =
-    unsafe fn(&mut [f32], &[f32], &[f32], &[f32], usize, &Placement, &mut RowLists, usize) -> Range<usize>;
+pub type RowForces = unsafe fn(
+    &mut [f32],
+    &[f32],
+    &[f32],
+    &[f32],
+    usize,
+    &Placement,
+    &StepMarkers,
+    &mut RowLists,
+    usize,
+) -> Range<usize>;
 
 /// [`row_forces`] for an instruction set this CPU has.
 pub fn row_forces_for(isa: super::Isa) -> RowForces {
@@ -397,10 +379,11 @@ macro_rules! row_forces_with {
             zp: &[f32],
             j: usize,
             placement: &Placement,
+            step: &StepMarkers,
             lists: &mut RowLists,
             r: usize,
         ) -> Range<usize> {
-            row_forces(force, xs, z, zp, j, placement, lists, r)
+            row_forces(force, xs, z, zp, j, placement, step, lists, r)
         }
     };
 }
@@ -456,13 +439,19 @@ mod tests {
         let zp: Vec<f32> = z.iter().map(|v| v - 0.001 * next()).collect();
         let mut xs = Vec::new();
         column_xs(&pl, &mut xs, w);
-        let bin: Vec<u32> = (0..markers.len() as u32).collect();
+        let mut step = StepMarkers::default();
+        step.place(&markers, &pl);
         let mut lists = RowLists::default();
-        lists.build(&markers, &pl, &bin, 0, 40);
-        // rows in order, as the kernels walk them, then some again out of order
-        for j in (0..40).chain([20, 5, 6, 39]) {
+        // walks from the first row and from within the grid (markers from
+        // above it), rows in order, as the kernels walk them, then some
+        // again out of order
+        let walks = [0, 13].into_iter().flat_map(|j0| (j0..40).chain([20, 5, 6, 39]).map(move |j| (j0, j)));
+        for (j0, j) in walks.filter(|&(j0, j)| j >= j0) {
+            if j == j0 {
+                lists.start(j0);
+            }
             let mut force = vec![0.0; w];
-            let touched = row_forces(&mut force, &xs, &z, &zp, j, &pl, &mut lists, j);
+            let touched = row_forces(&mut force, &xs, &z, &zp, j, &pl, &step, &mut lists, j - j0);
             // the caller re-zeroes only the touched columns: they must hold every force
             let outside = (0..w).find(|&i| force[i] != 0.0 && !touched.contains(&i));
             assert!(outside.is_none(), "row {j}: column {outside:?} has a force outside {touched:?}");

@@ -154,7 +154,7 @@ fn slot(j: isize, h: usize) -> usize {
 
 /// Advance one band by `T = sets.len()` steps. Returns whether a value became non-finite.
 #[inline(always)]
-pub(super) fn band(pass: &Pass, out: Out, bins: &[Vec<u32>], buf: &mut Buffers) -> bool {
+pub(super) fn band(pass: &Pass, out: Out, steps: &[splat::StepMarkers], buf: &mut Buffers) -> bool {
     let p = pass.p;
     let mode = match (p.plastic, p.recovery > 0.0) {
         (false, _) => 0,
@@ -164,12 +164,12 @@ pub(super) fn band(pass: &Pass, out: Out, bins: &[Vec<u32>], buf: &mut Buffers) 
     macro_rules! go {
         ($m:literal) => {
             match (mode, p.ground_fields.is_some()) {
-                (0, false) => walk::<$m, 0, UniformGround>(pass, out, bins, buf),
-                (0, true) => walk::<$m, 0, MappedGround>(pass, out, bins, buf),
-                (1, false) => walk::<$m, 1, UniformGround>(pass, out, bins, buf),
-                (1, true) => walk::<$m, 1, MappedGround>(pass, out, bins, buf),
-                (_, false) => walk::<$m, 2, UniformGround>(pass, out, bins, buf),
-                (_, true) => walk::<$m, 2, MappedGround>(pass, out, bins, buf),
+                (0, false) => walk::<$m, 0, UniformGround>(pass, out, steps, buf),
+                (0, true) => walk::<$m, 0, MappedGround>(pass, out, steps, buf),
+                (1, false) => walk::<$m, 1, UniformGround>(pass, out, steps, buf),
+                (1, true) => walk::<$m, 1, MappedGround>(pass, out, steps, buf),
+                (_, false) => walk::<$m, 2, UniformGround>(pass, out, steps, buf),
+                (_, true) => walk::<$m, 2, MappedGround>(pass, out, steps, buf),
             }
         };
     }
@@ -184,7 +184,7 @@ pub(super) fn band(pass: &Pass, out: Out, bins: &[Vec<u32>], buf: &mut Buffers) 
 fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
     pass: &Pass<'a>,
     mut out: Out,
-    bins: &[Vec<u32>],
+    steps: &[splat::StepMarkers],
     buf: &mut Buffers,
 ) -> bool {
     let (w, h, p) = (pass.w, pass.h, pass.p);
@@ -201,9 +201,8 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
     rest.resize(w, plastic, false);
     spare.resize(1, w, PAD);
     lists.resize_with(t, Default::default);
-    for k in 1..=t {
-        let (lo, hi) = range(k);
-        lists[k - 1].build(pass.sets[k - 1], pass.placement, &bins[k - 1], lo, hi - lo);
+    for (k, list) in (1..=t).zip(lists.iter_mut()) {
+        list.start(range(k).0);
     }
     force.resize(1, w, 0);
     force.row_mut(0).fill(0.0);
@@ -265,7 +264,7 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
             let force = &mut force.row_mut(0)[..w];
             // SAFETY: `pass.splat` was chosen for an instruction set this CPU has
             let touched =
-                unsafe { (pass.splat)(force, &xs[..w], zr, zpr, j, pass.placement, &mut lists[k - 1], j - lo) };
+                unsafe { (pass.splat)(force, &xs[..w], zr, zpr, j, pass.placement, &steps[k - 1], &mut lists[k - 1], j - lo) };
             let g = G::new(p, w, j * w);
             let inputs = (zr, zpr, lr);
             if k == t {
