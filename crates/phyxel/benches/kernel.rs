@@ -55,6 +55,11 @@ fn marker_law(c: &mut Criterion) {
     unsafe fn row_avx2(force: &mut [f32], x: &[f32], z: &[f32], zp: &[f32], px: f32) {
         row(force, x, z, zp, px)
     }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq,avx2,fma")]
+    unsafe fn row_avx512(force: &mut [f32], x: &[f32], z: &[f32], zp: &[f32], px: f32) {
+        row(force, x, z, zp, px)
+    }
     let mut group = c.benchmark_group("marker law");
     group.throughput(criterion::Throughput::Elements(LANES as u64));
     group.bench_function("4096 pairs, baseline", |b| b.iter(|| row(&mut force, &x, &z, &zp, 1.0)));
@@ -62,6 +67,15 @@ fn marker_law(c: &mut Criterion) {
     if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
         // SAFETY: the CPU has the features
         group.bench_function("4096 pairs, avx2", |b| b.iter(|| unsafe { row_avx2(&mut force, &x, &z, &zp, 1.0) }));
+    }
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("avx512f")
+        && is_x86_feature_detected!("avx512vl")
+        && is_x86_feature_detected!("avx512bw")
+        && is_x86_feature_detected!("avx512dq")
+    {
+        // SAFETY: the CPU has the features
+        group.bench_function("4096 pairs, avx512", |b| b.iter(|| unsafe { row_avx512(&mut force, &x, &z, &zp, 1.0) }));
     }
     group.finish();
 }
