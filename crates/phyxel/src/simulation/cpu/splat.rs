@@ -1,6 +1,6 @@
 //! Marker forces, splatted per row over only the phyxels each marker can
 //! reach (its footprint), never markers × phyxels: each row visits only the
-//! markers whose footprint covers it, each over its own span of columns.
+//! markers whose footprint covers it, each over its own window of columns.
 
 use std::ops::Range;
 
@@ -26,9 +26,9 @@ pub fn place_steps(sets: &[&[ActiveMarker]], placement: &Placement, steps: &mut 
 /// Markers in a block from which [`place_steps`] places its steps in parallel.
 const PARALLEL_PLACING: usize = 8192;
 
-/// What the splat needs of one marker in one step, gathered once per band
-/// and step into one half cache line (the row loop then reads the markers
-/// of a band in order, not scattered over the whole set).
+/// What the splat needs of one marker in one step, gathered once per step
+/// into one half cache line (the row loop then reads the markers in order
+/// of their first row, not scattered over the whole set).
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C, align(32))]
 struct Footprint {
