@@ -65,15 +65,20 @@ fn span(c: f32, o: f32, half: f32, pitch: f32, n: usize) -> std::ops::Range<usiz
     let ip = 1.0 / pitch;
     let u = (c - o) * ip - 0.5;
     let reach = (half + 0.05 * pitch + 1e-6 * (c.abs() + o.abs() + half)) * ip;
-    // k > u − reach and k < u + reach
-    let lo = floor(u - reach) + 1;
-    let hi = -floor(-(u + reach));
+    // k > u − reach and k < u + reach, from bounds first cut to [−2, n + 1]
+    // (so that a huge reach, even an infinite one, overflows nothing; a NaN reaches nothing)
+    let (a, b) = (u - reach, u + reach);
+    if !(a < n as f32 && b > -1.0) {
+        return 0..0;
+    }
+    let lo = floor(a.max(-2.0)) + 1;
+    let hi = -floor(-b.min(n as f32 + 1.0));
     let lo = lo.clamp(0, n as i64) as usize;
     let hi = hi.clamp(0, n as i64) as usize;
     lo..hi.max(lo)
 }
 
-/// ⌊x⌋ as an integer (saturating), without a call into libm on CPUs
+/// ⌊x⌋ as an integer for |x| < 2⁶², without a call into libm on CPUs
 /// without a rounding instruction.
 #[inline(always)]
 fn floor(x: f32) -> i64 {
@@ -150,6 +155,11 @@ mod tests {
         assert_eq!(pl.rows_within(4.5, 2.0), 2..7, "centres exactly at R are within the margin");
         assert_eq!(pl.columns_within(-30.0, 2.0), 0..0);
         assert_eq!(pl.columns_within(f32::NAN, 2.0), 0..0);
+        // reaches beyond any integer, and beyond f32
+        assert_eq!(pl.columns_within(4.3, 1e30), 0..10);
+        assert_eq!(pl.rows_within(-1e30, 5.0), 0..0);
+        assert_eq!(pl.rows_within(1e30, f32::INFINITY), 0..0, "an infinite reach is refused, as NaN is");
+        assert_eq!(pl.rows_within(4.3, f32::MAX), 0..10);
         assert_eq!(pl.rows_within(0.2, 0.0), 0..0);
     }
 }

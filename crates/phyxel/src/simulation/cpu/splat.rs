@@ -237,7 +237,8 @@ fn window(m: &ActiveMarker, placement: &Placement, w: usize) -> (u16, u16) {
     }
     // the same count for every marker of one radius (what the branch
     // predictor learns), unless rounding gave this one a column more
-    let widest = (2.0 * (m.radius / placement.pitch[0] + 0.05)) as usize + 1;
+    // (saturating: a marker wider than the grid gets the whole row)
+    let widest = ((2.0 * (m.radius / placement.pitch[0] + 0.05)) as usize).saturating_add(1);
     let cols = widest.max(reached.len());
     let chunks = cols.min(w.div_ceil(SPAN) * SPAN).div_ceil(SPAN);
     // inside the row: the reached columns ⊂ [first, first + chunks·SPAN) whenever it fits
@@ -408,6 +409,30 @@ mod tests {
         // rows of many chunks, of several, of one, and narrower than one
         for w in [97, 53, 8, 5] {
             row_forces_match_one_by_one(w);
+        }
+    }
+
+    /// A marker far wider than the grid (a radius of 10³⁰) reaches every
+    /// phyxel, with no overflow in sizing its window.
+    #[test]
+    fn a_marker_wider_than_the_grid_reaches_every_phyxel() {
+        let pl = Placement { width: 21, height: 6, origin: [0.0, 0.0], pitch: [0.1, 0.1], plane: 0.0 };
+        let p = [1.0, 0.3, 0.5];
+        let m = ActiveMarker { id: 0, p, prev: p, radius: 1e30, km: 0.2, zm: 0.1, flattening: 1.0 };
+        let mut step = StepMarkers::default();
+        step.place(&[m], &pl);
+        let (z, mut xs) = (vec![0.0; 21], Vec::new());
+        column_xs(&pl, &mut xs, 21);
+        let mut lists = RowLists::default();
+        lists.start(0);
+        for j in 0..6 {
+            let mut force = vec![0.0; 21];
+            let touched = row_forces(&mut force, &xs, &z, &z, j, &pl, &step, &mut lists, j);
+            assert_eq!(touched, 0..21);
+            for (i, f) in force.iter().enumerate() {
+                let want = law::marker(pl.x(i) - p[0], pl.y(j) - p[1], -p[2], 1.0, 1e30, 0.2, 0.1, 0.0, 0.0);
+                assert_eq!(f.to_bits(), want.to_bits(), "row {j}, column {i}");
+            }
         }
     }
 
