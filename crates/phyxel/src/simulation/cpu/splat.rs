@@ -505,3 +505,52 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod timing_scratch {
+    use super::*;
+    #[test]
+    #[ignore]
+    fn time_row_forces() {
+        let w = 1100;
+        let pl = Placement { width: w, height: 1100, origin: [0.0, 0.0], pitch: [1.0, 1.0], plane: 0.0 };
+        let mut rng = 12345u64;
+        let mut next = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let n = 10000;
+        let markers: Vec<ActiveMarker> = (0..n)
+            .map(|k| {
+                let p = [1100.0 * next(), 1100.0 * next(), 0.0];
+                ActiveMarker { id: k, p, prev: [p[0], p[1], p[2] + 0.01], radius: 10.0, km: 0.2, zm: 0.1, flattening: 1.0 }
+            })
+            .collect();
+        let z: Vec<f32> = (0..w).map(|_| -3.0 * next()).collect();
+        let zp: Vec<f32> = z.iter().map(|v| v - 0.001 * next()).collect();
+        let mut xs = Vec::new();
+        column_xs(&pl, &mut xs, w);
+        let mut step = StepMarkers::default();
+        step.place(&markers, &pl);
+        let mut lists = RowLists::default();
+        lists.start(0);
+        let f = row_forces_for(crate::simulation::cpu::Isa::detect());
+        let mut force = vec![0.0; w];
+        let mut best = f64::MAX;
+        let mut nl = 0;
+        for _ in 0..300 {
+            let t0 = std::time::Instant::now();
+            let mut lanes = 0usize;
+            for j in 0..1100 {
+                unsafe { f(&mut force, &xs, &z, &zp, j, &pl, &step, &mut lists, j) };
+                lanes += lists.active.iter().map(|&(a, _)| step.reaches[a as usize].chunks as usize * SPAN).sum::<usize>();
+            }
+            let dt = t0.elapsed().as_secs_f64();
+            best = best.min(dt);
+            nl = lanes;
+        }
+        println!("row_forces: {:.3} ms per pass, {:.3} ns per lane", best * 1e3, best * 1e9 / nl as f64);
+    }
+}
