@@ -310,7 +310,8 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
         let oz = &mut out_z[jr * w..(jr + 1) * w];
         let ol: &mut [f32] = if plastic { &mut out_l[jr * w..(jr + 1) * w] } else { &mut [] };
         force[dirty].fill(0.0);
-        dirty = splat::row_forces(force, xs, &ctx.z[so..so + w], &ctx.zp[so..so + w], j, ctx.placement, step, lists, jr);
+        dirty =
+            splat::row_forces(force, xs, &ctx.z[so..so + w], &ctx.zp[so..so + w], j, ctx.placement, step, lists, jr);
         if grouped && exists(j as isize + 1) {
             ring.fill(ctx, j + 1);
         }

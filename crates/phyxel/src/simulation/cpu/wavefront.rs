@@ -263,8 +263,9 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
             let around = [pot(ji - 1), pot(ji), pot(ji + 1)];
             let force = &mut force.row_mut(0)[..w];
             // SAFETY: `pass.splat` was chosen for an instruction set this CPU has
-            let touched =
-                unsafe { (pass.splat)(force, &xs[..w], zr, zpr, j, pass.placement, &steps[k - 1], &mut lists[k - 1], j - lo) };
+            let touched = unsafe {
+                (pass.splat)(force, &xs[..w], zr, zpr, j, pass.placement, &steps[k - 1], &mut lists[k - 1], j - lo)
+            };
             let g = G::new(p, w, j * w);
             let inputs = (zr, zpr, lr);
             if k == t {
