@@ -123,13 +123,8 @@ mod tests {
     /// world's origin and far from it (where f32 positions are coarse).
     #[test]
     fn spans_hold_every_reached_phyxel_and_no_more() {
-        let mut rng = 99u64;
-        let mut next = || {
-            rng ^= rng << 13;
-            rng ^= rng >> 7;
-            rng ^= rng << 17;
-            (rng >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut rng = crate::markers::script::SplitMix(99);
+        let mut next = || rng.unit();
         for origin in [0.0f32, -0.37, 1234.5] {
             let pl = Placement { width: 64, height: 48, origin: [origin, -origin], pitch: [0.05, 0.07], plane: 0.0 };
             for _ in 0..2000 {

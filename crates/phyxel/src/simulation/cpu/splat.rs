@@ -128,8 +128,11 @@ impl StepMarkers {
         self.tallest = 0;
         for (k, m) in markers.iter().enumerate() {
             let rows = placement.rows_within(m.p[1], m.radius);
+            if rows.is_empty() {
+                continue;
+            }
             let (first, chunks) = window(m, placement, placement.width);
-            if !rows.is_empty() && chunks > 0 {
+            if chunks > 0 {
                 self.found.push((k as u32, Reach { top: rows.start as u32, end: rows.end as u32, first, chunks }));
                 self.starts[rows.start + 1] += 1;
                 self.ending[rows.end] += 1;
