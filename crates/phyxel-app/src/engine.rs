@@ -392,7 +392,10 @@ impl Worker {
                 }
             }
             Command::RecordMarkers(Some(path)) => {
-                self.markers_rec = Some(phyxel_io::record::Recorder::new(&path, 64, Some(1.0 / self.coef.tech)));
+                match phyxel_io::record::Recorder::new(&path, 64, Some(1.0 / self.coef.tech)) {
+                    Ok(r) => self.markers_rec = Some(r),
+                    Err(e) => self.failure = Some(format!("cannot record the markers: {e}")),
+                }
             }
         }
     }

@@ -63,9 +63,27 @@ fn parse_window(s: &str) -> Result<[f32; 2], String> {
 
 pub fn app_cmd(a: AppArgs) -> Result<()> {
     if !phyxel_app::display_available() {
-        anyhow::bail!(
-            "no display (neither DISPLAY nor WAYLAND_DISPLAY is set): the app needs a window; `phyxel render` and `phyxel run` work headless"
+        // a screenshot or a saved scene needs the window itself; anything
+        // else falls back to simulating the preset headless, as `phyxel` does
+        if a.screenshot.is_some() || a.scene.is_some() {
+            anyhow::bail!(
+                "no display (neither DISPLAY nor WAYLAND_DISPLAY is set): {} needs the app's window; `phyxel render` and `phyxel run` work headless",
+                if a.screenshot.is_some() { "--screenshot" } else { "--scene" }
+            );
+        }
+        println!(
+            "phyxel: no display, so no window: simulating {} headless instead (`phyxel run`, into out/)",
+            a.preset
         );
+        let mut run = crate::default_run();
+        run.preset = Some(a.preset);
+        run.upstream = a.upstream;
+        run.backend = a.backend;
+        if let Some(n) = a.steps {
+            run.steps = n;
+            run.every = Some((n / 100).max(1));
+        }
+        return crate::run(run);
     }
     let mut sources = Vec::new();
     if let Some(s) = a.upstream {

@@ -2,6 +2,7 @@
 
 mod app;
 mod backend;
+mod messages;
 mod render;
 mod sources;
 mod upstream;
@@ -29,7 +30,9 @@ use phyxel_io::source::{Playback, Timing};
     about = "Real-time Dynamic Particle Coating Method: a screen of physical pins engraved by moving markers",
     long_about = "phyxel simulates the Dynamic Particle Coating Method (Sillam, Evrard, Luciani 2007): a grid of \
                   phyxels (masses tied to the ground and to their neighbours) engraved by moving markers.\n\n\
-                  Without a subcommand it runs the default preset headless and writes an animation into out/."
+                  Without a subcommand it opens the app on the default scene (lake-boats); on a machine without \
+                  a display it simulates the default preset (ripples) headless instead and writes an animation \
+                  into out/ripples/."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -74,7 +77,7 @@ enum Command {
 }
 
 #[derive(Args)]
-struct RunArgs {
+pub(crate) struct RunArgs {
     /// A built-in preset name (see `phyxel presets`) or a TOML file [default: ripples, or the
     /// paired preset of --upstream's scene].
     #[arg(long)]
@@ -195,10 +198,35 @@ pub(crate) fn parse_grid(s: &str) -> Result<[usize; 2], String> {
     let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("expected WxH, like 1100x1100, got `{s}`"))?;
     let p = |v: &str| v.trim().parse::<usize>().map_err(|_| format!("`{v}` is not a whole number of phyxels"));
     let g = [p(w)?, p(h)?];
-    if g[0] < 3 || g[1] < 3 {
-        return Err(format!("a grid needs at least 3×3 phyxels, got {}x{}", g[0], g[1]));
+    let sides = phyxel::model::GRID_SIDES;
+    if !g.iter().all(|s| sides.contains(s)) {
+        return Err(format!(
+            "each side of a grid must be {} to {} phyxels, got {}x{}",
+            sides.start(),
+            sides.end(),
+            g[0],
+            g[1]
+        ));
     }
     Ok(g)
+}
+
+/// A positive, finite number (seconds, rates): `nan`, `inf`, 0 and negatives are refused.
+pub(crate) fn positive_number(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v > 0.0 && v.is_finite() => Ok(v),
+        Ok(v) => Err(format!("must be a positive, finite number, got {v}")),
+        Err(_) => Err(format!("`{s}` is not a number")),
+    }
+}
+
+/// A finite, non-zero factor (a negative one mirrors).
+pub(crate) fn scale_factor(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if v != 0.0 && v.is_finite() => Ok(v),
+        Ok(v) => Err(format!("must be a finite, non-zero factor, got {v}")),
+        Err(_) => Err(format!("`{s}` is not a number")),
+    }
 }
 
 fn main() -> ExitCode {
@@ -211,10 +239,7 @@ fn main() -> ExitCode {
     }
     #[cfg(unix)]
     quiet_wayland_probe();
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("PHYXEL_LOG").unwrap_or_else(|_| "warn".into()))
-        .with_writer(std::io::stderr)
-        .init();
+    messages::init();
     let cli = Cli::parse();
     let result = match cli.command {
         None => {
@@ -275,7 +300,7 @@ fn quiet_wayland_probe() {
     }
 }
 
-fn default_run() -> RunArgs {
+pub(crate) fn default_run() -> RunArgs {
     RunArgs {
         preset: None,
         steps: 6000,
@@ -332,6 +357,7 @@ pub(crate) fn load_checked(
     let (mut model, source) = load(preset)?;
     if let Some([w, h]) = grid {
         model = model.resized(w, h);
+        model.validate().map_err(|e| anyhow::anyhow!("{source} with --grid {w}x{h}: {e}"))?;
     }
     let coef = Coefficients::new(&model, &source)?;
     let stab = coef.stability();
@@ -349,7 +375,7 @@ fn load(preset: &str) -> Result<(Model, Source)> {
     Ok(presets::resolve(preset)?)
 }
 
-fn run(a: RunArgs) -> Result<()> {
+pub(crate) fn run(a: RunArgs) -> Result<()> {
     let upstream_scene = a.upstream.as_deref().map(phyxel_upstream::scenes::resolve).transpose()?;
     let preset = preset_for(a.preset.as_deref(), upstream_scene.as_ref());
     let (model, _, coef) = load_checked(&preset, a.grid, a.force)?;

@@ -39,7 +39,7 @@ pub struct RenderArgs {
     #[arg(long, value_name = "FILE")]
     markers: Option<PathBuf>,
     /// Length of the video in seconds of simulated time [default: the preset's, else 5].
-    #[arg(long, value_name = "S", conflicts_with = "frames")]
+    #[arg(long, value_parser = crate::positive_number, value_name = "S", conflicts_with = "frames")]
     seconds: Option<f64>,
     /// Number of frames (instead of --seconds).
     #[arg(long, value_name = "N")]
@@ -48,7 +48,7 @@ pub struct RenderArgs {
     #[arg(long, value_name = "N", conflicts_with = "frames")]
     timelapse: Option<u64>,
     /// Video frames per second (the simulation keeps its own step).
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, value_parser = crate::positive_number, default_value_t = 60.0)]
     fps: f64,
     /// Picture size WxH [default: 1280x720; for side-by-side variants, 480 pixels high with each
     /// grid whole].

@@ -69,7 +69,7 @@ pub struct SendArgs {
     #[arg(long, value_name = "HOST:PORT")]
     tcp: Option<String>,
     /// Frames per second (default: the file's own timing).
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_parser = crate::positive_number, value_name = "HZ")]
     rate: Option<f64>,
     /// Start again at the end, until Ctrl-C.
     #[arg(long = "loop")]
@@ -159,7 +159,7 @@ pub struct SourceArgs {
     #[arg(long)]
     interpolate: bool,
     /// Multiply incoming x and y (and z) by S.
-    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    #[arg(long, value_parser = crate::scale_factor, value_name = "S", default_value_t = 1.0)]
     scale: f32,
     /// Add X,Y to incoming positions (after scaling).
     #[arg(long, value_name = "X,Y", value_parser = parse_pair)]
@@ -264,13 +264,13 @@ pub struct RecordArgs {
     #[arg(long, value_name = "FILE.gms")]
     out: PathBuf,
     /// Stop after S seconds (default: at Ctrl-C).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_parser = crate::positive_number, value_name = "S")]
     seconds: Option<f64>,
     /// Channels to reserve for markers that appear after the first frame.
     #[arg(long, default_value_t = 64)]
     slots: usize,
     /// Frequency written in the file (default: measured from the arrivals).
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_parser = crate::positive_number, value_name = "HZ")]
     rate: Option<f64>,
 }
 
@@ -280,7 +280,8 @@ pub fn record_cmd(a: RecordArgs) -> Result<()> {
     let shared = Shared { tuio_area: None, tuning: None, tap: Some(tx) };
     let (live, watched) = start_sources(&specs, &shared)?;
     drop(shared);
-    let mut rec = Recorder::new(&a.out, a.slots, a.rate);
+    // the file is created (and so checked) before any traffic
+    let mut rec = Recorder::new(&a.out, a.slots, a.rate)?;
     let stop = stop_flag();
     let start = Instant::now();
     let bar = ProgressBar::new_spinner();
@@ -365,7 +366,7 @@ pub struct ListenArgs {
     #[arg(long, value_name = "WxH", value_parser = crate::parse_grid)]
     grid: Option<[usize; 2]>,
     /// Stop after S seconds (default: at Ctrl-C).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_parser = crate::positive_number, value_name = "S")]
     seconds: Option<f64>,
     /// Write deformation frames into DIR.
     #[arg(long, value_name = "DIR")]
@@ -432,8 +433,17 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
         ),
         None => None,
     };
+    // every output is opened (and so checked) before the first step
     let mut used = match &a.used_markers {
-        Some(p) => Some(BufWriter::new(File::create(p).with_context(|| format!("cannot create {}", p.display()))?)),
+        Some(p) => {
+            let mut w = BufWriter::new(File::create(p).with_context(|| format!("cannot create {}", p.display()))?);
+            writeln!(w, "{}", phyxel::markers::csv::FULL_HEADER)?;
+            Some(w)
+        }
+        None => None,
+    };
+    let stats_file = match &a.stats_json {
+        Some(p) => Some((p, File::create(p).with_context(|| format!("cannot create {}", p.display()))?)),
         None => None,
     };
     let sim = crate::backend::make(a.backend, coef, a.threads)?;
@@ -452,7 +462,6 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
     let start = Instant::now();
     let mut epoch = (Instant::now(), 0u64);
     let mut logged: Vec<Marker> = Vec::new();
-    let mut used_3d: Option<bool> = None;
     let mut u = Vec::new();
     let mut ticks: Vec<Tick> = Vec::new();
     let mut last = (Instant::now(), 0u64, 0u64);
@@ -481,26 +490,19 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
             }
             let n = run.backend.steps_done();
             if let Some(w) = &mut used {
-                if run.markers() != logged.as_slice() && !run.markers().is_empty() {
-                    let three_d = match used_3d {
-                        Some(d) => d,
-                        None => {
-                            // the first frame decides the columns
-                            let d = run.markers().iter().any(|m| m.z.is_some());
-                            writeln!(w, "{}", if d { "t,id,x,y,z" } else { "t,id,x,y" })?;
-                            *used_3d.insert(d)
-                        }
-                    };
+                // every change, an emptied set and 2D/3D mixes included, with
+                // every per-marker parameter: a replay takes what the run took
+                if run.markers() != logged.as_slice() {
                     let t = (n - 1) as f64 * tech;
-                    for m in run.markers() {
-                        match (three_d, m.z) {
-                            (true, z) => writeln!(w, "{t},{},{},{},{}", m.id, m.x, m.y, z.unwrap_or(0.0))?,
-                            (false, _) => writeln!(w, "{t},{},{},{}", m.id, m.x, m.y)?,
-                        }
+                    if run.markers().is_empty() {
+                        writeln!(w, "{}", phyxel::markers::csv::empty_row(t))?;
                     }
+                    for m in run.markers() {
+                        writeln!(w, "{}", phyxel::markers::csv::full_row(t, m))?;
+                    }
+                    logged.clear();
+                    logged.extend_from_slice(run.markers());
                 }
-                logged.clear();
-                logged.extend_from_slice(run.markers());
             }
             if let Some(w) = &mut writer {
                 if n % a.every.max(1) == 0 {
@@ -541,7 +543,7 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
     for s in &stats {
         print_source_summary(s);
     }
-    if let Some(p) = &a.stats_json {
+    if let Some((p, mut file)) = stats_file {
         let json = serde_json::json!({
             "preset": model.name,
             "grid": [model.grid.width(), model.grid.height()],
@@ -551,7 +553,7 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
             "sources": stats,
             "ticks": ticks,
         });
-        std::fs::write(p, serde_json::to_string_pretty(&json)?)
+        file.write_all(serde_json::to_string_pretty(&json)?.as_bytes())
             .with_context(|| format!("cannot write {}", p.display()))?;
         println!("stats written to {}", p.display());
     }
@@ -619,13 +621,15 @@ pub fn flood_bench(grid: [usize; 2], threads: Option<usize>, datagrams: u64, mar
     );
     let reasons: Vec<String> = s.invalid_by_reason.iter().map(|(k, v)| format!("{k} {v}")).collect();
     println!(
-        "source: {} valid frames, {} invalid ({}), {} lost in sequence, {} dropped before reading (kernel buffer)",
+        "source: {} valid frames, {} out of order (dropped), {} invalid ({}), {} dropped before reading (kernel buffer); {} lost in sequence",
         s.received - 1,
+        s.out_of_order,
         s.invalid,
         reasons.join(", "),
-        s.lost,
-        report.sent.saturating_sub(counted)
+        report.sent.saturating_sub(counted),
+        s.lost
     );
+    println!("(valid + out of order + invalid + dropped = the {} datagrams sent)", report.sent);
     println!("{:>12} {:>12} {:>16}", "", "steps/s", "longest step");
     println!("{:>12} {:>12.0} {:>13.2} ms", "quiet", quiet.0, quiet.1 * 1e3);
     println!("{:>12} {:>12.0} {:>13.2} ms", "flood", loud.0, loud.1 * 1e3);

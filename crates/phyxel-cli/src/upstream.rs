@@ -23,10 +23,10 @@ pub struct UpstreamArgs {
     #[arg(long, value_name = "HOST:PORT")]
     osc: Option<String>,
     /// Frames sent per second (default: one per step of the model).
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_parser = crate::positive_number, value_name = "HZ")]
     rate: Option<f64>,
     /// Stop after S seconds (default: at Ctrl-C).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_parser = crate::positive_number, value_name = "S")]
     seconds: Option<f64>,
     /// Take the gesture from OSC on ADDR (`/phyxel/gesture x y [z]`, or any marker frame).
     #[arg(long, value_name = "ADDR")]

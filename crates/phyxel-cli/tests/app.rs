@@ -166,15 +166,29 @@ fn calibration_mode_on_the_smoke_matches_its_reference() {
 #[test]
 fn without_a_display_the_app_says_so_and_the_default_runs_headless() {
     let dir = tmp("headless");
+    // a screenshot needs the window: one line says so
     let o = Command::new(env!("CARGO_BIN_EXE_phyxel"))
-        .arg("app")
+        .args(["app", "--screenshot", "a.png"])
         .env_remove("DISPLAY")
         .env_remove("WAYLAND_DISPLAY")
+        .current_dir(&dir)
         .output()
         .unwrap();
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("no display") && err.lines().count() == 1, "{err}");
+    // `phyxel app` falls back to its preset headless, as the README says
+    let o = Command::new(env!("CARGO_BIN_EXE_phyxel"))
+        .args(["app", "--preset", "pinscreen", "--steps", "200"])
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{out}{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.lines().next().unwrap().contains("no display"), "{out}");
+    assert!(dir.join("out/pinscreen/animation.gif").exists(), "{out}");
     // `phyxel` alone (`cargo run --release`): one line, then the headless default
     let o = Command::new(env!("CARGO_BIN_EXE_phyxel"))
         .env_remove("DISPLAY")

@@ -10,11 +10,37 @@ pub struct MarkerFrame {
     /// The sender's frame number (wraps), if the format carries one.
     pub number: Option<u32>,
     pub markers: Vec<Marker>,
+    /// Which numbering the frame number belongs to: one port may carry
+    /// several (`/phyxel/frame` and TUIO's `fseq` on one OSC port).
+    pub stream: Stream,
+}
+
+/// The frame numberings a source tells apart.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Stream {
+    /// phyxel's own frames: UDP/TCP frame words, `/phyxel/frame`.
+    #[default]
+    Phyxel,
+    /// TUIO's `fseq`.
+    Tuio,
+}
+
+impl Stream {
+    pub const COUNT: usize = 2;
+    pub fn index(self) -> usize {
+        self as usize
+    }
 }
 
 impl MarkerFrame {
     pub fn new(number: Option<u32>, markers: Vec<Marker>) -> MarkerFrame {
-        MarkerFrame { number, markers }
+        MarkerFrame { number, markers, stream: Stream::Phyxel }
+    }
+
+    /// The same frame, numbered in another stream.
+    pub fn in_stream(mut self, stream: Stream) -> MarkerFrame {
+        self.stream = stream;
+        self
     }
 
     /// Whether any marker carries a height (a 3D frame).

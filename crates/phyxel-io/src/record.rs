@@ -1,7 +1,9 @@
 //! Recording the frames a source receives into a GMS file. The file is
-//! created at the first frame (which fixes 2D or 3D and the channel count)
-//! and synced several times a second, so a recording cut short is a valid
-//! file up to its last complete frame.
+//! created when the recorder is (so an unwritable path fails at once); its
+//! header is written at the first frame, which fixes 2D or 3D and the
+//! channel count, and synced several times a second, so a recording cut
+//! short is a valid file up to its last complete frame. A recording that
+//! got no frame is still a valid file, of no frames.
 //!
 //! A GMS file has a fixed set of channels, a network source does not: each
 //! channel is a *slot* that holds one marker id while it lives. A marker
@@ -26,6 +28,8 @@ pub struct Recorder {
     path: std::path::PathBuf,
     min_slots: usize,
     rate: Option<f64>,
+    /// The created file, until the first frame writes its header.
+    created: Option<File>,
     file: Option<Open>,
     /// Ids that found no slot (counted once per frame each).
     pub unrecorded: u64,
@@ -48,36 +52,54 @@ struct Open {
 impl Recorder {
     /// `slots`: channels to reserve (at least the first frame's marker
     /// count); `rate`: the frequency to write, else measured from arrivals.
-    pub fn new(path: &Path, slots: usize, rate: Option<f64>) -> Recorder {
-        Recorder { path: path.to_path_buf(), min_slots: slots, rate, file: None, unrecorded: 0 }
+    pub fn new(path: &Path, slots: usize, rate: Option<f64>) -> io::Result<Recorder> {
+        let created = File::create(path)
+            .map_err(|e| io::Error::new(e.kind(), format!("cannot create {}: {e}", path.display())))?;
+        Ok(Recorder {
+            path: path.to_path_buf(),
+            min_slots: slots,
+            rate,
+            created: Some(created),
+            file: None,
+            unrecorded: 0,
+        })
     }
 
     pub fn frames(&self) -> u32 {
         self.file.as_ref().map_or(0, |f| f.w.frames())
     }
 
+    /// Write the header: `three_d` and the channel count are fixed from here on.
+    fn open(&mut self, three_d: bool, markers: usize, at: Instant) -> io::Result<()> {
+        let n = self.min_slots.max(markers).max(1);
+        let names: Vec<String> = (0..n).map(|k| format!("slot {k}")).collect();
+        let scene = Scene::for_markers("phyxel recording", self.rate.unwrap_or(1000.0), &names, three_d);
+        let f = match self.created.take() {
+            Some(f) => f,
+            None => File::create(&self.path)
+                .map_err(|e| io::Error::new(e.kind(), format!("cannot create {}: {e}", self.path.display())))?,
+        };
+        let w = GmsWriter::new(BufWriter::with_capacity(1 << 16, f), &scene)
+            .map_err(|e| io::Error::new(e.kind(), format!("cannot write {}: {e}", self.path.display())))?;
+        self.file = Some(Open {
+            w,
+            three_d,
+            slot_of: HashMap::new(),
+            ids: vec![None; n],
+            free: (0..n).rev().collect(),
+            freed: Vec::new(),
+            values: Vec::new(),
+            first: at,
+            last: at,
+            synced: Instant::now(),
+            dirty: false,
+        });
+        Ok(())
+    }
+
     pub fn push(&mut self, markers: &[Marker], at: Instant) -> io::Result<()> {
         if self.file.is_none() {
-            let three_d = markers.iter().any(|m| m.z.is_some());
-            let n = self.min_slots.max(markers.len()).max(1);
-            let names: Vec<String> = (0..n).map(|k| format!("slot {k}")).collect();
-            let scene = Scene::for_markers("phyxel recording", self.rate.unwrap_or(1000.0), &names, three_d);
-            let f = File::create(&self.path)
-                .map_err(|e| io::Error::new(e.kind(), format!("cannot create {}: {e}", self.path.display())))?;
-            let w = GmsWriter::new(BufWriter::with_capacity(1 << 16, f), &scene)?;
-            self.file = Some(Open {
-                w,
-                three_d,
-                slot_of: HashMap::new(),
-                ids: vec![None; n],
-                free: (0..n).rev().collect(),
-                freed: Vec::new(),
-                values: Vec::new(),
-                first: at,
-                last: at,
-                synced: Instant::now(),
-                dirty: false,
-            });
+            self.open(markers.iter().any(|m| m.z.is_some()), markers.len(), at)?;
         }
         let f = self.file.as_mut().unwrap();
         // slots freed by the previous frame become free now
@@ -151,6 +173,10 @@ impl Recorder {
 
     /// Write the final header. Returns the frames written.
     pub fn finish(mut self) -> io::Result<u32> {
+        if self.file.is_none() {
+            // no frame came: a valid file of no frames, not an empty one
+            self.open(false, 0, Instant::now())?;
+        }
         self.sync()?;
         let n = self.frames();
         if let Some(f) = self.file.take() {

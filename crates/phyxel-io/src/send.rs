@@ -110,6 +110,21 @@ pub fn send(
                 _ => udp::encode(number, &markers, three_d, opts.big_endian, &mut bytes),
             }
             match &mut link {
+                Link::Udp(_) if bytes.len() > udp::MAX_DATAGRAM => {
+                    return Err(io::Error::new(
+                        io::ErrorKind::InvalidInput,
+                        format!(
+                            "frame {i} has {} markers: {} bytes, more than the {} bytes one UDP datagram holds \
+                             (at most {} 2D or {} 3D markers a frame{}); send it over TCP with --tcp",
+                            markers.len(),
+                            bytes.len(),
+                            udp::MAX_DATAGRAM,
+                            udp::max_markers_per_datagram(false),
+                            udp::max_markers_per_datagram(true),
+                            if opts.wire == Wire::Osc { ", a few less in an OSC bundle" } else { "" }
+                        ),
+                    ));
+                }
                 Link::Udp(s) => {
                     if let Err(e) = s.send(&bytes) {
                         // a peer not listening yet (ECONNREFUSED on loopback) is not fatal for UDP

@@ -41,6 +41,9 @@ fn fast_kernel_agrees_with_reference_on_every_preset() {
         assert!(diff <= 1e-5 * amp, "{name}: fast and reference differ by {diff} (amplitude {amp})");
         let ldiff = max_difference(fast.rest_lengths(), slow.rest_lengths());
         assert!(ldiff <= 1e-5 * amp, "{name}: rest lengths differ by {ldiff}");
+        // they sum in one order and form: the same bits
+        let same = fast.heights().iter().zip(slow.heights()).all(|(x, y)| x.to_bits() == y.to_bits());
+        assert!(same, "{name}: fast and reference are not bit-identical (largest difference {diff})");
     }
 }
 
@@ -137,5 +140,47 @@ mod order {
             let (a, b) = (run(&markers), run(&shuffled));
             prop_assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
         }
+    }
+}
+
+/// A custom 3×3 stencil whose links weigh by direction (N/S twice E/W,
+/// NE/SW other than NW/SE) is summed link by link, not in the grouped form
+/// with one weight per group (which was 20 % of the amplitude off). The
+/// reference kernel shares the choice of form, so the check is against the
+/// same model forced onto the per-link path by a neighbour-stiffness map of
+/// exactly 1 (the same forces, another code path).
+#[test]
+fn direction_dependent_3x3_weights_are_not_grouped() {
+    let dir = std::env::temp_dir().join(format!("phyxel-agreement-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    image::GrayImage::from_pixel(8, 8, image::Luma([255])).save(dir.join("one.png")).unwrap();
+    for edge in ["fixed", "periodic", "free"] {
+        let text = format!(
+            "[grid]\nsize = [40, 36]\n[time]\nstep = 1.0\n[ground]\nstiffness = 0.001\nviscosity = 0.01\n\
+             [neighbours]\ntopology = \"custom\"\nstiffness = 0.12\nviscosity = 0.01\n\
+             stencil = [[1, 0, 0.5], [0, 1, 1.0], [1, 1, 0.3], [-1, 1, 0.6]]\n\
+             [markers]\nradius = 3.0\nstiffness = 0.3\nheight_offset = 0.5\n[boundary]\nedge = \"{edge}\"\n\
+             [[path]]\nkind = \"line\"\npoints = [[5, 5], [35, 30]]\nspeed = 0.1\n"
+        );
+        let per_link =
+            format!("{text}[maps]\nneighbour_stiffness = {{ image = \"one.png\", low = 1.0, high = 1.0 }}\n");
+        let src = phyxel::model::Source::File(dir.join("m.toml"));
+        let run = |t: &str| {
+            let m = Model::from_toml(t, &src).unwrap();
+            let c = phyxel::Coefficients::new(&m, &src).unwrap();
+            let fr = phyxel::pipeline::scripted_frames(&m, 300);
+            let refs: Vec<&[Marker]> = fr.iter().map(Vec::as_slice).collect();
+            let mut s = CpuSimulation::new(c);
+            s.step_many(&refs).unwrap();
+            deformation(&s)
+        };
+        let (a, b) = (run(&text), run(&per_link));
+        let amp = amplitude(&b);
+        assert!(amp > 0.0);
+        let diff = max_difference(&a, &b);
+        assert!(
+            diff <= 1e-4 * amp,
+            "{edge}: the stencil's own path and the per-link path differ by {diff} (amplitude {amp})"
+        );
     }
 }

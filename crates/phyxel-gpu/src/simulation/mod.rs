@@ -10,7 +10,7 @@ use std::sync::Arc;
 use bytemuck::{Pod, Zeroable};
 use phyxel::markers::MarkerSet;
 use phyxel::model::{Coefficients, Edge, GroundLaw};
-use phyxel::simulation::GridMismatch;
+use phyxel::simulation::{GridMismatch, GroupedLinks};
 use phyxel::{Backend, Marker, SimulationError};
 use wgpu::util::DeviceExt;
 
@@ -57,8 +57,20 @@ struct Params {
     off_mobile: u32,
     off_wk: u32,
     off_wz: u32,
-    _pad4: u32,
+    /// The grouped link form (`phyxel::simulation::GroupedLinks`): its
+    /// direction mask, plus `GROUPED_EVERYWHERE`; 0 when links are summed one by one.
+    grouped: u32,
+    /// Its axis and diagonal weights.
+    grouped_axis: f32,
+    grouped_diagonal: f32,
+    /// The interior the grouped form covers when not everywhere: columns
+    /// and rows 1..W−1 × 1..H−1 of a grid at least this wide, else none.
+    grouped_min_width: u32,
+    _pad5: u32,
 }
+
+/// `Params::grouped`: the grouped form covers every phyxel.
+const GROUPED_EVERYWHERE: u32 = 0x100;
 
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable, Default)]
@@ -121,6 +133,7 @@ fn model_data(c: &Coefficients) -> (Params, Vec<f32>) {
         flags |= SLOPE;
     }
     data.resize(data.len().max(4), 0.0);
+    let grouped = GroupedLinks::of(c);
     let g = &c.ground;
     let params = Params {
         width: c.width() as u32,
@@ -159,9 +172,25 @@ fn model_data(c: &Coefficients) -> (Params, Vec<f32>) {
         off_mobile,
         off_wk,
         off_wz,
-        _pad4: 0,
+        grouped: grouped.map_or(0, |g| g.mask as u32 | if g.everywhere { GROUPED_EVERYWHERE } else { 0 }),
+        grouped_axis: grouped.map_or(0.0, |g| g.axis),
+        grouped_diagonal: grouped.map_or(0.0, |g| g.diagonal),
+        grouped_min_width: grouped_min_width(c),
+        _pad5: 0,
     };
     (params, data)
+}
+
+/// The narrowest grid whose interior the grouped form covers when it does
+/// not cover every phyxel, read off [`GroupedLinks::at`] rather than
+/// restated: the first width at which an interior phyxel is grouped.
+fn grouped_min_width(c: &Coefficients) -> u32 {
+    match GroupedLinks::of(c) {
+        Some(g) if !g.everywhere => (3..=g.width.max(3))
+            .find(|&w| GroupedLinks { width: w, height: 3, ..g }.at(1, 1))
+            .unwrap_or(u32::MAX as usize) as u32,
+        _ => u32::MAX,
+    }
 }
 
 /// The DPCM on a GPU.
@@ -187,6 +216,8 @@ pub struct GpuSimulation {
     group1: wgpu::BindGroup,
     words: Vec<u32>,
     tile_count: Vec<u32>,
+    /// This step's markers in summation order (a buffer kept between steps).
+    order: Vec<u32>,
     infos: Vec<u8>,
     /// Markers given by `set_markers` for the next `step`.
     pending: Option<Vec<Marker>>,
@@ -322,6 +353,7 @@ impl GpuSimulation {
             group1,
             words: Vec::new(),
             tile_count: Vec::new(),
+            order: Vec::new(),
             infos: Vec::new(),
             pending: None,
             last_input: Vec::new(),
@@ -413,6 +445,9 @@ impl GpuSimulation {
             };
             tj.flat_map(move |j| ti.clone().map(move |i| (j * tx + i) as usize))
         };
+        // every tile's list in the order all kernels sum the markers in
+        let mut order = std::mem::take(&mut self.order);
+        self.markers.summation_order(&c.placement, &mut order);
         for k in 0..ms.len() {
             for t in tiles_of(k) {
                 count[t + 1] += 1;
@@ -426,13 +461,14 @@ impl GpuSimulation {
         self.words.extend(count.iter().map(|c| lists + c));
         let start = self.words.len();
         self.words.resize(start + count[nt] as usize, 0);
-        for k in 0..ms.len() {
-            for t in tiles_of(k) {
-                self.words[start + count[t] as usize] = k as u32;
+        for &k in &order {
+            for t in tiles_of(k as usize) {
+                self.words[start + count[t] as usize] = k;
                 count[t] += 1;
             }
         }
         self.tile_count = count;
+        self.order = order;
         (base, tile_base)
     }
 

@@ -1,6 +1,6 @@
-// One DPCM step for every phyxel: the laws of SPEC §1 in the order of
-// `phyxel::simulation::law` (markers, links, ground, integration), so the GPU
-// and CPU backends agree to rounding. One invocation per phyxel; a 16×16
+// One DPCM step for every phyxel: the laws of docs/model.md in the order and
+// form of `phyxel::simulation::law` (markers, links, ground, integration), so
+// the GPU and CPU backends agree to the bit. One invocation per phyxel; a 16×16
 // workgroup is one marker tile.
 
 struct Params {
@@ -36,7 +36,13 @@ struct Params {
     off_mobile: u32,
     off_wk: u32,
     off_wz: u32,
-    _pad4: u32,
+    // the grouped link form (mask | GROUPED_EVERYWHERE, 0: link by link),
+    // its weights, and the narrowest grid whose interior it covers
+    grouped: u32,
+    grouped_axis: f32,
+    grouped_diagonal: f32,
+    grouped_min_width: u32,
+    _pad5: u32,
 };
 
 // Per dispatch (a dynamic offset picks the step's entry).
@@ -61,6 +67,8 @@ const MAP_K0: u32 = 8u;
 const MAP_Z0: u32 = 16u;
 const MAP_THRESHOLD: u32 = 32u;
 const MAP_MOBILE: u32 = 64u;
+
+const GROUPED_EVERYWHERE: u32 = 0x100u;
 
 const EDGE_FIXED: u32 = 0u;
 const EDGE_FREE: u32 = 1u;
@@ -140,6 +148,49 @@ fn marker_force(i: u32, j: u32, z: f32, dz: f32, tile: u32) -> f32 {
     return f;
 }
 
+// A phyxel's link potential y = Kn·z + Zn·Δz (`law::potential`); the rest
+// potential beyond a fixed or absorbing edge.
+fn potential(n: i32) -> f32 {
+    if (n < 0) {
+        return rounded(P.kn * P.l0) + rounded(P.zn * 0.0);
+    }
+    let z = heights[S.z_cur + u32(n)];
+    let zp = heights[S.z_prev + u32(n)];
+    return rounded(P.kn * z) + rounded(P.zn * (z - zp));
+}
+
+// Whether phyxel (i, j) sums its links in the grouped form
+// (`GroupedLinks::at`): everywhere, or the interior of a wide enough grid.
+fn grouped_at(i: u32, j: u32) -> bool {
+    if (P.grouped == 0u) {
+        return false;
+    }
+    if ((P.grouped & GROUPED_EVERYWHERE) != 0u) {
+        return true;
+    }
+    return P.width >= P.grouped_min_width && i >= 1u && i + 1u < P.width && j >= 1u && j + 1u < P.height;
+}
+
+// The grouped form's force (`GroupedLinks::force`): w·((W + E) + (N + S) − 4·y_i)
+// over the axis, the same over the diagonals.
+fn grouped_force(i: i32, j: i32) -> f32 {
+    let yi4 = rounded(4.0 * potential(j * i32(P.width) + i));
+    let s_axis = (potential(neighbour(i, j, -1, 0)) + potential(neighbour(i, j, 1, 0)))
+        + (potential(neighbour(i, j, 0, 1)) + potential(neighbour(i, j, 0, -1)));
+    let s_diag = (potential(neighbour(i, j, -1, 1)) + potential(neighbour(i, j, 1, 1)))
+        + (potential(neighbour(i, j, -1, -1)) + potential(neighbour(i, j, 1, -1)));
+    let axis = rounded(P.grouped_axis * (s_axis - yi4));
+    let diagonal = rounded(P.grouped_diagonal * (s_diag - yi4));
+    let mask = P.grouped & 0xFFu;
+    if (mask == 0x0Fu) {
+        return axis;
+    }
+    if (mask == 0xF0u) {
+        return diagonal;
+    }
+    return axis + diagonal;
+}
+
 @compute @workgroup_size(16, 16, 1)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wg: vec3<u32>) {
     let i = gid.x;
@@ -159,10 +210,16 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wg
     // 1. markers (unidirectional), in id order
     let mf = marker_force(i, j, z, dz, wg.y * P.tiles_x + wg.x);
 
-    // 2. neighbours, in stencil order, with the edge rule
+    // 2. neighbours, with the edge rule: grouped where every kernel groups
+    // them, else link by link in stencil order
+    let grouped = grouped_at(i, j);
     var acc_k = 0.0;
     var acc_z = 0.0;
-    for (var li = 0u; li < P.links; li = li + 1u) {
+    var links = P.links;
+    if (grouped) {
+        links = 0u;
+    }
+    for (var li = 0u; li < links; li = li + 1u) {
         let base = P.off_links + li * 4u;
         let di = i32(model[base]);
         let dj = i32(model[base + 1u]);
@@ -219,7 +276,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wg
     }
 
     // 4. the new height
-    let nb = rounded(P.kn * acc_k) + rounded(P.zn * acc_z);
+    var nb = rounded(P.kn * acc_k) + rounded(P.zn * acc_z);
+    if (grouped) {
+        nb = grouped_force(i32(i), i32(j));
+    }
     let ground = rounded(-k0 * (z - l)) - rounded(z0 * dz);
     let f = ((ground + nb) + mf) * mobile;
     let z1 = (z + dz) + f;

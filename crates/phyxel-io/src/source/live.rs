@@ -21,7 +21,7 @@ use super::counters::{Counters, SourceStats};
 use super::sequence::{Sequence, Verdict};
 use super::tuning::Tuning;
 use super::Timing;
-use crate::frame::{Invalid, MarkerFrame};
+use crate::frame::{Invalid, MarkerFrame, Stream};
 use crate::wire::osc::{Area, OscEvent, OscReader};
 use crate::wire::stream::{StreamItem, StreamReader};
 use crate::wire::udp::{self, ByteOrder};
@@ -113,7 +113,8 @@ struct Receiver {
     inbox: Arc<ArcSwapOption<Published>>,
     tuning: Option<Arc<Tuning>>,
     tap: Option<SyncSender<Arc<Published>>>,
-    sequence: Sequence,
+    /// One numbering per stream of the port (docs/sources.md#frame-numbers).
+    sequences: [Sequence; Stream::COUNT],
     published: AtomicU64,
 }
 
@@ -145,7 +146,7 @@ impl LiveSource {
             inbox: inbox.clone(),
             tuning: shared.tuning.clone(),
             tap: shared.tap.clone(),
-            sequence: Sequence::default(),
+            sequences: Default::default(),
             published: AtomicU64::new(0),
         };
         let s = stop.clone();
@@ -288,7 +289,7 @@ impl Receiver {
             let _ = conn.set_read_timeout(Some(POLL));
             let mut reader = StreamReader::new(order);
             // a new connection is a new sender: its frame numbers start afresh
-            self.sequence = Sequence::default();
+            self.sequences = Default::default();
             while !stop.load(Relaxed) {
                 match conn.read(&mut buf) {
                     Ok(0) => break,
@@ -335,7 +336,7 @@ impl Receiver {
 
     fn frame(&mut self, f: MarkerFrame) {
         if let Some(n) = f.number {
-            match self.sequence.judge(n) {
+            match self.sequences[f.stream.index()].judge(n) {
                 Verdict::Late => {
                     self.counters.out_of_order.fetch_add(1, Relaxed);
                     return;

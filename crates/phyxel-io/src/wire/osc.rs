@@ -23,7 +23,7 @@ use std::collections::HashMap;
 use phyxel::Marker;
 use rosc::{OscBundle, OscMessage, OscPacket, OscTime, OscType};
 
-use crate::frame::{check_markers, Invalid, MarkerFrame};
+use crate::frame::{check_markers, Invalid, MarkerFrame, Stream};
 
 /// What a packet brought.
 #[derive(Debug, Clone, PartialEq)]
@@ -135,7 +135,7 @@ impl OscReader {
             "/phyxel/marker" => {
                 p.touched = true;
                 let nums: Option<Vec<f64>> = m.args.iter().skip(1).map(as_number).collect();
-                match (m.args.first().and_then(as_index), nums.as_deref()) {
+                match (m.args.first().and_then(as_id), nums.as_deref()) {
                     (Some(id), Some([x, y])) => p.markers.push(Marker::new_2d(id, *x as f32, *y as f32)),
                     (Some(id), Some([x, y, z])) => p.markers.push(Marker::new_3d(id, *x as f32, *y as f32, *z as f32)),
                     _ => bad(p),
@@ -222,7 +222,10 @@ impl OscReader {
                     .filter_map(|s| t.pos.get(s).map(|&(x, y)| (s, x, y)))
                     .map(|(&s, x, y)| Marker::new_2d(s as u32, o[0] + x * e[0], o[1] + (1.0 - y) * e[1]))
                     .collect::<Vec<_>>();
-                out.push(check_markers(&markers).map(|_| OscEvent::Frame(MarkerFrame::new(number, markers))));
+                out.push(
+                    check_markers(&markers)
+                        .map(|_| OscEvent::Frame(MarkerFrame::new(number, markers).in_stream(Stream::Tuio))),
+                );
             }
             _ => out.push(Err(Invalid::BadArguments)),
         }
@@ -255,6 +258,16 @@ fn as_index(a: &OscType) -> Option<u32> {
         OscType::Int(v) => Some(v as u32),
         OscType::Long(v) => u32::try_from(v).ok(),
         _ => as_number(a).filter(|v| v.fract() == 0.0 && *v >= 0.0 && *v <= u32::MAX as f64).map(|v| v as u32),
+    }
+}
+
+/// A marker id: a non-negative int (an int64 above 2³¹ − 1) or an integral
+/// non-negative float. A negative id is refused, as the CSV reader does,
+/// rather than wrapped into a large one.
+fn as_id(a: &OscType) -> Option<u32> {
+    match *a {
+        OscType::Int(v) => u32::try_from(v).ok(),
+        _ => as_index(a),
     }
 }
 
@@ -304,7 +317,9 @@ pub fn encode_frame(number: u32, markers: &[Marker], three_d: bool) -> Vec<u8> {
         content.push(OscPacket::Message(OscMessage { addr: "/phyxel/markers".into(), args }));
     } else {
         for m in markers {
-            let mut args = vec![OscType::Int(m.id as i32), OscType::Float(m.x), OscType::Float(m.y)];
+            // ids beyond an int32 go as int64, so that none reads back negative
+            let id = i32::try_from(m.id).map_or(OscType::Long(m.id as i64), OscType::Int);
+            let mut args = vec![id, OscType::Float(m.x), OscType::Float(m.y)];
             if three_d {
                 args.push(OscType::Float(m.z.unwrap_or(0.0)));
             }

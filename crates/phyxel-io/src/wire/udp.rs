@@ -16,6 +16,15 @@ pub const HEADER: usize = 12;
 /// larger counts are refused rather than allocated.
 pub const MAX_MARKERS: usize = 65_536;
 
+/// The largest UDP payload over IPv4 (65,535 − 8 bytes of UDP header − 20
+/// of IP header): a frame larger than this cannot go in one datagram.
+pub const MAX_DATAGRAM: usize = 65_507;
+
+/// The most markers a frame can carry in one datagram: 5,457 in 2D, 4,093 in 3D.
+pub const fn max_markers_per_datagram(three_d: bool) -> usize {
+    (MAX_DATAGRAM - HEADER) / if three_d { 16 } else { 12 }
+}
+
 /// The byte order of a source.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

@@ -100,6 +100,19 @@ impl MarkerSet {
         resolve_after(&prev.markers, input, coef, &mut self.markers);
     }
 
+    /// The order every kernel sums the markers' forces on a phyxel in: by
+    /// the first grid row a marker reaches, then by id (the order the fast
+    /// kernel's row walk keeps); indices into [`MarkerSet::as_slice`].
+    pub fn summation_order(&self, placement: &crate::geometry::Placement, out: &mut Vec<u32>) {
+        out.clear();
+        out.extend(0..self.markers.len() as u32);
+        // stable: id order within a first row
+        out.sort_by_key(|&k| {
+            let m = &self.markers[k as usize];
+            placement.rows_within(m.p[1], m.radius).start
+        });
+    }
+
     /// Remove every marker (the next update starts them at rest).
     pub fn clear(&mut self) {
         self.markers.clear();

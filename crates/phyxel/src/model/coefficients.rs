@@ -172,6 +172,20 @@ impl Coefficients {
     pub fn new(model: &Model, source: &Source) -> Result<Coefficients, ModelError> {
         let w = model.grid.width();
         let h = model.grid.height();
+        // refuse a grid that cannot fit before allocating any of it (every
+        // path — CLI flags, TOML, the app — comes through here)
+        let need = model.memory_estimate();
+        if let Some(available) = super::available_memory() {
+            if need > available {
+                return Err(ModelError::TooLarge {
+                    source_name: source.to_string(),
+                    width: w,
+                    height: h,
+                    need,
+                    available,
+                });
+            }
+        }
         let t = model.time.step;
         let m = model.time.mass;
         let k_scale = t * t / m;
@@ -214,8 +228,11 @@ impl Coefficients {
             k_scale,
             z_scale,
         };
-        let max_marker = model.paths.iter().fold((markers.km, markers.zm), |acc, p| {
-            (acc.0.max(p.stiffness.map_or(0.0, kk)), acc.1.max(p.viscosity.map_or(0.0, zz)))
+        // under its centre a marker's stiffness is Km/f (d = |dz|/f there)
+        let max_marker = model.paths.iter().fold((markers.km / markers.flattening, markers.zm), |acc, p| {
+            let f = p.flattening.unwrap_or(markers.flattening);
+            let km = p.stiffness.map_or(markers.km, kk);
+            (acc.0.max(km / f), acc.1.max(p.viscosity.map_or(markers.zm, zz)))
         });
 
         // maps and boundary fields
@@ -352,15 +369,14 @@ impl Coefficients {
         let z0_map_free = self.ground.z0 as f64;
         let band = (z0_ground - z0_map_free).max(0.0);
         let kn_mul = self.kn_map.as_ref().map_or(1.0, |v| v.iter().copied().fold(0.0, f32::max)) as f64;
-        let (axis, diag, all) = self.links.stencil.weight_sums();
-        let full3x3 = self.links.stencil.reach() <= 1 && all == axis + diag;
+        let st = &self.links.stencil;
+        // any stencil within 3×3 has an exact stiffest mode; the shape
+        // decides, not a float comparison of weight sums
+        let full3x3 = st.reach() <= 1;
+        let all = st.weight_sums().2;
         let bound = |c: f64| -> f64 {
             if full3x3 {
-                // the stiffest mode of a 3×3 stencil: K0 + max(8·Ke, 4·Ke + 8·Kd)
-                let dw = self.links.stencil.dir_weights();
-                let ke = c * dw[0].max(dw[2]) as f64;
-                let kd = c * dw[4].max(dw[6]) as f64;
-                (8.0 * ke).max(4.0 * ke + 8.0 * kd)
+                c * stiffest_mode_3x3(st.dir_weights())
             } else {
                 2.0 * c * all as f64 // Gershgorin
             }
@@ -381,6 +397,53 @@ impl Coefficients {
         let lambda_z = z0_ground + links_z + zm as f64;
         Stability { lambda_k, lambda_z, margin: 4.0 - (lambda_k + 2.0 * lambda_z), terms }
     }
+}
+
+/// The largest eigenvalue of the link operator of a 3×3 stencil of unit
+/// coefficient, weights given in `Stencil::DIRS` order (E, W, N, S, NE, SW,
+/// NW, SE). For a mode of wave numbers (u, v) it is
+/// `2·[wE(1−cos u) + wN(1−cos v) + wNE(1−cos(u+v)) + wNW(1−cos(u−v))]`;
+/// with one axis weight Ke and one diagonal weight Kd its maximum is
+/// `max(8·Ke, 4·Ke + 8·Kd)` (docs/model.md#stability), otherwise it is found
+/// by a scan and a local refinement, to ~1e-12 relative.
+pub fn stiffest_mode_3x3(w: [f32; 8]) -> f64 {
+    let (we, wn) = (w[0].max(w[1]) as f64, w[2].max(w[3]) as f64);
+    let (wne, wnw) = (w[4].max(w[5]) as f64, w[6].max(w[7]) as f64);
+    if we == wn && wne == wnw {
+        return (8.0 * we).max(4.0 * we + 8.0 * wne);
+    }
+    let lambda = |u: f64, v: f64| {
+        2.0 * (we * (1.0 - u.cos()) + wn * (1.0 - v.cos()) + wne * (1.0 - (u + v).cos()) + wnw * (1.0 - (u - v).cos()))
+    };
+    use std::f64::consts::PI;
+    // λ(u, v) = λ(−u, −v): u in [0, π], v in [−π, π] covers every mode
+    let n = 64;
+    let (mut best, mut bu, mut bv) = (f64::MIN, 0.0, 0.0);
+    for a in 0..=n {
+        for b in 0..=2 * n {
+            let (u, v) = (PI * a as f64 / n as f64, PI * (b as f64 / n as f64 - 1.0));
+            let l = lambda(u, v);
+            if l > best {
+                (best, bu, bv) = (l, u, v);
+            }
+        }
+    }
+    // pattern search around the best grid point
+    let mut h = PI / n as f64;
+    while h > 1e-13 {
+        let mut moved = false;
+        for (du, dv) in [(h, 0.0), (-h, 0.0), (0.0, h), (0.0, -h), (h, h), (-h, -h), (h, -h), (-h, h)] {
+            let l = lambda(bu + du, bv + dv);
+            if l > best {
+                (best, bu, bv) = (l, bu + du, bv + dv);
+                moved = true;
+            }
+        }
+        if !moved {
+            h *= 0.5;
+        }
+    }
+    best
 }
 
 /// Per-step ground viscosity at the very edge of an absorbing band, unless

@@ -4,7 +4,7 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use super::{Edge, GroundLaw, Model, TopologyKind};
+use super::{Edge, Model, TopologyKind};
 
 /// Where a model's text came from, for error messages and relative paths.
 #[derive(Debug, Clone, PartialEq)]
@@ -47,6 +47,33 @@ pub enum ModelError {
     Map { source_name: String, key: String, message: String },
     #[error("no built-in preset named '{0}' (run `phyxel presets` for the list)")]
     UnknownPreset(String),
+    #[error("{source_name}: a {width}×{height} grid needs about {} of memory, but only {} is available", human_bytes(*need), human_bytes(*available))]
+    TooLarge { source_name: String, width: usize, height: usize, need: u64, available: u64 },
+}
+
+/// A byte count for people: `1.9 GiB`.
+pub fn human_bytes(b: u64) -> String {
+    let units = ["bytes", "KiB", "MiB", "GiB", "TiB", "PiB"];
+    let mut v = b as f64;
+    let mut k = 0;
+    while v >= 1024.0 && k + 1 < units.len() {
+        v /= 1024.0;
+        k += 1;
+    }
+    if k == 0 {
+        format!("{b} bytes")
+    } else {
+        format!("{v:.1} {}", units[k])
+    }
+}
+
+/// The memory this process may still take: `MemAvailable` of
+/// `/proc/meminfo`, or `None` where the system does not say.
+pub fn available_memory() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
 }
 
 impl ModelError {
@@ -121,7 +148,7 @@ impl Model {
         let mut v = Vec::new();
         let mut bad = |key: &str, message: String| v.push(Violation { key: key.to_string(), message });
         let g = &self.grid;
-        if g.size[0] < 3 || g.size[1] < 3 || g.size[0] > 65536 || g.size[1] > 65536 {
+        if !g.size.iter().all(|s| super::GRID_SIDES.contains(s)) {
             bad("grid.size", format!("must be between 3 and 65536 phyxels on each side, got {:?}", g.size));
         }
         if let Some(e) = g.extent {
@@ -144,8 +171,10 @@ impl Model {
         if !gr.rest_length.is_finite() {
             bad("ground.rest_length", "must be finite".into());
         }
-        if gr.law == GroundLaw::Plastic && !(gr.threshold >= 0.0 && gr.threshold.is_finite()) {
-            bad("ground.threshold", format!("must be ≥ 0 for a plastic ground, got {}", gr.threshold));
+        // checked whatever the law, so that a live change to a visco-elastic
+        // ground cannot store a value a later switch to plastic would use
+        if !(gr.threshold >= 0.0 && gr.threshold.is_finite()) {
+            bad("ground.threshold", format!("must be ≥ 0 and finite, got {}", gr.threshold));
         }
         if !(0.0..=1.0).contains(&gr.recovery) {
             bad("ground.recovery", format!("must lie in [0, 1] (a fraction per step), got {}", gr.recovery));

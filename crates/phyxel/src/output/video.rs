@@ -20,7 +20,9 @@ pub enum VideoSink {
 impl VideoSink {
     /// Open by the path's kind: `.mp4`/`.mov`/`.mkv`/`.webm` (through ffmpeg), `.gif`, or a folder.
     pub fn open(out: &Path, size: [u32; 2], fps: f64) -> Result<VideoSink> {
-        let ext = out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        // an existing folder or a trailing slash is a folder, whatever dots its name has
+        let folder = out.is_dir() || out.as_os_str().to_string_lossy().ends_with(std::path::MAIN_SEPARATOR);
+        let ext = if folder { None } else { out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase) };
         match ext.as_deref() {
             Some("mp4") | Some("mov") | Some("mkv") | Some("webm") => {
                 if Command::new("ffmpeg").arg("-version").stdout(Stdio::null()).stderr(Stdio::null()).status().is_err()
@@ -50,6 +52,8 @@ impl VideoSink {
             }
             None => {
                 std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+                // frames of an earlier render would mix with this one's
+                super::formats::remove_own_frames(out, |name| is_frame_name(name, 5, &["png"]))?;
                 Ok(VideoSink::Frames(out.to_path_buf()))
             }
             Some(e) => bail!("{}: unknown output kind `.{e}`: use .mp4, .gif or a folder", out.display()),
@@ -94,4 +98,12 @@ impl VideoSink {
         }
         Ok(())
     }
+}
+
+/// Whether `name` is one of the numbered frames phyxel writes:
+/// `frame_` then `digits` digits then one of `exts`.
+pub(crate) fn is_frame_name(name: &str, digits: usize, exts: &[&str]) -> bool {
+    let Some(rest) = name.strip_prefix("frame_") else { return false };
+    let Some((num, ext)) = rest.split_once('.') else { return false };
+    num.len() == digits && num.bytes().all(|b| b.is_ascii_digit()) && exts.contains(&ext)
 }

@@ -9,6 +9,7 @@ mod cpu;
 pub mod law;
 mod reference;
 
+pub use cpu::form::{group_mask, GroupedLinks};
 pub use cpu::{CpuSimulation, Isa};
 pub use reference::ReferenceSimulation;
 

@@ -1,9 +1,13 @@
 //! The naive reference kernel: one phyxel at a time, every marker tested
 //! against every phyxel, the edge rule looked up for every link. Written to
-//! be read against SPEC §1, not to be fast; the tests hold the fast kernel to it.
+//! be read against docs/model.md, not to be fast; the tests hold the fast
+//! kernel and the GPU to it. It sums in the same order and form as they do
+//! (see [`GroupedLinks`], [`crate::MarkerSet::summation_order`]), so that
+//! all three agree to the bit, even where a discontinuity of the model
+//! would turn a rounding into a visible difference.
 
 use super::law::{self, GroundAt};
-use super::{Backend, GridMismatch, SimulationError, State};
+use super::{Backend, GridMismatch, GroupedLinks, SimulationError, State};
 use crate::geometry::{neighbour, Neighbour};
 use crate::markers::Marker;
 use crate::model::{Coefficients, GroundLaw};
@@ -33,6 +37,13 @@ impl ReferenceSimulation {
         let l0 = c.ground.rest_length;
         let mut z_next = vec![0.0f32; w * h];
         let mut l_next = s.l.clone();
+        let mut order = Vec::new();
+        s.markers.summation_order(&c.placement, &mut order);
+        let grouped = GroupedLinks::of(c);
+        let (kn, zn) = (c.links.kn, c.links.zn);
+        // a phyxel's link potential, and what stands beyond a fixed edge
+        let potential = |n: usize| law::potential(kn, zn, s.z[n], s.z[n] - s.zp[n]);
+        let rest_potential = law::potential(kn, zn, l0, 0.0);
         for j in 0..h {
             for i in 0..w {
                 let p = j * w + i;
@@ -41,16 +52,27 @@ impl ReferenceSimulation {
 
                 // 1. markers acting on the phyxel (unidirectional)
                 let mut marker_force = 0.0f32;
-                for m in s.markers.as_slice() {
+                for &k in &order {
+                    let m = &s.markers.as_slice()[k as usize];
                     let dx = c.placement.x(i) - m.p[0];
                     let dy = c.placement.y(j) - m.p[1];
                     let dzm = c.placement.plane + z - m.p[2];
                     marker_force += law::marker(dx, dy, dzm, 1.0 / m.flattening, m.radius, m.km, m.zm, dz, m.dz());
                 }
 
-                // 2. neighbours, in stencil order, with the edge rule
+                // 2. neighbours, with the edge rule: grouped where the fast
+                // kernel groups them, else link by link in stencil order
+                let grouped_force = grouped.filter(|g| g.at(i, j)).map(|g| {
+                    g.force(potential(p), |di, dj| match neighbour(c.edge, w, h, i, j, di, dj) {
+                        Neighbour::Phyxel(n) => potential(n),
+                        Neighbour::Rest | Neighbour::Absent => rest_potential,
+                    })
+                });
                 let mut acc = (0.0f32, 0.0f32);
                 for (li, link) in c.links.stencil.links.iter().enumerate() {
+                    if grouped_force.is_some() {
+                        break;
+                    }
                     let (zj, zpj) = match neighbour(c.edge, w, h, i, j, link.di, link.dj) {
                         Neighbour::Phyxel(n) => (s.z[n], s.zp[n]),
                         Neighbour::Rest => (l0, l0),
@@ -79,7 +101,7 @@ impl ReferenceSimulation {
                 };
 
                 // 4. the new height
-                let nb = law::neighbours(c.links.kn, c.links.zn, acc);
+                let nb = grouped_force.unwrap_or_else(|| law::neighbours(kn, zn, acc));
                 let z1 = law::integrate::<true>(z, zp, l, g, nb, marker_force);
                 if !z1.is_finite() {
                     return Err(SimulationError { step: s.step + 1, i, j, value: z1 });

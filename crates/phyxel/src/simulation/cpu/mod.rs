@@ -14,6 +14,7 @@
 //! in one walk down it, its intermediate rows kept in cache; the result is
 //! bit-identical to `T` single steps.
 
+pub mod form;
 mod rows;
 mod splat;
 mod wavefront;

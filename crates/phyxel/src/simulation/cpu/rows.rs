@@ -61,10 +61,7 @@ impl Params {
 
     pub fn new(c: &crate::model::Coefficients) -> Params {
         let st: &Stencil = &c.links.stencil;
-        let dirs: Vec<(i32, i32)> = st.links.iter().map(|l| (l.di, l.dj)).collect();
-        let want =
-            |m: u8| -> Vec<(i32, i32)> { (0..8).filter(|k| m & (1 << k) != 0).map(|k| Stencil::DIRS[k]).collect() };
-        let mask = [0x0Fu8, 0xF0, 0xFF].into_iter().find(|&m| want(m) == dirs).unwrap_or(0);
+        let mask = super::form::group_mask(st);
         let g = GroundAt { k0: c.ground.k0, z0: c.ground.z0, threshold: c.ground.threshold, mobile: 1.0 };
         let n = c.width() * c.height();
         let f = &c.fields;

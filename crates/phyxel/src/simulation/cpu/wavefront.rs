@@ -28,9 +28,8 @@ use crate::simulation::law;
 /// Whether a model runs on this kernel: the grouped link form, and an edge
 /// whose outside neighbours are known (fixed, absorbing, periodic), on a
 /// grid at least one vector wide.
-pub(super) fn eligible(p: &Params, coef: &Coefficients) -> bool {
-    let grouped = p.mask != 0 && p.slope <= 0.0 && coef.fields.link_k.is_none();
-    grouped && p.edge != Edge::Free && coef.width() >= LANES && coef.height() >= 2
+pub(super) fn eligible(_: &Params, coef: &Coefficients) -> bool {
+    super::form::GroupedLinks::of(coef).is_some_and(|g| g.everywhere)
 }
 
 /// Whether `T > 1` steps may share a pass: not across a periodic edge (its
