@@ -39,15 +39,31 @@ impl Gpu {
     /// Open a device on the best adapter allowed (`WGPU_BACKEND` and
     /// `WGPU_ADAPTER_NAME` narrow the search, as in every wgpu program).
     pub fn new(choice: AdapterChoice) -> Result<Arc<Gpu>, GpuError> {
+        Gpu::new_on(choice, wgpu::Backends::all())
+    }
+
+    /// [`Gpu::new`] among the adapters of some graphics APIs only (the
+    /// tests hold the GL backend to the same bits as Vulkan).
+    pub fn new_on(choice: AdapterChoice, backends: wgpu::Backends) -> Result<Arc<Gpu>, GpuError> {
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-        let adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
+        let adapters = pollster::block_on(instance.enumerate_adapters(backends));
         let software = |a: &wgpu::Adapter| a.get_info().device_type == wgpu::DeviceType::Cpu;
-        let rank = |a: &wgpu::Adapter| match a.get_info().device_type {
-            wgpu::DeviceType::DiscreteGpu => 0,
-            wgpu::DeviceType::IntegratedGpu => 1,
-            wgpu::DeviceType::VirtualGpu => 2,
-            wgpu::DeviceType::Other => 3,
-            wgpu::DeviceType::Cpu => 4,
+        // the kind of device first, then the native compute APIs before GL
+        // (one choice every run, whatever order the drivers enumerate in)
+        let rank = |a: &wgpu::Adapter| {
+            let info = a.get_info();
+            let kind = match info.device_type {
+                wgpu::DeviceType::DiscreteGpu => 0,
+                wgpu::DeviceType::IntegratedGpu => 1,
+                wgpu::DeviceType::VirtualGpu => 2,
+                wgpu::DeviceType::Other => 3,
+                wgpu::DeviceType::Cpu => 4,
+            };
+            let api = match info.backend {
+                wgpu::Backend::Vulkan | wgpu::Backend::Metal | wgpu::Backend::Dx12 => 0,
+                _ => 1,
+            };
+            (kind, api)
         };
         let name_filter = std::env::var("WGPU_ADAPTER_NAME").ok().map(|s| s.to_lowercase());
         let adapter = adapters

@@ -43,6 +43,23 @@ fn gpu() -> Option<Arc<Gpu>> {
     .clone()
 }
 
+/// A GL adapter, if there is one: its shaders go through another
+/// translation (naga's GLSL), which once wrapped periodic edges wrongly.
+fn gl() -> Option<Arc<Gpu>> {
+    static GL: OnceLock<Option<Arc<Gpu>>> = OnceLock::new();
+    GL.get_or_init(|| match Gpu::new_on(AdapterChoice::Any, wgpu::Backends::GL) {
+        Ok(g) => Some(g),
+        Err(e) if std::env::var("PHYXEL_REQUIRE_GPU").is_ok_and(|v| v == "1") => {
+            panic!("PHYXEL_REQUIRE_GPU=1 but there is no GL adapter: {e}")
+        }
+        Err(e) => {
+            eprintln!("NOTICE: the GL part of the random models is skipped: {e}");
+            None
+        }
+    })
+    .clone()
+}
+
 /// The case's own stream of draws (a proptest seed picks it).
 struct Draw(u64);
 
@@ -281,6 +298,10 @@ fn max_diff(a: &[f32], b: &[f32]) -> f32 {
 /// Run one case; on disagreement, the message carries the model's TOML and
 /// where its files are kept.
 fn agree(seed: u64, w: usize, h: usize, steps: usize) -> Result<(), String> {
+    agree_on(gpu(), seed, w, h, steps)
+}
+
+fn agree_on(gpu: Option<Arc<Gpu>>, seed: u64, w: usize, h: usize, steps: usize) -> Result<(), String> {
     let dir = tempdir(seed);
     let m = draw_model(seed, w, h, &dir);
     let file = dir.join("model.toml");
@@ -316,9 +337,10 @@ fn agree(seed: u64, w: usize, h: usize, steps: usize) -> Result<(), String> {
         Ok(())
     };
     compare("the fast CPU kernel", &mut CpuSimulation::new(coef(&m, &file)))?;
-    if let Some(g) = gpu() {
+    if let Some(g) = gpu {
+        let name = format!("the GPU backend ({})", g.describe());
         let mut s = GpuSimulation::new(g, coef(&m, &file)).map_err(|e| format!("GPU: {e}"))?;
-        compare("the GPU backend", &mut s)?;
+        compare(&name, &mut s)?;
     }
     let _ = std::fs::remove_dir_all(&dir);
     Ok(())
@@ -338,9 +360,21 @@ fn tempdir(seed: u64) -> PathBuf {
     d
 }
 
+/// Seeded and bounded for CI (300 cases, ~30 s on llvmpipe in a debug
+/// build); `PROPTEST_CASES` and `PROPTEST_RNG_SEED` run another sweep.
+fn config() -> ProptestConfig {
+    let mut c = ProptestConfig { failure_persistence: None, ..ProptestConfig::default() };
+    if std::env::var_os("PROPTEST_CASES").is_none() {
+        c.cases = 300;
+    }
+    if std::env::var_os("PROPTEST_RNG_SEED").is_none() {
+        c.rng_seed = proptest::test_runner::RngSeed::Fixed(0x5EED_D9C3);
+    }
+    c
+}
+
 proptest! {
-    // a minute or two in CI; `PROPTEST_CASES` runs a long sweep
-    #![proptest_config(ProptestConfig { cases: 48, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(config())]
     #[test]
     fn every_backend_agrees_on_random_models(seed in any::<u64>(), w in 3usize..40, h in 3usize..40, steps in 100usize..300) {
         if let Err(e) = agree(seed, w, h, steps) {
@@ -357,5 +391,20 @@ fn every_backend_agrees_on_awkward_sizes() {
         for edge_seed in 0..4u64 {
             agree(0xA5A5_0000 + (k as u64) * 16 + edge_seed, w, h, 200).unwrap_or_else(|e| panic!("{e}"));
         }
+    }
+}
+
+/// The same on the GL backend: every edge (periodic ones wrap across the
+/// grid), a few dozen random models and the awkward sizes.
+#[test]
+fn the_gl_backend_agrees_too() {
+    let Some(g) = gl() else { return };
+    eprintln!("GL models on {}", g.describe());
+    for k in 0..40u64 {
+        let (w, h) = (3 + (k as usize * 7) % 37, 3 + (k as usize * 11) % 37);
+        agree_on(Some(g.clone()), 0x61_0000 + k, w, h, 150).unwrap_or_else(|e| panic!("{e}"));
+    }
+    for (k, (w, h)) in [(72, 50), (17, 3), (3, 17)].into_iter().enumerate() {
+        agree_on(Some(g.clone()), 0xA5A5_0000 + k as u64 * 16, w, h, 150).unwrap_or_else(|e| panic!("{e}"));
     }
 }

@@ -106,8 +106,26 @@ fn neighbour(i: i32, j: i32, di: i32, dj: i32) -> i32 {
         return y * w + x;
     }
     if (P.edge == EDGE_PERIODIC) {
-        x = ((x % w) + w) % w;
-        y = ((y % h) + h) % h;
+        // wrapped by adding or taking whole sides, not by `%`: WGSL's `%` of
+        // a negative number is exact, but the GLSL that naga writes for the
+        // GL backend leaves it undefined, and Mesa's GL gave other phyxels
+        // (a stencil reaches at most 8 phyxels, so a few turns suffice)
+        loop {
+            if (x >= 0) { break; }
+            x = x + w;
+        }
+        loop {
+            if (x < w) { break; }
+            x = x - w;
+        }
+        loop {
+            if (y >= 0) { break; }
+            y = y + h;
+        }
+        loop {
+            if (y < h) { break; }
+            y = y - h;
+        }
         return y * w + x;
     }
     if (P.edge == EDGE_FREE) {
