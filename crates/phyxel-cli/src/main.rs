@@ -357,7 +357,11 @@ pub(crate) fn load_checked(
     let (mut model, source) = load(preset)?;
     if let Some([w, h]) = grid {
         model = model.resized(w, h);
-        model.validate().map_err(|e| anyhow::anyhow!("{source} with --grid {w}x{h}: {e}"))?;
+        // the limits on a side hold on every path (a TOML grid is checked as it loads)
+        let sides = phyxel::model::GRID_SIDES;
+        if ![w, h].iter().all(|s| sides.contains(s)) {
+            bail!("{source} with --grid {w}x{h}: each side must be {} to {} phyxels", sides.start(), sides.end());
+        }
     }
     let coef = Coefficients::new(&model, &source)?;
     let stab = coef.stability();

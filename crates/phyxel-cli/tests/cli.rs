@@ -271,3 +271,150 @@ fn render_draws_frames_in_every_mode_or_says_why_not() {
     let o = phyxel(&["render", "--frames", "1", "--out", d.join("x.avi").to_str().unwrap()]);
     assert!(text(&o).contains("unknown output kind"), "{}", text(&o));
 }
+
+/// `phyxel record` opens its file before any traffic: an unwritable path
+/// fails at once, and a take with no traffic is a valid file of no frames.
+#[test]
+fn record_opens_its_file_at_start() {
+    let d = tmp("record-open");
+    let bad = d.join("no/such/folder/take.gms");
+    let o = phyxel(&["record", "--udp", "127.0.0.1:0", "--seconds", "30", "--out", bad.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let t = text(&o);
+    assert!(t.contains("cannot create") && t.contains("take.gms"), "{t}");
+    assert!(!t.contains("recording into"), "it must not say it records: {t}");
+    let good = d.join("empty.gms");
+    let o = phyxel(&["record", "--udp", "127.0.0.1:0", "--seconds", "0.3", "--out", good.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("recorded 0 frames"), "{}", text(&o));
+    let bytes = std::fs::read(&good).unwrap();
+    let r = phyxel_io::wire::gms::GmsReader::new(std::io::Cursor::new(bytes)).unwrap();
+    assert_eq!(r.frame_count(), 0);
+}
+
+/// `listen --stats-json` to an unwritable path fails before the session,
+/// not after it (when the stats would be lost).
+#[test]
+fn listen_opens_its_outputs_at_start() {
+    let d = tmp("listen-open");
+    let bad = d.join("no/such/folder/stats.json");
+    let t0 = std::time::Instant::now();
+    let o = phyxel(&[
+        "listen",
+        "--udp",
+        "127.0.0.1:0",
+        "--grid",
+        "16x16",
+        "--seconds",
+        "20",
+        "--stats-json",
+        bad.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("stats.json"), "{}", text(&o));
+    assert!(t0.elapsed().as_secs() < 15, "it failed only after the session");
+}
+
+/// A frame larger than a UDP datagram is refused at the sender, naming
+/// the limit and suggesting TCP.
+#[test]
+fn send_refuses_a_frame_larger_than_a_datagram() {
+    let d = tmp("big-frame");
+    let csv = d.join("big.csv");
+    let mut text_csv = String::from("t,id,x,y\n");
+    for k in 0..6000 {
+        text_csv += &format!("0,{k},{},{}\n", k % 100, k / 100);
+    }
+    std::fs::write(&csv, text_csv).unwrap();
+    for wire in ["--udp", "--osc"] {
+        let o = phyxel(&["send", csv.to_str().unwrap(), wire, "127.0.0.1:9"]);
+        assert!(!o.status.success(), "{wire}");
+        let t = text(&o);
+        assert!(t.contains("6000 markers") && t.contains("5457") && t.contains("--tcp"), "{wire}: {t}");
+    }
+}
+
+/// `--out DIR/` and an existing folder are folders whatever dots their
+/// names have; a second run into the same folder leaves none of the
+/// first run's frames behind.
+#[test]
+fn output_folders_with_dots_and_reused_folders() {
+    let d = tmp("out-folders");
+    let out = d.join("run.v1");
+    let slash = format!("{}/", out.display());
+    let o = phyxel(&[
+        "render", "--preset", "ripples", "--grid", "24x24", "--frames", "3", "--size", "64x64", "--out", &slash,
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(out.join("frame_00000.png").exists(), "{}", text(&o));
+    let run_out = d.join("frames.v2");
+    let run = |steps: &str| {
+        let o = phyxel(&[
+            "run",
+            "--preset",
+            "ripples",
+            "--grid",
+            "24x24",
+            "--steps",
+            steps,
+            "--every",
+            "10",
+            "--out",
+            run_out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+    };
+    run("100");
+    assert!(run_out.join("frame_000100.png").exists());
+    run("20");
+    let frames: Vec<_> = std::fs::read_dir(&run_out)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with("frame_"))
+        .collect();
+    assert_eq!(
+        frames.len(),
+        3,
+        "frames 0, 10, 20 only: {:?}",
+        frames.iter().map(|e| e.file_name()).collect::<Vec<_>>()
+    );
+}
+
+/// Non-finite or non-positive durations and rates are refused by every command.
+#[test]
+fn nan_and_negative_durations_are_refused() {
+    for args in [
+        &["listen", "--udp", "127.0.0.1:0", "--seconds", "nan"][..],
+        &["record", "--udp", "127.0.0.1:0", "--seconds=-1", "--out", "x.gms"][..],
+        &["render", "--preset", "ripples", "--seconds", "inf"][..],
+        &["upstream", "smoke", "--udp", "127.0.0.1:9", "--seconds", "0"][..],
+    ] {
+        let o = phyxel(args);
+        assert!(!o.status.success(), "{args:?}");
+        let t = text(&o);
+        assert!(t.contains("--seconds") && (t.contains("positive") || t.contains("number")), "{args:?}: {t}");
+    }
+}
+
+/// A grid side beyond 65536 is refused on the command line, and a grid
+/// that cannot fit in memory is refused in one line before allocating.
+#[test]
+fn grids_beyond_the_limits_are_refused() {
+    let o = phyxel(&["run", "--grid", "70000x3", "--steps", "1"]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("65536"), "{}", text(&o));
+    let d = tmp("huge");
+    let f = d.join("huge.toml");
+    std::fs::write(&f, "[grid]\nsize = [65536, 65536]\n").unwrap();
+    for cmd in ["check", "run"] {
+        let o = if cmd == "check" {
+            phyxel(&["check", f.to_str().unwrap()])
+        } else {
+            phyxel(&["run", "--preset", f.to_str().unwrap(), "--steps", "1"])
+        };
+        assert!(!o.status.success(), "{cmd}");
+        let t = text(&o);
+        assert_ne!(o.status.code(), Some(134), "{cmd} aborted: {t}");
+        assert!(t.contains("needs about") && t.contains("available"), "{cmd}: {t}");
+    }
+}

@@ -167,3 +167,35 @@ fn calibration_and_merged_ids_are_kept_apart() {
         "source 0 calibrated, source 1's id moved to its own range"
     );
 }
+
+/// TUIO's `fseq` and `/phyxel/frame` on one OSC port are two numberings:
+/// a TUIO bundle with fseq 100 does not make the next `/phyxel/frame 2`
+/// late, nor count 98 frames lost.
+#[test]
+fn tuio_and_phyxel_frames_on_one_port_are_counted_apart() {
+    use rosc::{OscBundle, OscMessage, OscPacket, OscTime, OscType};
+    let src = start(Transport::Osc, &Shared { tuio_area: Some(([0.0, 0.0], [1.0, 1.0])), ..Shared::default() });
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    tx.connect(src.local).unwrap();
+    let m = [Marker::new_2d(1, 0.5, 0.5)];
+    let s = |v: &str| OscType::String(v.into());
+    let tuio = OscPacket::Bundle(OscBundle {
+        timetag: OscTime { seconds: 0, fractional: 1 },
+        content: vec![
+            OscPacket::Message(OscMessage { addr: "/tuio/2Dcur".into(), args: vec![s("alive"), OscType::Int(4)] }),
+            OscPacket::Message(OscMessage {
+                addr: "/tuio/2Dcur".into(),
+                args: vec![s("set"), OscType::Int(4), OscType::Float(0.5), OscType::Float(0.5)],
+            }),
+            OscPacket::Message(OscMessage { addr: "/tuio/2Dcur".into(), args: vec![s("fseq"), OscType::Int(100)] }),
+        ],
+    });
+    tx.send(&osc::encode_frame(1, &m, false)).unwrap();
+    settle(&src, 1);
+    tx.send(&rosc::encoder::encode(&tuio).unwrap()).unwrap();
+    settle(&src, 2);
+    tx.send(&osc::encode_frame(2, &m, false)).unwrap();
+    settle(&src, 3);
+    let st = src.stats();
+    assert_eq!((st.received, st.out_of_order, st.lost), (3, 0, 0), "{st:?}");
+}

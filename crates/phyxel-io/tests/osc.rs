@@ -2,7 +2,7 @@
 //! parameters, and what Pure Data and Max actually send.
 
 use phyxel::Marker;
-use phyxel_io::frame::{Invalid, MarkerFrame};
+use phyxel_io::frame::{Invalid, MarkerFrame, Stream};
 use phyxel_io::wire::osc::{encode_frame, OscEvent, OscReader};
 use rosc::{OscBundle, OscMessage, OscPacket, OscTime, OscType};
 
@@ -103,7 +103,8 @@ fn tuio_cursors_map_onto_the_grid_north_up() {
         ],
     });
     let out = read(&mut r, &bytes(&b));
-    assert_eq!(out, vec![frame(vec![Marker::new_2d(7, 11.0, 22.0), Marker::new_2d(9, 14.0, 21.0)], Some(100))]);
+    let tuio = |ms: Vec<Marker>, n: u32| Ok(OscEvent::Frame(MarkerFrame::new(Some(n), ms).in_stream(Stream::Tuio)));
+    assert_eq!(out, vec![tuio(vec![Marker::new_2d(7, 11.0, 22.0), Marker::new_2d(9, 14.0, 21.0)], 100)]);
     // cursor 9 lifted: only 7 is alive; its position is remembered
     let b = OscPacket::Bundle(OscBundle {
         timetag: OscTime { seconds: 0, fractional: 1 },
@@ -112,7 +113,24 @@ fn tuio_cursors_map_onto_the_grid_north_up() {
             msg("/tuio/2Dcur", vec![s("fseq"), OscType::Int(101)]),
         ],
     });
-    assert_eq!(read(&mut r, &bytes(&b)), vec![frame(vec![Marker::new_2d(7, 11.0, 22.0)], Some(101))]);
+    assert_eq!(read(&mut r, &bytes(&b)), vec![tuio(vec![Marker::new_2d(7, 11.0, 22.0)], 101)]);
+}
+
+/// A negative marker id is refused, as the CSV reader refuses it, rather
+/// than wrapped into 4294967293; ids beyond an int32 travel as int64.
+#[test]
+fn negative_marker_ids_are_refused_and_large_ones_round_trip() {
+    let mut r = unit();
+    let b = OscPacket::Bundle(OscBundle {
+        timetag: OscTime { seconds: 0, fractional: 1 },
+        content: vec![
+            msg("/phyxel/frame", vec![OscType::Int(1)]),
+            msg("/phyxel/marker", vec![OscType::Int(-3), OscType::Float(1.0), OscType::Float(2.0)]),
+        ],
+    });
+    assert_eq!(read(&mut r, &bytes(&b)), vec![Err(Invalid::BadArguments)]);
+    let big = vec![Marker::new_2d(3_000_000_000, 1.0, 2.0)];
+    assert_eq!(read(&mut r, &encode_frame(7, &big, false)), vec![frame(big, Some(7))]);
 }
 
 #[test]
