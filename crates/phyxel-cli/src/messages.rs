@@ -15,11 +15,17 @@ pub fn colour() -> bool {
     std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty())
 }
 
-/// Install the formatter; `PHYXEL_LOG` sets the level (default `warn`).
+/// Install the formatter; `PHYXEL_LOG` sets the level (default: phyxel's
+/// warnings, and none of the graphics drivers' complaints while looking
+/// for a GPU on a machine that has none — errors that matter come back
+/// through wgpu's API and are said by phyxel).
 pub fn init() {
     let colour = colour();
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("PHYXEL_LOG").unwrap_or_else(|_| "warn".into()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("PHYXEL_LOG")
+                .unwrap_or_else(|_| "warn,wgpu_hal=off,wgpu_core=off".into()),
+        )
         .with_writer(std::io::stderr)
         .with_ansi(colour)
         .event_format(Plain { colour })

@@ -66,6 +66,85 @@ pub struct MarkerSet {
     markers: Vec<ActiveMarker>,
     /// The previous step's markers, kept to reuse its allocation.
     spare: Vec<ActiveMarker>,
+    audit: Audit,
+}
+
+/// What the stability margin assumes of the markers, checked now and then
+/// and said once: one marker per phyxel, and no marker stiffer than the
+/// model's (docs/model.md#stability).
+#[derive(Debug, Clone, Default)]
+struct Audit {
+    updates: u64,
+}
+
+/// Each warning is said once a process, whichever set saw it first (a
+/// backend cycles through several sets in a batch).
+static WARNED_OVERLAP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+static WARNED_STIFFNESS: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Updates between two audits (the first update with markers is audited).
+const AUDIT_EVERY: u64 = 256;
+
+impl Audit {
+    fn check(&mut self, markers: &[ActiveMarker], coef: &Coefficients) {
+        use std::sync::atomic::Ordering::Relaxed;
+        if markers.is_empty() {
+            return;
+        }
+        self.updates += 1;
+        if self.updates % AUDIT_EVERY != 1 || (WARNED_OVERLAP.load(Relaxed) && WARNED_STIFFNESS.load(Relaxed)) {
+            return;
+        }
+        if !WARNED_STIFFNESS.load(Relaxed) {
+            let stiffest = markers.iter().fold((0.0f32, 0.0f32), |a, m| (a.0.max(m.km / m.flattening), a.1.max(m.zm)));
+            let s = coef.stability_with_markers(stiffest);
+            if !s.is_stable() && !WARNED_STIFFNESS.swap(true, Relaxed) {
+                tracing::warn!(
+                    "a marker's own stiffness or viscosity makes the model unstable (margin {:.3}): its Km/f is {:.3} and Zm {:.3} per step; lower them at the source",
+                    s.margin,
+                    stiffest.0,
+                    stiffest.1
+                );
+            }
+        }
+        if !WARNED_OVERLAP.load(Relaxed) {
+            // overlaps matter where their summed stiffness leaves the stable region
+            let (n, stiffest) = overlapping_pairs(markers);
+            if n > 0 && !coef.stability_with_markers(stiffest).is_stable() && !WARNED_OVERLAP.swap(true, Relaxed) {
+                tracing::warn!(
+                    "{n} pairs of markers are closer than their radii: where they overlap their stiffnesses add (Km/f up to {:.3} per step), past what the stability margin allows for one marker per phyxel",
+                    stiffest.0
+                );
+            }
+        }
+    }
+}
+
+/// Pairs of markers whose spheres (ellipsoids) may share a phyxel: centres
+/// closer horizontally than the sum of their radii and vertically than the
+/// sum of their half-heights R·f; and the largest summed `(Km/f, Zm)` of
+/// such a pair. A sweep along x, not every pair.
+fn overlapping_pairs(markers: &[ActiveMarker]) -> (usize, (f32, f32)) {
+    let mut stiffest = (0.0f32, 0.0f32);
+    let mut by_x: Vec<&ActiveMarker> = markers.iter().collect();
+    by_x.sort_by(|a, b| a.p[0].total_cmp(&b.p[0]));
+    let widest = markers.iter().fold(0.0f32, |r, m| r.max(m.radius));
+    let mut count = 0;
+    for (k, a) in by_x.iter().enumerate() {
+        for b in &by_x[k + 1..] {
+            if b.p[0] - a.p[0] >= a.radius + widest {
+                break;
+            }
+            let r = a.radius + b.radius;
+            let (dx, dy, dz) = (b.p[0] - a.p[0], b.p[1] - a.p[1], b.p[2] - a.p[2]);
+            if dx * dx + dy * dy < r * r && dz.abs() < a.radius * a.flattening + b.radius * b.flattening {
+                count += 1;
+                stiffest.0 = stiffest.0.max(a.km / a.flattening + b.km / b.flattening);
+                stiffest.1 = stiffest.1.max(a.zm + b.zm);
+            }
+        }
+    }
+    (count, stiffest)
 }
 
 impl MarkerSet {
@@ -92,12 +171,15 @@ impl MarkerSet {
         let mut next = std::mem::take(&mut self.spare);
         resolve_after(&self.markers, input, coef, &mut next);
         self.spare = std::mem::replace(&mut self.markers, next);
+        self.audit.check(&self.markers, coef);
     }
 
     /// Become the set that follows `prev` when the source gives `input`
     /// (what [`MarkerSet::update`] makes of `prev`), reusing this set's buffer.
     pub fn follow(&mut self, prev: &MarkerSet, input: &[Marker], coef: &Coefficients) {
         resolve_after(&prev.markers, input, coef, &mut self.markers);
+        self.audit.updates = prev.audit.updates;
+        self.audit.check(&self.markers, coef);
     }
 
     /// The order every kernel sums the markers' forces on a phyxel in: by
@@ -167,4 +249,26 @@ const PARALLEL_MARKERS: usize = 4096;
 pub trait MarkerSource {
     /// The markers at time `t` (seconds since the start), into `out` (cleared first).
     fn markers_at(&mut self, t: f64, out: &mut Vec<Marker>);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(id: u32, x: f32, y: f32, z: f32, r: f32) -> ActiveMarker {
+        ActiveMarker { id, p: [x, y, z], prev: [x, y, z], radius: r, km: 0.1, zm: 0.0, flattening: 1.0 }
+    }
+
+    #[test]
+    fn overlapping_pairs_are_counted_in_three_dimensions() {
+        let ms = [
+            at(0, 0.0, 0.0, 0.0, 1.0),
+            at(1, 1.5, 0.0, 0.0, 1.0),
+            at(2, 10.0, 0.0, 0.0, 1.0),
+            at(3, 0.5, 0.0, 5.0, 1.0),
+        ];
+        // 0–1 overlap; 2 is far; 3 is above them
+        assert_eq!(overlapping_pairs(&ms), (1, (0.2, 0.0)));
+        assert_eq!(overlapping_pairs(&ms[2..]).0, 0);
+    }
 }

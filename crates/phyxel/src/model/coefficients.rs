@@ -136,7 +136,7 @@ pub struct Coefficients {
     max_marker: (f32, f32),
 }
 
-/// The stability margin of SPEC §1: stable when `λK + 2·λZ < 4`.
+/// The stability margin (docs/model.md#stability): stable when `λK + 2·λZ < 4`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Stability {
     pub lambda_k: f64,
@@ -361,6 +361,12 @@ impl Coefficients {
 
     /// The stability margin of SPEC §1.
     pub fn stability(&self) -> Stability {
+        self.stability_with_markers(self.max_marker)
+    }
+
+    /// The margin when the stiffest marker delivered is `(Km/f, Zm)` per
+    /// step (a live source's own parameters) rather than the model's.
+    pub fn stability_with_markers(&self, marker: (f32, f32)) -> Stability {
         let max_of = |f: &Option<Vec<f32>>, uniform: f32| -> f64 {
             f.as_ref().map_or(uniform, |v| v.iter().copied().fold(0.0, f32::max)) as f64
         };
@@ -383,7 +389,7 @@ impl Coefficients {
         };
         let links_k = bound(self.links.kn as f64 * kn_mul);
         let links_z = bound(self.links.zn as f64);
-        let (km, zm) = self.max_marker;
+        let (km, zm) = marker;
         let terms = vec![
             ("ground.stiffness", k0),
             ("ground.viscosity", 2.0 * z0_map_free),
