@@ -186,13 +186,24 @@ impl MarkerSet {
     /// the first grid row a marker reaches, then by id (the order the fast
     /// kernel's row walk keeps); indices into [`MarkerSet::as_slice`].
     pub fn summation_order(&self, placement: &crate::geometry::Placement, out: &mut Vec<u32>) {
+        // a counting sort by first row (stable: id order within a row), in
+        // O(markers + rows): the GPU backend orders every step's markers
+        let h = placement.height;
+        let first = |m: &ActiveMarker| placement.rows_within(m.p[1], m.radius).start.min(h);
+        let mut count = vec![0u32; h + 2];
+        for m in &self.markers {
+            count[first(m) + 1] += 1;
+        }
+        for r in 0..=h {
+            count[r + 1] += count[r];
+        }
         out.clear();
-        out.extend(0..self.markers.len() as u32);
-        // stable: id order within a first row
-        out.sort_by_key(|&k| {
-            let m = &self.markers[k as usize];
-            placement.rows_within(m.p[1], m.radius).start
-        });
+        out.resize(self.markers.len(), 0);
+        for (k, m) in self.markers.iter().enumerate() {
+            let r = first(m);
+            out[count[r] as usize] = k as u32;
+            count[r] += 1;
+        }
     }
 
     /// Remove every marker (the next update starts them at rest).
