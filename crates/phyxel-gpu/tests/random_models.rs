@@ -16,8 +16,6 @@
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
-use phyxel::markers::script::Script;
-use phyxel::markers::MarkerSource;
 use phyxel::model::{Coefficients, Model, Source};
 use phyxel::{Backend, CpuSimulation, Marker, ReferenceSimulation};
 use phyxel_gpu::{AdapterChoice, Gpu, GpuSimulation};
@@ -277,20 +275,6 @@ fn coef(m: &Model, file: &Path) -> Coefficients {
     Coefficients::new(m, &Source::File(file.to_path_buf())).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// The markers of the model's paths, step by step (as `phyxel run` takes them).
-fn frames(m: &Model, steps: usize) -> Vec<Vec<Marker>> {
-    let o = m.grid.origin;
-    let e = m.grid.extent();
-    let mut src = Script::new(&m.paths, [o, [o[0] + e[0], o[1] + e[1]]]);
-    (0..steps)
-        .map(|n| {
-            let mut f = Vec::new();
-            src.markers_at(n as f64 * m.time.step, &mut f);
-            f
-        })
-        .collect()
-}
-
 fn max_diff(a: &[f32], b: &[f32]) -> f32 {
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max)
 }
@@ -305,7 +289,7 @@ fn agree_on(gpu: Option<Arc<Gpu>>, seed: u64, w: usize, h: usize, steps: usize) 
     let dir = tempdir(seed);
     let m = draw_model(seed, w, h, &dir);
     let file = dir.join("model.toml");
-    let fr = frames(&m, steps);
+    let fr = phyxel::pipeline::path_frames(&m, steps);
     let refs: Vec<&[Marker]> = fr.iter().map(Vec::as_slice).collect();
     let mut reference = ReferenceSimulation::new(coef(&m, &file));
     reference.step_many(&refs).map_err(|e| report(&m, &file, steps, &format!("the reference kernel failed: {e}")))?;

@@ -35,6 +35,12 @@ pub fn scripted_frames(model: &Model, steps: usize) -> Vec<Vec<Marker>> {
         let r = 6.0 * m.grid.pitch()[0];
         m.paths = (0..2).map(|k| PathSpec::random_walk(k, [[0.0, 0.0], e], 0.3 * e[0], r)).collect();
     }
+    path_frames(&m, steps)
+}
+
+/// The markers of a model's own paths for its first `steps` steps, as
+/// `phyxel run` takes them (nothing added).
+pub fn path_frames(m: &Model, steps: usize) -> Vec<Vec<Marker>> {
     let o = m.grid.origin;
     let e = m.grid.extent();
     let mut src = Script::new(&m.paths, [o, [o[0] + e[0], o[1] + e[1]]]);
