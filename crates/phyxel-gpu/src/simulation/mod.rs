@@ -175,22 +175,13 @@ fn model_data(c: &Coefficients) -> (Params, Vec<f32>) {
         grouped: grouped.map_or(0, |g| g.mask as u32 | if g.everywhere { GROUPED_EVERYWHERE } else { 0 }),
         grouped_axis: grouped.map_or(0.0, |g| g.axis),
         grouped_diagonal: grouped.map_or(0.0, |g| g.diagonal),
-        grouped_min_width: grouped_min_width(c),
+        grouped_min_width: match grouped {
+            Some(g) if !g.everywhere => GroupedLinks::MIN_INTERIOR_WIDTH as u32,
+            _ => u32::MAX,
+        },
         _pad5: 0,
     };
     (params, data)
-}
-
-/// The narrowest grid whose interior the grouped form covers when it does
-/// not cover every phyxel, read off [`GroupedLinks::at`] rather than
-/// restated: the first width at which an interior phyxel is grouped.
-fn grouped_min_width(c: &Coefficients) -> u32 {
-    match GroupedLinks::of(c) {
-        Some(g) if !g.everywhere => (3..=g.width.max(3))
-            .find(|&w| GroupedLinks { width: w, height: 3, ..g }.at(1, 1))
-            .unwrap_or(u32::MAX as usize) as u32,
-        _ => u32::MAX,
-    }
 }
 
 /// The DPCM on a GPU.

@@ -97,6 +97,21 @@ fn rounded(p: f32) -> f32 {
 
 // The neighbour at (i + di, j + dj): its index, −1 for the rest height
 // beyond a fixed or absorbing edge, −2 for none (a free edge).
+// v brought into [0, n) by whole turns (a stencil reaches at most 8
+// phyxels, so a few turns suffice)
+fn wrap(v: i32, n: i32) -> i32 {
+    var x = v;
+    loop {
+        if (x >= 0) { break; }
+        x = x + n;
+    }
+    loop {
+        if (x < n) { break; }
+        x = x - n;
+    }
+    return x;
+}
+
 fn neighbour(i: i32, j: i32, di: i32, dj: i32) -> i32 {
     let w = i32(P.width);
     let h = i32(P.height);
@@ -109,23 +124,8 @@ fn neighbour(i: i32, j: i32, di: i32, dj: i32) -> i32 {
         // wrapped by adding or taking whole sides, not by `%`: WGSL's `%` of
         // a negative number is exact, but the GLSL that naga writes for the
         // GL backend leaves it undefined, and Mesa's GL gave other phyxels
-        // (a stencil reaches at most 8 phyxels, so a few turns suffice)
-        loop {
-            if (x >= 0) { break; }
-            x = x + w;
-        }
-        loop {
-            if (x < w) { break; }
-            x = x - w;
-        }
-        loop {
-            if (y >= 0) { break; }
-            y = y + h;
-        }
-        loop {
-            if (y < h) { break; }
-            y = y - h;
-        }
+        x = wrap(x, w);
+        y = wrap(y, h);
         return y * w + x;
     }
     if (P.edge == EDGE_FREE) {

@@ -47,6 +47,10 @@ pub fn group_mask(st: &Stencil) -> u8 {
 }
 
 impl GroupedLinks {
+    /// The narrowest grid whose interior is grouped when the form does not
+    /// cover every phyxel: whole vectors between the border columns.
+    pub const MIN_INTERIOR_WIDTH: usize = 2 + LANES;
+
     /// The grouped form of a model, or `None` when every phyxel sums link by link.
     pub fn of(c: &Coefficients) -> Option<GroupedLinks> {
         let st = &c.links.stencil;
@@ -69,7 +73,9 @@ impl GroupedLinks {
     /// Whether phyxel (i, j) is summed in the grouped form.
     pub fn at(&self, i: usize, j: usize) -> bool {
         self.everywhere
-            || (self.width >= 2 + LANES && (1..self.height - 1).contains(&j) && (1..self.width - 1).contains(&i))
+            || (self.width >= Self::MIN_INTERIOR_WIDTH
+                && (1..self.height - 1).contains(&j)
+                && (1..self.width - 1).contains(&i))
     }
 
     /// The neighbour force on a phyxel of potential `yi`, from the
