@@ -166,38 +166,27 @@ fn calibration_mode_on_the_smoke_matches_its_reference() {
 #[test]
 fn without_a_display_the_app_says_so_and_the_default_runs_headless() {
     let dir = tmp("headless");
+    let headless = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_phyxel"))
+            .args(args)
+            .env_remove("DISPLAY")
+            .env_remove("WAYLAND_DISPLAY")
+            .current_dir(&dir)
+            .output()
+            .unwrap()
+    };
     // a screenshot needs the window: one line says so
-    let o = Command::new(env!("CARGO_BIN_EXE_phyxel"))
-        .args(["app", "--screenshot", "a.png"])
-        .env_remove("DISPLAY")
-        .env_remove("WAYLAND_DISPLAY")
-        .current_dir(&dir)
-        .output()
-        .unwrap();
+    let o = headless(&["app", "--screenshot", "a.png"]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("no display") && err.lines().count() == 1, "{err}");
-    // `phyxel app` falls back to its preset headless, as the README says
-    let o = Command::new(env!("CARGO_BIN_EXE_phyxel"))
-        .args(["app", "--preset", "pinscreen", "--steps", "200"])
-        .env_remove("DISPLAY")
-        .env_remove("WAYLAND_DISPLAY")
-        .current_dir(&dir)
-        .output()
-        .unwrap();
-    let out = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "{out}{}", String::from_utf8_lossy(&o.stderr));
-    assert!(out.lines().next().unwrap().contains("no display"), "{out}");
-    assert!(dir.join("out/pinscreen/animation.gif").exists(), "{out}");
-    // `phyxel` alone (`cargo run --release`): one line, then the headless default
-    let o = Command::new(env!("CARGO_BIN_EXE_phyxel"))
-        .env_remove("DISPLAY")
-        .env_remove("WAYLAND_DISPLAY")
-        .current_dir(&dir)
-        .output()
-        .unwrap();
-    let out = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "{out}{}", String::from_utf8_lossy(&o.stderr));
-    assert!(out.lines().next().unwrap().contains("no display"), "{out}");
-    assert!(dir.join("out/ripples/animation.gif").exists(), "{out}");
+    // `phyxel app` falls back to its preset headless, as the README says;
+    // `phyxel` alone (`cargo run --release`) to the headless default
+    for (args, gif) in [(&["app", "--preset", "pinscreen", "--steps", "200"][..], "pinscreen"), (&[][..], "ripples")] {
+        let o = headless(args);
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(o.status.success(), "{out}{}", String::from_utf8_lossy(&o.stderr));
+        assert!(out.lines().next().unwrap().contains("no display"), "{out}");
+        assert!(dir.join(format!("out/{gif}/animation.gif")).exists(), "{out}");
+    }
 }
