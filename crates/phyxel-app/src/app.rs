@@ -889,8 +889,12 @@ impl PhyxelApp {
         ui.add(egui::Slider::new(&mut self.calib_camera[1], 5.0..=90.0).text("elevation °"));
         ui.separator();
         ui.heading("Source mappings");
-        ui.small("Each network source's axes, rotation, scale, offset and 2D height; Apply restarts it.");
+        ui.small(
+            "Each network source's axes, rotation, scale, offset, 2D height and marker parameters \
+             (what a marker sends wins, then its id's entry, then the source's); Apply restarts it.",
+        );
         let mut restart = None;
+        let model_markers = self.state.model.markers.clone();
         for s in &mut self.sources {
             let key = s.key;
             let SourceKind::Network { spec } = &mut s.kind else { continue };
@@ -920,6 +924,36 @@ impl PhyxelApp {
                     }
                     m.height = h.then_some(v);
                 });
+                ui.separator();
+                ui.label("Every marker of this source that sends no parameters of its own:");
+                crate::widgets::marker_params(ui, &mut spec.markers, &model_markers);
+                let mut remove = None;
+                for (k, e) in spec.marker.iter_mut().enumerate() {
+                    ui.horizontal(|ui| {
+                        ui.label("id");
+                        ui.add(egui::DragValue::new(&mut e.id));
+                        if ui.small_button("remove").clicked() {
+                            remove = Some(k);
+                        }
+                    });
+                    let mut p = e.params();
+                    crate::widgets::marker_params(ui, &mut p, &model_markers);
+                    (e.radius, e.stiffness, e.viscosity, e.flattening) =
+                        (p.radius, p.stiffness, p.viscosity, p.flattening);
+                }
+                if let Some(k) = remove {
+                    spec.marker.remove(k);
+                }
+                if ui.button("Add an id's parameters").clicked() {
+                    let id = spec.marker.iter().map(|e| e.id + 1).max().unwrap_or(0);
+                    spec.marker.push(phyxel_io::source::IdParams {
+                        id,
+                        radius: None,
+                        stiffness: None,
+                        viscosity: None,
+                        flattening: None,
+                    });
+                }
                 apply = ui.button("Apply").clicked();
             });
             if apply {

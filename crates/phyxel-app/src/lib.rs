@@ -12,6 +12,7 @@ pub mod sources;
 pub mod state;
 mod thumbnails;
 mod view;
+mod widgets;
 
 pub use app::{Options, PhyxelApp};
 

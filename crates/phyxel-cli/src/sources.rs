@@ -134,6 +134,13 @@ pub fn send_cmd(a: SendArgs) -> Result<()> {
         r.frames as f64 / r.seconds.max(1e-9),
         r.max_late_s * 1e3
     );
+    if r.params_dropped > 0 {
+        eprintln!(
+            "warning: {} frames had markers with their own parameters (radius, stiffness, …), which the paper's \
+             frames cannot carry: they were sent as positions only; send with --osc to keep them",
+            r.params_dropped
+        );
+    }
     Ok(())
 }
 
@@ -272,6 +279,10 @@ pub struct RecordArgs {
     /// Frequency written in the file (default: measured from the arrivals).
     #[arg(long, value_parser = crate::positive_number, value_name = "HZ")]
     rate: Option<f64>,
+    /// Write the markers' own parameters (radius, stiffness, viscosity, flattening) as tracks
+    /// even if the first frame carries none (default: when the first frame does).
+    #[arg(long)]
+    parameters: bool,
 }
 
 pub fn record_cmd(a: RecordArgs) -> Result<()> {
@@ -281,7 +292,7 @@ pub fn record_cmd(a: RecordArgs) -> Result<()> {
     let (live, watched) = start_sources(&specs, &shared)?;
     drop(shared);
     // the file is created (and so checked) before any traffic
-    let mut rec = Recorder::new(&a.out, a.slots, a.rate)?;
+    let mut rec = Recorder::new(&a.out, a.slots, a.rate)?.with_parameters(a.parameters);
     let stop = stop_flag();
     let start = Instant::now();
     let bar = ProgressBar::new_spinner();
@@ -317,12 +328,19 @@ pub fn record_cmd(a: RecordArgs) -> Result<()> {
         rec.push(&p.markers, p.received_at)?;
     }
     bar.finish_and_clear();
-    let unrecorded = rec.unrecorded;
+    let (unrecorded, unrecorded_params) = (rec.unrecorded, rec.unrecorded_params);
     let n = rec.finish()?;
     println!("recorded {n} frames into {}", a.out.display());
     if unrecorded > 0 {
         eprintln!(
             "warning: {unrecorded} marker positions found no free channel and were left out (pass a larger --slots)"
+        );
+    }
+    if unrecorded_params > 0 {
+        eprintln!(
+            "warning: {unrecorded_params} markers sent their own parameters after a first frame without any; \
+             the file has no parameter tracks, so those were left out (their positions are recorded; \
+             pass --parameters)"
         );
     }
     for w in &watched {

@@ -80,10 +80,14 @@ pub enum Invalid {
     /// An OSC message whose arguments do not fit its address.
     #[error("wrong OSC arguments")]
     BadArguments,
+    /// A marker's own parameter out of range (R or f ≤ 0, Km or Zm < 0,
+    /// one not finite) or not a parameter's name.
+    #[error("a marker parameter out of range")]
+    BadParameter,
 }
 
 impl Invalid {
-    pub const ALL: [Invalid; 9] = [
+    pub const ALL: [Invalid; 10] = [
         Invalid::Truncated,
         Invalid::BadFlag,
         Invalid::LengthMismatch,
@@ -93,6 +97,7 @@ impl Invalid {
         Invalid::MalformedOsc,
         Invalid::UnknownAddress,
         Invalid::BadArguments,
+        Invalid::BadParameter,
     ];
 
     /// The counter's name (as in the stats JSON).
@@ -107,6 +112,7 @@ impl Invalid {
             Invalid::MalformedOsc => "malformed_osc",
             Invalid::UnknownAddress => "unknown_address",
             Invalid::BadArguments => "bad_arguments",
+            Invalid::BadParameter => "bad_parameter",
         }
     }
 
@@ -115,10 +121,14 @@ impl Invalid {
     }
 }
 
-/// Refuse a frame with a non-finite coordinate or a repeated id (SPEC §3).
+/// Refuse a frame with a non-finite coordinate, a marker parameter out of
+/// range or a repeated id (docs/sources.md#what-is-refused).
 pub fn check_markers(markers: &[Marker]) -> Result<(), Invalid> {
     if markers.iter().any(|m| !(m.x.is_finite() && m.y.is_finite() && m.z.is_none_or(f32::is_finite))) {
         return Err(Invalid::NonFinite);
+    }
+    if markers.iter().any(|m| m.has_params() && m.params().validate().is_err()) {
+        return Err(Invalid::BadParameter);
     }
     // most frames are already in id order: then one pass suffices
     if markers.windows(2).all(|w| w[0].id < w[1].id) {

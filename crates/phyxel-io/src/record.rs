@@ -10,6 +10,11 @@
 //! that vanishes frees its slot (from the next frame on; its positions are
 //! written as NaN meanwhile, which the reader takes as "absent"). A new id
 //! takes a free slot; when none is free it is not recorded, and counted.
+//!
+//! When the first frame's markers carry their own parameters (radius,
+//! stiffness, viscosity, flattening), every slot gets a parameter track
+//! each (`slot k/radius`, …; NaN where a marker sends none). Parameters
+//! that arrive later in a file without such tracks are counted.
 
 use std::collections::HashMap;
 use std::fs::File;
@@ -33,11 +38,16 @@ pub struct Recorder {
     file: Option<Open>,
     /// Ids that found no slot (counted once per frame each).
     pub unrecorded: u64,
+    /// Markers whose own parameters the file had no tracks for.
+    pub unrecorded_params: u64,
+    /// Write parameter tracks whatever the first frame carries.
+    always_params: bool,
 }
 
 struct Open {
     w: GmsWriter<BufWriter<File>>,
     three_d: bool,
+    params: bool,
     slot_of: HashMap<u32, usize>,
     ids: Vec<Option<u32>>,
     free: Vec<usize>,
@@ -62,7 +72,16 @@ impl Recorder {
             created: Some(created),
             file: None,
             unrecorded: 0,
+            unrecorded_params: 0,
+            always_params: false,
         })
+    }
+
+    /// Give every slot its parameter tracks even when the first frame
+    /// carries no parameters (a source that sends them only later).
+    pub fn with_parameters(mut self, always: bool) -> Recorder {
+        self.always_params = always;
+        self
     }
 
     pub fn frames(&self) -> u32 {
@@ -70,10 +89,14 @@ impl Recorder {
     }
 
     /// Write the header: `three_d` and the channel count are fixed from here on.
-    fn open(&mut self, three_d: bool, markers: usize, at: Instant) -> io::Result<()> {
+    fn open(&mut self, three_d: bool, params: bool, markers: usize, at: Instant) -> io::Result<()> {
         let n = self.min_slots.max(markers).max(1);
         let names: Vec<String> = (0..n).map(|k| format!("slot {k}")).collect();
-        let scene = Scene::for_markers("phyxel recording", self.rate.unwrap_or(1000.0), &names, three_d);
+        let mut scene = Scene::for_markers("phyxel recording", self.rate.unwrap_or(1000.0), &names, three_d);
+        let params = params || self.always_params;
+        if params {
+            scene = scene.with_parameters();
+        }
         let f = match self.created.take() {
             Some(f) => f,
             None => File::create(&self.path)
@@ -84,6 +107,7 @@ impl Recorder {
         self.file = Some(Open {
             w,
             three_d,
+            params,
             slot_of: HashMap::new(),
             ids: vec![None; n],
             free: (0..n).rev().collect(),
@@ -99,7 +123,8 @@ impl Recorder {
 
     pub fn push(&mut self, markers: &[Marker], at: Instant) -> io::Result<()> {
         if self.file.is_none() {
-            self.open(markers.iter().any(|m| m.z.is_some()), markers.len(), at)?;
+            let three_d = markers.iter().any(|m| m.z.is_some());
+            self.open(three_d, markers.iter().any(Marker::has_params), markers.len(), at)?;
         }
         let f = self.file.as_mut().unwrap();
         // slots freed by the previous frame become free now
@@ -115,8 +140,9 @@ impl Recorder {
             }
         }
         let dims = if f.three_d { 3 } else { 2 };
+        let words = dims + if f.params { 4 } else { 0 };
         f.values.clear();
-        f.values.resize(f.ids.len() * dims, f32::NAN);
+        f.values.resize(f.ids.len() * words, f32::NAN);
         for m in markers {
             let slot = match f.slot_of.get(&m.id) {
                 Some(&s) => s,
@@ -132,11 +158,19 @@ impl Recorder {
                     }
                 },
             };
-            let v = &mut f.values[slot * dims..];
+            let v = &mut f.values[slot * words..];
             v[0] = m.x;
             v[1] = m.y;
             if dims == 3 {
                 v[2] = m.z.unwrap_or(0.0);
+            }
+            if f.params {
+                let p = m.params();
+                for (k, n) in phyxel::markers::MarkerParams::NAMES.iter().enumerate() {
+                    v[dims + k] = p.get(n).map_or(f32::NAN, |x| x as f32);
+                }
+            } else if m.has_params() {
+                self.unrecorded_params += 1;
             }
         }
         f.w.write_tracks(&f.values)?;
@@ -175,7 +209,7 @@ impl Recorder {
     pub fn finish(mut self) -> io::Result<u32> {
         if self.file.is_none() {
             // no frame came: a valid file of no frames, not an empty one
-            self.open(false, 0, Instant::now())?;
+            self.open(false, false, 0, Instant::now())?;
         }
         self.sync()?;
         let n = self.frames();

@@ -36,6 +36,9 @@ pub struct SendReport {
     pub seconds: f64,
     /// The most a frame went out after its time.
     pub max_late_s: f64,
+    /// Frames whose markers carried parameters of their own that the wire
+    /// could not (UDP and TCP frames carry positions only; OSC carries them).
+    pub params_dropped: u64,
 }
 
 enum Link {
@@ -107,7 +110,12 @@ pub fn send(
             store.read(i, &mut markers).map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e))?;
             match opts.wire {
                 Wire::Osc => bytes = osc::encode_frame(number, &markers, three_d),
-                _ => udp::encode(number, &markers, three_d, opts.big_endian, &mut bytes),
+                _ => {
+                    if markers.iter().any(Marker::has_params) {
+                        report.params_dropped += 1;
+                    }
+                    udp::encode(number, &markers, three_d, opts.big_endian, &mut bytes)
+                }
             }
             match &mut link {
                 Link::Udp(_) if bytes.len() > udp::MAX_DATAGRAM => {

@@ -186,3 +186,67 @@ fn errors_name_the_offset_and_what_was_expected() {
     let e = GmsReader::new(Cursor::new(b)).err().unwrap().to_string();
     assert!(e.contains("byte 16") && e.contains("VERS"), "{e}");
 }
+
+#[test]
+fn marker_parameters_are_tracks_named_after_their_marker() {
+    let names = vec!["a".to_string(), "b".to_string()];
+    let scene = Scene::for_markers("params", 100.0, &names, false).with_parameters();
+    let c: Vec<(&str, Dimension)> = scene.units[0].channels.iter().map(|c| (c.name.as_str(), c.dimension)).collect();
+    assert_eq!(
+        c[..5],
+        [
+            ("a", Dimension::XY),
+            ("a/radius", Dimension::X),
+            ("a/stiffness", Dimension::X),
+            ("a/viscosity", Dimension::X),
+            ("a/flattening", Dimension::X)
+        ]
+    );
+    assert_eq!(scene.tracks(), 12);
+    let mut w = GmsWriter::new(Cursor::new(Vec::new()), &scene).unwrap();
+    let nan = f32::NAN;
+    // a: every parameter; b: only a radius; then a radius out of range
+    w.write_tracks(&[1.0, 2.0, 0.5, 300.0, 0.25, 0.5, 3.0, 4.0, 0.75, nan, nan, nan]).unwrap();
+    w.write_tracks(&[1.0, 2.0, -1.0, nan, nan, nan, 3.0, 4.0, nan, nan, nan, nan]).unwrap();
+    let mut r = GmsReader::new(Cursor::new(w.finish().unwrap().into_inner())).unwrap();
+    let mut m = Vec::new();
+    r.read_markers(0, &mut m).unwrap();
+    let a = Marker {
+        stiffness: Some(300.0),
+        viscosity: Some(0.25),
+        flattening: Some(0.5),
+        ..Marker::new_2d(0, 1.0, 2.0).with_radius(0.5)
+    };
+    assert_eq!(m, vec![a, Marker::new_2d(1, 3.0, 4.0).with_radius(0.75)]);
+    r.read_markers(1, &mut m).unwrap();
+    assert_eq!(m, vec![Marker::new_2d(0, 1.0, 2.0), Marker::new_2d(1, 3.0, 4.0)], "out of range: the model's values");
+    assert_eq!(r.refused_parameters(), 1);
+}
+
+#[test]
+fn a_recording_keeps_what_markers_send_of_their_own() {
+    let dir = std::env::temp_dir().join(format!("phyxel-gms-params-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("take.gms");
+    let t = std::time::Instant::now();
+    let mut rec = phyxel_io::record::Recorder::new(&path, 2, Some(100.0)).unwrap();
+    let first = vec![Marker { stiffness: Some(50.0), ..Marker::new_2d(4, 0.5, 0.5) }, Marker::new_2d(9, 1.0, 1.0)];
+    rec.push(&first, t).unwrap();
+    let second = vec![Marker::new_2d(9, 1.0, 1.5).with_radius(0.125)];
+    rec.push(&second, t).unwrap();
+    assert_eq!(rec.finish().unwrap(), 2);
+    let mut r = GmsReader::open(&path).unwrap();
+    let mut m = Vec::new();
+    r.read_markers(0, &mut m).unwrap();
+    let ids: Vec<_> = m.iter().map(|m| (m.stiffness, m.radius)).collect();
+    assert_eq!(ids, vec![(Some(50.0), None), (None, None)]);
+    r.read_markers(1, &mut m).unwrap();
+    assert_eq!(m.iter().map(|m| m.radius).collect::<Vec<_>>(), vec![Some(0.125)]);
+    // without parameters in the first frame, later ones are counted, not written
+    let mut rec = phyxel_io::record::Recorder::new(&path, 2, Some(100.0)).unwrap();
+    rec.push(&[Marker::new_2d(1, 0.0, 0.0)], t).unwrap();
+    rec.push(&second, t).unwrap();
+    assert_eq!(rec.unrecorded_params, 1);
+    rec.finish().unwrap();
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -199,3 +199,45 @@ fn tuio_and_phyxel_frames_on_one_port_are_counted_apart() {
     let st = src.stats();
     assert_eq!((st.received, st.out_of_order, st.lost), (3, 0, 0), "{st:?}");
 }
+
+#[test]
+fn a_sources_file_gives_markers_their_parameters() {
+    let text = r#"
+[[source]]
+transport = "osc"
+address = "127.0.0.1:0"
+[source.mapping]
+id_offset = 100
+[source.markers]
+radius = 0.02
+[[source.marker]]
+id = 2
+stiffness = 500.0
+radius = 0.05
+"#;
+    #[derive(serde::Deserialize)]
+    struct File {
+        source: Vec<SourceSpec>,
+    }
+    let f: File = toml::from_str(text).unwrap();
+    let mut src = LiveSource::start(&f.source[0], &Shared::default()).unwrap();
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    tx.connect(src.local).unwrap();
+    let sent =
+        [Marker::new_2d(1, 0.5, 0.5), Marker::new_2d(2, 0.25, 0.5), Marker::new_2d(3, 0.1, 0.1).with_radius(0.5)];
+    tx.send(&osc::encode_frame(1, &sent, false)).unwrap();
+    // a parameter out of range refuses its frame and is counted
+    let bad = [Marker { viscosity: Some(-1.0), ..Marker::new_2d(1, 0.5, 0.5) }];
+    tx.send(&osc::encode_frame(2, &bad, false)).unwrap();
+    settle(&src, 2);
+    let mut out = Vec::new();
+    src.markers_at(0.0, &mut out);
+    let radii: Vec<_> = out.iter().map(|m| (m.id, m.radius, m.stiffness)).collect();
+    assert_eq!(radii, vec![(101, Some(0.02), None), (102, Some(0.05), Some(500.0)), (103, Some(0.5), None)]);
+    assert_eq!(src.stats().invalid_by_reason.get("bad_parameter"), Some(&1));
+
+    let mut spec = f.source[0].clone();
+    spec.marker.push(spec.marker[0].clone());
+    let e = LiveSource::start(&spec, &Shared::default()).err().expect("an id twice is refused").to_string();
+    assert!(e.contains("marker id 2 is given twice"), "{e}");
+}

@@ -160,3 +160,84 @@ fn a_gesture_point_is_a_frame_of_one_marker() {
     let out = read(&mut r, &bytes(&msg("/phyxel/gesture", vec![OscType::Float(0.5)])));
     assert_eq!(out, vec![Err(Invalid::BadArguments)]);
 }
+
+/// A marker with every parameter of its own (radius, stiffness, viscosity, flattening).
+fn with_params(m: Marker) -> Marker {
+    Marker { radius: Some(0.03), stiffness: Some(250.0), viscosity: Some(0.5), flattening: Some(0.25), ..m }
+}
+
+#[test]
+fn marker_parameters_travel_as_named_pairs() {
+    let ms = vec![with_params(Marker::new_2d(1, 0.5, 0.25)), Marker::new_2d(2, 0.1, 0.2)];
+    assert_eq!(read(&mut unit(), &encode_frame(4, &ms, false)), vec![frame(ms.clone(), Some(4))]);
+    // as Pure Data sends them: bare messages, every number a float, any order
+    let mut r = unit();
+    let args = vec![
+        OscType::Float(7.0),
+        OscType::Float(0.5),
+        OscType::Float(0.25),
+        OscType::String("flattening".into()),
+        OscType::Float(0.5),
+        OscType::String("radius".into()),
+        OscType::Int(2),
+    ];
+    read(&mut r, &bytes(&msg("/phyxel/frame", vec![OscType::Float(1.0)])));
+    read(&mut r, &bytes(&msg("/phyxel/marker", args)));
+    let out = read(&mut r, &bytes(&msg("/phyxel/frame", vec![OscType::Float(2.0)])));
+    let want = Marker { flattening: Some(0.5), radius: Some(2.0), ..Marker::new_2d(7, 0.5, 0.25) };
+    assert_eq!(out, vec![frame(vec![want], Some(1))]);
+}
+
+#[test]
+fn marker_parameters_travel_in_a_blob_with_a_layout() {
+    let mut ms: Vec<Marker> = (0..1200).map(|k| Marker::new_2d(k, k as f32, 1.0)).collect();
+    ms[3] = with_params(Marker::new_3d(3, 3.0, 1.0, 0.75));
+    ms[9].stiffness = Some(1e4);
+    let b = encode_frame(2, &ms, true);
+    assert!(b.len() < 65_507, "fits one UDP datagram");
+    assert_eq!(read(&mut unit(), &b), vec![frame(ms, Some(2))], "2D markers stay 2D, absent parameters absent");
+    // a layout written by hand: id x y radius
+    let mut blob = Vec::new();
+    for w in [5u32.to_be_bytes(), 1f32.to_be_bytes(), 2f32.to_be_bytes(), 0.5f32.to_be_bytes()] {
+        blob.extend(w);
+    }
+    let p = msg("/phyxel/markers", vec![OscType::Blob(blob.clone()), OscType::String("x, y, radius".into())]);
+    assert_eq!(read(&mut unit(), &bytes(&p)), vec![frame(vec![Marker::new_2d(5, 1.0, 2.0).with_radius(0.5)], None)]);
+    for (layout, why) in
+        [("x,y,size", Invalid::BadParameter), ("y,x,z", Invalid::BadArguments), ("x,y,z,z", Invalid::BadArguments)]
+    {
+        let p = msg("/phyxel/markers", vec![OscType::Blob(blob.clone()), OscType::String(layout.into())]);
+        assert_eq!(read(&mut unit(), &bytes(&p)), vec![Err(why)], "{layout}");
+    }
+}
+
+#[test]
+fn invalid_marker_parameters_refuse_the_frame() {
+    let cases: Vec<(Vec<OscType>, Invalid)> = vec![
+        (vec![OscType::String("radius".into()), OscType::Float(-1.0)], Invalid::BadParameter),
+        (vec![OscType::String("flattening".into()), OscType::Float(0.0)], Invalid::BadParameter),
+        (vec![OscType::String("stiffness".into()), OscType::Double(f64::NAN)], Invalid::BadParameter),
+        (vec![OscType::String("viscosity".into()), OscType::Float(-0.1)], Invalid::BadParameter),
+        (vec![OscType::String("colour".into()), OscType::Float(1.0)], Invalid::BadParameter),
+        (
+            vec![
+                OscType::String("radius".into()),
+                OscType::Float(1.0),
+                OscType::String("radius".into()),
+                OscType::Float(2.0),
+            ],
+            Invalid::BadParameter,
+        ),
+        (vec![OscType::String("radius".into())], Invalid::BadArguments),
+        (vec![OscType::String("radius".into()), OscType::String("big".into())], Invalid::BadArguments),
+    ];
+    for (extra, why) in cases {
+        let mut args = vec![OscType::Int(1), OscType::Float(0.5), OscType::Float(0.5)];
+        args.extend(extra.clone());
+        let p = OscPacket::Bundle(OscBundle {
+            timetag: OscTime { seconds: 0, fractional: 1 },
+            content: vec![msg("/phyxel/frame", vec![OscType::Int(1)]), msg("/phyxel/marker", args)],
+        });
+        assert_eq!(read(&mut unit(), &bytes(&p)), vec![Err(why)], "{extra:?}");
+    }
+}

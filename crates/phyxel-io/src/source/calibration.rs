@@ -1,8 +1,13 @@
 //! Per-source calibration: where a sender's coordinates land on the grid.
 //! Applied in this order: swap the axes, flip (negate) them, rotate about
 //! the vertical axis, scale, offset;
-//! 2D markers may be given a height; ids are remapped.
+//! 2D markers may be given a height; ids are remapped. Beside the mapping,
+//! a source's markers may be given interaction parameters: per id, then for
+//! every marker of the source ([`MarkerTable`]).
 
+use std::collections::HashMap;
+
+use phyxel::markers::MarkerParams;
 use phyxel::Marker;
 use serde::{Deserialize, Serialize};
 
@@ -81,6 +86,70 @@ impl Mapping {
     }
 }
 
+/// One id's parameters in a sources file (`[[source.marker]]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IdParams {
+    /// The id as the sender sends it (before `remap` and `id_offset`).
+    pub id: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stiffness: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub viscosity: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flattening: Option<f32>,
+}
+
+impl IdParams {
+    pub fn params(&self) -> MarkerParams {
+        MarkerParams {
+            radius: self.radius,
+            stiffness: self.stiffness,
+            viscosity: self.viscosity,
+            flattening: self.flattening,
+        }
+    }
+}
+
+/// The parameters a source gives the markers that do not carry their own:
+/// what a marker sends wins, then its id's entry, then the source's values
+/// for every marker, then the model's marker section.
+#[derive(Debug, Clone, Default)]
+pub struct MarkerTable {
+    every: MarkerParams,
+    by_id: HashMap<u32, MarkerParams>,
+}
+
+impl MarkerTable {
+    /// The table of a source's `markers` (every marker) and `marker` (per
+    /// id) entries, checked: values in range, no id twice.
+    pub fn new(every: &MarkerParams, by_id: &[IdParams]) -> Result<MarkerTable, String> {
+        every.validate().map_err(|e| format!("markers: {e}"))?;
+        let mut t = MarkerTable { every: *every, by_id: HashMap::new() };
+        for e in by_id {
+            let p = e.params();
+            p.validate().map_err(|err| format!("marker id {}: {err}", e.id))?;
+            if t.by_id.insert(e.id, p).is_some() {
+                return Err(format!("marker id {} is given twice", e.id));
+            }
+        }
+        Ok(t)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.every.is_empty() && self.by_id.is_empty()
+    }
+
+    pub fn apply(&self, m: &mut Marker) {
+        if let Some(p) = self.by_id.get(&m.id) {
+            p.fill(m);
+        }
+        self.every.fill(m);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -90,6 +159,25 @@ mod tests {
         let m = Mapping { rotation: 90.0, scale: [2.0, 2.0, 1.0], offset: [1.0, 0.0, 0.0], ..Mapping::default() };
         let a = m.apply(&Marker::new_2d(0, 1.0, 0.0));
         assert!((a.x - 1.0).abs() < 1e-6 && (a.y - 2.0).abs() < 1e-6, "{a:?}");
+    }
+
+    #[test]
+    fn sent_parameters_win_over_the_id_table_over_the_source_values() {
+        let every = MarkerParams { radius: Some(1.0), stiffness: Some(10.0), ..MarkerParams::default() };
+        let ids = [IdParams { id: 3, radius: Some(2.0), stiffness: None, viscosity: Some(0.5), flattening: None }];
+        let t = MarkerTable::new(&every, &ids).unwrap();
+        let mut sent = Marker { flattening: Some(0.5), ..Marker::new_2d(3, 0.0, 0.0).with_radius(4.0) };
+        t.apply(&mut sent);
+        let p = sent.params();
+        assert_eq!((p.radius, p.stiffness, p.viscosity, p.flattening), (Some(4.0), Some(10.0), Some(0.5), Some(0.5)));
+        let mut other = Marker::new_2d(4, 0.0, 0.0);
+        t.apply(&mut other);
+        assert_eq!(other.params(), every);
+        let bad = [IdParams { id: 1, radius: Some(-1.0), stiffness: None, viscosity: None, flattening: None }];
+        assert!(MarkerTable::new(&MarkerParams::default(), &bad).unwrap_err().contains("marker id 1"));
+        assert!(MarkerTable::new(&MarkerParams::default(), &[ids[0].clone(), ids[0].clone()])
+            .unwrap_err()
+            .contains("twice"));
     }
 
     #[test]

@@ -12,11 +12,11 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use arc_swap::ArcSwapOption;
-use phyxel::markers::MarkerSource;
+use phyxel::markers::{MarkerParams, MarkerSource};
 use phyxel::Marker;
 use serde::{Deserialize, Serialize};
 
-use super::calibration::Mapping;
+use super::calibration::{IdParams, Mapping, MarkerTable};
 use super::counters::{Counters, SourceStats};
 use super::sequence::{Sequence, Verdict};
 use super::tuning::Tuning;
@@ -53,6 +53,13 @@ pub struct SourceSpec {
     pub timing: Timing,
     #[serde(default)]
     pub mapping: Mapping,
+    /// Parameters for every marker of this source that does not send its own
+    /// (`[source.markers]`: radius, stiffness, viscosity, flattening).
+    #[serde(default, skip_serializing_if = "MarkerParams::is_empty")]
+    pub markers: MarkerParams,
+    /// Parameters per id (`[[source.marker]]`), before `markers`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub marker: Vec<IdParams>,
 }
 
 impl SourceSpec {
@@ -64,6 +71,8 @@ impl SourceSpec {
             order: ByteOrder::Auto,
             timing: Timing::Hold,
             mapping: Mapping::default(),
+            markers: MarkerParams::default(),
+            marker: Vec::new(),
         }
     }
 
@@ -109,6 +118,7 @@ pub struct LiveSource {
 struct Receiver {
     name: String,
     mapping: Mapping,
+    table: MarkerTable,
     counters: Arc<Counters>,
     inbox: Arc<ArcSwapOption<Published>>,
     tuning: Option<Arc<Tuning>>,
@@ -134,6 +144,8 @@ const POLL: Duration = Duration::from_millis(50);
 impl LiveSource {
     pub fn start(spec: &SourceSpec, shared: &Shared) -> io::Result<LiveSource> {
         spec.mapping.validate().map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
+        let table = MarkerTable::new(&spec.markers, &spec.marker)
+            .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
         let addr = bind_address(&spec.address)?;
         let name = spec.display_name();
         let counters = Arc::new(Counters::default());
@@ -142,6 +154,7 @@ impl LiveSource {
         let mut rx = Receiver {
             name: name.clone(),
             mapping: spec.mapping.clone(),
+            table,
             counters: counters.clone(),
             inbox: inbox.clone(),
             tuning: shared.tuning.clone(),
@@ -334,7 +347,7 @@ impl Receiver {
         }
     }
 
-    fn frame(&mut self, f: MarkerFrame) {
+    fn frame(&mut self, mut f: MarkerFrame) {
         if let Some(n) = f.number {
             match self.sequences[f.stream.index()].judge(n) {
                 Verdict::Late => {
@@ -348,6 +361,10 @@ impl Receiver {
                     tracing::info!("{}: the sender restarted its frame numbers at {n}", self.name);
                 }
             }
+        }
+        if !self.table.is_empty() {
+            // by the ids as sent, before the mapping renumbers them
+            f.markers.iter_mut().for_each(|m| self.table.apply(m));
         }
         let mut markers: Vec<Marker> = if self.mapping.is_identity() {
             f.markers

@@ -13,7 +13,7 @@ use phyxel::markers::MarkerSource;
 use phyxel::Marker;
 use serde::{Deserialize, Serialize};
 
-pub use calibration::Mapping;
+pub use calibration::{IdParams, Mapping, MarkerTable};
 pub use counters::{Counters, SourceStats};
 pub use live::{LiveSource, Published, Shared, SourceSpec, Transport};
 pub use playback::Playback;

@@ -9,6 +9,7 @@
 
 use std::io::{self, Read, Seek, SeekFrom, Write};
 
+use phyxel::markers::MarkerParams;
 use phyxel::Marker;
 
 /// Value encoding of the frames (`dataType`).
@@ -102,6 +103,10 @@ pub struct MarkerChannel {
     /// Index of its x track in a frame.
     pub track: usize,
     pub three_d: bool,
+    /// The tracks of its own parameters, in the order of
+    /// `MarkerParams::NAMES`: channels of dimension x named
+    /// `<marker>/radius`, `<marker>/stiffness`, … (docs/sources.md#gms-motion-files).
+    pub params: [Option<usize>; 4],
 }
 
 impl Scene {
@@ -127,6 +132,29 @@ impl Scene {
         }
     }
 
+    /// The same scene with, after every marker channel, one track per
+    /// marker parameter (`<marker>/radius`, …), as `phyxel record` writes
+    /// them when its source sends parameters.
+    pub fn with_parameters(mut self) -> Scene {
+        for u in &mut self.units {
+            let mut channels = Vec::new();
+            for c in u.channels.drain(..) {
+                let marker = c.kind == ChannelKind::Position && matches!(c.dimension, Dimension::XY | Dimension::XYZ);
+                let name = c.name.clone();
+                channels.push(c);
+                if marker {
+                    channels.extend(MarkerParams::NAMES.iter().map(|p| Channel {
+                        name: format!("{name}/{p}"),
+                        dimension: Dimension::X,
+                        kind: ChannelKind::Position,
+                    }));
+                }
+            }
+            u.channels = channels;
+        }
+        self
+    }
+
     pub fn tracks(&self) -> usize {
         self.units.iter().flat_map(|u| &u.channels).map(|c| c.dimension.tracks()).sum()
     }
@@ -137,6 +165,7 @@ impl Scene {
 
     pub fn markers(&self) -> Vec<MarkerChannel> {
         let mut out = Vec::new();
+        let mut one_track = std::collections::HashMap::new();
         let mut track = 0;
         for c in self.units.iter().flat_map(|u| &u.channels) {
             if c.kind == ChannelKind::Position && matches!(c.dimension, Dimension::XY | Dimension::XYZ) {
@@ -145,9 +174,17 @@ impl Scene {
                     name: c.name.clone(),
                     track,
                     three_d: c.dimension == Dimension::XYZ,
+                    params: [None; 4],
                 });
+            } else if c.dimension == Dimension::X {
+                one_track.insert(c.name.as_str(), track);
             }
             track += c.dimension.tracks();
+        }
+        for m in &mut out {
+            for (k, p) in MarkerParams::NAMES.iter().enumerate() {
+                m.params[k] = one_track.get(format!("{}/{p}", m.name).as_str()).copied();
+            }
         }
         out
     }
@@ -233,6 +270,7 @@ pub struct GmsReader<R> {
     buf: Vec<u8>,
     values: Vec<f64>,
     warnings: Vec<String>,
+    refused_params: u64,
 }
 
 impl GmsReader<io::BufReader<std::fs::File>> {
@@ -405,6 +443,7 @@ impl<R: Read + Seek> GmsReader<R> {
             markers,
             scene,
             warnings,
+            refused_params: 0,
         })
     }
 
@@ -419,6 +458,12 @@ impl<R: Read + Seek> GmsReader<R> {
         self.frames
     }
     /// What the reader tolerated.
+    /// Markers whose parameter tracks held a value out of range (their
+    /// positions were read, their parameters left to the model).
+    pub fn refused_parameters(&self) -> u64 {
+        self.refused_params
+    }
+
     pub fn warnings(&self) -> &[String] {
         &self.warnings
     }
@@ -459,8 +504,30 @@ impl<R: Read + Seek> GmsReader<R> {
         for m in &self.markers {
             let v = &self.values[m.track..];
             let (x, y) = (v[0] as f32, v[1] as f32);
-            let marker = if m.three_d { Marker::new_3d(m.id, x, y, v[2] as f32) } else { Marker::new_2d(m.id, x, y) };
+            let mut marker =
+                if m.three_d { Marker::new_3d(m.id, x, y, v[2] as f32) } else { Marker::new_2d(m.id, x, y) };
             if x.is_finite() && y.is_finite() && marker.z.is_none_or(f32::is_finite) {
+                // a parameter track's NaN is "not given": the model's value
+                let mut p = MarkerParams::default();
+                for (k, t) in m.params.iter().enumerate() {
+                    if let Some(&v) = t.map(|t| &self.values[t]).filter(|v| !v.is_nan()) {
+                        p.set(MarkerParams::NAMES[k], Some(v));
+                    }
+                }
+                match p.validate() {
+                    Ok(()) => p.fill(&mut marker),
+                    Err(e) => {
+                        // the position stands; the out-of-range values take the model's
+                        if self.refused_params == 0 {
+                            tracing::warn!(
+                                "frame {i}, marker {} (`{}`): {e}; the model's values are used",
+                                m.id,
+                                m.name
+                            );
+                        }
+                        self.refused_params += 1;
+                    }
+                }
                 out.push(marker);
             }
         }

@@ -1,11 +1,14 @@
 //! The OSC address space of SPEC §4 (Open Sound Control 1.0, with rosc):
 //!
-//! * `/phyxel/frame i` then `/phyxel/marker i f f [f]` (id x y [z]) in one
-//!   bundle per frame. Outside a bundle, `/phyxel/frame i` closes the frame
-//!   the previous markers built and opens frame i.
-//! * `/phyxel/markers b [i]`: a blob of packed big-endian records
-//!   `id:i32 x:f32 y:f32` (or `… z:f32` when the optional int is 3): a whole
-//!   frame in one message.
+//! * `/phyxel/frame i` then `/phyxel/marker i f f [f] [s f]…` (id x y [z],
+//!   then the marker's own parameters as name–value pairs: `radius`,
+//!   `stiffness`, `viscosity`, `flattening`) in one bundle per frame.
+//!   Outside a bundle, `/phyxel/frame i` closes the frame the previous
+//!   markers built and opens frame i.
+//! * `/phyxel/markers b [i|s]`: a blob of packed big-endian records
+//!   `id:i32 x:f32 y:f32` (or `… z:f32` when the optional int is 3, or the
+//!   fields the optional string names, e.g. `"x,y,z,radius"`; NaN in `z` or
+//!   a parameter means "not given"): a whole frame in one message.
 //! * TUIO 1.1 `/tuio/2Dcur` (`alive`, `set`, `fseq`): cursors become markers;
 //!   their normalised coordinates (y down, as TUIO has it) are mapped onto
 //!   the grid's extent, north up. Other TUIO profiles are ignored.
@@ -20,6 +23,7 @@
 
 use std::collections::HashMap;
 
+use phyxel::markers::MarkerParams;
 use phyxel::Marker;
 use rosc::{OscBundle, OscMessage, OscPacket, OscTime, OscType};
 
@@ -134,24 +138,32 @@ impl OscReader {
             }
             "/phyxel/marker" => {
                 p.touched = true;
-                let nums: Option<Vec<f64>> = m.args.iter().skip(1).map(as_number).collect();
-                match (m.args.first().and_then(as_id), nums.as_deref()) {
-                    (Some(id), Some([x, y])) => p.markers.push(Marker::new_2d(id, *x as f32, *y as f32)),
-                    (Some(id), Some([x, y, z])) => p.markers.push(Marker::new_3d(id, *x as f32, *y as f32, *z as f32)),
-                    _ => bad(p),
+                match read_marker(&m.args) {
+                    Ok(marker) => p.markers.push(marker),
+                    Err(e) => {
+                        p.error.get_or_insert(e);
+                    }
                 }
             }
             "/phyxel/markers" => {
                 p.touched = true;
-                let dims = match m.args.get(1) {
-                    None => Some(2),
-                    Some(a) => as_index(a).filter(|d| *d == 2 || *d == 3),
+                let layout = match m.args.get(1) {
+                    None => Ok(Layout::XY),
+                    Some(OscType::String(s)) => Layout::parse(s),
+                    Some(a) => match as_index(a) {
+                        Some(2) => Ok(Layout::XY),
+                        Some(3) => Ok(Layout::XYZ),
+                        _ => Err(Invalid::BadArguments),
+                    },
                 };
-                match (m.args.first(), dims, m.args.len() <= 2) {
-                    (Some(OscType::Blob(b)), Some(d), true) => match read_blob(b, d == 3) {
+                match (m.args.first(), layout, m.args.len() <= 2) {
+                    (Some(OscType::Blob(b)), Ok(l), true) => match l.read(b) {
                         Some(ms) => p.markers.extend(ms),
                         None => bad(p),
                     },
+                    (_, Err(e), _) => {
+                        p.error.get_or_insert(e);
+                    }
                     _ => bad(p),
                 }
             }
@@ -271,24 +283,132 @@ fn as_id(a: &OscType) -> Option<u32> {
     }
 }
 
-fn read_blob(b: &[u8], three_d: bool) -> Option<Vec<Marker>> {
-    let rec = if three_d { 16 } else { 12 };
-    if b.len() % rec != 0 {
-        return None;
+/// `/phyxel/marker`'s arguments: id, x, y [, z], then name–value pairs of
+/// the marker's own parameters.
+fn read_marker(args: &[OscType]) -> Result<Marker, Invalid> {
+    let id = args.first().and_then(as_id).ok_or(Invalid::BadArguments)?;
+    let npos = args[1..].iter().take_while(|a| as_number(a).is_some()).count();
+    let pos: Vec<f32> = args[1..1 + npos].iter().map(|a| as_number(a).unwrap() as f32).collect();
+    let mut marker = match pos.as_slice() {
+        [x, y] => Marker::new_2d(id, *x, *y),
+        [x, y, z] => Marker::new_3d(id, *x, *y, *z),
+        _ => return Err(Invalid::BadArguments),
+    };
+    let rest = &args[1 + npos..];
+    if rest.len() % 2 != 0 {
+        return Err(Invalid::BadArguments);
     }
-    let f = |c: &[u8], k: usize| f32::from_be_bytes([c[4 * k], c[4 * k + 1], c[4 * k + 2], c[4 * k + 3]]);
-    Some(
-        b.chunks_exact(rec)
-            .map(|c| {
-                let id = u32::from_be_bytes([c[0], c[1], c[2], c[3]]);
-                if three_d {
-                    Marker::new_3d(id, f(c, 1), f(c, 2), f(c, 3))
-                } else {
-                    Marker::new_2d(id, f(c, 1), f(c, 2))
+    let mut params = MarkerParams::default();
+    for pair in rest.chunks_exact(2) {
+        let (OscType::String(name), Some(v)) = (&pair[0], as_number(&pair[1])) else {
+            return Err(Invalid::BadArguments);
+        };
+        if params.get(name).is_some() || !params.set(name, Some(v)) {
+            // a name given twice, or not a parameter's
+            return Err(Invalid::BadParameter);
+        }
+    }
+    params.fill(&mut marker);
+    Ok(marker)
+}
+
+/// The fields of a `/phyxel/markers` blob's records after the id.
+#[derive(Debug, Clone, PartialEq)]
+struct Layout {
+    z: Option<usize>,
+    /// Where each of `MarkerParams::NAMES` is in a record, in words.
+    params: [Option<usize>; 4],
+    words: usize,
+}
+
+impl Layout {
+    const XY: Layout = Layout { z: None, params: [None; 4], words: 3 };
+    /// The legacy 3D layout: z always given (no NaN meaning "2D").
+    const XYZ: Layout = Layout { z: Some(3), params: [None; 4], words: 4 };
+
+    /// `"x,y[,z][,radius][,stiffness]…"` (commas or spaces), x and y first.
+    fn parse(s: &str) -> Result<Layout, Invalid> {
+        let fields: Vec<&str> = s.split([',', ' ']).filter(|f| !f.is_empty()).collect();
+        if fields.len() < 2 || fields[0] != "x" || fields[1] != "y" {
+            return Err(Invalid::BadArguments);
+        }
+        let mut l = Layout { z: None, params: [None; 4], words: 1 + fields.len() };
+        for (k, f) in fields.iter().enumerate().skip(2) {
+            let slot = if *f == "z" {
+                &mut l.z
+            } else {
+                match MarkerParams::NAMES.iter().position(|n| n == f) {
+                    Some(i) => &mut l.params[i],
+                    None => return Err(Invalid::BadParameter),
                 }
-            })
-            .collect(),
-    )
+            };
+            if slot.replace(1 + k).is_some() {
+                return Err(Invalid::BadArguments);
+            }
+        }
+        Ok(l)
+    }
+
+    /// The layout string of markers that carry what `markers` carry.
+    fn of(markers: &[Marker], three_d: bool) -> String {
+        let mut s = String::from("x,y");
+        if three_d {
+            s.push_str(",z");
+        }
+        for n in MarkerParams::NAMES {
+            if markers.iter().any(|m| m.params().get(n).is_some()) {
+                s.push(',');
+                s.push_str(n);
+            }
+        }
+        s
+    }
+
+    fn read(&self, b: &[u8]) -> Option<Vec<Marker>> {
+        let rec = 4 * self.words;
+        if b.len() % rec != 0 {
+            return None;
+        }
+        let f = |c: &[u8], k: usize| f32::from_be_bytes([c[4 * k], c[4 * k + 1], c[4 * k + 2], c[4 * k + 3]]);
+        let given = |v: f32| (!v.is_nan()).then_some(v);
+        let legacy = *self == Layout::XYZ;
+        Some(
+            b.chunks_exact(rec)
+                .map(|c| {
+                    let id = u32::from_be_bytes([c[0], c[1], c[2], c[3]]);
+                    let mut m = Marker::new_2d(id, f(c, 1), f(c, 2));
+                    m.z = self.z.and_then(|k| if legacy { Some(f(c, k)) } else { given(f(c, k)) });
+                    let mut p = MarkerParams::default();
+                    for (i, k) in self.params.iter().enumerate() {
+                        if let Some(k) = k {
+                            p.set(MarkerParams::NAMES[i], given(f(c, *k)).map(f64::from));
+                        }
+                    }
+                    p.fill(&mut m);
+                    m
+                })
+                .collect(),
+        )
+    }
+
+    fn write(&self, m: &Marker, out: &mut Vec<u8>) {
+        let mut words = vec![f32::NAN; self.words];
+        words[1] = m.x;
+        words[2] = m.y;
+        if let Some(k) = self.z {
+            words[k] = m.z.unwrap_or(f32::NAN);
+        }
+        let p = m.params();
+        for (i, k) in self.params.iter().enumerate() {
+            if let (Some(k), Some(v)) = (k, p.get(MarkerParams::NAMES[i])) {
+                words[*k] = v as f32;
+            }
+        }
+        out.extend(m.id.to_be_bytes());
+        for w in &words[1..] {
+            out.extend(w.to_be_bytes());
+        }
+    }
 }
 
 /// Markers per frame above which `encode_frame` packs them into one blob
@@ -301,19 +421,27 @@ pub fn encode_frame(number: u32, markers: &[Marker], three_d: bool) -> Vec<u8> {
     let mut content =
         vec![OscPacket::Message(OscMessage { addr: "/phyxel/frame".into(), args: vec![OscType::Int(number as i32)] })];
     if markers.len() > BLOB_ABOVE {
-        let mut blob = Vec::with_capacity(markers.len() * 16);
+        let with_params = markers.iter().any(Marker::has_params);
+        let (layout, arg) = match (with_params, three_d) {
+            (false, false) => (Layout::XY, None),
+            (false, true) => (Layout::XYZ, Some(OscType::Int(3))),
+            (true, _) => {
+                let s = Layout::of(markers, three_d);
+                (Layout::parse(&s).expect("a layout phyxel writes parses"), Some(OscType::String(s)))
+            }
+        };
+        let mut blob = Vec::with_capacity(markers.len() * 4 * layout.words);
         for m in markers {
-            blob.extend(m.id.to_be_bytes());
-            blob.extend(m.x.to_be_bytes());
-            blob.extend(m.y.to_be_bytes());
-            if three_d {
-                blob.extend(m.z.unwrap_or(0.0).to_be_bytes());
+            if layout == Layout::XYZ {
+                // the legacy 3D record: a 2D marker goes at height 0
+                let m = Marker { z: Some(m.z.unwrap_or(0.0)), ..*m };
+                layout.write(&m, &mut blob);
+            } else {
+                layout.write(m, &mut blob);
             }
         }
         let mut args = vec![OscType::Blob(blob)];
-        if three_d {
-            args.push(OscType::Int(3));
-        }
+        args.extend(arg);
         content.push(OscPacket::Message(OscMessage { addr: "/phyxel/markers".into(), args }));
     } else {
         for m in markers {
@@ -322,6 +450,17 @@ pub fn encode_frame(number: u32, markers: &[Marker], three_d: bool) -> Vec<u8> {
             let mut args = vec![id, OscType::Float(m.x), OscType::Float(m.y)];
             if three_d {
                 args.push(OscType::Float(m.z.unwrap_or(0.0)));
+            }
+            let p = m.params();
+            for n in MarkerParams::NAMES {
+                if let Some(v) = p.get(n) {
+                    args.push(OscType::String(n.into()));
+                    args.push(match n {
+                        // Km and Zm are f64 in the model: keep them exact
+                        "stiffness" | "viscosity" => OscType::Double(v),
+                        _ => OscType::Float(v as f32),
+                    });
+                }
             }
             content.push(OscPacket::Message(OscMessage { addr: "/phyxel/marker".into(), args }));
         }

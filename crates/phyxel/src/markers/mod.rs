@@ -33,6 +33,96 @@ impl Marker {
         self.radius = Some(r);
         self
     }
+
+    /// The parameters this marker carries.
+    pub fn params(&self) -> MarkerParams {
+        MarkerParams {
+            radius: self.radius,
+            stiffness: self.stiffness,
+            viscosity: self.viscosity,
+            flattening: self.flattening,
+        }
+    }
+
+    /// Whether it carries any parameter of its own.
+    pub fn has_params(&self) -> bool {
+        !self.params().is_empty()
+    }
+}
+
+/// A marker's own interaction parameters, each optional: what a source
+/// sends beside a position, or what a sources file gives a source's markers
+/// (docs/model.md#markers). Units are the model's: R in world units, Km in
+/// N/m, Zm in N·s/m, f dimensionless.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MarkerParams {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stiffness: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub viscosity: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flattening: Option<f32>,
+}
+
+impl MarkerParams {
+    /// The parameter names, as every format spells them.
+    pub const NAMES: [&'static str; 4] = ["radius", "stiffness", "viscosity", "flattening"];
+
+    pub fn is_empty(&self) -> bool {
+        *self == MarkerParams::default()
+    }
+
+    /// The value named `name` (one of [`MarkerParams::NAMES`]).
+    pub fn get(&self, name: &str) -> Option<f64> {
+        match name {
+            "radius" => self.radius.map(f64::from),
+            "stiffness" => self.stiffness,
+            "viscosity" => self.viscosity,
+            "flattening" => self.flattening.map(f64::from),
+            _ => None,
+        }
+    }
+
+    /// Set the value named `name`; `false` for a name that is not a parameter.
+    pub fn set(&mut self, name: &str, v: Option<f64>) -> bool {
+        match name {
+            "radius" => self.radius = v.map(|v| v as f32),
+            "stiffness" => self.stiffness = v,
+            "viscosity" => self.viscosity = v,
+            "flattening" => self.flattening = v.map(|v| v as f32),
+            _ => return false,
+        }
+        true
+    }
+
+    /// Refuse what the model cannot take: R and f must be finite and > 0,
+    /// Km and Zm finite and ≥ 0. The error names the parameter.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = |n: &str, v: Option<f64>| match v {
+            Some(v) if !(v.is_finite() && v > 0.0) => Err(format!("marker {n} must be finite and > 0, got {v}")),
+            _ => Ok(()),
+        };
+        let non_negative = |n: &str, v: Option<f64>| match v {
+            Some(v) if !(v.is_finite() && v >= 0.0) => Err(format!("marker {n} must be finite and ≥ 0, got {v}")),
+            _ => Ok(()),
+        };
+        positive("radius", self.get("radius"))?;
+        non_negative("stiffness", self.stiffness)?;
+        non_negative("viscosity", self.viscosity)?;
+        positive("flattening", self.get("flattening"))
+    }
+
+    /// Give `m` the parameters it does not carry itself: what a marker
+    /// sends wins over a table's values.
+    pub fn fill(&self, m: &mut Marker) {
+        m.radius = m.radius.or(self.radius);
+        m.stiffness = m.stiffness.or(self.stiffness);
+        m.viscosity = m.viscosity.or(self.viscosity);
+        m.flattening = m.flattening.or(self.flattening);
+    }
 }
 
 /// A marker as the simulation pass sees it: position at n and n−1 and

@@ -1,0 +1,28 @@
+//! Small editors the panels share.
+
+use phyxel::markers::MarkerParams;
+use phyxel::model::MarkerDefaults;
+
+/// A marker's own parameters, each either the model's (unticked, shown
+/// greyed with the model's value) or a value of its own. The drag values
+/// cannot leave the valid range (R, f > 0; Km, Zm ≥ 0).
+pub fn marker_params(ui: &mut egui::Ui, p: &mut MarkerParams, model: &MarkerDefaults) {
+    let rows: [(&str, f64, f64, f64); 4] = [
+        ("radius", model.radius as f64, 1e-6, 0.001),
+        ("stiffness", model.stiffness, 0.0, 1.0),
+        ("viscosity", model.viscosity, 0.0, 0.01),
+        ("flattening", model.flattening as f64, 1e-3, 0.01),
+    ];
+    for (name, default, min, speed) in rows {
+        ui.horizontal(|ui| {
+            let mut own = p.get(name).is_some();
+            ui.checkbox(&mut own, name);
+            let mut v = p.get(name).unwrap_or(default);
+            ui.add_enabled(own, egui::DragValue::new(&mut v).speed(speed).range(min..=f64::MAX));
+            if !own {
+                ui.weak("(the model's)");
+            }
+            p.set(name, own.then_some(v));
+        });
+    }
+}
