@@ -2,8 +2,7 @@
 // directional light, ambient + diffuse + specular (Blinn–Phong) over a base
 // colour, or over an image (the renderer's background) when `base.w` > 1.
 
-@group(0) @binding(3) var base_image: texture_2d<f32>;
-@group(0) @binding(5) var base_sampler: sampler;
+// (the image is images.wgsl's background)
 
 @fragment
 fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
@@ -14,8 +13,8 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     let diffuse = max(dot(n, l), 0.0);
     let specular = pow(max(dot(n, h), 0.0), V.shininess) * 0.5;
     var albedo = V.base.rgb;
-    if (V.base.w > 1.0) {
-        albedo = textureSample(base_image, base_sampler, in.pos.xy / vec2<f32>(V.view_w, V.view_h)).rgb;
+    if (SWITCH.base.w > 1.0) {
+        albedo = sample_image(BACKGROUND, in.pos.xy / vec2<f32>(V.view_w, V.view_h));
     }
     let c = albedo * (V.ambient + (1.0 - V.ambient) * diffuse) + vec3<f32>(specular);
     return vec4<f32>(shore(g, clamp(c, vec3<f32>(0.0), vec3<f32>(1.0))), 1.0);

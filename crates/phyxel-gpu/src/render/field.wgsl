@@ -23,6 +23,10 @@ struct View {
 };
 
 @group(0) @binding(0) var<uniform> V: View;
+// The same buffer, read as storage where a branch depends on it: Mesa's
+// lavapipe inlines uniforms that branches read into a new shader at every
+// draw and keeps each one (~3 MB a frame), so no branch reads `V`.
+@group(0) @binding(9) var<storage, read> SWITCH: View;
 @group(0) @binding(1) var<storage, read> heights: array<f32>;
 @group(0) @binding(2) var<storage, read> lut: array<u32, 256>;
 // 1 for a mobile phyxel, 0 for a solid one (the model's mask), when V.solid.x
@@ -56,7 +60,7 @@ fn weight(k: u32) -> f32 {
 
 // u at phyxel (i, j), after the kernel when there is one
 fn u_at(i: i32, j: i32) -> f32 {
-    if (V.use_kernel == 0u) {
+    if (SWITCH.use_kernel == 0u) {
         return raw(i, j);
     }
     var s = 0.0;
@@ -116,7 +120,7 @@ fn mobile_at(i: i32, j: i32) -> f32 {
 // with a grain fixed to the grid, its edge smoothed bilinearly. Nothing
 // changes without a mask.
 fn shore(g: vec2<f32>, c: vec3<f32>) -> vec3<f32> {
-    if (V.solid.x == 0u) {
+    if (SWITCH.solid.x == 0u) {
         return c;
     }
     let i = i32(floor(g.x));

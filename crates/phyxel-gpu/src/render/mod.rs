@@ -245,11 +245,19 @@ pub struct Renderer {
     lut: wgpu::Buffer,
     upload: Option<wgpu::Buffer>,
     target: wgpu::Texture,
+    /// The view every draw renders into (made once: a view per frame is a
+    /// resource per frame for the driver to keep up with).
+    target_view: wgpu::TextureView,
+    /// The bind group of the last draw and the heights buffer it binds:
+    /// reused while nothing it binds changes, so that a render of any
+    /// length runs in constant memory (docs/gpu.md#rendering).
+    group: Option<(wgpu::Buffer, wgpu::BindGroup)>,
+    /// What the view, camera and colour-table buffers hold now.
+    written: [Vec<u8>; 3],
     readback: wgpu::Buffer,
     row_bytes: u32,
-    background: wgpu::TextureView,
-    sky: wgpu::TextureView,
-    sampler: wgpu::Sampler,
+    /// The water and bump modes' pictures (images.wgsl's layout).
+    images: wgpu::Buffer,
     camera: wgpu::Buffer,
     overlay: wgpu::RenderPipeline,
     marks: wgpu::Buffer,
@@ -271,33 +279,17 @@ impl Renderer {
             ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
             count: None,
         };
-        let tex = |binding: u32| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::FRAGMENT,
-            ty: wgpu::BindingType::Texture {
-                sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                view_dimension: wgpu::TextureViewDimension::D2,
-                multisampled: false,
-            },
-            count: None,
-        };
         let layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("render field"),
             entries: &[
                 entry(0, wgpu::BufferBindingType::Uniform),
                 entry(1, wgpu::BufferBindingType::Storage { read_only: true }),
                 entry(2, wgpu::BufferBindingType::Storage { read_only: true }),
-                tex(3),
-                tex(4),
-                wgpu::BindGroupLayoutEntry {
-                    binding: 5,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                    count: None,
-                },
+                entry(3, wgpu::BufferBindingType::Storage { read_only: true }),
                 entry(6, wgpu::BufferBindingType::Uniform),
                 entry(7, wgpu::BufferBindingType::Storage { read_only: true }),
                 entry(8, wgpu::BufferBindingType::Storage { read_only: true }),
+                entry(9, wgpu::BufferBindingType::Storage { read_only: true }),
             ],
         });
         let pl = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -305,7 +297,7 @@ impl Renderer {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let field = include_str!("field.wgsl");
+        let field = concat!(include_str!("field.wgsl"), "\n", include_str!("images.wgsl"));
         let pipelines = Mode::ALL
             .iter()
             .map(|&mode| {
@@ -395,7 +387,7 @@ impl Renderer {
         let view = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("render view"),
             size: std::mem::size_of::<ViewUniform>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
         let lut = d.create_buffer(&wgpu::BufferDescriptor {
@@ -423,14 +415,6 @@ impl Renderer {
             size: (row_bytes * size[1]) as u64,
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
-        });
-        let sampler = d.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("water"),
-            address_mode_u: wgpu::AddressMode::MirrorRepeat,
-            address_mode_v: wgpu::AddressMode::MirrorRepeat,
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            ..Default::default()
         });
         let camera = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("camera"),
@@ -466,12 +450,13 @@ impl Renderer {
             contents: bytemuck::cast_slice(&idx),
             usage: wgpu::BufferUsages::INDEX,
         });
-        let background = Self::texture(&gpu, "background", &default_background(256));
-        let sky = Self::texture(&gpu, "reflection", &default_sky(256));
+        let images = Self::images(&gpu, &default_background(256), &default_sky(256));
+        let target_view = target.create_view(&Default::default());
         Renderer {
-            background,
-            sky,
-            sampler,
+            target_view,
+            group: None,
+            written: Default::default(),
+            images,
             camera,
             overlay,
             marks,
@@ -499,29 +484,19 @@ impl Renderer {
         self.size
     }
 
-    fn texture(gpu: &Gpu, label: &str, img: &image::RgbaImage) -> wgpu::TextureView {
-        let size = wgpu::Extent3d { width: img.width(), height: img.height(), depth_or_array_layers: 1 };
-        let t = gpu.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some(label),
-            size,
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: wgpu::TextureFormat::Rgba8Unorm,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        });
-        gpu.queue.write_texture(
-            t.as_image_copy(),
-            img.as_raw(),
-            wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(4 * img.width()),
-                rows_per_image: Some(img.height()),
-            },
-            size,
-        );
-        t.create_view(&Default::default())
+    /// The background and the reflection in one storage buffer: their
+    /// sizes, then their pixels (images.wgsl).
+    fn images(gpu: &Gpu, background: &image::RgbaImage, reflection: &image::RgbaImage) -> wgpu::Buffer {
+        let mut words: Vec<u32> =
+            vec![background.width(), background.height(), reflection.width(), reflection.height()];
+        for img in [background, reflection] {
+            words.extend(img.pixels().map(|p| u32::from_le_bytes(p.0)));
+        }
+        gpu.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("water and bump images"),
+            contents: bytemuck::cast_slice(&words),
+            usage: wgpu::BufferUsages::STORAGE,
+        })
     }
 
     /// The markers the overlay draws: `(i, j, R)` in phyxels (fractional
@@ -537,6 +512,7 @@ impl Renderer {
         assert_eq!(m.len(), (self.grid[0] * self.grid[1]) as usize, "one mask value per phyxel");
         let bytes = (m.len() * 4) as u64;
         if self.mobile.size() != bytes {
+            self.group = None;
             self.mobile = self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("solid mask"),
                 size: bytes,
@@ -569,6 +545,7 @@ impl Renderer {
         }
         let bytes = (words.len() * 4) as u64;
         if self.marks.size() != bytes {
+            self.group = None;
             self.marks = self.gpu.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("overlay markers"),
                 size: bytes,
@@ -581,8 +558,8 @@ impl Renderer {
 
     /// The water mode's pictures: what is seen through the surface and in it.
     pub fn set_water_images(&mut self, background: &image::RgbaImage, reflection: &image::RgbaImage) {
-        self.background = Self::texture(&self.gpu, "background", background);
-        self.sky = Self::texture(&self.gpu, "reflection", reflection);
+        self.images = Self::images(&self.gpu, background, reflection);
+        self.group = None;
     }
 
     /// Draw from a heights buffer on this renderer's device (`offset` floats
@@ -602,7 +579,7 @@ impl Renderer {
 
     /// The picture the last draw made, as a texture view to sample.
     pub fn picture_view(&self) -> wgpu::TextureView {
-        self.target.create_view(&Default::default())
+        self.target_view.clone()
     }
 
     /// The picture the last draw made, read back.
@@ -659,7 +636,18 @@ impl Renderer {
             solid: [self.has_mask as u32, 0, 0, 0],
         };
         let q = &self.gpu.queue;
-        q.write_buffer(&self.view, 0, bytemuck::bytes_of(&v));
+        let changed = |last: &mut Vec<u8>, now: &[u8]| {
+            let c = last.as_slice() != now;
+            if c {
+                last.clear();
+                last.extend_from_slice(now);
+            }
+            c
+        };
+        // written only when they change (no copy for a frame that is like the last)
+        if changed(&mut self.written[0], bytemuck::bytes_of(&v)) {
+            q.write_buffer(&self.view, 0, bytemuck::bytes_of(&v));
+        }
         let g = self.grid[0].max(self.grid[1]) as f32;
         let extent = [self.grid[0] as f32 / g, self.grid[1] as f32 / g];
         let (view_proj, eye) = orbit(look.camera, look.target, extent, self.size[0] as f32 / self.size[1] as f32);
@@ -674,31 +662,40 @@ impl Renderer {
             height: look.height,
             _pad2: 0.0,
         };
-        q.write_buffer(&self.camera, 0, bytemuck::bytes_of(&cam));
-        q.write_buffer(&self.lut, 0, bytemuck::cast_slice(&look.palette.table()));
+        if changed(&mut self.written[1], bytemuck::bytes_of(&cam)) {
+            q.write_buffer(&self.camera, 0, bytemuck::bytes_of(&cam));
+        }
+        let lut = look.palette.table();
+        if changed(&mut self.written[2], bytemuck::cast_slice(&lut)) {
+            q.write_buffer(&self.lut, 0, bytemuck::cast_slice(&lut));
+        }
         let d = &self.gpu.device;
-        let group = d.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("render field"),
-            layout: &self.layout,
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: self.view.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: heights.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 2, resource: self.lut.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&self.background) },
-                wgpu::BindGroupEntry { binding: 4, resource: wgpu::BindingResource::TextureView(&self.sky) },
-                wgpu::BindGroupEntry { binding: 5, resource: wgpu::BindingResource::Sampler(&self.sampler) },
-                wgpu::BindGroupEntry { binding: 6, resource: self.camera.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 7, resource: self.marks.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 8, resource: self.mobile.as_entire_binding() },
-            ],
-        });
-        let view = self.target.create_view(&Default::default());
+        if self.group.as_ref().is_none_or(|(h, _)| h != heights) {
+            let group = d.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("render field"),
+                layout: &self.layout,
+                entries: &[
+                    wgpu::BindGroupEntry { binding: 0, resource: self.view.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 1, resource: heights.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 2, resource: self.lut.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 3, resource: self.images.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 6, resource: self.camera.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 7, resource: self.marks.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 8, resource: self.mobile.as_entire_binding() },
+                    // the view again, as storage, for the shaders' branches (field.wgsl)
+                    wgpu::BindGroupEntry { binding: 9, resource: self.view.as_entire_binding() },
+                ],
+            });
+            self.group = Some((heights.clone(), group));
+        }
+        let group = &self.group.as_ref().expect("made above").1;
+        let view = &self.target_view;
         let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("render") });
         {
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some(look.mode.name()),
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &view,
+                    view,
                     depth_slice: None,
                     resolve_target: None,
                     ops: wgpu::Operations {
@@ -722,7 +719,7 @@ impl Renderer {
             });
             let p = &self.pipelines.iter().find(|(m, _)| *m == look.mode).expect("a pipeline per mode").1;
             pass.set_pipeline(p);
-            pass.set_bind_group(0, &group, &[]);
+            pass.set_bind_group(0, group, &[]);
             if look.mode == Mode::Displacement {
                 pass.set_index_buffer(self.mesh.slice(..), wgpu::IndexFormat::Uint32);
                 pass.draw_indexed(0..self.mesh_indices, 0, 0..1);

@@ -1,4 +1,4 @@
-// Overlay (SPEC §2, the calibration view): markers as shaded spheres of
+// Overlay (docs/gpu.md#the-renderer, the calibration view): markers as shaded spheres of
 // their radius R, the grid's outline and its axes (x red, y green, from
 // the origin corner), blended over a 2D mode.
 
@@ -36,17 +36,12 @@ fn fs_overlay(in: VsOut) -> @location(0) vec4<f32> {
     let w = f32(V.grid_w) - 0.5;
     let h = f32(V.grid_h) - 0.5;
     let edge = min(min(g.x + 0.5, w - g.x), min(g.y + 0.5, h - g.y));
-    if (edge < 1.5 * px) {
-        out = vec4<f32>(1.0, 1.0, 1.0, 0.9);
-    }
+    // (selects, not branches, on what the view uniform gives: see field.wgsl's SWITCH)
+    out = select(out, vec4<f32>(1.0, 1.0, 1.0, 0.9), edge < 1.5 * px);
     // the axes from the origin corner, a fifth of the grid long
     let ox = g.x + 0.5;
     let oy = g.y + 0.5;
-    if (oy < 3.0 * px && ox < 0.2 * f32(V.grid_w) && ox > 0.0) {
-        out = vec4<f32>(0.9, 0.15, 0.15, 1.0);
-    }
-    if (ox < 3.0 * px && oy < 0.2 * f32(V.grid_h) && oy > 0.0) {
-        out = vec4<f32>(0.2, 0.85, 0.25, 1.0);
-    }
+    out = select(out, vec4<f32>(0.9, 0.15, 0.15, 1.0), oy < 3.0 * px && ox < 0.2 * f32(V.grid_w) && ox > 0.0);
+    out = select(out, vec4<f32>(0.2, 0.85, 0.25, 1.0), ox < 3.0 * px && oy < 0.2 * f32(V.grid_h) && oy > 0.0);
     return out;
 }

@@ -1,10 +1,8 @@
-// Water (SPEC §2, the paper's §8.2 lake): the normals of the surface bend a
+// Water (docs/gpu.md#the-renderer, the paper's §8.2 lake): the normals of the surface bend a
 // background seen through it (refraction) and a sky seen in it
 // (reflection), mixed by Schlick's Fresnel term.
 
-@group(0) @binding(3) var background: texture_2d<f32>;
-@group(0) @binding(4) var reflection: texture_2d<f32>;
-@group(0) @binding(5) var linear: sampler;
+// (images.wgsl holds both pictures.)
 
 @fragment
 fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
@@ -14,8 +12,8 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     let uv = vec2<f32>((g.x + 0.5) / f32(V.grid_w), 1.0 - (g.y + 0.5) / f32(V.grid_h));
     // screen y points down, the normal's y up
     let bend = vec2<f32>(n.x, -n.y);
-    let below = textureSample(background, linear, uv + bend * 0.06).rgb;
-    let above = textureSample(reflection, linear, uv + bend * 0.25).rgb;
+    let below = sample_image(BACKGROUND, uv + bend * 0.06);
+    let above = sample_image(REFLECTION, uv + bend * 0.25);
     let f0 = 0.04;
     let fresnel = f0 + (1.0 - f0) * pow(1.0 - max(n.z, 0.0), 5.0);
     // the light's glint on the crests

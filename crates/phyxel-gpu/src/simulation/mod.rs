@@ -93,6 +93,13 @@ const MAP_Z0: u32 = 16;
 const MAP_THRESHOLD: u32 = 32;
 const MAP_MOBILE: u32 = 64;
 
+impl Params {
+    /// What the step shader's branches depend on: its pipeline constants.
+    fn branches(&self) -> [u32; 3] {
+        [self.flags, self.edge, self.grouped]
+    }
+}
+
 /// Everything derived from the coefficients: the uniform and the model buffer's contents.
 fn model_data(c: &Coefficients) -> (Params, Vec<f32>) {
     let n = c.width() * c.height();
@@ -192,7 +199,11 @@ pub struct GpuSimulation {
     step: u64,
     n: usize,
     tiles: [u32; 2],
+    /// The step pipeline, specialised on the model's branches (`Params::branches`).
     pipeline: wgpu::ComputePipeline,
+    specialised: [u32; 3],
+    module: wgpu::ShaderModule,
+    pipeline_layout: wgpu::PipelineLayout,
     layout0: wgpu::BindGroupLayout,
     params: wgpu::Buffer,
     model: wgpu::Buffer,
@@ -245,11 +256,14 @@ impl GpuSimulation {
             },
             count: None,
         };
-        let uniform = |binding: u32, dynamic: bool| wgpu::BindGroupLayoutEntry {
+        // the parameters are read as storage, not as uniforms: Mesa's lavapipe
+        // compiles a new shader at every dispatch, and keeps it, when its
+        // branches read uniforms (~0.8 MB a step; docs/gpu.md#memory)
+        let read_params = |binding: u32, dynamic: bool| wgpu::BindGroupLayoutEntry {
             binding,
             visibility: wgpu::ShaderStages::COMPUTE,
             ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
+                ty: wgpu::BufferBindingType::Storage { read_only: true },
                 has_dynamic_offset: dynamic,
                 min_binding_size: None,
             },
@@ -258,7 +272,7 @@ impl GpuSimulation {
         let layout0 = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("phyxel state"),
             entries: &[
-                uniform(0, false),
+                read_params(0, false),
                 storage(1, true),
                 storage(2, false),
                 storage(3, false),
@@ -268,27 +282,20 @@ impl GpuSimulation {
         });
         let layout1 = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("phyxel step info"),
-            entries: &[uniform(0, true)],
+            entries: &[read_params(0, true)],
         });
         let pipeline_layout = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("phyxel step"),
             bind_group_layouts: &[Some(&layout0), Some(&layout1)],
             immediate_size: 0,
         });
-        let pipeline = d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("phyxel step"),
-            layout: Some(&pipeline_layout),
-            module: &module,
-            entry_point: Some("main"),
-            compilation_options: Default::default(),
-            cache: None,
-        });
+        let pipeline = Self::pipeline(d, &module, &pipeline_layout, &params);
         let l0 = coef.ground.rest_length;
         let init = |label: &str, contents: &[u8], usage: wgpu::BufferUsages| {
             d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
         };
         let copy = wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
-        let params_buf = init("params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM | copy);
+        let params_buf = init("params", bytemuck::bytes_of(&params), wgpu::BufferUsages::STORAGE | copy);
         let model = init("model", bytemuck::cast_slice(&data), wgpu::BufferUsages::STORAGE | copy);
         let heights = init("heights", bytemuck::cast_slice(&vec![l0; 3 * n]), wgpu::BufferUsages::STORAGE | copy);
         let rest = init("rest lengths", bytemuck::cast_slice(&vec![l0; 2 * n]), wgpu::BufferUsages::STORAGE | copy);
@@ -302,11 +309,11 @@ impl GpuSimulation {
             mapped_at_creation: false,
         });
         let step_stride =
-            (std::mem::size_of::<StepInfo>() as u64).max(gpu.limits.min_uniform_buffer_offset_alignment as u64);
+            (std::mem::size_of::<StepInfo>() as u64).max(gpu.limits.min_storage_buffer_offset_alignment as u64);
         let step_info = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("step info"),
             size: step_stride * MAX_BATCH as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
         let group1 = d.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -330,6 +337,9 @@ impl GpuSimulation {
             n,
             tiles,
             pipeline,
+            specialised: params.branches(),
+            module,
+            pipeline_layout,
             layout0,
             params: params_buf,
             model,
@@ -373,6 +383,31 @@ impl GpuSimulation {
     }
 
     /// The state bind group again, after a buffer was replaced.
+    /// The step pipeline for `params`: what the shader branches on (the
+    /// flags, the edge, the grouped form) are pipeline constants, compiled
+    /// in, not read per phyxel. Besides the speed, this keeps branches off
+    /// the parameter buffer: Mesa's lavapipe compiles a new shader at every
+    /// dispatch, and keeps it, when a branch reads a uniform (docs/gpu.md#memory).
+    fn pipeline(
+        d: &wgpu::Device,
+        module: &wgpu::ShaderModule,
+        layout: &wgpu::PipelineLayout,
+        params: &Params,
+    ) -> wgpu::ComputePipeline {
+        let [flags, edge, grouped] = params.branches();
+        d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("phyxel step"),
+            layout: Some(layout),
+            module,
+            entry_point: Some("main"),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &[("FLAGS", flags as f64), ("EDGE", edge as f64), ("GROUPED", grouped as f64)],
+                ..Default::default()
+            },
+            cache: None,
+        })
+    }
+
     fn rebuild_group(&mut self) {
         self.group0 = Self::state_group(
             &self.gpu.device,
@@ -586,6 +621,11 @@ impl Backend for GpuSimulation {
             });
         }
         let (params, data) = model_data(&coef);
+        if params.branches() != self.specialised {
+            // a change of law, form or edge: the pipeline of those branches
+            self.pipeline = Self::pipeline(&self.gpu.device, &self.module, &self.pipeline_layout, &params);
+            self.specialised = params.branches();
+        }
         let q = &self.gpu.queue;
         q.write_buffer(&self.params, 0, bytemuck::bytes_of(&params));
         if (data.len() * 4) as u64 > self.model.size() {

@@ -74,16 +74,23 @@ const EDGE_FIXED: u32 = 0u;
 const EDGE_FREE: u32 = 1u;
 const EDGE_PERIODIC: u32 = 2u;
 
-@group(0) @binding(0) var<uniform> P: Params;
+@group(0) @binding(0) var<storage, read> P: Params;
 @group(0) @binding(1) var<storage, read> model: array<f32>;
 @group(0) @binding(2) var<storage, read_write> heights: array<f32>;
 @group(0) @binding(3) var<storage, read_write> rest: array<f32>;
 @group(0) @binding(4) var<storage, read> markers: array<u32>;
 @group(0) @binding(5) var<storage, read_write> status: array<atomic<u32>, 4>;
-@group(1) @binding(0) var<uniform> S: StepInfo;
+@group(1) @binding(0) var<storage, read> S: StepInfo;
+
+// What the branches depend on, as pipeline constants (the same values as
+// P.flags, P.edge and P.grouped): specialised once per model, never read
+// per phyxel (GpuSimulation::pipeline says why).
+override FLAGS: u32 = 0u;
+override EDGE: u32 = 0u;
+override GROUPED: u32 = 0u;
 
 fn has(f: u32) -> bool {
-    return (P.flags & f) != 0u;
+    return (FLAGS & f) != 0u;
 }
 
 // A product rounded on its own before it is summed, as the CPU kernel does:
@@ -120,7 +127,7 @@ fn neighbour(i: i32, j: i32, di: i32, dj: i32) -> i32 {
     if (x >= 0 && x < w && y >= 0 && y < h) {
         return y * w + x;
     }
-    if (P.edge == EDGE_PERIODIC) {
+    if (EDGE == EDGE_PERIODIC) {
         // wrapped by adding or taking whole sides, not by `%`: WGSL's `%` of
         // a negative number is exact, but the GLSL that naga writes for the
         // GL backend leaves it undefined, and Mesa's GL gave other phyxels
@@ -128,7 +135,7 @@ fn neighbour(i: i32, j: i32, di: i32, dj: i32) -> i32 {
         y = wrap(y, h);
         return y * w + x;
     }
-    if (P.edge == EDGE_FREE) {
+    if (EDGE == EDGE_FREE) {
         return -2;
     }
     return -1;
@@ -180,10 +187,10 @@ fn potential(n: i32) -> f32 {
 // Whether phyxel (i, j) sums its links in the grouped form
 // (`GroupedLinks::at`): everywhere, or the interior of a wide enough grid.
 fn grouped_at(i: u32, j: u32) -> bool {
-    if (P.grouped == 0u) {
+    if (GROUPED == 0u) {
         return false;
     }
-    if ((P.grouped & GROUPED_EVERYWHERE) != 0u) {
+    if ((GROUPED & GROUPED_EVERYWHERE) != 0u) {
         return true;
     }
     return P.width >= P.grouped_min_width && i >= 1u && i + 1u < P.width && j >= 1u && j + 1u < P.height;
@@ -199,7 +206,7 @@ fn grouped_force(i: i32, j: i32) -> f32 {
         + (potential(neighbour(i, j, -1, -1)) + potential(neighbour(i, j, 1, -1)));
     let axis = rounded(P.grouped_axis * (s_axis - yi4));
     let diagonal = rounded(P.grouped_diagonal * (s_diag - yi4));
-    let mask = P.grouped & 0xFFu;
+    let mask = GROUPED & 0xFFu;
     if (mask == 0x0Fu) {
         return axis;
     }
