@@ -191,6 +191,47 @@ fn model_data(c: &Coefficients) -> (Params, Vec<f32>) {
     (params, data)
 }
 
+/// Refuse, before allocating, a model whose buffers the adapter cannot
+/// hold: each within the adapter's largest buffer and binding, and, on
+/// a software adapter (whose memory is the host's), all of them within
+/// the memory available. The message names the need and the limit.
+fn check_size(
+    limits: &wgpu::Limits,
+    adapter: &str,
+    software: bool,
+    grid: [usize; 2],
+    model_bytes: u64,
+) -> Result<(), GpuError> {
+    let n = (grid[0] * grid[1]) as u64;
+    let max = (limits.max_storage_buffer_binding_size as u64).min(limits.max_buffer_size);
+    let human = phyxel::model::human_bytes;
+    let size = format!("{}×{} phyxels", grid[0], grid[1]);
+    for (what, bytes) in [("heights", 12 * n), ("rest lengths", 8 * n), ("model", model_bytes)] {
+        if bytes > max {
+            return Err(GpuError::TooLarge(format!(
+                "{size}: its {what} need {} in one buffer, the adapter `{adapter}` allows {}",
+                human(bytes),
+                human(max)
+            )));
+        }
+    }
+    // the state, the model, and a picture's worth of readback
+    let total = 12 * n + 8 * n + model_bytes + 4 * n;
+    if software {
+        if let Some(available) = phyxel::model::available_memory() {
+            // the CPU side (coefficients, markers) is already counted by `Coefficients::new`
+            if total > available {
+                return Err(GpuError::TooLarge(format!(
+                    "{size} need {} of GPU memory, and the software adapter `{adapter}` has the host's {} available",
+                    human(total),
+                    human(available)
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// The DPCM on a GPU.
 pub struct GpuSimulation {
     gpu: Arc<Gpu>,
@@ -232,16 +273,8 @@ impl GpuSimulation {
         let d = &gpu.device;
         let n = coef.width() * coef.height();
         let (params, data) = model_data(&coef);
-        let max = gpu.limits.max_storage_buffer_binding_size;
-        for (what, bytes) in [("heights", 12 * n as u64), ("model", 4 * data.len() as u64)] {
-            if bytes > max {
-                return Err(GpuError::TooLarge(format!(
-                    "its {what} need {} MiB in one buffer, the adapter allows {} MiB",
-                    bytes >> 20,
-                    max >> 20
-                )));
-            }
-        }
+        let grid = [coef.width(), coef.height()];
+        check_size(&gpu.limits, &gpu.info.name, gpu.is_software(), grid, 4 * data.len() as u64)?;
         let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("phyxel step"),
             source: wgpu::ShaderSource::Wgsl(include_str!("step.wgsl").into()),
@@ -706,5 +739,24 @@ impl Backend for GpuSimulation {
 
     fn describe(&self) -> String {
         format!("gpu ({})", self.gpu.describe())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_model_past_the_adapter_is_refused_naming_need_and_limit() {
+        let limits = wgpu::Limits { max_buffer_size: 1 << 20, ..wgpu::Limits::default() };
+        let e = check_size(&limits, "test adapter", false, [512, 512], 1024).unwrap_err().to_string();
+        assert!(e.contains("512×512") && e.contains("heights need 3.0 MiB") && e.contains("allows 1.0 MiB"), "{e}");
+        assert!(check_size(&limits, "test adapter", false, [128, 128], 1024).is_ok());
+        let e = check_size(&wgpu::Limits::default(), "llvmpipe", true, [60_000, 60_000], 0);
+        // 60,000² phyxels need 86 GB; this machine's memory is checked if it can be read
+        if phyxel::model::available_memory().is_some_and(|a| a < 80 << 30) {
+            let e = e.unwrap_err().to_string();
+            assert!(e.contains("GPU memory") || e.contains("one buffer"), "{e}");
+        }
     }
 }
