@@ -891,9 +891,9 @@ impl PhyxelApp {
         ui.heading("Source mappings");
         ui.small(
             "Each network source's axes, rotation, scale, offset, 2D height and marker parameters \
-             (what a marker sends wins, then its id's entry, then the source's); Apply restarts it.",
+             (what a marker sends wins, then its id's entry, then the source's); Apply changes it as it runs.",
         );
-        let mut restart = None;
+        let mut applied = None;
         let model_markers = self.state.model.markers.clone();
         for s in &mut self.sources {
             let key = s.key;
@@ -957,12 +957,19 @@ impl PhyxelApp {
                 apply = ui.button("Apply").clicked();
             });
             if apply {
-                restart = Some((key, s.kind.clone()));
+                // in place: the port, its counters and its frame numbering stay
+                let result = match (&s.calibrator, &s.kind) {
+                    (Some(c), SourceKind::Network { spec }) => c.set(spec),
+                    _ => Err("the source is not running".into()),
+                };
+                applied = Some((s.kind.describe(), result));
             }
         }
-        if let Some((key, kind)) = restart {
-            self.remove_source(key);
-            self.add_source(kind);
+        if let Some((name, result)) = applied {
+            match result {
+                Ok(()) => self.say(format!("{name}: calibration applied"), false),
+                Err(e) => self.say(format!("{name}: {e}; the source keeps its calibration"), true),
+            }
         }
     }
 

@@ -11,7 +11,7 @@ use std::sync::{Arc, Mutex};
 use phyxel::markers::MarkerSource;
 use phyxel::model::Model;
 use phyxel::Marker;
-use phyxel_io::source::{Counters, LiveSource, Playback, Shared, SourceSpec, Timing, Transport};
+use phyxel_io::source::{Calibrator, Counters, LiveSource, Playback, Shared, SourceSpec, Timing, Transport};
 use serde::{Deserialize, Serialize};
 
 /// A source as a user asks for it (and as a scene file keeps it).
@@ -61,6 +61,8 @@ pub struct Running {
     /// The address it listens on (network sources).
     pub local: Option<String>,
     pub counters: Option<Arc<Counters>>,
+    /// Changes a network source's mapping and marker parameters in place.
+    pub calibrator: Option<Calibrator>,
     pub player: Option<Arc<Player>>,
     /// The upstream scene's gesture point (world), fed by the pointer.
     pub gesture: Option<Arc<Mutex<Option<[f64; 3]>>>>,
@@ -77,7 +79,8 @@ pub fn own_source(model: &Model) -> Option<SourceKind> {
 
 /// Start a source: the handle for the UI and the source for the simulation.
 pub fn start(key: u64, kind: &SourceKind, model: &Model) -> anyhow::Result<(Running, Box<dyn MarkerSource + Send>)> {
-    let mut run = Running { key, kind: kind.clone(), local: None, counters: None, player: None, gesture: None };
+    let mut run =
+        Running { key, kind: kind.clone(), local: None, counters: None, calibrator: None, player: None, gesture: None };
     let src: Box<dyn MarkerSource + Send> = match kind {
         SourceKind::Script => phyxel::pipeline::marker_source(model, None)?,
         SourceKind::Upstream { scene } => {
@@ -89,10 +92,11 @@ pub fn start(key: u64, kind: &SourceKind, model: &Model) -> anyhow::Result<(Runn
         }
         SourceKind::Network { spec } => {
             let shared = Shared { tuio_area: Some((model.grid.origin, model.grid.extent())), tuning: None, tap: None };
-            let live = LiveSource::start(spec, &shared)
-                .map_err(|e| anyhow::anyhow!("{}: cannot listen on `{}`: {e}", spec.display_name(), spec.address))?;
+            // the error names the address; the caller names the source
+            let live = LiveSource::start(spec, &shared).map_err(|e| anyhow::anyhow!("{e}"))?;
             run.local = Some(live.local.to_string());
             run.counters = Some(live.counters().clone());
+            run.calibrator = Some(live.calibrator());
             Box::new(live)
         }
         SourceKind::File { path, looped } => {

@@ -100,11 +100,37 @@ pub struct Published {
     pub markers: Vec<Marker>,
 }
 
+/// A source's calibration as its receiving thread applies it: the mapping
+/// and the markers' parameter table.
+#[derive(Debug, Clone, Default)]
+struct Calibration {
+    mapping: Mapping,
+    table: MarkerTable,
+}
+
+/// Changes a running source's calibration in place (the app's sources
+/// panel): no restart, so the port, the counters and the frame numbering
+/// stay, and no frame is lost.
+#[derive(Clone)]
+pub struct Calibrator(Arc<arc_swap::ArcSwap<Calibration>>);
+
+impl Calibrator {
+    /// Check and apply a spec's mapping and marker tables; the source keeps
+    /// its old calibration when they are refused.
+    pub fn set(&self, spec: &SourceSpec) -> Result<(), String> {
+        spec.mapping.validate()?;
+        let table = MarkerTable::new(&spec.markers, &spec.marker)?;
+        self.0.store(Arc::new(Calibration { mapping: spec.mapping.clone(), table }));
+        Ok(())
+    }
+}
+
 /// A running network source.
 pub struct LiveSource {
     pub name: String,
     /// The local address it listens on (the port is known even when `:0` was asked).
     pub local: SocketAddr,
+    calibration: Calibrator,
     counters: Arc<Counters>,
     inbox: Arc<ArcSwapOption<Published>>,
     stop: Arc<AtomicBool>,
@@ -117,8 +143,7 @@ pub struct LiveSource {
 /// What a receiving thread needs besides its socket.
 struct Receiver {
     name: String,
-    mapping: Mapping,
-    table: MarkerTable,
+    calibration: Calibrator,
     counters: Arc<Counters>,
     inbox: Arc<ArcSwapOption<Published>>,
     tuning: Option<Arc<Tuning>>,
@@ -143,9 +168,8 @@ const POLL: Duration = Duration::from_millis(50);
 
 impl LiveSource {
     pub fn start(spec: &SourceSpec, shared: &Shared) -> io::Result<LiveSource> {
-        spec.mapping.validate().map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
-        let table = MarkerTable::new(&spec.markers, &spec.marker)
-            .map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
+        let calibration = Calibrator(Arc::new(arc_swap::ArcSwap::from_pointee(Calibration::default())));
+        calibration.set(spec).map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
         let addr = bind_address(&spec.address)?;
         let name = spec.display_name();
         let counters = Arc::new(Counters::default());
@@ -153,8 +177,7 @@ impl LiveSource {
         let stop = Arc::new(AtomicBool::new(false));
         let mut rx = Receiver {
             name: name.clone(),
-            mapping: spec.mapping.clone(),
-            table,
+            calibration: calibration.clone(),
             counters: counters.clone(),
             inbox: inbox.clone(),
             tuning: shared.tuning.clone(),
@@ -164,7 +187,11 @@ impl LiveSource {
         };
         let s = stop.clone();
         let order = spec.order;
-        let err = |e: io::Error| io::Error::new(e.kind(), format!("cannot listen on {} ({addr}): {e}", spec.address));
+        let err = |e: io::Error| {
+            // the resolved address only where it says more than the one given
+            let resolved = if addr.to_string() == spec.address { String::new() } else { format!(" ({addr})") };
+            io::Error::new(e.kind(), format!("cannot listen on {}{resolved}: {e}", spec.address))
+        };
         let (local, thread) = match spec.transport {
             Transport::Udp | Transport::Osc => {
                 let sock = UdpSocket::bind(addr).map_err(err)?;
@@ -190,6 +217,7 @@ impl LiveSource {
         Ok(LiveSource {
             name,
             local,
+            calibration,
             counters,
             inbox,
             stop,
@@ -202,6 +230,11 @@ impl LiveSource {
 
     pub fn counters(&self) -> &Arc<Counters> {
         &self.counters
+    }
+
+    /// A handle that changes this source's calibration while it runs.
+    pub fn calibrator(&self) -> Calibrator {
+        self.calibration.clone()
     }
 
     pub fn stats(&self) -> SourceStats {
@@ -362,14 +395,15 @@ impl Receiver {
                 }
             }
         }
-        if !self.table.is_empty() {
+        let cal = self.calibration.0.load();
+        if !cal.table.is_empty() {
             // by the ids as sent, before the mapping renumbers them
-            f.markers.iter_mut().for_each(|m| self.table.apply(m));
+            f.markers.iter_mut().for_each(|m| cal.table.apply(m));
         }
-        let mut markers: Vec<Marker> = if self.mapping.is_identity() {
+        let mut markers: Vec<Marker> = if cal.mapping.is_identity() {
             f.markers
         } else {
-            f.markers.iter().map(|m| self.mapping.apply(m)).collect()
+            f.markers.iter().map(|m| cal.mapping.apply(m)).collect()
         };
         markers.sort_by_key(|m| m.id);
         if markers.windows(2).any(|w| w[0].id == w[1].id) {
