@@ -241,3 +241,29 @@ radius = 0.05
     let e = LiveSource::start(&spec, &Shared::default()).err().expect("an id twice is refused").to_string();
     assert!(e.contains("marker id 2 is given twice"), "{e}");
 }
+
+#[test]
+fn a_calibration_changes_while_the_source_runs() {
+    let mut spec = SourceSpec::new(Transport::Udp, "127.0.0.1:0");
+    let mut src = LiveSource::start(&spec, &Shared::default()).unwrap();
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    tx.connect(src.local).unwrap();
+    tx.send(&frame(1, &[Marker::new_2d(1, 1.0, 2.0)], false, false)).unwrap();
+    settle(&src, 1);
+    spec.mapping.offset = [10.0, 0.0, 0.0];
+    spec.markers.radius = Some(0.5);
+    src.calibrator().set(&spec).unwrap();
+    tx.send(&frame(2, &[Marker::new_2d(1, 1.0, 2.0)], false, false)).unwrap();
+    settle(&src, 2);
+    let mut out = Vec::new();
+    src.markers_at(0.0, &mut out);
+    assert_eq!(out, vec![Marker::new_2d(1, 11.0, 2.0).with_radius(0.5)]);
+    // refused: the old calibration stays; the port and its counters too
+    spec.markers.radius = Some(-1.0);
+    assert!(src.calibrator().set(&spec).unwrap_err().contains("radius"));
+    tx.send(&frame(3, &[Marker::new_2d(1, 1.0, 2.0)], false, false)).unwrap();
+    settle(&src, 3);
+    src.markers_at(0.0, &mut out);
+    assert_eq!(out[0].radius, Some(0.5));
+    assert_eq!((src.stats().received, src.stats().lost), (3, 0));
+}
