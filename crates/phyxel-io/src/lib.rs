@@ -4,7 +4,7 @@
 //! stream, a motion file or a gesture device, taken by the simulation
 //! without ever waiting. Following the data:
 //!
-//! * [`wire`] — the formats, byte for byte (SPEC §3–§5): the paper's UDP
+//! * [`wire`] — the formats, byte for byte (docs/sources.md): the paper's UDP
 //!   frame and its byte-stream form, the OSC address space with TUIO, GMS
 //!   motion files;
 //! * [`frame`] — what they decode to, and the classes of refused input;

@@ -1,5 +1,5 @@
 //! Property tests of every decoder: arbitrary bytes never panic, and each
-//! malformed class of SPEC §3 is recognised as itself.
+//! malformed class of docs/sources.md is recognised as itself.
 //!
 //! The quick run is part of the test suite; the long run (our fuzzing, see
 //! the README) is the same file with more cases:

@@ -1,4 +1,4 @@
-//! GMS files byte by byte (SPEC §5), the writer against the reader, and the
+//! GMS files byte by byte (docs/sources.md#gms-motion-files), the writer against the reader, and the
 //! reader's tolerance.
 
 use std::io::Cursor;

@@ -1,4 +1,4 @@
-//! The OSC address space (SPEC §4) byte by byte, TUIO cursors, live
+//! The OSC address space (docs/sources.md#osc) byte by byte, TUIO cursors, live
 //! parameters, and what Pure Data and Max actually send.
 
 use phyxel::Marker;

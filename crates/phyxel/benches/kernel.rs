@@ -30,7 +30,7 @@ fn step(c: &mut Criterion) {
     }
 }
 
-/// The marker law of SPEC §1 over one row of packed lanes, every lane a
+/// The marker law (docs/model.md) over one row of packed lanes, every lane a
 /// phyxel–marker pair, as the splat evaluates it: no waste at footprint
 /// ends, no lists; the time per lane is the least any exact kernel can
 /// spend per pair on this CPU.

@@ -3,7 +3,7 @@
 //! A DPCM is a grid of *phyxels*: masses that move along the plane's normal,
 //! tied to their fixed point by a *ground* interaction and to each other by a
 //! *neighbour topology*, engraved by moving *markers* (Sillam, Evrard,
-//! Luciani 2007; `SPEC.md` §1).
+//! Luciani 2007; docs/model.md).
 //!
 //! The crate follows the data, one module per stage:
 //!

@@ -1,4 +1,4 @@
-// Bump map (SPEC §2): normals from central differences of u, a movable
+// Bump map (docs/gpu.md#the-renderer): normals from central differences of u, a movable
 // directional light, ambient + diffuse + specular (Blinn–Phong) over a base
 // colour, or over an image (the renderer's background) when `base.w` > 1.
 

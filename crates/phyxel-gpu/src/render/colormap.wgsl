@@ -1,4 +1,4 @@
-// Colour map (SPEC §2): u over ±range through a 256-entry table (a named
+// Colour map (docs/gpu.md#the-renderer): u over ±range through a 256-entry table (a named
 // map, or a straight axis between two colours).
 
 @fragment

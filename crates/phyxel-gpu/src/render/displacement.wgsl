@@ -1,4 +1,4 @@
-// Displacement (SPEC §2): the grid as a lit 3D surface, one vertex per
+// Displacement (docs/gpu.md#the-renderer): the grid as a lit 3D surface, one vertex per
 // phyxel (or per `step` phyxels on large grids), seen by an orbit camera,
 // coloured by the colour map and lit like the bump mode.
 

@@ -1,6 +1,6 @@
 // Shared by the 2D rendering passes: a full-screen triangle and the
 // deformation field u = z − L0 sampled from the heights buffer, through the
-// optional 3×3 combination kernel of SPEC §2, bilinearly, north up.
+// optional 3×3 combination kernel (docs/gpu.md#the-renderer), bilinearly, north up.
 
 struct View {
     grid_w: u32,

@@ -33,7 +33,7 @@ pub enum Transport {
     Udp,
     /// The same frames on a byte stream (one sender at a time).
     Tcp,
-    /// OSC messages and bundles over UDP (SPEC §4), TUIO included.
+    /// OSC messages and bundles over UDP (docs/sources.md#osc), TUIO included.
     Osc,
 }
 

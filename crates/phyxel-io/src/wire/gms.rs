@@ -1,4 +1,4 @@
-//! GMS motion files (Luciani et al., GRAPP 2006; SPEC §5): an IFF-style
+//! GMS motion files (Luciani et al., GRAPP 2006; docs/sources.md#gms-motion-files): an IFF-style
 //! chunked file, big-endian. The reader streams frames (one frame in memory,
 //! random access by frame index), so a file of any size plays in constant
 //! memory and seeks at once. It is tolerant: both file-type spellings,

@@ -1,4 +1,4 @@
-//! The OSC address space of SPEC §4 (Open Sound Control 1.0, with rosc):
+//! The OSC address space of docs/sources.md#osc (Open Sound Control 1.0, with rosc):
 //!
 //! * `/phyxel/frame i` then `/phyxel/marker i f f [f] [s f]…` (id x y [z],
 //!   then the marker's own parameters as name–value pairs: `radius`,

@@ -1,4 +1,4 @@
-//! The paper's UDP marker frame (Fig. 7, SPEC §3): 32-bit words
+//! The paper's UDP marker frame (Fig. 7; docs/sources.md#the-udp-frame-the-papers-fig-7): 32-bit words
 //! `flag, N, frame, N × (id, x, y)`; our 3D variant has flag `0xFFFFFFFE`
 //! and `N × (id, x, y, z)`. Little-endian by default; a datagram whose
 //! length only fits N read big-endian is read big-endian.

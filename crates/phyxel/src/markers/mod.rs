@@ -52,7 +52,7 @@ impl Marker {
 
 /// A marker's own interaction parameters, each optional: what a source
 /// sends beside a position, or what a sources file gives a source's markers
-/// (docs/model.md#markers). Units are the model's: R in world units, Km in
+/// (docs/model.md#markers--defaults-of-the-marker-interaction). Units are the model's: R in world units, Km in
 /// N/m, Zm in N·s/m, f dimensionless.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]

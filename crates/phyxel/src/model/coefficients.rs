@@ -1,6 +1,6 @@
 //! Physical units → the dimensionless per-step coefficients of the
 //! CORDIS-ANIMA scheme (`K = k·Tech²/m`, `Z = b·Tech/m`), the per-phyxel
-//! fields from maps and boundaries, and the stability margin (SPEC §1).
+//! fields from maps and boundaries, and the stability margin (docs/model.md#stability).
 
 use std::path::Path;
 
@@ -62,7 +62,7 @@ impl MarkerCoefficients {
     }
 }
 
-/// The levels of a quantised storage (SPEC §1 "Initialisation and
+/// The levels of a quantised storage (docs/model.md, "Initialisation and
 /// precision"; the paper's Fig. 6): `z ← lo + clamp(round((z − lo)/step), 0, max)·step`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Quantiser {
@@ -359,7 +359,7 @@ impl Coefficients {
         (wk, wz)
     }
 
-    /// The stability margin of SPEC §1.
+    /// The stability margin (docs/model.md#stability).
     pub fn stability(&self) -> Stability {
         self.stability_with_markers(self.max_marker)
     }

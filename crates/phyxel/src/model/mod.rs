@@ -62,7 +62,7 @@ pub struct Model {
     pub paths: Vec<PathSpec>,
 }
 
-/// Grid size and its calibration in the world (SPEC §1: phyxel (i, j) sits at
+/// Grid size and its calibration in the world (docs/model.md: phyxel (i, j) sits at
 /// `(x0 + (i + 0.5)·dx, y0 + (j + 0.5)·dy, zp)`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -396,7 +396,7 @@ pub struct MapSpec {
     pub high: f32,
 }
 
-/// Maps over the grid (SPEC §1 "Boundaries and maps").
+/// Maps over the grid (docs/model.md, "Boundaries and maps").
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Maps {

@@ -1,4 +1,4 @@
-//! Deformation → colour, for previews (SPEC §2 "colour map").
+//! Deformation → colour, for previews (docs/gpu.md#the-renderer, "colour map").
 
 use serde::{Deserialize, Serialize};
 

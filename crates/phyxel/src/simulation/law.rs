@@ -1,4 +1,4 @@
-//! The interaction laws of SPEC §1, per phyxel, in the one order of
+//! The interaction laws of docs/model.md, per phyxel, in the one order of
 //! operations every kernel uses (so the fast kernel, its border code and the
 //! reference kernel agree to the bit where they see the same inputs).
 //!
@@ -59,7 +59,7 @@ pub fn potential(kn: f32, zn: f32, z: f32, dz: f32) -> f32 {
 /// potentials `s = (y_a + y_b) + (y_c + y_d)`: `w·(s − 4·y_i)`. At rest
 /// every potential is the same number, each pairwise sum is exactly four
 /// times it and the force is exactly 0, so the rest state stays at rest to
-/// the bit (SPEC §1, the paper's Fig. 6).
+/// the bit (docs/model.md, the paper's Fig. 6).
 #[inline(always)]
 pub fn group4(s: f32, yi4: f32, w: f32) -> f32 {
     w * (s - yi4)
