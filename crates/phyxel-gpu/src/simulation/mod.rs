@@ -95,8 +95,8 @@ const MAP_MOBILE: u32 = 64;
 
 impl Params {
     /// What the step shader's branches depend on: its pipeline constants.
-    fn branches(&self) -> [u32; 3] {
-        [self.flags, self.edge, self.grouped]
+    fn branches(&self) -> [u32; 8] {
+        [self.flags, self.edge, self.grouped, self.grouped_min_width, self.width, self.height, self.links, self.q_max]
     }
 }
 
@@ -242,7 +242,7 @@ pub struct GpuSimulation {
     tiles: [u32; 2],
     /// The step pipeline, specialised on the model's branches (`Params::branches`).
     pipeline: wgpu::ComputePipeline,
-    specialised: [u32; 3],
+    specialised: [u32; 8],
     module: wgpu::ShaderModule,
     pipeline_layout: wgpu::PipelineLayout,
     layout0: wgpu::BindGroupLayout,
@@ -289,14 +289,17 @@ impl GpuSimulation {
             },
             count: None,
         };
-        // the parameters are read as storage, not as uniforms: Mesa's lavapipe
-        // compiles a new shader at every dispatch, and keeps it, when its
-        // branches read uniforms (~0.8 MB a step; docs/gpu.md#memory)
+        // the parameters a uniform (no branch reads it: `pipeline`), the
+        // step's offsets a storage buffer (its loop bounds come from them)
         let read_params = |binding: u32, dynamic: bool| wgpu::BindGroupLayoutEntry {
             binding,
             visibility: wgpu::ShaderStages::COMPUTE,
             ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only: true },
+                ty: if dynamic {
+                    wgpu::BufferBindingType::Storage { read_only: true }
+                } else {
+                    wgpu::BufferBindingType::Uniform
+                },
                 has_dynamic_offset: dynamic,
                 min_binding_size: None,
             },
@@ -328,7 +331,7 @@ impl GpuSimulation {
             d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
         };
         let copy = wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
-        let params_buf = init("params", bytemuck::bytes_of(&params), wgpu::BufferUsages::STORAGE | copy);
+        let params_buf = init("params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM | copy);
         let model = init("model", bytemuck::cast_slice(&data), wgpu::BufferUsages::STORAGE | copy);
         let heights = init("heights", bytemuck::cast_slice(&vec![l0; 3 * n]), wgpu::BufferUsages::STORAGE | copy);
         let rest = init("rest lengths", bytemuck::cast_slice(&vec![l0; 2 * n]), wgpu::BufferUsages::STORAGE | copy);
@@ -417,26 +420,25 @@ impl GpuSimulation {
 
     /// The state bind group again, after a buffer was replaced.
     /// The step pipeline for `params`: what the shader branches on (the
-    /// flags, the edge, the grouped form) are pipeline constants, compiled
-    /// in, not read per phyxel. Besides the speed, this keeps branches off
-    /// the parameter buffer: Mesa's lavapipe compiles a new shader at every
-    /// dispatch, and keeps it, when a branch reads a uniform (docs/gpu.md#memory).
+    /// flags, the edge, the grouped form, the grid, the links, quantised
+    /// storage) are pipeline constants, compiled in, not read per phyxel.
+    /// Besides the speed, no branch then reads the parameter uniform: Mesa's
+    /// lavapipe compiles a new shader at every dispatch, and keeps it, when a
+    /// branch reads a uniform (~0.8 MB a step; docs/gpu.md#memory).
     fn pipeline(
         d: &wgpu::Device,
         module: &wgpu::ShaderModule,
         layout: &wgpu::PipelineLayout,
         params: &Params,
     ) -> wgpu::ComputePipeline {
-        let [flags, edge, grouped] = params.branches();
+        const NAMES: [&str; 8] = ["FLAGS", "EDGE", "GROUPED", "GROUPED_MIN_WIDTH", "WIDTH", "HEIGHT", "LINKS", "Q_MAX"];
+        let constants: Vec<(&str, f64)> = NAMES.iter().zip(params.branches()).map(|(n, v)| (*n, v as f64)).collect();
         d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("phyxel step"),
             layout: Some(layout),
             module,
             entry_point: Some("main"),
-            compilation_options: wgpu::PipelineCompilationOptions {
-                constants: &[("FLAGS", flags as f64), ("EDGE", edge as f64), ("GROUPED", grouped as f64)],
-                ..Default::default()
-            },
+            compilation_options: wgpu::PipelineCompilationOptions { constants: &constants, ..Default::default() },
             cache: None,
         })
     }

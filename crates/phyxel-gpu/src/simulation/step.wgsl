@@ -74,7 +74,7 @@ const EDGE_FIXED: u32 = 0u;
 const EDGE_FREE: u32 = 1u;
 const EDGE_PERIODIC: u32 = 2u;
 
-@group(0) @binding(0) var<storage, read> P: Params;
+@group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read> model: array<f32>;
 @group(0) @binding(2) var<storage, read_write> heights: array<f32>;
 @group(0) @binding(3) var<storage, read_write> rest: array<f32>;
@@ -83,11 +83,18 @@ const EDGE_PERIODIC: u32 = 2u;
 @group(1) @binding(0) var<storage, read> S: StepInfo;
 
 // What the branches depend on, as pipeline constants (the same values as
-// P.flags, P.edge and P.grouped): specialised once per model, never read
-// per phyxel (GpuSimulation::pipeline says why).
+// P's flags, edge, grouped form, grid size, link count, quantised levels):
+// specialised once per model. No branch reads the uniform P, directly or
+// through arithmetic (clamps and selects instead): GpuSimulation::pipeline
+// says why.
 override FLAGS: u32 = 0u;
 override EDGE: u32 = 0u;
 override GROUPED: u32 = 0u;
+override GROUPED_MIN_WIDTH: u32 = 0u;
+override WIDTH: u32 = 1u;
+override HEIGHT: u32 = 1u;
+override LINKS: u32 = 0u;
+override Q_MAX: u32 = 0u;
 
 fn has(f: u32) -> bool {
     return (FLAGS & f) != 0u;
@@ -120,8 +127,8 @@ fn wrap(v: i32, n: i32) -> i32 {
 }
 
 fn neighbour(i: i32, j: i32, di: i32, dj: i32) -> i32 {
-    let w = i32(P.width);
-    let h = i32(P.height);
+    let w = i32(WIDTH);
+    let h = i32(HEIGHT);
     var x = i + di;
     var y = j + dj;
     if (x >= 0 && x < w && y >= 0 && y < h) {
@@ -162,10 +169,7 @@ fn marker_force(i: u32, j: u32, z: f32, dz: f32, tile: u32) -> f32 {
         let dzm = P.plane + z - mz;
         let t = dzm * inv_f;
         let d = sqrt(rounded(rounded(dx * dx) + rounded(dy * dy)) + rounded(t * t));
-        var s = -1.0;
-        if (dzm > 0.0) {
-            s = 1.0;
-        }
+        let s = select(-1.0, 1.0, dzm > 0.0);
         if (d < radius) {
             f = f + (rounded(s * km * (radius - d)) - rounded(zm * (dz - dz_marker)));
         }
@@ -193,7 +197,7 @@ fn grouped_at(i: u32, j: u32) -> bool {
     if ((GROUPED & GROUPED_EVERYWHERE) != 0u) {
         return true;
     }
-    return P.width >= P.grouped_min_width && i >= 1u && i + 1u < P.width && j >= 1u && j + 1u < P.height;
+    return WIDTH >= GROUPED_MIN_WIDTH && i >= 1u && i + 1u < WIDTH && j >= 1u && j + 1u < HEIGHT;
 }
 
 // The grouped form's force (`GroupedLinks::force`): w·((W + E) + (N + S) − 4·y_i)
@@ -220,7 +224,7 @@ fn grouped_force(i: i32, j: i32) -> f32 {
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wg: vec3<u32>) {
     let i = gid.x;
     let j = gid.y;
-    if (i >= P.width || j >= P.height) {
+    if (i >= WIDTH || j >= HEIGHT) {
         return;
     }
     // a step that failed keeps the last finite state: later steps do nothing
@@ -240,7 +244,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wg
     let grouped = grouped_at(i, j);
     var acc_k = 0.0;
     var acc_z = 0.0;
-    var links = P.links;
+    var links = LINKS;
     if (grouped) {
         links = 0u;
     }
@@ -267,14 +271,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wg
         let d = zj - z;
         var e = d;
         if (has(SLOPE)) {
-            var c = d;
-            if (c < -P.slope) {
-                c = -P.slope;
-            }
-            if (c > P.slope) {
-                c = P.slope;
-            }
-            e = d - c;
+            e = d - clamp(d, -P.slope, P.slope);
         }
         acc_k = acc_k + rounded(wk * e);
         acc_z = acc_z + rounded(wz * ((zj - zpj) - dz));
@@ -294,8 +291,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wg
         l = rest[S.l_cur + p];
         let lo = z - thr;
         let hi = z + thr;
-        if (l < lo) { l = lo; }
-        if (l > hi) { l = hi; }
+        l = clamp(l, lo, hi);
         l = l + rounded(P.recovery * (P.l0 - l));
         rest[S.l_next + p] = l;
     }
@@ -309,7 +305,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wg
     let f = ((ground + nb) + mf) * mobile;
     let z1 = (z + dz) + f;
     var stored = z1;
-    if (P.q_max != 0u) {
+    if (Q_MAX != 0u) {
         // quantised storage (the paper's Fig. 6): the level nearest, ties to even
         let k = clamp(round(rounded((z1 - P.q_lo) * P.q_inv)), 0.0, f32(P.q_max));
         stored = P.q_lo + rounded(k * P.q_step);
