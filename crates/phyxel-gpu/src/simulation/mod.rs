@@ -203,7 +203,7 @@ fn check_size(
     model_bytes: u64,
 ) -> Result<(), GpuError> {
     let n = (grid[0] * grid[1]) as u64;
-    let max = (limits.max_storage_buffer_binding_size as u64).min(limits.max_buffer_size);
+    let max = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
     let human = phyxel::model::human_bytes;
     let size = format!("{}×{} phyxels", grid[0], grid[1]);
     for (what, bytes) in [("heights", 12 * n), ("rest lengths", 8 * n), ("model", model_bytes)] {
