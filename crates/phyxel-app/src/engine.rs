@@ -1,8 +1,9 @@
 //! The simulation on its own thread, at its own rate, decoupled from the
-//! display: it owns the backend and the marker sources, takes commands on a
-//! channel and publishes its newest frame through an `ArcSwap`, so the UI
-//! never waits on it. With the GPU backend the frame is the simulation's own
-//! heights buffer, which the view draws as it is.
+//! display: a [`Session`] (the model, backend, sources, pacing, batching
+//! and recording every front end shares) driven by commands on a channel,
+//! publishing its newest frame through an `ArcSwap`, so the UI never waits
+//! on it. With the GPU backend the frame is the simulation's own heights
+//! buffer, which the view draws as it is.
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -13,19 +14,13 @@ use std::time::{Duration, Instant};
 
 use arc_swap::ArcSwapOption;
 use phyxel::markers::MarkerSource;
-use phyxel::output::{FrameFormat, FrameWriter};
-use phyxel::{Backend, Coefficients, CpuSimulation, Marker};
-use phyxel_gpu::{Gpu, GpuSimulation};
+use phyxel::model::{Model, Source};
+use phyxel::output::FrameFormat;
+use phyxel::pacing::Pacing;
+use phyxel::{Backend, Coefficients, Marker};
+use phyxel_session::{HeightsRecording, Placement, Session, SourceHandle, StepError, BATCH};
 
 use crate::state::Speed;
-
-/// Which backend the simulation runs on.
-#[derive(Clone)]
-pub enum BackendChoice {
-    Cpu,
-    /// On this device: the app's own, so the view reads the heights in place.
-    Gpu(Arc<Gpu>),
-}
 
 /// The newest state of the simulation, as published after a batch of steps.
 pub struct Frame {
@@ -40,6 +35,8 @@ pub struct Frame {
     pub rest_length: f32,
     /// The markers of the last step.
     pub markers: Vec<Marker>,
+    /// The automatic range, once a field moved (the session's, both backends).
+    pub auto_range: Option<f32>,
     /// Simulation steps per wall-clock second, lately.
     pub steps_per_s: f64,
     /// Wall time of one step in the last batch, milliseconds.
@@ -48,6 +45,8 @@ pub struct Frame {
     pub backend: String,
     /// Why the simulation stopped, if it did (a non-finite height).
     pub failure: Option<String>,
+    /// A recording that failed and was stopped (the simulation goes on).
+    pub notice: Option<String>,
     /// Recording in progress: heights frames and marker frames written.
     pub heights_written: u64,
     pub markers_written: u32,
@@ -55,19 +54,22 @@ pub struct Frame {
 
 /// What the UI asks of the simulation.
 pub enum Command {
-    /// New coefficients: live when the grid keeps its size, else a new run.
-    Coefficients(Box<Coefficients>),
+    /// New coefficients: live when the grid keeps its size, else a new run;
+    /// with the model they came from when it is another one (a preset).
+    Coefficients(Box<Coefficients>, Option<Box<Model>>),
     /// Back to the rest state (paper §4.2.4), time 0; the sources start over.
     Reset,
+    /// Find the automatic range again.
+    ResetRange,
     Pause(bool),
     /// One step while paused.
     Step,
     /// Pause, then run exactly this many steps as fast as possible.
     RunFor(u64),
     Speed(Speed),
-    /// A marker source, under a key to remove it by.
-    AddSource(u64, Box<dyn MarkerSource + Send>),
-    RemoveSource(u64),
+    /// A source opened by the UI (see [`phyxel_session::sources::open`]), under the key in its handle.
+    AddSource(Box<dyn MarkerSource + Send>, Box<SourceHandle>),
+    RemoveSource(u32),
     /// Write the deformation every `every` steps into a folder, or stop.
     RecordHeights(Option<(PathBuf, FrameFormat, u64)>),
     /// Write the markers of every step into a GMS file, or stop.
@@ -90,13 +92,9 @@ pub struct Simulator {
     thread: Option<JoinHandle<()>>,
 }
 
-/// Steps taken together: enough to amortise a dispatch, few enough that the
-/// markers and the display stay fresh.
-const BATCH: usize = 64;
-
 impl Simulator {
-    pub fn start(coef: Coefficients, backend: BackendChoice) -> anyhow::Result<Simulator> {
-        let sim = make_backend(&backend, coef.clone())?;
+    pub fn start(model: Model, origin: Source, coef: Coefficients, placement: Placement) -> anyhow::Result<Simulator> {
+        let session = Session::new(model, origin, coef, placement)?;
         let (tx, rx) = mpsc::channel();
         let shared = Arc::new(Shared {
             frame: ArcSwapOption::empty(),
@@ -106,7 +104,7 @@ impl Simulator {
         });
         let sh = shared.clone();
         let thread = std::thread::Builder::new().name("phyxel-sim".into()).spawn(move || {
-            Worker::new(sim, coef, backend, rx, sh).run();
+            Worker::new(session, rx, sh).run();
         })?;
         Ok(Simulator { tx, shared, thread: Some(thread) })
     }
@@ -124,7 +122,7 @@ impl Simulator {
 
     /// The gesture's marker (None when the pointer is up).
     pub fn set_gesture(&self, m: Option<Marker>) {
-        *self.shared.gesture.lock().unwrap() = m;
+        *self.shared.gesture.lock().unwrap_or_else(|e| e.into_inner()) = m;
     }
 }
 
@@ -137,126 +135,44 @@ impl Drop for Simulator {
     }
 }
 
-/// The simulation itself, on one backend or the other.
-enum Sim {
-    Cpu(CpuSimulation),
-    Gpu(GpuSimulation),
-}
-
-impl Sim {
-    fn backend(&mut self) -> &mut dyn Backend {
-        match self {
-            Sim::Cpu(c) => c,
-            Sim::Gpu(g) => g,
-        }
+/// The pacing of a speed the UI offers.
+fn pacing(s: Speed) -> Pacing {
+    match s {
+        Speed::RealTime => Pacing::RealTime { speed: 1.0 },
+        Speed::Times(k) => Pacing::RealTime { speed: k as f64 },
+        Speed::AsFastAsPossible => Pacing::AsFastAsPossible,
     }
-    fn steps_done(&self) -> u64 {
-        match self {
-            Sim::Cpu(c) => c.steps_done(),
-            Sim::Gpu(g) => g.steps_done(),
-        }
-    }
-}
-
-fn make_backend(choice: &BackendChoice, coef: Coefficients) -> anyhow::Result<Sim> {
-    Ok(match choice {
-        BackendChoice::Cpu => Sim::Cpu(CpuSimulation::new(coef)),
-        BackendChoice::Gpu(g) => Sim::Gpu(GpuSimulation::new(g.clone(), coef)?),
-    })
 }
 
 struct Worker {
-    sim: Sim,
-    coef: Coefficients,
-    choice: BackendChoice,
+    session: Session,
     rx: Receiver<Command>,
     shared: Arc<Shared>,
-    sources: Vec<(u64, Box<dyn MarkerSource + Send>)>,
     paused: bool,
-    single: u32,
-    speed: Speed,
-    /// Wall clock and step count the pacing counts from.
-    anchor: (Instant, u64),
-    heights: Option<(FrameWriter, u64)>,
-    heights_written: u64,
-    markers_rec: Option<phyxel_io::record::Recorder>,
+    single: u64,
     failure: Option<String>,
+    notice: Option<String>,
     rate: (Instant, u64, f64),
     step_ms: f32,
-    /// The markers of the last step taken, shown while paused too.
-    last_markers: Vec<Marker>,
-    stroke: Stroke,
-}
-
-/// The gesture's marker between two pointer positions: the display samples
-/// the pointer a few tens of times a second, the simulation steps a
-/// thousand, so the marker glides from one sample to the next over about
-/// the steps that separated them, and a drag engraves a line, not dots.
-#[derive(Default)]
-struct Stroke {
-    from: Option<Marker>,
-    to: Option<Marker>,
-    /// Step the newest target arrived at, and the steps since the one before.
-    since: u64,
-    span: u64,
-}
-
-impl Stroke {
-    fn aim(&mut self, target: Option<Marker>, step: u64) {
-        let moved = match (&self.to, &target) {
-            (Some(a), Some(b)) => (a.x, a.y, a.z, a.radius) != (b.x, b.y, b.z, b.radius),
-            (None, None) => false,
-            _ => true,
-        };
-        if !moved {
-            return;
-        }
-        self.from = if target.is_some() { self.at(step).or(target) } else { None };
-        self.span = step.saturating_sub(self.since).clamp(1, 1000);
-        self.since = step;
-        self.to = target;
-    }
-
-    fn at(&self, step: u64) -> Option<Marker> {
-        let (a, b) = (self.from?, self.to?);
-        let k = ((step.saturating_sub(self.since)) as f32 / self.span as f32).min(1.0);
-        let lerp = |p: f32, q: f32| p + (q - p) * k;
-        let z = match (a.z, b.z) {
-            (Some(p), Some(q)) => Some(lerp(p, q)),
-            (_, z) => z,
-        };
-        Some(Marker { x: lerp(a.x, b.x), y: lerp(a.y, b.y), z, ..b })
-    }
 }
 
 impl Worker {
-    fn new(sim: Sim, coef: Coefficients, choice: BackendChoice, rx: Receiver<Command>, shared: Arc<Shared>) -> Worker {
+    fn new(session: Session, rx: Receiver<Command>, shared: Arc<Shared>) -> Worker {
         Worker {
-            sim,
-            coef,
-            choice,
+            session,
             rx,
             shared,
-            sources: Vec::new(),
             paused: false,
             single: 0,
-            speed: Speed::RealTime,
-            anchor: (Instant::now(), 0),
-            heights: None,
-            heights_written: 0,
-            markers_rec: None,
             failure: None,
+            notice: None,
             rate: (Instant::now(), 0, 0.0),
             step_ms: 0.0,
-            last_markers: Vec::new(),
-            stroke: Stroke::default(),
         }
     }
 
     fn run(mut self) {
         self.publish();
-        let mut frames: Vec<Vec<Marker>> = vec![Vec::new(); BATCH];
-        let mut tmp = Vec::new();
         while !self.shared.stop.load(Ordering::Relaxed) {
             // commands first; wait on them while there is nothing to step
             let idle = (self.paused && self.single == 0) || self.failure.is_some();
@@ -276,157 +192,79 @@ impl Worker {
             while let Some(c) = next.take().or_else(|| self.rx.try_recv().ok()) {
                 self.command(c);
             }
-            let n = self.due();
+            if self.failure.is_some() {
+                continue;
+            }
+            let n = if self.paused { self.single.min(BATCH as u64) } else { self.session.steps_due() };
             if n == 0 {
-                std::thread::sleep(Duration::from_micros(500));
+                std::thread::sleep(self.session.wait().clamp(Duration::from_micros(200), Duration::from_millis(2)));
                 self.publish_if_wanted();
                 continue;
             }
-            let t0 = self.sim.steps_done();
-            let target = *self.shared.gesture.lock().unwrap();
-            self.stroke.aim(target, self.sim.steps_done());
-            for (s, f) in frames[..n].iter_mut().enumerate() {
-                let t = (t0 + s as u64) as f64 * self.coef.tech;
-                f.clear();
-                for (k, (_, src)) in self.sources.iter_mut().enumerate() {
-                    src.markers_at(t, &mut tmp);
-                    // each source's ids in their own range, as `phyxel listen` merges them
-                    f.extend(tmp.iter().map(|m| Marker { id: phyxel_io::source::merged_id(k, m.id), ..*m }));
-                }
-                f.extend(self.stroke.at(t0 + s as u64));
-            }
+            let target = *self.shared.gesture.lock().unwrap_or_else(|e| e.into_inner());
+            self.session.set_gesture(target);
             let started = Instant::now();
-            let refs: Vec<&[Marker]> = frames[..n].iter().map(Vec::as_slice).collect();
-            if let Err(e) = self.sim.backend().step_many(&refs) {
-                self.failure = Some(e.to_string());
+            match self.session.step(n) {
+                Ok(()) => {}
+                Err(StepError::Diverged(e)) => self.failure = Some(e.to_string()),
+                Err(e @ StepError::Recording(_)) => self.notice = Some(e.to_string()),
             }
             self.step_ms = (started.elapsed().as_secs_f64() * 1e3 / n as f64) as f32;
-            self.record(&frames[..n], t0);
-            self.single = self.single.saturating_sub(n as u32);
-            self.last_markers.clone_from(&frames[n - 1]);
+            self.single = self.single.saturating_sub(n);
             self.publish_if_wanted();
         }
     }
 
-    /// Steps due now at the chosen speed (at most a batch).
-    fn due(&mut self) -> usize {
-        if self.paused {
-            return (self.single as usize).min(BATCH);
-        }
-        let rate = 1.0 / self.coef.tech;
-        let k = match self.speed {
-            Speed::RealTime => 1.0,
-            Speed::Times(k) => k as f64,
-            Speed::AsFastAsPossible => return BATCH,
-        };
-        let (t, s0) = self.anchor;
-        let target = s0 + (t.elapsed().as_secs_f64() * rate * k) as u64;
-        let done = self.sim.steps_done();
-        if target > done + 4 * BATCH as u64 {
-            // too far behind (a slow machine, a long pause): follow, do not catch up
-            self.anchor = (Instant::now(), done);
-        }
-        (target.saturating_sub(done) as usize).min(BATCH)
-    }
-
     fn command(&mut self, c: Command) {
+        let s = &mut self.session;
         match c {
-            Command::Coefficients(c) => {
-                let c = *c;
-                let same = c.width() == self.coef.width() && c.height() == self.coef.height();
-                if same && self.sim.backend().set_coefficients(c.clone()).is_ok() {
-                    self.coef = c;
-                } else {
-                    match make_backend(&self.choice, c.clone()) {
-                        Ok(s) => {
-                            self.sim = s;
-                            self.coef = c;
-                            self.restart_clock();
-                        }
-                        Err(e) => self.failure = Some(format!("cannot start the new model: {e}")),
-                    }
+            Command::Coefficients(c, model) => {
+                if let Err(e) = s.set_coefficients(*c, model.map(|m| *m)) {
+                    self.failure = Some(format!("{e:#}"));
                 }
             }
             Command::Reset => {
-                // a fresh backend is the rest state; the sources' time starts over with it
-                match make_backend(&self.choice, self.coef.clone()) {
-                    Ok(s) => self.sim = s,
-                    Err(e) => self.failure = Some(e.to_string()),
-                }
+                s.reset();
                 self.failure = None;
-                self.restart_clock();
-                self.last_markers.clear();
                 self.publish();
+            }
+            Command::ResetRange => {
+                s.reset_auto_range();
             }
             Command::Pause(p) => {
                 self.paused = p;
-                self.restart_clock();
+                s.restart_clock();
             }
             Command::Step => self.single += 1,
             Command::RunFor(n) => {
                 self.paused = true;
-                self.single = n.min(u32::MAX as u64) as u32;
+                self.single = n;
             }
-            Command::Speed(s) => {
-                self.speed = s;
-                self.restart_clock();
+            Command::Speed(speed) => s.set_pacing(pacing(speed)),
+            Command::AddSource(src, h) => {
+                if let Err(e) = s.insert_source(src, *h) {
+                    self.notice = Some(format!("{e:#}"));
+                }
             }
-            Command::AddSource(k, s) => self.sources.push((k, s)),
-            Command::RemoveSource(k) => self.sources.retain(|(key, _)| *key != k),
-            Command::RecordHeights(None) => self.heights = None,
+            Command::RemoveSource(k) => {
+                s.remove_source(k);
+            }
+            Command::RecordHeights(None) => {
+                let _ = s.record_heights(None);
+            }
             Command::RecordHeights(Some((dir, format, every))) => {
-                let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-                match FrameWriter::new(&dir, format, self.coef.width(), self.coef.height(), &name) {
-                    Ok(w) => {
-                        self.heights = Some((w.keep_previews(false), every.max(1)));
-                        self.heights_written = 0;
-                    }
-                    Err(e) => self.failure = Some(format!("cannot record into {}: {e}", dir.display())),
+                let c = s.coefficients();
+                let grid = [c.width(), c.height()];
+                let name = s.model().name.clone();
+                let r =
+                    HeightsRecording::open(&dir, format, grid, &name, every).and_then(|h| s.record_heights(Some(h)));
+                if let Err(e) = r {
+                    self.notice = Some(format!("{e:#}"));
                 }
             }
-            Command::RecordMarkers(None) => {
-                if let Some(r) = self.markers_rec.take() {
-                    if let Err(e) = r.finish() {
-                        self.failure = Some(format!("the marker recording did not close: {e}"));
-                    }
-                }
-            }
-            Command::RecordMarkers(Some(path)) => {
-                match phyxel_io::record::Recorder::new(&path, 64, Some(1.0 / self.coef.tech)) {
-                    Ok(r) => self.markers_rec = Some(r),
-                    Err(e) => self.failure = Some(format!("cannot record the markers: {e}")),
-                }
-            }
-        }
-    }
-
-    fn restart_clock(&mut self) {
-        self.anchor = (Instant::now(), self.sim.steps_done());
-    }
-
-    fn record(&mut self, frames: &[Vec<Marker>], t0: u64) {
-        if let Some(rec) = &mut self.markers_rec {
-            let now = Instant::now();
-            for f in frames {
-                if let Err(e) = rec.push(f, now) {
-                    self.failure = Some(format!("recording the markers: {e}"));
-                    self.markers_rec = None;
-                    break;
-                }
-            }
-        }
-        if let Some((w, every)) = &mut self.heights {
-            let done = self.sim.steps_done();
-            // a frame at every multiple of `every` this batch passed
-            if (t0 / *every) != (done / *every) || t0 == 0 {
-                let mut u = Vec::new();
-                self.sim.backend().read_deformation(&mut u);
-                match w.write(&u, done, done as f64 * self.coef.tech) {
-                    Ok(_) => self.heights_written += 1,
-                    Err(e) => {
-                        self.failure = Some(format!("recording the heights: {e}"));
-                        self.heights = None;
-                    }
+            Command::RecordMarkers(path) => {
+                if let Err(e) = s.record_markers(path.as_deref()) {
+                    self.notice = Some(format!("{e:#}"));
                 }
             }
         }
@@ -439,38 +277,43 @@ impl Worker {
     }
 
     fn publish(&mut self) {
-        let steps = self.sim.steps_done();
-        let (t, s, r) = self.rate;
+        let s = &mut self.session;
+        let steps = s.steps_done();
+        let (t, s0, r) = self.rate;
         let dt = t.elapsed().as_secs_f64();
         if dt > 0.25 {
-            let now = (steps.saturating_sub(s)) as f64 / dt;
+            let now = (steps.saturating_sub(s0)) as f64 / dt;
             self.rate = (Instant::now(), steps, if r == 0.0 { now } else { 0.5 * (r + now) });
         }
-        let (deformation, heights) = match &mut self.sim {
-            Sim::Gpu(g) => {
-                let (buf, off) = g.heights_buffer();
-                (None, Some((buf.clone(), off)))
+        let (deformation, heights) = match s.simulation().heights_buffer().map(|(b, o)| (b.clone(), o)) {
+            Some(h) => {
+                // the range from a read-back, until one is found
+                s.find_auto_range();
+                (None, Some(h))
             }
-            Sim::Cpu(c) => {
+            None => {
                 let mut u = Vec::new();
-                c.read_deformation(&mut u);
+                s.deformation(&mut u);
+                s.observe_field(&u);
                 (Some(Arc::new(u)), None)
             }
         };
-        let markers_written = self.markers_rec.as_ref().map_or(0, |r| r.frames());
+        let written = s.written();
         self.shared.frame.store(Some(Arc::new(Frame {
             steps,
-            time: steps as f64 * self.coef.tech,
+            time: s.time(),
             deformation,
             heights,
-            rest_length: self.coef.ground.rest_length,
-            markers: self.last_markers.clone(),
+            rest_length: s.coefficients().ground.rest_length,
+            markers: s.markers().to_vec(),
+            auto_range: s.auto_range().range(),
             steps_per_s: self.rate.2,
             step_ms: self.step_ms,
-            backend: self.sim.backend().describe(),
+            backend: s.simulation().describe(),
             failure: self.failure.clone(),
-            heights_written: self.heights_written,
-            markers_written,
+            notice: self.notice.clone(),
+            heights_written: written.height_frames,
+            markers_written: written.marker_frames,
         })));
     }
 }
@@ -478,11 +321,13 @@ impl Worker {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use phyxel::model::{presets, Source};
+    use phyxel::model::presets;
 
-    fn coef(name: &str) -> Coefficients {
+    fn start(name: &str) -> (Simulator, Coefficients) {
         let m = presets::built_in(name).unwrap().resized(48, 48);
-        Coefficients::new(&m, &Source::BuiltIn(name.into())).unwrap()
+        let o = Source::BuiltIn(name.into());
+        let c = Coefficients::new(&m, &o).unwrap();
+        (Simulator::start(m, o, c.clone(), Placement::new(phyxel_session::BackendChoice::Cpu)).unwrap(), c)
     }
 
     fn wait_for(sim: &Simulator, ok: impl Fn(&Frame) -> bool) -> Arc<Frame> {
@@ -500,7 +345,7 @@ mod tests {
 
     #[test]
     fn runs_exactly_the_steps_asked_then_waits() {
-        let sim = Simulator::start(coef("ripples"), BackendChoice::Cpu).unwrap();
+        let (sim, _) = start("ripples");
         sim.send(Command::RunFor(300));
         let f = wait_for(&sim, |f| f.steps >= 300);
         assert_eq!(f.steps, 300);
@@ -514,8 +359,7 @@ mod tests {
 
     #[test]
     fn the_gesture_engraves_and_sources_come_and_go() {
-        let c = coef("loose-soil-tracks");
-        let sim = Simulator::start(c.clone(), BackendChoice::Cpu).unwrap();
+        let (sim, c) = start("loose-soil-tracks");
         sim.send(Command::Pause(true));
         let e = c.placement.pitch[0] * 48.0;
         sim.set_gesture(Some(Marker::new_3d(crate::state::GESTURE_ID, 0.5 * e, 0.5 * e, 0.1).with_radius(0.15)));
@@ -525,28 +369,16 @@ mod tests {
         let u = f.deformation.as_ref().unwrap();
         assert!(u.iter().fold(0.0f32, |a, &x| a.min(x)) < -0.01, "the gesture pressed the soil");
         // a scene's markers join, in their own id range; removed, they go
-        let scene = phyxel_upstream::scenes::resolve("vehicles").unwrap();
-        let engine = phyxel_upstream::Engine::new(&scene).unwrap();
-        sim.send(Command::AddSource(7, Box::new(phyxel_upstream::run::Stepped::new(engine))));
+        let kind = phyxel_session::SourceKind::Upstream { scene: "vehicles".into() };
+        let m = presets::built_in("loose-soil-tracks").unwrap();
+        let (src, mut h) = phyxel_session::sources::open(&kind, &m, &Default::default()).unwrap();
+        h.key = 7;
+        sim.send(Command::AddSource(src, Box::new(h)));
         sim.send(Command::RunFor(10));
         let f = wait_for(&sim, |f| f.steps >= 210);
         assert!(f.markers.len() > 1);
         sim.send(Command::RemoveSource(7));
         sim.send(Command::RunFor(10));
         assert_eq!(wait_for(&sim, |f| f.steps >= 220).markers.len(), 1);
-    }
-
-    #[test]
-    fn a_stroke_glides_between_pointer_samples() {
-        let mut s = Stroke::default();
-        let a = Marker::new_2d(1, 0.0, 0.0);
-        let b = Marker::new_2d(1, 1.0, 0.0);
-        s.aim(Some(a), 0);
-        assert_eq!(s.at(0).unwrap().x, 0.0);
-        s.aim(Some(b), 100); // the pointer moved after 100 steps
-        assert_eq!(s.at(150).unwrap().x, 0.5, "half way over as many steps again");
-        assert_eq!(s.at(250).unwrap().x, 1.0);
-        s.aim(None, 300);
-        assert!(s.at(301).is_none(), "pen up: no marker");
     }
 }

@@ -1,14 +1,16 @@
 //! The interactive phyxel application (paper §7, Fig. 9): calibration and
 //! simulation modes, live tuning, a preset library, sources, recording,
 //! on eframe/egui with wgpu. The data's path, as everywhere in phyxel:
-//! sources ([`sources`]) → the simulation thread ([`engine`]) → the view
-//! ([`view`]) → the window ([`app`]); what the user edits lives in
-//! [`state`], apart from any drawing.
+//! sources (`phyxel_session::sources`) → the simulation thread ([`engine`],
+//! a `phyxel_session::Session`) → the view ([`view`]) → the window
+//! ([`app`]); what the user edits lives in [`state`], apart from any drawing.
 
 pub mod app;
+pub mod core;
 pub mod engine;
+mod hud;
+mod panels;
 pub mod scene_file;
-pub mod sources;
 pub mod state;
 mod thumbnails;
 mod view;

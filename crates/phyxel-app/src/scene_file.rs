@@ -6,8 +6,8 @@ use std::path::Path;
 use phyxel::model::{Model, Source};
 use serde::{Deserialize, Serialize};
 
-use crate::sources::SourceKind;
 use crate::state::{GestureSettings, LookSettings, Speed};
+use phyxel_session::SourceKind;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -55,7 +55,7 @@ mod tests {
         let mut s = AppState::new("lake-boats").unwrap();
         s.move_grid(0.1, 0.2);
         s.set_param("neighbours.stiffness", 90000.0);
-        s.look.colormap = "viridis".into();
+        s.look.colormap = crate::state::Colouring::Map(phyxel::output::ColorMap::Viridis);
         let scene = SceneFile {
             preset: s.preset.clone(),
             speed: Speed::Times(2.0),

@@ -6,7 +6,7 @@
 use phyxel::model::{params, presets, Coefficients, GroundLaw, Model, Source, Stability, TopologyKind};
 use phyxel::output::ColorMap;
 use phyxel::Marker;
-use phyxel_gpu::render::{Look, Mode, Palette};
+use phyxel_gpu::render::{Look, Palette, RenderMode};
 use serde::{Deserialize, Serialize};
 
 /// The two modes of the paper's §7.
@@ -32,14 +32,52 @@ pub enum Speed {
     AsFastAsPossible,
 }
 
+/// The colouring of the colour-map mode: a named map, or a two-colour
+/// axis. Written in a scene file as the map's name or `axis`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub enum Colouring {
+    Map(ColorMap),
+    Axis,
+}
+
+impl Colouring {
+    /// Every choice, in the order the app lists them.
+    pub fn all() -> impl Iterator<Item = Colouring> {
+        ColorMap::ALL.into_iter().map(Colouring::Map).chain([Colouring::Axis])
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Colouring::Map(m) => m.name(),
+            Colouring::Axis => "axis",
+        }
+    }
+}
+
+impl TryFrom<String> for Colouring {
+    type Error = String;
+    fn try_from(s: String) -> Result<Colouring, String> {
+        match s.as_str() {
+            "axis" => Ok(Colouring::Axis),
+            _ => s.parse().map(Colouring::Map).map_err(|e: phyxel::output::look::UnknownName| format!("{e}, or axis")),
+        }
+    }
+}
+
+impl From<Colouring> for String {
+    fn from(c: Colouring) -> String {
+        c.name().into()
+    }
+}
+
 /// The look of the view, as saved in a scene file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LookSettings {
-    /// colormap, bump, water or displacement.
-    pub mode: String,
+    pub mode: RenderMode,
     /// A named colour map, or `axis` for the two colours below.
-    pub colormap: String,
+    pub colormap: Colouring,
     /// The two-colour axis (low, high), RGB 0–255.
     pub axis: [[u8; 3]; 2],
     /// ± deformation shown; 0 sets it from the field.
@@ -52,55 +90,42 @@ pub struct LookSettings {
 
 impl Default for LookSettings {
     fn default() -> Self {
-        let l = Look::default();
-        LookSettings {
-            mode: "colormap".into(),
-            colormap: "pinscreen".into(),
-            axis: [[255, 255, 255], [0, 0, 0]],
-            range: 0.0,
-            light: l.light,
-            camera: l.camera,
-            overlay: false,
-        }
+        LookSettings::from_look(&Look { range: 0.0, ..Look::default() })
     }
 }
 
 impl LookSettings {
-    /// A preset's preview hints over the defaults.
+    fn from_look(l: &Look) -> LookSettings {
+        let (colormap, axis) = match l.palette {
+            Palette::Named(m) => (Colouring::Map(m), [[255, 255, 255], [0, 0, 0]]),
+            Palette::Axis(lo, hi) => (Colouring::Axis, [lo, hi]),
+        };
+        LookSettings {
+            mode: l.mode,
+            colormap,
+            axis,
+            range: l.range,
+            light: l.light,
+            camera: l.camera,
+            overlay: l.overlay,
+        }
+    }
+
+    /// A preset's preview hints over the defaults ([`Look::for_preview`]).
     pub fn for_model(m: &Model) -> LookSettings {
-        let mut s = LookSettings::default();
-        if let Some(mode) = &m.preview.mode {
-            s.mode = mode.clone();
-        }
-        if let Some(c) = &m.preview.colormap {
-            s.colormap = c.clone();
-        }
-        s.range = m.preview.range.unwrap_or(0.0);
-        s.light = m.preview.light.unwrap_or(s.light);
-        s.camera = m.preview.camera.unwrap_or(s.camera);
-        s.overlay = m.preview.overlay;
-        s
+        LookSettings::from_look(&Look::for_preview(&m.preview))
     }
 
     /// The renderer's look (the range as given; the view fills in an automatic one).
     pub fn look(&self) -> Look {
-        let mode = match self.mode.as_str() {
-            "bump" => Mode::Bump,
-            "water" => Mode::Water,
-            "displacement" => Mode::Displacement,
-            _ => Mode::Colormap,
+        let palette = match self.colormap {
+            Colouring::Map(c) => Palette::Named(c),
+            Colouring::Axis => Palette::Axis(self.axis[0], self.axis[1]),
         };
-        let palette = match ColorMap::from_name(&self.colormap) {
-            Some(c) => Palette::Named(c),
-            None => Palette::Axis(self.axis[0], self.axis[1]),
-        };
-        let mut look = Look { mode, palette, range: self.range, overlay: self.overlay, ..Look::default() };
+        let mut look = Look { palette, range: self.range, overlay: self.overlay, ..Look::default() };
+        look.set_mode(self.mode);
         look.light = self.light;
         look.camera = self.camera;
-        if mode == Mode::Water {
-            look.base = [0.78, 0.88, 0.92];
-            look.relief = 6.0;
-        }
         look
     }
 }
@@ -397,7 +422,7 @@ mod tests {
     fn starts_in_simulation_mode_on_the_preset_with_its_look() {
         let s = AppState::new("lake-boats").unwrap();
         assert_eq!(s.mode, AppMode::Simulation);
-        assert_eq!(s.look.mode, "water");
+        assert_eq!(s.look.mode, RenderMode::Water);
         assert!(s.stability.is_stable());
         assert!(s.gesture.radius > 0.0 && s.gesture.depth > 0.0);
     }
@@ -457,7 +482,7 @@ mod tests {
         s.set_mode(AppMode::Calibration);
         s.load_preset("loose-soil-tracks").unwrap();
         assert_eq!(s.model.name, "loose-soil-tracks");
-        assert_eq!(s.look.mode, "bump");
+        assert_eq!(s.look.mode, RenderMode::Bump);
         assert_eq!(s.mode, AppMode::Calibration, "the mode stays");
         s.load_preset("quantisation").unwrap();
         assert_eq!(s.running_model().storage.bits, 8, "a [compare] preset runs its first variant");

@@ -5,7 +5,7 @@ use std::sync::mpsc::{self, Receiver};
 
 use phyxel::markers::MarkerSource;
 use phyxel::model::{presets, Coefficients, Source};
-use phyxel::output::{robust_amplitude, ColorMap};
+use phyxel::output::robust_amplitude;
 use phyxel::{Backend, CpuSimulation, Marker};
 
 pub const SIZE: usize = 64;
@@ -47,7 +47,7 @@ fn thumbnail(name: &str) -> Option<Vec<u8>> {
     let mut u = Vec::new();
     sim.read_deformation(&mut u);
     let range = model.preview.range.unwrap_or_else(|| 1.5 * robust_amplitude(&u)).max(1e-9);
-    let map = model.preview.colormap.as_deref().and_then(ColorMap::from_name).unwrap_or_default();
+    let map = model.preview.colormap.unwrap_or_default();
     let mut px = Vec::with_capacity(SIZE * SIZE * 4);
     for row in (0..SIZE).rev() {
         for i in 0..SIZE {

@@ -6,7 +6,6 @@
 
 use std::sync::Arc;
 
-use phyxel::output::robust_amplitude;
 use phyxel::Coefficients;
 use phyxel_gpu::render::{Look, Renderer};
 use phyxel_gpu::Gpu;
@@ -19,20 +18,13 @@ pub struct View {
     texture: Option<egui::TextureId>,
     grid: [usize; 2],
     size: [u32; 2],
-    /// The range set from the first frame that moved, when the look asks for an automatic one.
-    auto_range: f32,
     /// The solid mask the renderer has (a new preset may bring another on the same grid).
     mask: Option<Vec<f32>>,
 }
 
 impl View {
     pub fn new(gpu: Arc<Gpu>) -> View {
-        View { gpu, renderer: None, texture: None, grid: [0, 0], size: [0, 0], auto_range: 0.0, mask: None }
-    }
-
-    /// Forget the automatic range (a new preset, a reset).
-    pub fn reset_range(&mut self) {
-        self.auto_range = 0.0;
+        View { gpu, renderer: None, texture: None, grid: [0, 0], size: [0, 0], mask: None }
     }
 
     /// Draw `frame` at `size` pixels (rounded to steps of 16, so that a
@@ -73,21 +65,8 @@ impl View {
             r.set_solid(coef.fields.mobile.as_deref());
             self.mask.clone_from(&coef.fields.mobile);
         }
-        let mut look = look.clone();
-        if look.range <= 0.0 {
-            if self.auto_range <= 0.0 {
-                if let Some(u) = &frame.deformation {
-                    let a = robust_amplitude(u);
-                    if a > 0.0 {
-                        self.auto_range = 1.5 * a;
-                    }
-                } else {
-                    // the GPU's heights stay on the GPU: a marker's depth is the scale
-                    self.auto_range = 0.5 * coef.markers.radius;
-                }
-            }
-            look.range = if self.auto_range > 0.0 { self.auto_range } else { 1.0 };
-        }
+        // the automatic range is the session's (docs/gpu.md#the-renderer)
+        let look = phyxel_session::AutoRange::from_range(frame.auto_range).apply(look);
         if look.overlay {
             r.set_overlay_markers(&frame.markers, coef);
         }

@@ -6,11 +6,11 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use phyxel_app::sources::SourceKind;
 use phyxel_io::source::{SourceSpec, Transport};
+use phyxel_session::SourceKind;
 
 /// The scene the app opens on: the method at its best, already moving.
-pub const DEFAULT_PRESET: &str = "lake-boats";
+pub const DEFAULT_PRESET: &str = phyxel::model::presets::APP_DEFAULT;
 
 #[derive(Args, Default)]
 pub struct AppArgs {
@@ -32,8 +32,8 @@ pub struct AppArgs {
     /// Simulation backend: `gpu` runs it on the window's own device (the view
     /// then draws the simulation's buffer in place); `auto` takes a hardware GPU
     /// if there is one, else the CPU (faster than a software GPU).
-    #[arg(long, value_enum, default_value_t = crate::backend::Choice::Auto)]
-    pub backend: crate::backend::Choice,
+    #[arg(long, value_enum, default_value_t = phyxel_session::BackendChoice::Auto)]
+    pub backend: phyxel_session::BackendChoice,
     /// Open in calibration mode.
     #[arg(long)]
     pub calibration: bool,
@@ -75,7 +75,7 @@ pub fn app_cmd(a: AppArgs) -> Result<()> {
             "phyxel: no display, so no window: simulating {} headless instead (`phyxel run`, into out/)",
             a.preset
         );
-        let mut run = crate::default_run();
+        let mut run = crate::run::default_run();
         run.preset = Some(a.preset);
         run.upstream = a.upstream;
         run.backend = a.backend;
@@ -83,7 +83,7 @@ pub fn app_cmd(a: AppArgs) -> Result<()> {
             run.steps = n;
             run.every = Some((n / 100).max(1));
         }
-        return crate::run(run);
+        return crate::run::run_cmd(run);
     }
     let mut sources = Vec::new();
     if let Some(s) = a.upstream {
@@ -95,15 +95,9 @@ pub fn app_cmd(a: AppArgs) -> Result<()> {
     if let Some(o) = a.osc {
         sources.push(SourceKind::Network { spec: SourceSpec::new(Transport::Osc, &o) });
     }
-    let gpu_simulation = match a.backend {
-        crate::backend::Choice::Cpu => false,
-        crate::backend::Choice::Gpu => true,
-        // a hardware GPU is worth it; a software one is slower than the CPU
-        crate::backend::Choice::Auto => phyxel_gpu::Gpu::new(phyxel_gpu::AdapterChoice::Hardware).is_ok(),
-    };
     phyxel_app::run(phyxel_app::Options {
         preset: a.preset,
-        gpu_simulation,
+        backend: a.backend,
         sources,
         scene: a.scene,
         screenshot: a.screenshot.map(|p| (p, a.after.max(2))),

@@ -4,28 +4,14 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
-use clap::{Args, ValueEnum};
-
+use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use phyxel::markers::MarkerSource;
-
-use phyxel::output::{robust_amplitude, ColorMap, VideoSink};
-use phyxel::{Backend, CpuSimulation, Marker};
-use phyxel_gpu::render::{Look, Mode, Palette, Renderer};
-use phyxel_gpu::{AdapterChoice, Gpu, GpuSimulation};
-
-#[derive(Clone, Copy, ValueEnum)]
-pub enum RenderMode {
-    /// The deformation through a colour map.
-    Colormap,
-    /// Normals of the deformation, lit by a movable light.
-    Bump,
-    /// A lake bed refracted and a sky reflected by the surface (the paper's lake).
-    Water,
-    /// The grid as a lit 3D surface seen by an orbit camera.
-    Displacement,
-}
+use phyxel::output::{ColorMap, RenderMode, VideoSink};
+use phyxel::Backend;
+use phyxel_gpu::render::Renderer;
+use phyxel_gpu::{AdapterChoice, Gpu};
+use phyxel_session::{AutoRange, Look, Palette, Placement, Session, SourceKind};
 
 #[derive(Args)]
 pub struct RenderArgs {
@@ -39,7 +25,7 @@ pub struct RenderArgs {
     #[arg(long, value_name = "FILE")]
     markers: Option<PathBuf>,
     /// Length of the video in seconds of simulated time [default: the preset's, else 5].
-    #[arg(long, value_parser = crate::positive_number, value_name = "S", conflicts_with = "frames")]
+    #[arg(long, value_parser = crate::args::positive_number, value_name = "S", conflicts_with = "frames")]
     seconds: Option<f64>,
     /// Number of frames (instead of --seconds).
     #[arg(long, value_name = "N")]
@@ -48,7 +34,7 @@ pub struct RenderArgs {
     #[arg(long, value_name = "N", conflicts_with = "frames")]
     timelapse: Option<u64>,
     /// Video frames per second (the simulation keeps its own step).
-    #[arg(long, value_parser = crate::positive_number, default_value_t = 60.0)]
+    #[arg(long, value_parser = crate::args::positive_number, default_value_t = 60.0)]
     fps: f64,
     /// Picture size WxH [default: 1280x720; for side-by-side variants, 480 pixels high with each
     /// grid whole].
@@ -59,7 +45,7 @@ pub struct RenderArgs {
     mode: Option<RenderMode>,
     /// A named colour map (default: the preset's, else pinscreen).
     #[arg(long, value_enum)]
-    colormap: Option<crate::Map>,
+    colormap: Option<ColorMap>,
     /// A two-colour axis LOW:HIGH, colours as R,G,B (0–255): `255,255,255:0,0,0` is Alexeïeff's pinscreen.
     #[arg(long, value_name = "R,G,B:R,G,B", value_parser = parse_axis, conflicts_with = "colormap")]
     axis: Option<([u8; 3], [u8; 3])>,
@@ -73,7 +59,7 @@ pub struct RenderArgs {
     #[arg(long, value_name = "YAW,PITCH,D", value_parser = parse_vec3)]
     camera: Option<[f32; 3]>,
     /// Displacement: pan the camera to look at X,Y (fractions of the half-size from the centre).
-    #[arg(long, value_name = "X,Y", value_parser = crate::sources::parse_pair)]
+    #[arg(long, value_name = "X,Y", value_parser = crate::source_args::parse_pair)]
     pan: Option<[f32; 2]>,
     /// Displacement: the height of ±range as a fraction of the surface's half-width.
     #[arg(long, value_name = "H")]
@@ -89,11 +75,11 @@ pub struct RenderArgs {
     #[arg(long, value_name = "IMAGE")]
     reflection: Option<PathBuf>,
     /// Grid size WxH overriding the preset's.
-    #[arg(long, value_name = "WxH", value_parser = crate::parse_grid)]
+    #[arg(long, value_name = "WxH", value_parser = crate::args::parse_grid)]
     grid: Option<[usize; 2]>,
     /// Simulation backend.
-    #[arg(long, value_enum, default_value_t = crate::backend::Choice::Auto)]
-    backend: crate::backend::Choice,
+    #[arg(long, value_enum, default_value_t = phyxel_session::BackendChoice::Auto)]
+    backend: phyxel_session::BackendChoice,
     /// Worker threads of the CPU backend.
     #[arg(long)]
     threads: Option<usize>,
@@ -139,36 +125,23 @@ fn parse_vec3(s: &str) -> Result<[f32; 3], String> {
     }
 }
 
-/// One model drawn: its simulation (on the GPU, drawn from its own buffer;
+/// One model drawn: its session (on the GPU, drawn from its own buffer;
 /// on the CPU, uploaded once a frame) and its renderer.
 struct Panel {
     caption: String,
-    coef: phyxel::Coefficients,
-    gpu_sim: Option<GpuSimulation>,
-    cpu_sim: Option<CpuSimulation>,
+    session: Session,
     renderer: Renderer,
-}
-
-impl Panel {
-    fn sim(&mut self) -> &mut dyn Backend {
-        match (&mut self.gpu_sim, &mut self.cpu_sim) {
-            (Some(g), _) => g,
-            (_, Some(c)) => c,
-            _ => unreachable!("a panel has one simulation"),
-        }
-    }
-}
-
-/// The mode a preset asks for, by its name there.
-fn mode_named(name: &str) -> Option<RenderMode> {
-    RenderMode::from_str(name, true).ok()
 }
 
 pub fn render_cmd(a: RenderArgs) -> Result<()> {
     let flag_scene = a.upstream.as_deref().map(phyxel_upstream::scenes::resolve).transpose()?;
-    let preset = crate::preset_for(a.preset.as_deref(), flag_scene.as_ref());
-    let (model, source, _) = crate::load_checked(&preset, a.grid, a.force)?;
-    let scene = crate::scene_for(flag_scene, &model, a.markers.is_some())?;
+    let preset = phyxel_session::preset_for(a.preset.as_deref(), flag_scene.as_ref());
+    let loaded = phyxel_session::load(&preset, a.grid, a.force)?;
+    if let Some(w) = &loaded.warning {
+        eprintln!("warning: {w}");
+    }
+    let (model, origin) = (loaded.model, loaded.origin);
+    let scene = phyxel_session::scene_for(flag_scene, &model, a.markers.is_some())?;
     anyhow::ensure!(a.fps > 0.0 && a.fps.is_finite(), "--fps must be positive");
     let seconds = a.seconds.or(model.preview.seconds).unwrap_or(5.0);
     let still = a.out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"));
@@ -178,17 +151,14 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
         Some(n) => seconds / n.max(1) as f64,
         None => 1.0 / a.fps,
     };
-    let mut src: Box<dyn MarkerSource + Send> = match (&a.markers, &scene) {
-        (Some(p), _) => Box::new(phyxel_io::source::Playback::new(
-            phyxel_io::open_motion(p)?,
-            phyxel_io::source::Timing::Interpolate,
-            false,
-        )),
-        (None, Some(s)) => Box::new(phyxel_upstream::run::Stepped::new(phyxel_upstream::Engine::new(s)?)),
-        (None, None) => phyxel::pipeline::marker_source(&model, None)?,
+    // every panel takes the same markers: its own copy of one source
+    let source = match (&a.markers, &scene) {
+        (Some(p), _) => Some(SourceKind::file(p)),
+        (None, Some(_)) => a.upstream.clone().or(model.upstream.clone()).map(|scene| SourceKind::Upstream { scene }),
+        (None, None) => Some(SourceKind::Script),
     };
     // the variants of `[compare]` side by side, each in its own panel
-    let variants = model.variants().map_err(|e| anyhow::anyhow!("{source}: {e}"))?;
+    let variants = model.variants().map_err(|e| anyhow::anyhow!("{origin}: {e}"))?;
     let n = variants.len() as u32;
     const GAP: u32 = 4;
     let size = a.size.unwrap_or_else(|| {
@@ -202,8 +172,9 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
     });
     let panel_w = (size[0].saturating_sub(GAP * (n - 1))) / n;
     anyhow::ensure!(panel_w >= 8, "--size {}x{} is too narrow for {n} panels side by side", size[0], size[1]);
-    let sim_gpu = crate::backend::gpu_for(a.backend)?;
-    let draw_gpu = match &sim_gpu {
+    // one device for the simulation and the drawing, so a GPU panel is drawn in place
+    let placement = Placement::new(a.backend).with_threads(a.threads).resolve()?;
+    let draw_gpu = match &placement.gpu {
         Some(g) => g.clone(),
         None => Gpu::new(AdapterChoice::Any).context(
             "rendering needs a GPU adapter (Mesa's software one will do); `phyxel run` writes PNG previews without one",
@@ -211,52 +182,37 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
     };
     let mut panels = Vec::with_capacity(variants.len());
     for (caption, vm) in &variants {
-        let coef = phyxel::Coefficients::new(vm, &source)?;
+        let coef = phyxel::Coefficients::new(vm, &origin)?;
         let stab = coef.stability();
         if !stab.is_stable() && !a.force {
-            bail!("{source} ({caption}): {} (pass --force to render it anyway)", stab.refusal());
+            bail!("{origin} ({caption}): {} (pass --force to render it anyway)", stab.refusal());
         }
-        let (gpu_sim, cpu_sim) = match &sim_gpu {
-            Some(g) => (Some(GpuSimulation::new(g.clone(), coef.clone())?), None),
-            None => (None, Some(CpuSimulation::with_threads(coef.clone(), a.threads))),
-        };
         let mut renderer = Renderer::new(draw_gpu.clone(), [coef.width(), coef.height()], [panel_w, size[1]]);
         renderer.set_solid(coef.fields.mobile.as_deref());
-        panels.push(Panel { caption: caption.clone(), coef, gpu_sim, cpu_sim, renderer });
-    }
-    let palette = match (a.axis, a.colormap) {
-        (Some((lo, hi)), _) => Palette::Axis(lo, hi),
-        (None, Some(m)) => {
-            Palette::Named(ColorMap::from_name(m.to_possible_value().unwrap().get_name()).unwrap_or_default())
+        let mut session = Session::new(vm.clone(), origin.clone(), coef, placement.clone())?;
+        if let Some(k) = &source {
+            session.add_source(k)?;
         }
-        (None, None) => {
-            Palette::Named(model.preview.colormap.as_deref().and_then(ColorMap::from_name).unwrap_or_default())
-        }
-    };
-    let mode = match (a.mode, model.preview.mode.as_deref().and_then(mode_named)) {
-        (Some(m), _) | (None, Some(m)) => m,
-        (None, None) => RenderMode::Colormap,
-    };
-    let mut look = Look {
-        mode: match mode {
-            RenderMode::Colormap => Mode::Colormap,
-            RenderMode::Bump => Mode::Bump,
-            RenderMode::Water => Mode::Water,
-            RenderMode::Displacement => Mode::Displacement,
-        },
-        palette,
-        range: a.range.or(model.preview.range).unwrap_or(0.0),
-        overlay: a.overlay || model.preview.overlay,
-        ..Look::default()
-    };
-    if look.mode == Mode::Water {
-        look.base = [0.78, 0.88, 0.92];
-        look.relief = 6.0;
+        panels.push(Panel { caption: caption.clone(), session, renderer });
     }
-    if let Some(l) = a.light.or(model.preview.light) {
+    // the preset's look, with what the command line asks over it
+    let mut look = Look::for_preview(&model.preview);
+    if let Some(m) = a.mode {
+        look.set_mode(m);
+    }
+    match (a.axis, a.colormap) {
+        (Some((lo, hi)), _) => look.palette = Palette::Axis(lo, hi),
+        (None, Some(m)) => look.palette = Palette::Named(m),
+        (None, None) => {}
+    }
+    if let Some(r) = a.range {
+        look.range = r;
+    }
+    look.overlay |= a.overlay;
+    if let Some(l) = a.light {
         look.light = l;
     }
-    if let Some(c) = a.camera.or(model.preview.camera) {
+    if let Some(c) = a.camera {
         look.camera = c;
     }
     if let Some(h) = a.height {
@@ -265,7 +221,7 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
     if let Some(p) = a.pan {
         look.target = p;
     }
-    look.base_image = look.mode == Mode::Bump && a.background.is_some();
+    look.base_image = look.mode == RenderMode::Bump && a.background.is_some();
     if a.background.is_some() || a.reflection.is_some() {
         let open = |p: &Option<PathBuf>, default: fn(u32) -> image::RgbaImage| -> Result<image::RgbaImage> {
             match p {
@@ -282,8 +238,8 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
         }
     }
     let mut sink = if still { VideoSink::Still(a.out.clone(), None) } else { VideoSink::open(&a.out, size, a.fps)? };
-    let backend_name = panels[0].sim().describe();
-    let (gw, gh) = (panels[0].coef.width(), panels[0].coef.height());
+    let backend_name = panels[0].session.simulation().describe();
+    let (gw, gh) = (model.grid.width(), model.grid.height());
     println!(
         "phyxel render: {}{} ({gw}×{gh} phyxels, {backend_name}), {} at {} fps ({seconds} s), {}×{} {} drawn on {}, into {}",
         model.name,
@@ -296,12 +252,7 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
         a.fps,
         size[0],
         size[1],
-        match look.mode {
-            Mode::Colormap => "colour-mapped",
-            Mode::Bump => "bump-mapped",
-            Mode::Water => "water",
-            Mode::Displacement => "displaced-surface",
-        },
+        look.mode.describe(),
         draw_gpu.describe(),
         a.out.display()
     );
@@ -311,27 +262,14 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
             .unwrap()
             .progress_chars("█▉▊▋▌▍▎▏ "),
     );
-    let tech = panels[0].coef.tech;
-    let mut batch: Vec<Vec<Marker>> = vec![Vec::new(); 64];
+    // the automatic range is found once, from the first panel that moves, and shared
+    let mut auto = AutoRange::default();
     let mut u = Vec::new();
-    let mut last_markers: Vec<Marker> = Vec::new();
-    let mut done = 0u64;
     for k in 0..frames {
-        // frame k shows the simulation at k·frame_dt (a time-lapse ends on the
-        // length itself); every panel takes the same markers
+        // frame k shows the simulation at k·frame_dt (a time-lapse ends on the length itself)
         let t = if a.timelapse.is_some() { (k + 1) as f64 * frame_dt } else { k as f64 * frame_dt };
-        let target = (t / tech).round() as u64;
-        while done < target {
-            let m = ((target - done) as usize).min(batch.len());
-            for (s, f) in batch[..m].iter_mut().enumerate() {
-                src.markers_at((done + s as u64) as f64 * tech, f);
-            }
-            let refs: Vec<&[Marker]> = batch[..m].iter().map(Vec::as_slice).collect();
-            for p in &mut panels {
-                p.sim().step_many(&refs).with_context(|| format!("{} ({})", model.name, p.caption))?;
-            }
-            last_markers.clone_from(&batch[m - 1]);
-            done += m as u64;
+        for p in &mut panels {
+            p.session.advance_to(t).with_context(|| format!("{} ({})", model.name, p.caption))?;
         }
         if still && k + 1 < frames {
             bar.inc(1);
@@ -339,26 +277,22 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
         }
         let mut picture = image::RgbaImage::from_pixel(size[0], size[1], image::Rgba([24, 24, 24, 255]));
         for (pi, p) in panels.iter_mut().enumerate() {
-            let on_gpu = p.gpu_sim.is_some();
-            if look.range <= 0.0 || !on_gpu {
-                p.sim().read_deformation(&mut u);
-                if look.range <= 0.0 {
-                    // automatic: fixed by the first frame that moves, with headroom
-                    let amp = robust_amplitude(&u);
-                    if amp > 0.0 {
-                        look.range = 1.5 * amp;
-                    }
+            let on_gpu = p.session.simulation().is_gpu();
+            let find_range = AutoRange::is_asked_by(&look) && auto.wants_field();
+            if find_range || !on_gpu {
+                p.session.deformation(&mut u);
+                if find_range {
+                    auto.observe(&u);
                 }
             }
+            let look = auto.apply(&look);
             if look.overlay {
                 // the markers of the step shown
-                p.renderer.set_overlay_markers(&last_markers, &p.coef);
+                p.renderer.set_overlay_markers(p.session.markers(), p.session.coefficients());
             }
-            let img = match &p.gpu_sim {
-                Some(g) => {
-                    let (buf, off) = g.heights_buffer();
-                    p.renderer.render_buffer(buf, off, p.coef.ground.rest_length, &look)
-                }
+            let l0 = p.session.coefficients().ground.rest_length;
+            let img = match p.session.simulation().heights_buffer() {
+                Some((buf, off)) => p.renderer.render_buffer(buf, off, l0, &look),
                 None => p.renderer.render_field(&u, &look),
             };
             image::imageops::replace(&mut picture, &img, (pi as u32 * (panel_w + GAP)) as i64, 0);

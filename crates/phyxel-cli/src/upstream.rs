@@ -23,10 +23,10 @@ pub struct UpstreamArgs {
     #[arg(long, value_name = "HOST:PORT")]
     osc: Option<String>,
     /// Frames sent per second (default: one per step of the model).
-    #[arg(long, value_parser = crate::positive_number, value_name = "HZ")]
+    #[arg(long, value_parser = crate::args::positive_number, value_name = "HZ")]
     rate: Option<f64>,
     /// Stop after S seconds (default: at Ctrl-C).
-    #[arg(long, value_parser = crate::positive_number, value_name = "S")]
+    #[arg(long, value_parser = crate::args::positive_number, value_name = "S")]
     seconds: Option<f64>,
     /// Take the gesture from OSC on ADDR (`/phyxel/gesture x y [z]`, or any marker frame).
     #[arg(long, value_name = "ADDR")]
@@ -97,7 +97,7 @@ pub fn upstream_cmd(a: UpstreamArgs) -> Result<()> {
     // the report of the model before it runs
     engine.step();
     let s = Stream { target, osc, three_d: a.three_d || scene.dims == 3, rate: a.rate };
-    let stop = crate::sources::stop_flag();
+    let stop = crate::args::stop_flag();
     let mut last = (Instant::now(), 0u64);
     let r = run::stream(engine, gesture, &s, a.seconds, &stop, &mut |e, frames, pace| {
         let steps = pace.steps.load(Relaxed);

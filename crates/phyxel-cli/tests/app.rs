@@ -112,38 +112,11 @@ fn screenshot(d: &Display, dir: &Path, args: &[&str]) -> image::RgbaImage {
     image::open(&shot).unwrap().to_rgba8()
 }
 
-/// Within a tolerance: fonts and llvmpipe's rasteriser are the same from
-/// run to run, the heads-up display's rates are not (a few hundred pixels
-/// of digits), nor is the exact moment a frame is read.
+/// Within a window's tolerance ([`phyxel_gpu::golden::Tolerance::WINDOW`]).
 fn check(name: &str, img: &image::RgbaImage) {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden").join(format!("{name}.png"));
-    if std::env::var("PHYXEL_UPDATE_GOLDEN").is_ok_and(|v| v == "1") {
-        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
-        img.save(&path).unwrap();
-        eprintln!("wrote {}", path.display());
-        return;
-    }
-    let golden = image::open(&path)
-        .unwrap_or_else(|e| panic!("{}: {e} (PHYXEL_UPDATE_GOLDEN=1 writes it)", path.display()))
-        .to_rgba8();
-    assert_eq!(golden.dimensions(), img.dimensions(), "{name}: size");
-    let (mut off, mut total) = (0usize, 0u64);
-    for (a, b) in golden.pixels().zip(img.pixels()) {
-        let d = (0..3).map(|c| (a[c] as i32 - b[c] as i32).unsigned_abs()).max().unwrap();
-        total += d as u64;
-        if d > 24 {
-            off += 1;
-        }
-    }
-    let n = (img.width() * img.height()) as usize;
-    let mean = total as f64 / n as f64;
-    if off * 50 > n || mean > 3.0 {
-        let failed = path.with_extension("actual.png");
-        img.save(&failed).ok();
-        panic!(
-            "{name}: {off} of {n} pixels differ by more than 24, mean {mean:.2}; the image is in {}",
-            failed.display()
-        );
+    if let Err(e) = phyxel_gpu::golden::check(&path, img, phyxel_gpu::golden::Tolerance::WINDOW) {
+        panic!("{e}");
     }
 }
 

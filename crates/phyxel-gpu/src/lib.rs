@@ -12,8 +12,13 @@
 //!   (colour map, bump), offscreen.
 
 pub mod device;
+pub mod golden;
+#[cfg(test)]
+mod layout;
 pub mod render;
 pub mod simulation;
 
 pub use device::{AdapterChoice, Gpu, GpuError};
 pub use simulation::GpuSimulation;
+// the buffers a front end draws in place are wgpu's
+pub use wgpu;

@@ -6,7 +6,7 @@ use std::sync::Mutex;
 
 use phyxel::model::{presets, Coefficients, Source};
 use phyxel::{Backend, Marker};
-use phyxel_gpu::render::{Look, Mode, Renderer};
+use phyxel_gpu::render::{Look, RenderMode, Renderer};
 use phyxel_gpu::{AdapterChoice, Gpu, GpuSimulation};
 
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
@@ -48,10 +48,10 @@ fn a_long_render_runs_in_constant_memory() {
     let mut r = Renderer::new(g, GRID, [128, 96]);
     let u = field();
     let looks = [
-        Look { mode: Mode::Water, ..Look::default() },
-        Look { mode: Mode::Bump, base_image: true, ..Look::default() },
-        Look { mode: Mode::Colormap, overlay: true, kernel: Some([1.0 / 9.0; 9]), ..Look::default() },
-        Look { mode: Mode::Displacement, ..Look::default() },
+        Look { mode: RenderMode::Water, ..Look::default() },
+        Look { mode: RenderMode::Bump, base_image: true, ..Look::default() },
+        Look { mode: RenderMode::Colormap, overlay: true, kernel: Some([1.0 / 9.0; 9]), ..Look::default() },
+        Look { mode: RenderMode::Displacement, ..Look::default() },
     ];
     for look in looks {
         let (mode, look) = (look.mode, Look { range: 1.5, ..look });

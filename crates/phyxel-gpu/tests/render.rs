@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 
 use phyxel::output::ColorMap;
-use phyxel_gpu::render::{Look, Mode, Palette, Renderer};
+use phyxel_gpu::render::{Look, Palette, RenderMode, Renderer};
 use phyxel_gpu::{AdapterChoice, Gpu};
 
 const GRID: [usize; 2] = [64, 48];
@@ -29,33 +29,8 @@ fn field() -> Vec<f32> {
 
 fn check(name: &str, img: &image::RgbaImage) {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden").join(format!("{name}.png"));
-    if std::env::var("PHYXEL_UPDATE_GOLDEN").is_ok_and(|v| v == "1") {
-        img.save(&path).unwrap();
-        eprintln!("wrote {}", path.display());
-        return;
-    }
-    let golden = image::open(&path)
-        .unwrap_or_else(|e| panic!("{}: {e} (PHYXEL_UPDATE_GOLDEN=1 writes it)", path.display()))
-        .to_rgba8();
-    assert_eq!(golden.dimensions(), img.dimensions(), "{name}: size");
-    let mut off = 0usize;
-    let mut total = 0u64;
-    for (a, b) in golden.pixels().zip(img.pixels()) {
-        let d = (0..3).map(|c| (a[c] as i32 - b[c] as i32).unsigned_abs()).max().unwrap();
-        total += d as u64;
-        if d > 3 {
-            off += 1;
-        }
-    }
-    let n = (img.width() * img.height()) as usize;
-    let mean = total as f64 / n as f64;
-    if off * 200 > n || mean > 1.0 {
-        let failed = path.with_extension("actual.png");
-        img.save(&failed).ok();
-        panic!(
-            "{name}: {off} of {n} pixels differ by more than 3, mean difference {mean:.2}; the image is in {}",
-            failed.display()
-        );
+    if let Err(e) = phyxel_gpu::golden::check(&path, img, phyxel_gpu::golden::Tolerance::RENDER) {
+        panic!("{e}");
     }
 }
 
@@ -74,7 +49,7 @@ fn renderer() -> Option<Renderer> {
 fn colour_maps_match_their_references() {
     let Some(mut r) = renderer() else { return };
     let u = field();
-    let mut look = Look { mode: Mode::Colormap, range: 1.0, ..Look::default() };
+    let mut look = Look { mode: RenderMode::Colormap, range: 1.0, ..Look::default() };
     for (name, p) in [
         ("colormap-viridis", Palette::Named(ColorMap::Viridis)),
         ("colormap-diverging", Palette::Named(ColorMap::Diverging)),
@@ -93,7 +68,7 @@ fn colour_maps_match_their_references() {
 fn bump_maps_match_their_references() {
     let Some(mut r) = renderer() else { return };
     let u = field();
-    let look = Look { mode: Mode::Bump, range: 1.0, ..Look::default() };
+    let look = Look { mode: RenderMode::Bump, range: 1.0, ..Look::default() };
     check("bump", &r.render_field(&u, &look));
     // the light moved to the other side flips the shading
     let look = Look { light: [0.6, -0.5, 0.7], ..look };
@@ -107,15 +82,19 @@ fn bump_maps_match_their_references() {
 #[test]
 fn water_matches_its_reference() {
     let Some(mut r) = renderer() else { return };
-    let look = Look { mode: Mode::Water, range: 1.0, base: [0.78, 0.88, 0.92], relief: 6.0, ..Look::default() };
+    let look = Look { mode: RenderMode::Water, range: 1.0, base: [0.78, 0.88, 0.92], relief: 6.0, ..Look::default() };
     check("water", &r.render_field(&field(), &look));
 }
 
 #[test]
 fn displacement_matches_its_reference() {
     let Some(mut r) = renderer() else { return };
-    let look =
-        Look { mode: Mode::Displacement, range: 1.0, palette: Palette::Named(ColorMap::Viridis), ..Look::default() };
+    let look = Look {
+        mode: RenderMode::Displacement,
+        range: 1.0,
+        palette: Palette::Named(ColorMap::Viridis),
+        ..Look::default()
+    };
     check("displacement", &r.render_field(&field(), &look));
     let look = Look { camera: [60.0, 20.0, 2.0], height: 0.25, ..look };
     check("displacement-orbited", &r.render_field(&field(), &look));
@@ -126,7 +105,7 @@ fn the_overlay_draws_markers_outline_and_axes() {
     let Some(mut r) = renderer() else { return };
     r.set_overlay(&[[22.0, 26.0, 5.0], [50.0, 10.0, 3.0]]);
     let look = Look {
-        mode: Mode::Colormap,
+        mode: RenderMode::Colormap,
         range: 1.0,
         overlay: true,
         palette: Palette::Named(ColorMap::Grey),
@@ -146,7 +125,8 @@ fn the_colour_map_follows_the_range_and_north_is_up() {
     // a ramp rising northwards: the top row of the picture is the highest deformation
     let (w, h) = (GRID[0], GRID[1]);
     let u: Vec<f32> = (0..w * h).map(|p| (p / w) as f32 / (h - 1) as f32 * 2.0 - 1.0).collect();
-    let look = Look { mode: Mode::Colormap, palette: Palette::Named(ColorMap::Grey), range: 1.0, ..Look::default() };
+    let look =
+        Look { mode: RenderMode::Colormap, palette: Palette::Named(ColorMap::Grey), range: 1.0, ..Look::default() };
     let img = r.render_field(&u, &look);
     let top = img.get_pixel(64, 1)[0];
     let bottom = img.get_pixel(64, 94)[0];
@@ -157,7 +137,7 @@ fn the_colour_map_follows_the_range_and_north_is_up() {
 fn a_solid_mask_is_drawn_as_rock_and_leaves_the_surface_alone() {
     let Some(mut r) = renderer() else { return };
     let u = field();
-    let look = Look { mode: Mode::Water, range: 1.0, ..Look::default() };
+    let look = Look { mode: RenderMode::Water, range: 1.0, ..Look::default() };
     let plain = r.render_field(&u, &look);
     // the right quarter of the grid solid (a coast)
     let mobile: Vec<f32> = (0..GRID[0] * GRID[1]).map(|p| if p % GRID[0] >= 48 { 0.0 } else { 1.0 }).collect();

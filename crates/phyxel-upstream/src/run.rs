@@ -9,6 +9,8 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use phyxel::pacing::{sleep_until_due, Pacer, Pacing};
+
 use arc_swap::ArcSwapOption;
 use phyxel::markers::MarkerSource;
 use phyxel::Marker;
@@ -65,40 +67,27 @@ pub struct Pace {
     pub steps: AtomicU64,
     /// The most a step started after its time (µs).
     pub max_late_us: AtomicU64,
-    /// Steps skipped because the scene fell more than 100 ms behind.
+    /// Steps forgiven because the scene fell more than 0.25 s behind.
     pub skipped: AtomicU64,
 }
 
-/// Run `step` at `rate` Hz in real time until `stop`; a debt of more than
-/// 100 ms is forgiven (counted) rather than paid in a burst.
+/// Run `step` at `rate` Hz in real time until `stop`, paced by the one
+/// policy of every live loop ([`phyxel::pacing`]: a debt of more than
+/// 0.25 s is forgiven and counted rather than paid in a burst).
 pub fn paced(rate: f64, stop: &AtomicBool, pace: &Pace, mut step: impl FnMut(u64)) {
-    let period = 1.0 / rate;
-    let mut epoch = Instant::now();
-    let mut base = 0u64;
+    let mut pacer = Pacer::new(Pacing::FixedRate { steps_per_s: rate }, 1.0 / rate, 0);
     let mut n = 0u64;
     while !stop.load(Relaxed) {
-        let due = (n - base) as f64 * period;
-        let now = epoch.elapsed().as_secs_f64();
-        if due > now {
-            let wait = due - now;
-            if wait > 0.0015 {
-                std::thread::sleep(Duration::from_secs_f64(wait - 0.001));
-            } else {
-                std::hint::spin_loop();
-            }
+        let due = pacer.due(n, 1);
+        if due == 0 {
+            sleep_until_due(pacer.wait(n).min(Duration::from_millis(20)));
             continue;
-        }
-        let late = now - due;
-        if late > 0.1 {
-            pace.skipped.fetch_add((late / period) as u64, Relaxed);
-            epoch = Instant::now();
-            base = n;
-        } else {
-            pace.max_late_us.fetch_max((late * 1e6) as u64, Relaxed);
         }
         step(n);
         n += 1;
         pace.steps.store(n, Relaxed);
+        pace.skipped.store(pacer.forgiven(), Relaxed);
+        pace.max_late_us.store((pacer.max_late() * 1e6) as u64, Relaxed);
     }
 }
 

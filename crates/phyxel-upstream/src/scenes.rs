@@ -19,7 +19,7 @@ pub fn names() -> Vec<&'static str> {
 /// A built-in scene by name, or a TOML file (a path, or a name ending in `.toml`).
 pub fn resolve(name_or_path: &str) -> Result<Scene, SceneError> {
     let p = std::path::Path::new(name_or_path);
-    if name_or_path.ends_with(".toml") || p.exists() {
+    if phyxel::model::presets::is_path(name_or_path) {
         let text = std::fs::read_to_string(p).map_err(|err| SceneError::Io { path: p.display().to_string(), err })?;
         return Scene::from_toml(&text, &p.display().to_string());
     }

@@ -14,7 +14,10 @@
 //!   reading pass);
 //! * [`simulation`] — the simulation pass: the fast CPU kernel and the naive
 //!   reference kernel behind one [`simulation::Backend`] trait;
-//! * [`output`] — deformation frames to PNG / PNG16 / EXR / NPY and colour maps.
+//! * [`output`] — deformation frames to PNG / PNG16 / EXR / NPY, colour maps
+//!   and rendering methods;
+//! * [`pipeline`] and [`pacing`] — a backend driven by a marker source, and
+//!   when a live loop's steps are due.
 
 // `!(a < b)` is how this crate says "not less, or NaN": the NaN cases matter.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -24,6 +27,7 @@ pub mod geometry;
 pub mod markers;
 pub mod model;
 pub mod output;
+pub mod pacing;
 pub mod simulation;
 
 pub use markers::{Marker, MarkerSet};

@@ -1,5 +1,6 @@
-//! The data path of a run: a marker source feeds the reading pass, the
-//! backend takes the simulation pass, frames go out.
+//! The markers of a model's own paths: its marker source, and the frames
+//! of its first steps (the input the agreement tests share). A running
+//! model — sources, batching, pacing — is a session (`phyxel-session`).
 
 use std::path::Path;
 
@@ -7,7 +8,6 @@ use crate::markers::csv::{CsvError, CsvMotion};
 use crate::markers::script::{PathSpec, Script};
 use crate::markers::{Marker, MarkerSource};
 use crate::model::Model;
-use crate::simulation::{Backend, SimulationError};
 
 /// The marker source of a model: the CSV file if one is given, else the
 /// preset's scripted paths.
@@ -53,62 +53,8 @@ pub fn path_frames(m: &Model, steps: usize) -> Vec<Vec<Marker>> {
         .collect()
 }
 
-/// Steps read and simulated together by [`Run::advance_many`]: a multiple
-/// of the CPU backend's temporal block, small enough that the markers of a
-/// batch stay in cache.
+/// Steps read and simulated together (a session's batch, the bench's timed
+/// unit): a multiple of the CPU backend's temporal block, enough to
+/// amortise a GPU submission, few enough that the markers of a batch stay
+/// in cache and a live display stays fresh.
 pub const BATCH: usize = 64;
-
-/// A backend driven by a marker source, one step at a time.
-pub struct Run<B: Backend> {
-    pub backend: B,
-    source: Box<dyn MarkerSource + Send>,
-    markers: Vec<Marker>,
-    frames: Vec<Vec<Marker>>,
-}
-
-impl<B: Backend> Run<B> {
-    pub fn new(backend: B, source: Box<dyn MarkerSource + Send>) -> Run<B> {
-        Run { backend, source, markers: Vec::new(), frames: Vec::new() }
-    }
-
-    /// Time of the step about to be taken (seconds).
-    pub fn time(&self) -> f64 {
-        self.backend.steps_done() as f64 * self.backend.coefficients().tech
-    }
-
-    /// Read the markers of this step, then simulate it.
-    pub fn advance(&mut self) -> Result<(), SimulationError> {
-        let t = self.time();
-        self.source.markers_at(t, &mut self.markers);
-        self.backend.set_markers(&self.markers);
-        self.backend.step()
-    }
-
-    /// Read the markers of the next `n` steps, then simulate them together
-    /// (a backend may block them in time; the result is the same). Steps go
-    /// in batches of [`BATCH`], so memory does not grow with `n`.
-    pub fn advance_many(&mut self, n: usize) -> Result<(), SimulationError> {
-        let tech = self.backend.coefficients().tech;
-        let mut left = n;
-        while left > 0 {
-            let k = left.min(BATCH);
-            let t0 = self.backend.steps_done();
-            self.frames.resize_with(k.max(self.frames.len()), Vec::new);
-            for (s, f) in self.frames[..k].iter_mut().enumerate() {
-                self.source.markers_at((t0 + s as u64) as f64 * tech, f);
-            }
-            if let Some(last) = self.frames[..k].last() {
-                self.markers.clone_from(last);
-            }
-            let refs: Vec<&[Marker]> = self.frames[..k].iter().map(Vec::as_slice).collect();
-            self.backend.step_many(&refs)?;
-            left -= k;
-        }
-        Ok(())
-    }
-
-    /// Markers of the last step read.
-    pub fn markers(&self) -> &[Marker] {
-        &self.markers
-    }
-}

@@ -323,11 +323,12 @@ fn solid_mask_phyxels_never_move() {
     let c = phyxel::Coefficients::new(&m, &phyxel::model::Source::File(file)).unwrap();
     let mobile = c.fields.mobile.clone().expect("the mask is loaded");
     assert_eq!(mobile.iter().filter(|&&v| v == 0.0).count(), 144);
-    let mut run = phyxel::pipeline::Run::new(CpuSimulation::new(c), phyxel::pipeline::marker_source(&m, None).unwrap());
+    let mut sim = CpuSimulation::new(c);
     let mut moved_elsewhere = false;
-    for _ in 0..400 {
-        run.advance().unwrap();
-        let z = run.backend.heights();
+    for frame in phyxel::pipeline::path_frames(&m, 400) {
+        sim.set_markers(&frame);
+        sim.step().unwrap();
+        let z = sim.heights();
         for (p, &mob) in mobile.iter().enumerate() {
             if mob == 0.0 {
                 assert_eq!(z[p], 0.5, "solid phyxel {p} moved");

@@ -8,34 +8,10 @@ use std::sync::Arc;
 
 use bytemuck::{Pod, Zeroable};
 use phyxel::output::ColorMap;
+pub use phyxel::output::RenderMode;
 use wgpu::util::DeviceExt;
 
 use crate::device::Gpu;
-
-/// What the pixels show.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Mode {
-    /// The deformation through a colour map.
-    Colormap,
-    /// Normals from the deformation, lit.
-    Bump,
-    /// A background refracted and a sky reflected by the normals (the lake).
-    Water,
-    /// The grid as a lit 3D surface seen by an orbit camera.
-    Displacement,
-}
-
-impl Mode {
-    pub const ALL: [Mode; 4] = [Mode::Colormap, Mode::Bump, Mode::Water, Mode::Displacement];
-    pub fn name(self) -> &'static str {
-        match self {
-            Mode::Colormap => "colormap",
-            Mode::Bump => "bump",
-            Mode::Water => "water",
-            Mode::Displacement => "displacement",
-        }
-    }
-}
 
 /// A lake bed: sand with pebbles (the default background of the water mode).
 pub fn default_background(size: u32) -> image::RgbaImage {
@@ -97,7 +73,7 @@ impl Palette {
 /// Everything a frame's look depends on.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Look {
-    pub mode: Mode,
+    pub mode: RenderMode,
     pub palette: Palette,
     /// u is shown over ±range (world units).
     pub range: f32,
@@ -128,7 +104,7 @@ pub struct Look {
 impl Default for Look {
     fn default() -> Self {
         Look {
-            mode: Mode::Colormap,
+            mode: RenderMode::Colormap,
             palette: Palette::Named(ColorMap::Pinscreen),
             range: 1.0,
             kernel: None,
@@ -143,6 +119,39 @@ impl Default for Look {
             height: 0.12,
             overlay: false,
         }
+    }
+}
+
+impl Look {
+    /// The look a model's preview hints ask for, over the defaults: its
+    /// method (with that method's own tint and relief), colour map, range
+    /// (0: automatic), light, camera and overlay. Every front end starts here.
+    pub fn for_preview(p: &phyxel::model::Preview) -> Look {
+        let mut look = Look {
+            palette: Palette::Named(p.colormap.unwrap_or_default()),
+            range: p.range.unwrap_or(0.0),
+            overlay: p.overlay,
+            ..Look::default()
+        };
+        look.set_mode(p.mode.unwrap_or_default());
+        if let Some(l) = p.light {
+            look.light = l;
+        }
+        if let Some(c) = p.camera {
+            look.camera = c;
+        }
+        look
+    }
+
+    /// Another method, with its own base colour and relief (the water is
+    /// tinted and its slopes exaggerated more than a bump map's).
+    pub fn set_mode(&mut self, mode: RenderMode) {
+        let d = Look::default();
+        self.mode = mode;
+        (self.base, self.relief) = match mode {
+            RenderMode::Water => ([0.78, 0.88, 0.92], 6.0),
+            _ => (d.base, d.relief),
+        };
     }
 }
 
@@ -240,7 +249,7 @@ pub struct Renderer {
     grid: [u32; 2],
     size: [u32; 2],
     layout: wgpu::BindGroupLayout,
-    pipelines: Vec<(Mode, wgpu::RenderPipeline)>,
+    pipelines: Vec<(RenderMode, wgpu::RenderPipeline)>,
     view: wgpu::Buffer,
     lut: wgpu::Buffer,
     upload: Option<wgpu::Buffer>,
@@ -298,16 +307,16 @@ impl Renderer {
             immediate_size: 0,
         });
         let field = concat!(include_str!("field.wgsl"), "\n", include_str!("images.wgsl"));
-        let pipelines = Mode::ALL
+        let pipelines = RenderMode::ALL
             .iter()
             .map(|&mode| {
                 let pass = match mode {
-                    Mode::Colormap => include_str!("colormap.wgsl"),
-                    Mode::Bump => include_str!("bump.wgsl"),
-                    Mode::Water => include_str!("water.wgsl"),
-                    Mode::Displacement => include_str!("displacement.wgsl"),
+                    RenderMode::Colormap => include_str!("colormap.wgsl"),
+                    RenderMode::Bump => include_str!("bump.wgsl"),
+                    RenderMode::Water => include_str!("water.wgsl"),
+                    RenderMode::Displacement => include_str!("displacement.wgsl"),
                 };
-                let mesh = mode == Mode::Displacement;
+                let mesh = mode == RenderMode::Displacement;
                 let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
                     label: Some(mode.name()),
                     source: wgpu::ShaderSource::Wgsl(format!("{field}\n{pass}").into()),
@@ -703,7 +712,7 @@ impl Renderer {
                         store: wgpu::StoreOp::Store,
                     },
                 })],
-                depth_stencil_attachment: (look.mode == Mode::Displacement).then_some(
+                depth_stencil_attachment: (look.mode == RenderMode::Displacement).then_some(
                     wgpu::RenderPassDepthStencilAttachment {
                         view: &self.depth,
                         depth_ops: Some(wgpu::Operations {
@@ -720,7 +729,7 @@ impl Renderer {
             let p = &self.pipelines.iter().find(|(m, _)| *m == look.mode).expect("a pipeline per mode").1;
             pass.set_pipeline(p);
             pass.set_bind_group(0, group, &[]);
-            if look.mode == Mode::Displacement {
+            if look.mode == RenderMode::Displacement {
                 pass.set_index_buffer(self.mesh.slice(..), wgpu::IndexFormat::Uint32);
                 pass.draw_indexed(0..self.mesh_indices, 0, 0..1);
             } else {
@@ -755,5 +764,23 @@ impl Renderer {
         self.gpu.queue.write_buffer(&buf, 0, bytemuck::cast_slice(u));
         self.draw_buffer(&buf, 0, 0.0, look);
         self.upload = Some(buf);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::layout::{assert_same, rust_layout, wgsl};
+
+    #[test]
+    fn the_uniforms_have_one_layout_in_rust_and_wgsl() {
+        let field = include_str!("field.wgsl");
+        let view = rust_layout!(ViewUniform;
+            grid_w, grid_h, offset, use_kernel, view_w, view_h, l0, range, kernel0, kernel1, kernel2, relief,
+            shininess, ambient, light, base, solid);
+        assert_same(view, wgsl(field, "View"), "View");
+        let mesh = format!("{field}\n{}", include_str!("displacement.wgsl"));
+        let camera = rust_layout!(CameraUniform; view_proj, eye, mesh_w, mesh_h, step, _pad, extent, height, _pad2);
+        assert_same(camera, wgsl(&mesh, "Camera"), "Camera");
     }
 }

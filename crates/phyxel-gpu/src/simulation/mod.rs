@@ -747,6 +747,20 @@ impl Backend for GpuSimulation {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::layout::{assert_same, rust_layout, wgsl};
+
+    #[test]
+    fn the_uniforms_have_one_layout_in_rust_and_wgsl() {
+        let src = include_str!("step.wgsl");
+        let params = rust_layout!(Params;
+            width, height, links, flags, edge, tiles_x, n, q_max, k0, z0, l0, threshold, recovery, kn, zn,
+            slope, origin_x, origin_y, pitch_x, pitch_y, plane, q_lo, q_step, q_inv, off_links, off_k0,
+            off_z0, off_threshold, off_mobile, off_wk, off_wz, grouped, grouped_axis, grouped_diagonal,
+            grouped_min_width, _pad5);
+        assert_same(params, wgsl(src, "Params"), "Params");
+        let info = rust_layout!(StepInfo; z_cur, z_prev, z_next, l_cur, l_next, marker_base, tile_base, step);
+        assert_same(info, wgsl(src, "StepInfo"), "StepInfo");
+    }
 
     #[test]
     fn a_model_past_the_adapter_is_refused_naming_need_and_limit() {

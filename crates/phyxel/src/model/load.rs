@@ -256,16 +256,6 @@ impl Model {
                 bad("preview.range", format!("must be > 0, got {r}"));
             }
         }
-        if let Some(c) = &self.preview.colormap {
-            if crate::output::ColorMap::from_name(c).is_none() {
-                bad("preview.colormap", format!("`{c}` is not one of pinscreen, grey, viridis, magma, diverging"));
-            }
-        }
-        if let Some(m) = &self.preview.mode {
-            if !super::RENDER_MODES.contains(&m.as_str()) {
-                bad("preview.mode", format!("`{m}` is not one of {}", super::RENDER_MODES.join(", ")));
-            }
-        }
         if let Some(s) = self.preview.seconds {
             if !(s > 0.0 && s.is_finite()) {
                 bad("preview.seconds", format!("must be > 0, got {s}"));

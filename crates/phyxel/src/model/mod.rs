@@ -319,12 +319,12 @@ pub struct Preview {
     /// Symmetric range ±A (world units); automatic when absent.
     #[serde(default)]
     pub range: Option<f32>,
-    /// A named colour map: pinscreen, grey, viridis, magma, diverging.
+    /// A named colour map ([`ColorMap::ALL`](crate::output::ColorMap::ALL)).
     #[serde(default)]
-    pub colormap: Option<String>,
-    /// The rendering method: colormap, bump, water or displacement.
+    pub colormap: Option<crate::output::ColorMap>,
+    /// The rendering method ([`RenderMode::ALL`](crate::output::RenderMode::ALL)).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub mode: Option<String>,
+    pub mode: Option<crate::output::RenderMode>,
     /// Bump and displacement: direction towards the light.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub light: Option<[f32; 3]>,
@@ -338,9 +338,6 @@ pub struct Preview {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seconds: Option<f64>,
 }
-
-/// Preview rendering methods, by their names in a preset.
-pub const RENDER_MODES: &[&str] = &["colormap", "bump", "water", "displacement"];
 
 /// How the heights are stored between two steps. The paper's first version
 /// kept them in 8-bit textures clamped to [0, 1], and its balance state was

@@ -28,8 +28,12 @@ pub fn built_in_map(path: &str) -> Option<&'static [u8]> {
     BUILT_IN_MAPS.iter().find(|(p, _)| *p == path).map(|(_, b)| *b)
 }
 
-/// The preset `cargo run` shows.
+/// The preset a command-line run, render or listen takes when none is
+/// named (the app, which `cargo run` opens, shows [`APP_DEFAULT`]).
 pub const DEFAULT: &str = "ripples";
+
+/// The scene the app opens on when none is named: what `cargo run` shows.
+pub const APP_DEFAULT: &str = "lake-boats";
 
 /// A built-in preset by name.
 pub fn built_in(name: &str) -> Result<Model, ModelError> {
@@ -38,10 +42,20 @@ pub fn built_in(name: &str) -> Result<Model, ModelError> {
     Model::from_toml(text, &Source::BuiltIn(name.to_string()))
 }
 
-/// A preset by name, or a path to a TOML file (anything with a `/` or ending in `.toml`).
+/// Whether a name a user gave is a file's path rather than a built-in's
+/// name: it ends in `.toml`, holds a path separator, or a file of that name
+/// exists. The one rule for presets and upstream scenes alike.
+pub fn is_path(name_or_path: &str) -> bool {
+    name_or_path.ends_with(".toml")
+        || name_or_path.contains(std::path::MAIN_SEPARATOR)
+        || name_or_path.contains('/')
+        || std::path::Path::new(name_or_path).exists()
+}
+
+/// A preset by name, or a path to a TOML file (see [`is_path`]).
 pub fn resolve(name_or_path: &str) -> Result<(Model, Source), ModelError> {
     let p = std::path::Path::new(name_or_path);
-    if name_or_path.ends_with(".toml") || name_or_path.contains(std::path::MAIN_SEPARATOR) || p.exists() {
+    if is_path(name_or_path) {
         let m = Model::from_file(p)?;
         Ok((m, Source::File(p.to_path_buf())))
     } else {

@@ -2,8 +2,11 @@
 
 use serde::{Deserialize, Serialize};
 
-/// A colour map from a scalar in [0, 1] to RGB.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+/// A colour map from a scalar in [0, 1] to RGB. Its names (`pinscreen`, …)
+/// are the ones a preset's `preview.colormap`, the CLI's `--colormap` and the
+/// app's list use: [`ColorMap::ALL`] is the one list they all read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum ColorMap {
     /// Alexeïeff's pinscreen: white where the pins are lowest, black where highest.
@@ -60,6 +63,11 @@ impl ColorMap {
         ColorMap::ALL.into_iter().find(|m| m.name() == s)
     }
 
+    /// The names, comma-separated (for messages and docs).
+    pub fn names() -> String {
+        super::look::list(ColorMap::ALL.iter().map(|m| m.name()))
+    }
+
     /// Colour of `t` in [0, 1] (clamped).
     pub fn rgb(self, t: f32) -> [u8; 3] {
         let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.5 };
@@ -105,5 +113,18 @@ pub fn robust_amplitude(u: &[f32]) -> f32 {
         v
     } else {
         a.iter().copied().fold(0.0, f32::max)
+    }
+}
+
+impl std::fmt::Display for ColorMap {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for ColorMap {
+    type Err = super::look::UnknownName;
+    fn from_str(s: &str) -> Result<ColorMap, Self::Err> {
+        ColorMap::from_name(s).ok_or_else(|| super::look::UnknownName::new("colour map", s, ColorMap::names()))
     }
 }

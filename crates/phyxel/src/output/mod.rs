@@ -2,8 +2,10 @@
 
 pub mod colormap;
 pub mod formats;
+pub mod look;
 pub mod video;
 
 pub use colormap::{robust_amplitude, ColorMap};
 pub use formats::{FrameFormat, FrameWriter};
+pub use look::RenderMode;
 pub use video::VideoSink;

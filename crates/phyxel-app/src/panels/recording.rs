@@ -1,0 +1,185 @@
+//! The recording panel: a screenshot of the view, a video at model time,
+//! the heights every K steps, the incoming markers as a GMS take.
+
+use std::path::PathBuf;
+
+use phyxel::output::{FrameFormat, VideoSink};
+
+use crate::core::Core;
+use crate::engine::{Command, Frame};
+
+/// A video being recorded: the simulation advances exactly one frame's
+/// steps, the view draws it, the frame is written, and so on — every frame
+/// at its model time, whatever the display's rate (the offscreen path of
+/// `phyxel render`, shown as it goes).
+pub struct Video {
+    pub sink: VideoSink,
+    pub path: PathBuf,
+    pub fps: f64,
+    pub steps_per_frame: u64,
+    /// The step the next frame shows.
+    pub target: u64,
+    pub frames: u64,
+    pub total: u64,
+    /// Whether the simulation ran before the recording (it resumes after).
+    pub was_running: bool,
+}
+
+/// The state of the recording panel.
+pub struct RecordingPanel {
+    pub video_path: String,
+    pub video_fps: f64,
+    pub video_seconds: f64,
+    pub video: Option<Video>,
+    pub heights_dir: String,
+    pub heights_format: FrameFormat,
+    pub heights_every: u64,
+    pub heights_on: bool,
+    pub markers_path: String,
+    pub markers_on: bool,
+    pub shots: u32,
+}
+
+impl RecordingPanel {
+    pub fn ui(&mut self, ui: &mut egui::Ui, core: &mut Core) {
+        ui.heading("Recording");
+        let f = core.frame.clone();
+        if ui.button("Screenshot").clicked() {
+            self.shots += 1;
+            let p = PathBuf::from(format!("out/screenshot-{:03}.png", self.shots));
+            match core.view.picture() {
+                Some(img) => {
+                    let r = std::fs::create_dir_all("out").map_err(anyhow::Error::from).and_then(|_| Ok(img.save(&p)?));
+                    match r {
+                        Ok(()) => core.say(format!("wrote {}", p.display()), false),
+                        Err(e) => core.say(format!("cannot write {}: {e}", p.display()), true),
+                    }
+                }
+                None => core.say("nothing drawn yet", true),
+            }
+        }
+        ui.separator();
+        let rec = &mut *self;
+        ui.label("Video (mp4 through ffmpeg, .gif, or a folder/ of PNGs)");
+        ui.add(egui::TextEdit::singleline(&mut rec.video_path));
+        ui.horizontal(|ui| {
+            ui.add(egui::DragValue::new(&mut rec.video_fps).range(1.0..=120.0).suffix(" fps"));
+            ui.add(egui::DragValue::new(&mut rec.video_seconds).range(0.1..=3600.0).suffix(" s of model time"));
+        });
+        let mut start_video = false;
+        let mut stop_video = false;
+        match &rec.video {
+            None => start_video = ui.button("Record video").clicked(),
+            Some(v) => {
+                ui.add(
+                    egui::ProgressBar::new(v.frames as f32 / v.total.max(1) as f32)
+                        .text(format!("{} / {} frames", v.frames, v.total)),
+                );
+                stop_video = ui.button("Stop").clicked();
+            }
+        }
+        if start_video {
+            let path = PathBuf::from(&rec.video_path);
+            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                let _ = std::fs::create_dir_all(dir);
+            }
+            let size = core.view.size();
+            match VideoSink::open(&path, size, rec.video_fps) {
+                Ok(sink) => {
+                    let tech = core.state.model.time.step;
+                    let steps_per_frame = ((1.0 / rec.video_fps) / tech).round().max(1.0) as u64;
+                    let now = f.as_ref().map_or(0, |f| f.steps);
+                    let total = (rec.video_seconds * rec.video_fps).round().max(1.0) as u64;
+                    rec.video = Some(Video {
+                        sink,
+                        path,
+                        fps: rec.video_fps,
+                        steps_per_frame,
+                        target: now + steps_per_frame,
+                        frames: 0,
+                        total,
+                        was_running: !core.state.paused,
+                    });
+                    core.state.paused = true;
+                    core.sim.send(Command::RunFor(steps_per_frame));
+                }
+                Err(e) => core.say(format!("{e:#}"), true),
+            }
+        }
+        if stop_video {
+            self.finish_video(core);
+        }
+        ui.separator();
+        let rec = &mut *self;
+        ui.label("Heights (the raw deformation)");
+        ui.horizontal(|ui| {
+            ui.add(egui::TextEdit::singleline(&mut rec.heights_dir).desired_width(120.0));
+            egui::ComboBox::from_id_salt("hfmt").selected_text(format!("{:?}", rec.heights_format)).show_ui(ui, |ui| {
+                for fm in [FrameFormat::Exr, FrameFormat::Npy, FrameFormat::Png16] {
+                    ui.selectable_value(&mut rec.heights_format, fm, format!("{fm:?}"));
+                }
+            });
+            ui.add(egui::DragValue::new(&mut rec.heights_every).range(1..=100000).prefix("every "));
+        });
+        let label = if rec.heights_on { "Stop heights" } else { "Record heights" };
+        if ui.button(label).clicked() {
+            rec.heights_on = !rec.heights_on;
+            let c = rec.heights_on.then(|| (PathBuf::from(&rec.heights_dir), rec.heights_format, rec.heights_every));
+            core.sim.send(Command::RecordHeights(c));
+        }
+        if let (true, Some(f)) = (self.heights_on, &f) {
+            ui.small(format!("{} frames written", f.heights_written));
+        }
+        let rec = &mut *self;
+        ui.label("Incoming markers (GMS)");
+        ui.add(egui::TextEdit::singleline(&mut rec.markers_path));
+        let label = if rec.markers_on { "Stop markers" } else { "Record markers" };
+        if ui.button(label).clicked() {
+            rec.markers_on = !rec.markers_on;
+            let c = rec.markers_on.then(|| PathBuf::from(&rec.markers_path));
+            if let Some(dir) = c.as_ref().and_then(|p| p.parent()).filter(|d| !d.as_os_str().is_empty()) {
+                let _ = std::fs::create_dir_all(dir);
+            }
+            core.sim.send(Command::RecordMarkers(c));
+        }
+        if let (true, Some(f)) = (self.markers_on, &f) {
+            ui.small(format!("{} frames written", f.markers_written));
+        }
+    }
+
+    /// When the simulation has reached the next frame's step: write the
+    /// picture drawn from it, and let the simulation go one frame further.
+    pub fn record_video_frame(&mut self, f: &Frame, core: &mut Core) {
+        let Some(v) = &self.video else { return };
+        if f.steps < v.target {
+            return;
+        }
+        let Some(img) = core.view.picture() else { return };
+        let v = self.video.as_mut().unwrap();
+        if let Err(e) = v.sink.push(v.frames, img, v.fps) {
+            self.video = None;
+            return core.say(format!("the video stopped: {e:#}"), true);
+        }
+        v.frames += 1;
+        v.target += v.steps_per_frame;
+        if v.frames >= v.total {
+            self.finish_video(core);
+        } else {
+            core.sim.send(Command::RunFor(v.steps_per_frame));
+        }
+    }
+
+    fn finish_video(&mut self, core: &mut Core) {
+        if let Some(v) = self.video.take() {
+            let (path, n) = (v.path.clone(), v.frames);
+            if v.was_running {
+                core.state.paused = false;
+                core.sim.send(Command::Pause(false));
+            }
+            match v.sink.finish() {
+                Ok(()) => core.say(format!("wrote {} ({n} frames)", path.display()), false),
+                Err(e) => core.say(format!("{e:#}"), true),
+            }
+        }
+    }
+}

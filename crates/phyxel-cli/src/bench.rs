@@ -1,0 +1,193 @@
+//! `phyxel bench`: the paper's configuration (Table 1) against a bare
+//! stencil, on each backend asked for.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use phyxel::bench::{self, BenchConfig};
+use phyxel::model::Coefficients;
+use phyxel::{Backend, CpuSimulation};
+
+use phyxel_session::BackendChoice;
+
+use crate::args::parse_grid;
+
+/// The backends a bench measures: one choice, or both side by side.
+#[derive(Clone)]
+pub struct Backends(Vec<BackendChoice>);
+
+fn parse_backends(s: &str) -> Result<Backends, String> {
+    match s {
+        "all" => Ok(Backends(vec![BackendChoice::Cpu, BackendChoice::Gpu])),
+        _ => Ok(Backends(vec![s.parse()?])),
+    }
+}
+
+impl Backends {
+    /// Whether the CPU is measured, and the GPU to measure (`gpu`: any
+    /// adapter, a software one included; `auto`: a hardware one, else the CPU).
+    fn resolve(&self) -> Result<(bool, Option<std::sync::Arc<phyxel_gpu::Gpu>>), phyxel_gpu::GpuError> {
+        let mut cpu = false;
+        let mut gpu = None;
+        for b in &self.0 {
+            match b.gpu()? {
+                Some(g) => gpu = Some(g),
+                None => cpu = true,
+            }
+        }
+        Ok((cpu, gpu))
+    }
+}
+
+#[derive(Args)]
+pub struct BenchArgs {
+    /// Grid size WxH.
+    #[arg(long, default_value = "1100x1100", value_parser = parse_grid)]
+    grid: [usize; 2],
+    /// Marker counts, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1,20,50,100,300,1000,10000")]
+    markers: Vec<usize>,
+    /// Timed steps per row (after a warm-up of a tenth as many).
+    #[arg(long, default_value_t = 500)]
+    steps: usize,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Backends to measure: cpu, gpu (a software one included), auto, or all (cpu and gpu side by side).
+    #[arg(long, value_name = "BACKEND", default_value = "cpu", value_parser = parse_backends)]
+    backend: Backends,
+    /// Also write the results as JSON.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Instead of the table: the simulation's steps/s with a quiet UDP source
+    /// and while a flood of datagrams, half malformed, hits it.
+    #[arg(long)]
+    flood: bool,
+    /// With --flood: datagrams to send.
+    #[arg(long, default_value_t = 100_000)]
+    datagrams: u64,
+    /// Instead of the table: the step time of each upstream scene.
+    #[arg(long)]
+    upstream: bool,
+}
+
+pub fn bench_cmd(a: BenchArgs) -> Result<()> {
+    if a.flood {
+        return crate::listen::flood_bench(a.grid, a.threads, a.datagrams, 100);
+    }
+    if a.upstream {
+        return crate::upstream::bench_upstream();
+    }
+    anyhow::ensure!(a.steps > 0, "--steps must be at least 1");
+    let cfg = BenchConfig {
+        grid: a.grid,
+        markers: a.markers.clone(),
+        steps: a.steps,
+        warmup: (a.steps / 10).max(5),
+        threads: a.threads,
+    };
+    let mut reports = Vec::new();
+    let (cpu, gpu) = a.backend.resolve()?;
+    if cpu {
+        let threads = a.threads;
+        let mut make = |c: Coefficients| -> Box<dyn Backend> { Box::new(CpuSimulation::with_threads(c, threads)) };
+        reports.push(bench_one(&cfg, "cpu", &mut make));
+    }
+    if let Some(gpu) = gpu {
+        if gpu.is_software() {
+            eprintln!("note: {} is a software rasteriser: its figures say nothing of a real GPU", gpu.describe());
+        }
+        // fail here, with the reason, rather than inside the timing loop
+        let probe = Coefficients::new(&bench::model(cfg.grid), &phyxel::model::Source::BuiltIn("bench".into()))?;
+        drop(phyxel_gpu::GpuSimulation::new(gpu.clone(), probe)?);
+        let mut make = |c: Coefficients| -> Box<dyn Backend> {
+            Box::new(phyxel_gpu::GpuSimulation::new(gpu.clone(), c).expect("the GPU took this grid a moment ago"))
+        };
+        reports.push(bench_one(&cfg, "gpu", &mut make));
+    }
+    for r in &reports {
+        print_report(r, &cfg);
+    }
+    if reports.len() == 2 {
+        println!("\nside by side (steps/s)");
+        println!("{:>8} {:>12} {:>12} {:>12}", "markers", "cpu", "gpu", "paper (Hz)");
+        println!(
+            "{:>8} {:>12.0} {:>12.0} {:>12}",
+            "bare", reports[0].bare_steps_per_s, reports[1].bare_steps_per_s, "—"
+        );
+        for (c, g) in reports[0].results.iter().zip(&reports[1].results) {
+            let paper = bench::paper_figure(c.markers).map(|p| format!("{p:.0}")).unwrap_or_else(|| "—".into());
+            println!("{:>8} {:>12.0} {:>12.0} {:>12}", c.markers, c.steps_per_s, g.steps_per_s, paper);
+        }
+    }
+    if let Some(path) = &a.json {
+        let one = |r: &bench::BenchReport| {
+            serde_json::json!({
+                "grid": r.grid,
+                "backend": r.backend,
+                "threads": if r.backend == "cpu" { serde_json::json!(a.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))) } else { serde_json::Value::Null },
+                "describe": r.describe,
+                "bare_steps_per_s": r.bare_steps_per_s,
+                "results": r.results,
+            })
+        };
+        let json = if reports.len() == 1 {
+            one(&reports[0])
+        } else {
+            serde_json::json!(reports.iter().map(one).collect::<Vec<_>>())
+        };
+        std::fs::write(path, serde_json::to_string_pretty(&json)?)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        println!("results written to {}", path.display());
+    }
+    Ok(())
+}
+
+fn bench_one(cfg: &BenchConfig, name: &str, make: &mut bench::MakeBackend) -> bench::BenchReport {
+    let total = (cfg.steps * (cfg.markers.len() + 1)) as u64;
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template(&format!("bench {name} {{bar:40.cyan/blue}} {{pos}}/{{len}} steps  eta {{eta}}"))
+            .unwrap(),
+    );
+    let report = bench::run(cfg, name, make, &mut || bar.inc(1));
+    bar.finish_and_clear();
+    report
+}
+
+fn print_report(report: &bench::BenchReport, cfg: &BenchConfig) {
+    println!(
+        "phyxel bench — {}×{} phyxels, {}, {} steps per row; moore topology, visco-elastic links, plastic ground, markers R = 10 phyxels on random paths",
+        report.grid[0], report.grid[1], report.describe, cfg.steps
+    );
+    println!(
+        "bare stencil (8-neighbour visco-elastic, no plastic, no markers): {:.0} steps/s, {:.3} ns per phyxel-step",
+        report.bare_steps_per_s,
+        1e9 / (report.bare_steps_per_s * (report.grid[0] * report.grid[1]) as f64)
+    );
+    println!(
+        "{:>8} {:>12} {:>16} {:>14} {:>14} {:>14}",
+        "markers", "steps/s", "ns/phyxel-step", "of bare", "paper (Hz)", "vs paper"
+    );
+    let one = report.results.iter().find(|r| r.markers == 1).map(|r| r.steps_per_s);
+    for r in &report.results {
+        let paper = bench::paper_figure(r.markers);
+        println!(
+            "{:>8} {:>12.0} {:>16.3} {:>13.2}× {:>14} {:>14}",
+            r.markers,
+            r.steps_per_s,
+            r.ns_per_phyxel_step,
+            report.bare_steps_per_s / r.steps_per_s,
+            paper.map(|p| format!("{p:.0}")).unwrap_or_else(|| "—".into()),
+            paper.map(|p| format!("{:.0}×", r.steps_per_s / p)).unwrap_or_else(|| "—".into()),
+        );
+    }
+    if let (Some(one), Some(big)) = (one, report.results.iter().max_by_key(|r| r.markers)) {
+        if big.markers > 1 {
+            println!("{} markers cost {:.2}× one marker", big.markers, one / big.steps_per_s);
+        }
+    }
+}

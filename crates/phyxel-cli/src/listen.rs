@@ -1,0 +1,277 @@
+//! `phyxel listen`: a session fed by network sources (and an upstream
+//! scene), in real time or as fast as possible, printing stats each second.
+
+use std::fs::File;
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::atomic::Ordering::Relaxed;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+
+use phyxel::model::Coefficients;
+use phyxel::pacing::Pacing;
+use phyxel::Backend;
+use phyxel_io::source::{LiveSource, Shared, SourceSpec, SourceStats, Transport};
+use phyxel_session::{BackendChoice, HeightsRecording, MarkerLog, Placement, Session, SourceKind, StepError};
+
+use crate::args::stop_flag;
+use crate::source_args::{print_source_summary, SourceArgs, Watched};
+
+#[derive(Args)]
+pub struct ListenArgs {
+    #[command(flatten)]
+    sources: SourceArgs,
+    /// A built-in preset name or a TOML file [default: ripples, or the paired preset of --upstream's scene].
+    #[arg(long)]
+    preset: Option<String>,
+    /// Also (or only) take markers from an upstream scene (smoke, boats, …) running in this
+    /// process on its own thread, in real time.
+    #[arg(long, value_name = "SCENE")]
+    upstream: Option<String>,
+    /// With --upstream: the scene's gesture from OSC on ADDR (`/phyxel/gesture x y [z]`).
+    #[arg(long, value_name = "ADDR", requires = "upstream")]
+    gesture_osc: Option<String>,
+    /// Grid size WxH overriding the preset's.
+    #[arg(long, value_name = "WxH", value_parser = crate::args::parse_grid)]
+    grid: Option<[usize; 2]>,
+    /// Stop after S seconds (default: at Ctrl-C).
+    #[arg(long, value_parser = crate::args::positive_number, value_name = "S")]
+    seconds: Option<f64>,
+    /// Write deformation frames into DIR.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// With --out: a frame every K steps.
+    #[arg(long, value_name = "K", default_value_t = 100)]
+    every: u64,
+    /// With --out: the frame format.
+    #[arg(long, value_enum, default_value_t = crate::args::Format::Png)]
+    format: crate::args::Format,
+    /// Write the final stats (and the stats of every second) as JSON.
+    #[arg(long, value_name = "FILE")]
+    stats_json: Option<PathBuf>,
+    /// Log the markers each step took, as CSV `t,id,x,y[,z]` (a row set whenever they change).
+    #[arg(long, value_name = "FILE.csv")]
+    used_markers: Option<PathBuf>,
+    /// Step as fast as possible instead of in real time at the model's time step.
+    #[arg(long)]
+    fast: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Simulation backend: a hardware GPU if there is one (auto), the CPU, or the GPU.
+    #[arg(long, value_enum, default_value_t = phyxel_session::BackendChoice::Auto)]
+    backend: phyxel_session::BackendChoice,
+    /// Run even if the model is unstable.
+    #[arg(long)]
+    force: bool,
+}
+
+#[derive(serde::Serialize)]
+struct Tick {
+    t: f64,
+    steps_per_s: f64,
+    frames_per_s: f64,
+    markers: u64,
+    invalid: u64,
+    lost: u64,
+}
+
+pub fn listen_cmd(a: ListenArgs) -> Result<()> {
+    let scene = a.upstream.as_deref().map(phyxel_upstream::scenes::resolve).transpose()?;
+    let preset = phyxel_session::preset_for(a.preset.as_deref(), scene.as_ref());
+    let loaded = phyxel_session::load(&preset, a.grid, a.force)?;
+    if let Some(w) = &loaded.warning {
+        eprintln!("warning: {w}");
+    }
+    let model = loaded.model.clone();
+    let specs = if scene.is_some() && a.sources.is_empty() { Vec::new() } else { a.sources.specs()? };
+    let placement = Placement::new(a.backend).with_threads(a.threads);
+    let mut session = Session::new(loaded.model, loaded.origin, loaded.coef, placement)?;
+    let tech = session.coefficients().tech;
+    // every source and output is opened (and so checked) before the first step
+    let mut watched = Vec::new();
+    for spec in &specs {
+        let h = session
+            .add_source(&SourceKind::Network { spec: spec.clone() })
+            .with_context(|| format!("source `{}`", spec.display_name()))?;
+        let address = h.local.clone().unwrap_or_default();
+        println!("listening: {} on {address}", spec.display_name());
+        let counters = h.counters.clone().expect("a network source counts");
+        watched.push(Watched { name: spec.display_name(), address, counters });
+    }
+    std::io::stdout().flush().ok();
+    if let Some(sc) = &scene {
+        let gesture = crate::upstream::gesture_input(a.gesture_osc.as_deref(), None)?;
+        let engine = phyxel_upstream::Engine::new(sc)?;
+        println!("upstream: {} on its own thread at {:.0} steps/s", sc.name, 1.0 / engine.time_step());
+        session.add_marker_source(Box::new(phyxel_upstream::run::Threaded::start(engine, gesture)?))?;
+    }
+    if let Some(dir) = &a.out {
+        let (w, h) = (model.grid.width(), model.grid.height());
+        let rec = HeightsRecording::open(dir, a.format.into(), [w, h], &model.name, a.every)?
+            .writer(|wr| wr.with_range(model.preview.range));
+        session.record_heights(Some(rec))?;
+    }
+    if let Some(p) = &a.used_markers {
+        session.log_markers(Some(MarkerLog::create(p)?));
+    }
+    let stats_file = match &a.stats_json {
+        Some(p) => Some((p, File::create(p).with_context(|| format!("cannot create {}", p.display()))?)),
+        None => None,
+    };
+    session.set_pacing(if a.fast { Pacing::AsFastAsPossible } else { Pacing::RealTime { speed: 1.0 } });
+    println!(
+        "phyxel listen: {} ({}×{} phyxels, {}), {} at {} steps/s{}",
+        model.name,
+        model.grid.width(),
+        model.grid.height(),
+        session.simulation().describe(),
+        if a.fast { "as fast as possible" } else { "real time" },
+        (1.0 / tech).round(),
+        a.seconds.map(|s| format!(", for {s} s")).unwrap_or_else(|| ", until Ctrl-C".into())
+    );
+    let stop = stop_flag();
+    let start = Instant::now();
+    let mut ticks: Vec<Tick> = Vec::new();
+    let mut last = (Instant::now(), 0u64, 0u64);
+    let mut failure = None;
+    loop {
+        let elapsed = start.elapsed().as_secs_f64();
+        if stop.load(Relaxed) || a.seconds.is_some_and(|s| elapsed >= s) {
+            break;
+        }
+        match session.tick() {
+            Ok(0) => std::thread::sleep(session.wait().min(Duration::from_millis(5))),
+            Ok(_) => {}
+            Err(StepError::Diverged(e)) => {
+                failure = Some(e);
+                break;
+            }
+            Err(e) => bail!("{e}"),
+        }
+        if last.0.elapsed() >= Duration::from_secs(1) {
+            let s: Vec<SourceStats> = watched.iter().map(Watched::stats).collect();
+            let dt = last.0.elapsed().as_secs_f64();
+            let steps = session.steps_done();
+            let received: u64 = s.iter().map(|s| s.received).sum();
+            let tick = Tick {
+                t: start.elapsed().as_secs_f64(),
+                steps_per_s: (steps - last.1) as f64 / dt,
+                frames_per_s: (received - last.2) as f64 / dt,
+                markers: session.markers().len() as u64,
+                invalid: s.iter().map(|s| s.invalid).sum(),
+                lost: s.iter().map(|s| s.lost).sum(),
+            };
+            println!(
+                "[{:>5.1} s] {:>7.0} steps/s  {:>6.1} frames/s  {:>5} markers  invalid {}  lost {}",
+                tick.t, tick.steps_per_s, tick.frames_per_s, tick.markers, tick.invalid, tick.lost
+            );
+            std::io::stdout().flush().ok();
+            ticks.push(tick);
+            last = (Instant::now(), steps, received);
+        }
+    }
+    session.finish_recording()?;
+    let seconds = start.elapsed().as_secs_f64();
+    let steps = session.steps_done();
+    let stats: Vec<SourceStats> = watched.iter().map(Watched::stats).collect();
+    println!("done: {steps} steps in {seconds:.2} s ({:.0} steps/s)", steps as f64 / seconds.max(1e-9));
+    for s in &stats {
+        print_source_summary(s);
+    }
+    if let Some((p, mut file)) = stats_file {
+        let json = serde_json::json!({
+            "preset": model.name,
+            "grid": [model.grid.width(), model.grid.height()],
+            "seconds": seconds,
+            "steps": steps,
+            "steps_per_s": steps as f64 / seconds.max(1e-9),
+            "sources": stats,
+            "ticks": ticks,
+        });
+        file.write_all(serde_json::to_string_pretty(&json)?.as_bytes())
+            .with_context(|| format!("cannot write {}", p.display()))?;
+        println!("stats written to {}", p.display());
+    }
+    if let Some(e) = failure {
+        bail!("{e}");
+    }
+    Ok(())
+}
+
+/// `phyxel bench --flood`: the simulation's steps/s with a quiet source and
+/// while a flood of datagrams, half of them malformed, hits it.
+pub fn flood_bench(grid: [usize; 2], threads: Option<usize>, datagrams: u64, markers: usize) -> Result<()> {
+    let mut model = phyxel::bench::model(grid);
+    model.paths.clear();
+    let coef = Coefficients::new(&model, &phyxel::model::Source::BuiltIn("bench".into()))?;
+    let src = LiveSource::start(&SourceSpec::new(Transport::Udp, "127.0.0.1:0"), &Shared::default())?;
+    let (local, counters) = (src.local, src.counters().clone());
+    let o = coef.placement.origin;
+    let e = coef.placement.extent();
+    let area = [o, [o[0] + e[0], o[1] + e[1]]];
+    let origin = phyxel::model::Source::BuiltIn("bench".into());
+    let mut run = Session::new(model, origin, coef, Placement::new(BackendChoice::Cpu).with_threads(threads))?;
+    run.add_marker_source(Box::new(src))?;
+    println!(
+        "phyxel bench --flood — {}×{} phyxels, {}; a UDP source on {local}, frames of {markers} markers",
+        grid[0],
+        grid[1],
+        run.simulation().describe()
+    );
+    // the same markers in both phases: one valid frame first
+    phyxel_io::flood::flood(local, 1, markers, area)?;
+    let t = Instant::now();
+    while counters.received.load(Relaxed) == 0 && t.elapsed() < Duration::from_secs(2) {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let phase = |run: &mut Session, until: &mut dyn FnMut() -> bool| -> Result<(f64, f64)> {
+        let t0 = Instant::now();
+        let s0 = run.steps_done();
+        let mut longest = 0.0f64;
+        while !until() {
+            let t = Instant::now();
+            run.step(1)?;
+            longest = longest.max(t.elapsed().as_secs_f64());
+        }
+        Ok(((run.steps_done() - s0) as f64 / t0.elapsed().as_secs_f64(), longest))
+    };
+    for _ in 0..20 {
+        run.step(1)?;
+    }
+    let t = Instant::now();
+    let quiet = phase(&mut run, &mut || t.elapsed() > Duration::from_secs(2))?;
+    let flooder = std::thread::spawn(move || phyxel_io::flood::flood(local, datagrams, markers, area));
+    let t = Instant::now();
+    let loud = phase(&mut run, &mut || flooder.is_finished() && t.elapsed() > Duration::from_millis(500))?;
+    let report = flooder.join().expect("the flood thread")?;
+    std::thread::sleep(Duration::from_millis(300)); // let the receiver drain its socket
+    let s = counters.snapshot("udp", &local.to_string());
+    let counted = s.received - 1 + s.invalid + s.out_of_order;
+    println!(
+        "flood: {} datagrams ({} malformed) sent in {:.2} s ({:.0}/s); {} not sent (socket full)",
+        report.sent,
+        report.malformed,
+        report.seconds,
+        report.sent as f64 / report.seconds.max(1e-9),
+        report.send_errors
+    );
+    let reasons: Vec<String> = s.invalid_by_reason.iter().map(|(k, v)| format!("{k} {v}")).collect();
+    println!(
+        "source: {} valid frames, {} out of order (dropped), {} invalid ({}), {} dropped before reading (kernel buffer); {} lost in sequence",
+        s.received - 1,
+        s.out_of_order,
+        s.invalid,
+        reasons.join(", "),
+        report.sent.saturating_sub(counted),
+        s.lost
+    );
+    println!("(valid + out of order + invalid + dropped = the {} datagrams sent)", report.sent);
+    println!("{:>12} {:>12} {:>16}", "", "steps/s", "longest step");
+    println!("{:>12} {:>12.0} {:>13.2} ms", "quiet", quiet.0, quiet.1 * 1e3);
+    println!("{:>12} {:>12.0} {:>13.2} ms", "flood", loud.0, loud.1 * 1e3);
+    println!("the flood costs the simulation {:.0}% of its steps/s", 100.0 * (1.0 - loud.0 / quiet.0));
+    Ok(())
+}

@@ -1,0 +1,136 @@
+//! `phyxel presets` and `phyxel check`: the built-in presets, the gallery
+//! page, and a model's per-step coefficients with its stability margin.
+
+use anyhow::{bail, Result};
+use phyxel::model::{presets, Coefficients};
+
+pub fn list_presets(long: bool, markdown: Option<&str>) -> Result<()> {
+    if let Some(dir) = markdown {
+        return gallery_page(dir);
+    }
+    for (name, _) in presets::BUILT_IN {
+        let m = presets::built_in(name)?;
+        let size = format!("{}×{}", m.grid.width(), m.grid.height());
+        let mut extra = Vec::new();
+        if let Some(u) = &m.upstream {
+            extra.push(format!("scene {u}"));
+        }
+        if let Some(c) = &m.compare {
+            extra.push(format!("compares {}", c.key));
+        }
+        let extra = if extra.is_empty() { String::new() } else { format!("  [{}]", extra.join(", ")) };
+        println!("{name:<19} {size:<10} {}{extra}", m.title());
+        if long {
+            println!("{}\n", textwrap(&m.description, 88, "    "));
+        }
+    }
+    Ok(())
+}
+
+/// The gallery page: every preset with its picture, description and the
+/// command that renders it.
+fn gallery_page(dir: &str) -> Result<()> {
+    println!("# Gallery\n");
+    println!("Every built-in preset, rendered by `scripts/gallery` (which runs `phyxel render` for each and");
+    println!("writes this page with `phyxel presets --markdown {dir}`). The picture is the last frame, the");
+    println!("animation a time-lapse of the same run. Regenerate everything with `scripts/gallery`.\n");
+    for (name, _) in presets::BUILT_IN {
+        let m = presets::built_in(name)?;
+        if *name == "bench" {
+            continue; // the benchmark's configuration: no picture to see
+        }
+        println!("## `{name}`\n");
+        println!("| picture | animation |\n|---|---|");
+        println!("| ![{name}]({dir}/{name}.png) | ![{name} animated]({dir}/{name}.gif) |\n");
+        println!("{}\n", m.description.split_whitespace().collect::<Vec<_>>().join(" "));
+        let mut facts = vec![format!("{}×{} phyxels", m.grid.width(), m.grid.height())];
+        if let Some(u) = &m.upstream {
+            facts.push(format!("markers from the `{u}` upstream scene"));
+        }
+        if let Some(c) = &m.compare {
+            let labels = m.variants().map_err(|e| anyhow::anyhow!(e))?.into_iter().map(|(l, _)| l);
+            facts.push(format!("side by side: {}", labels.collect::<Vec<_>>().join(" | ")));
+            facts.push(format!("varies `{}`", c.key));
+        }
+        if let Some(mode) = &m.preview.mode {
+            facts.push(format!("drawn as {mode}"));
+        }
+        println!("{}.\n", facts.join(", "));
+        println!("```sh\nphyxel render --preset {name} --out {name}.mp4\n```\n");
+    }
+    Ok(())
+}
+
+/// Words wrapped at `width`, each line indented.
+fn textwrap(text: &str, width: usize, indent: &str) -> String {
+    let mut lines = vec![String::from(indent)];
+    for w in text.split_whitespace() {
+        let cur = lines.last_mut().unwrap();
+        if cur.len() > indent.len() && cur.len() + 1 + w.len() > width {
+            lines.push(format!("{indent}{w}"));
+        } else {
+            if cur.len() > indent.len() {
+                cur.push(' ');
+            }
+            cur.push_str(w);
+        }
+    }
+    lines.join("\n")
+}
+
+pub fn check(preset: &str, force: bool) -> Result<()> {
+    let (model, source) = presets::resolve(preset)?;
+    let c = Coefficients::new(&model, &source)?;
+    let s = c.stability();
+    println!("{} — {}", model.name, source);
+    println!(
+        "grid        {}×{} phyxels, pitch {:?}, origin {:?}, plane {}",
+        c.width(),
+        c.height(),
+        c.placement.pitch,
+        c.placement.origin,
+        c.placement.plane
+    );
+    println!("time step   {} s, mass {} kg", model.time.step, model.time.mass);
+    println!("per-step coefficients (K = k·Tech²/m, Z = b·Tech/m):");
+    println!(
+        "  ground     {:?}: K0 = {:.6}  Z0 = {:.6}  L0 = {}  S = {}  recovery = {}",
+        c.ground.law, c.ground.k0, c.ground.z0, c.ground.rest_length, c.ground.threshold, c.ground.recovery
+    );
+    println!(
+        "  neighbours {:?}, {} links (reach {}): Kn = {:.6}  Zn = {:.6}  slope = {}",
+        model.neighbours.topology,
+        c.links.stencil.links.len(),
+        c.links.stencil.reach(),
+        c.links.kn,
+        c.links.zn,
+        c.links.slope
+    );
+    println!(
+        "  markers    R = {}  Km = {:.6}  Zm = {:.6}  f = {}  2D height = {}",
+        c.markers.radius, c.markers.km, c.markers.zm, c.markers.flattening, c.markers.height_2d
+    );
+    println!("  boundary   {:?}", c.edge);
+    println!("stability (stable when λK + 2·λZ < 4):");
+    for (k, v) in &s.terms {
+        if *v > 0.0 {
+            println!("  {:<24} adds {:.6}", k, v);
+        }
+    }
+    println!(
+        "  λK = {:.6}  λZ = {:.6}  λK + 2·λZ = {:.6}  margin = {:.6}",
+        s.lambda_k,
+        s.lambda_z,
+        s.lambda_k + 2.0 * s.lambda_z,
+        s.margin
+    );
+    if s.is_stable() {
+        println!("stable: {:.1}% of the limit used", 100.0 * (4.0 - s.margin) / 4.0);
+        Ok(())
+    } else if force {
+        println!("UNSTABLE: {} (accepted with --force)", s.refusal());
+        Ok(())
+    } else {
+        bail!("{}: {}", source, s.refusal())
+    }
+}

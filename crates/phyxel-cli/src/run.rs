@@ -1,0 +1,185 @@
+//! `phyxel run`: a preset simulated headless as fast as the machine goes,
+//! deformation frames written every K steps.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use phyxel::output::ColorMap;
+use phyxel::Backend;
+use phyxel_io::source::Timing;
+use phyxel_session::{BackendChoice, HeightsRecording, Placement, Session, SourceKind, StepError};
+
+use crate::args::{parse_grid, Format};
+
+#[derive(Args)]
+pub struct RunArgs {
+    /// A built-in preset name (see `phyxel presets`) or a TOML file [default: ripples, or the
+    /// paired preset of --upstream's scene].
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Number of steps to simulate.
+    #[arg(long, default_value_t = 4000)]
+    pub steps: u64,
+    /// A motion file (.gms, or .csv `t,id,x,y[,z]`) replacing the preset's scripted markers.
+    #[arg(long, value_name = "FILE")]
+    pub markers: Option<PathBuf>,
+    /// With --markers: interpolate positions between the file's frames instead of holding each.
+    #[arg(long)]
+    pub interpolate: bool,
+    /// Take the markers from an upstream scene (smoke, boats, …) stepped with the simulation;
+    /// without --preset, the scene's paired preset.
+    #[arg(long, value_name = "SCENE", conflicts_with = "markers")]
+    pub upstream: Option<String>,
+    /// Output folder (default: out/<preset>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Write a frame every K steps (default: 100 frames over the run).
+    #[arg(long, value_name = "K")]
+    pub every: Option<u64>,
+    /// Frame format: png (colour-mapped preview) or the raw deformation as png16, exr or npy.
+    #[arg(long, value_enum, default_value_t = Format::Png)]
+    pub format: Format,
+    /// Colour map of previews (default: the preset's, else pinscreen).
+    #[arg(long, value_enum)]
+    pub colormap: Option<ColorMap>,
+    /// Fixed deformation range ±A (world units) for previews and png16; automatic by default.
+    #[arg(long, value_name = "A")]
+    pub range: Option<f32>,
+    /// Also write the previews as out/<preset>/animation.gif.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    pub gif: bool,
+    /// Grid size WxH overriding the preset's (paths and extent scale with it).
+    #[arg(long, value_name = "WxH", value_parser = parse_grid)]
+    pub grid: Option<[usize; 2]>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Simulation backend: a hardware GPU if there is one (auto), the CPU, or the GPU (a software one included).
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
+    /// Run even if the model is unstable.
+    #[arg(long)]
+    pub force: bool,
+}
+
+pub fn default_run() -> RunArgs {
+    RunArgs {
+        preset: None,
+        steps: 6000,
+        markers: None,
+        interpolate: false,
+        upstream: None,
+        out: None,
+        every: Some(60),
+        format: Format::Png,
+        colormap: None,
+        range: None,
+        gif: true,
+        grid: None,
+        threads: None,
+        backend: BackendChoice::Auto,
+        force: false,
+    }
+}
+
+pub fn run_cmd(a: RunArgs) -> Result<()> {
+    let asked_scene = a.upstream.as_deref().map(phyxel_upstream::scenes::resolve).transpose()?;
+    let preset = phyxel_session::preset_for(a.preset.as_deref(), asked_scene.as_ref());
+    let loaded = phyxel_session::load(&preset, a.grid, a.force)?;
+    if let Some(w) = &loaded.warning {
+        eprintln!("warning: {w}");
+    }
+    let model = loaded.model.clone();
+    let scene = phyxel_session::scene_for(asked_scene, &model, a.markers.is_some())?;
+    if model.compare.is_some() {
+        eprintln!(
+            "note: {} compares variants side by side; `phyxel run` writes the model as written, `phyxel render` shows them all",
+            model.name
+        );
+    }
+    let every = a.every.unwrap_or((a.steps / 100).max(1)).max(1);
+    let out = a.out.clone().unwrap_or_else(|| Path::new("out").join(&model.name));
+    let colormap = a.colormap.or(model.preview.colormap).unwrap_or_default();
+    let source = match (&a.markers, &scene) {
+        (Some(p), _) => Some(SourceKind::File {
+            path: p.clone(),
+            looped: false,
+            timing: if a.interpolate { Timing::Interpolate } else { Timing::Hold },
+        }),
+        // the scene by the name it was found under (a built-in's, or its file's path)
+        (None, Some(_)) => a.upstream.clone().or(model.upstream.clone()).map(|scene| SourceKind::Upstream { scene }),
+        (None, None) => Some(SourceKind::Script),
+    };
+    let placement = Placement::new(a.backend).with_threads(a.threads);
+    let mut session = Session::new(loaded.model, loaded.origin, loaded.coef, placement)?;
+    if let Some(k) = &source {
+        session.add_source(k)?;
+    }
+    let (w, h) = (model.grid.width(), model.grid.height());
+    let rec = HeightsRecording::open(&out, a.format.into(), [w, h], &model.name, every)?
+        .writer(|wr| wr.with_colormap(colormap).with_range(a.range.or(model.preview.range)).keep_previews(a.gif));
+    println!(
+        "phyxel: {} ({w}×{h} phyxels, {} steps, {}), frames every {every} steps into {}",
+        model.name,
+        a.steps,
+        session.simulation().describe(),
+        out.display()
+    );
+    session.record_heights(Some(rec))?;
+    let bar = ProgressBar::new(a.steps);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40.cyan/blue} {pos}/{len} steps  {per_sec}  eta {eta}  {msg}")
+            .unwrap()
+            .progress_chars("█▉▊▋▌▍▎▏ "),
+    );
+    let mut sim_time = 0.0f64;
+    let started = Instant::now();
+    let mut failure = None;
+    // step from frame to frame in one call, so the backend can block steps in time
+    let mut n = 0u64;
+    while n < a.steps {
+        let chunk = (every - n % every).min(a.steps - n);
+        let t0 = Instant::now();
+        let r = session.step(chunk);
+        sim_time += t0.elapsed().as_secs_f64();
+        match r {
+            Ok(()) => {}
+            Err(StepError::Diverged(e)) => {
+                failure = Some(e);
+                break;
+            }
+            Err(e) => bail!("{e}"),
+        }
+        n += chunk;
+        bar.set_message(format!("{} markers", session.markers().len()));
+        bar.set_position(n);
+    }
+    bar.finish_and_clear();
+    let step = session.steps_done();
+    if failure.is_some() || step % every != 0 {
+        // the end of the run, or the last finite state, is on disk too
+        session.write_frame_now()?;
+    }
+    let rec = session.heights_recording().expect("recording since the start");
+    let gif = if a.gif { rec.write_animation("animation.gif", 25)? } else { None };
+    let frames = rec.written();
+    if let Some(e) = failure {
+        bail!("{e}; frames up to step {step} are in {}", out.display());
+    }
+    println!(
+        "done: {} steps in {:.2} s of simulation ({:.0} steps/s, {:.2} ns per phyxel-step); {} frames in {}{}",
+        step,
+        sim_time,
+        step as f64 / sim_time.max(1e-9),
+        sim_time * 1e9 / (step as f64 * (w * h) as f64).max(1.0),
+        frames,
+        out.display(),
+        gif.map(|g| format!("; animation: {}", g.display())).unwrap_or_default()
+    );
+    tracing::debug!("wall time {:.2} s", started.elapsed().as_secs_f64());
+    Ok(())
+}

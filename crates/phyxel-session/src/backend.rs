@@ -1,0 +1,192 @@
+//! Which simulation runs a model: the one choice every front end offers
+//! (`--backend`, the app's backend menu, Python's `backend=`).
+
+use std::sync::Arc;
+
+use phyxel::{Backend, Coefficients, CpuSimulation, GridMismatch, Marker, SimulationError};
+use phyxel_gpu::{AdapterChoice, Gpu, GpuError, GpuSimulation};
+use serde::{Deserialize, Serialize};
+
+/// The backend a user asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum BackendChoice {
+    /// A hardware GPU if there is one, else the CPU (the software Vulkan is
+    /// slower than the CPU kernel, so it is never picked on its own).
+    #[default]
+    Auto,
+    /// The CPU kernel, on all cores unless told otherwise.
+    Cpu,
+    /// The GPU, a software one (Mesa's llvmpipe) included.
+    Gpu,
+}
+
+impl BackendChoice {
+    pub const ALL: [BackendChoice; 3] = [BackendChoice::Auto, BackendChoice::Cpu, BackendChoice::Gpu];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            BackendChoice::Auto => "auto",
+            BackendChoice::Cpu => "cpu",
+            BackendChoice::Gpu => "gpu",
+        }
+    }
+
+    /// The GPU this choice simulates on, if it wants one and one is there
+    /// (auto: a hardware one only); `None`: the CPU. `Gpu` without an adapter is an error.
+    pub fn gpu(self) -> Result<Option<Arc<Gpu>>, GpuError> {
+        Ok(match self {
+            BackendChoice::Cpu => None,
+            BackendChoice::Gpu => Some(Gpu::new(AdapterChoice::Any)?),
+            BackendChoice::Auto => Gpu::new(AdapterChoice::Hardware).ok(),
+        })
+    }
+}
+
+impl std::fmt::Display for BackendChoice {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for BackendChoice {
+    type Err = String;
+    fn from_str(s: &str) -> Result<BackendChoice, String> {
+        BackendChoice::ALL
+            .into_iter()
+            .find(|b| b.name() == s)
+            .ok_or_else(|| format!("`{s}` is not a backend: one of auto, cpu, gpu"))
+    }
+}
+
+/// Where a choice lands: on a device already open (the app's own, so its
+/// view reads the heights in place), or on a fresh one.
+#[derive(Clone)]
+pub struct Placement {
+    pub choice: BackendChoice,
+    /// CPU worker threads (`None`: all cores).
+    pub threads: Option<usize>,
+    /// The device a GPU choice runs on; `None`: open one as the choice says.
+    pub gpu: Option<Arc<Gpu>>,
+}
+
+impl Placement {
+    pub fn new(choice: BackendChoice) -> Placement {
+        Placement { choice, threads: None, gpu: None }
+    }
+
+    pub fn with_threads(mut self, threads: Option<usize>) -> Placement {
+        self.threads = threads;
+        self
+    }
+
+    /// Open the device now, once (a session keeps it across new models and resets).
+    pub fn resolve(mut self) -> Result<Placement, GpuError> {
+        if self.gpu.is_none() && self.choice != BackendChoice::Cpu {
+            self.gpu = self.choice.gpu()?;
+        }
+        if self.choice == BackendChoice::Cpu {
+            self.gpu = None;
+        }
+        Ok(self)
+    }
+
+    /// A simulation of `coef` here. Auto falls back to the CPU when the GPU
+    /// cannot hold the model (and says so in [`Simulation::note`]).
+    pub fn start(&self, coef: Coefficients) -> Result<Simulation, GpuError> {
+        let cpu = |coef| Simulation::Cpu(CpuSimulation::with_threads(coef, self.threads));
+        match (&self.gpu, self.choice) {
+            (_, BackendChoice::Cpu) | (None, BackendChoice::Auto) => Ok(cpu(coef)),
+            (Some(g), BackendChoice::Gpu) => Ok(Simulation::Gpu(GpuSimulation::new(g.clone(), coef)?)),
+            (None, BackendChoice::Gpu) => {
+                let g = Gpu::new(AdapterChoice::Any)?;
+                Ok(Simulation::Gpu(GpuSimulation::new(g, coef)?))
+            }
+            (Some(g), BackendChoice::Auto) => match GpuSimulation::new(g.clone(), coef.clone()) {
+                Ok(s) => Ok(Simulation::Gpu(s)),
+                Err(e) => {
+                    tracing::warn!("{e}; running on the CPU");
+                    Ok(cpu(coef))
+                }
+            },
+        }
+    }
+}
+
+/// The simulation itself, on one backend or the other.
+pub enum Simulation {
+    Cpu(CpuSimulation),
+    Gpu(GpuSimulation),
+}
+
+impl Simulation {
+    pub fn backend(&self) -> &dyn Backend {
+        match self {
+            Simulation::Cpu(c) => c,
+            Simulation::Gpu(g) => g,
+        }
+    }
+
+    pub fn backend_mut(&mut self) -> &mut dyn Backend {
+        match self {
+            Simulation::Cpu(c) => c,
+            Simulation::Gpu(g) => g,
+        }
+    }
+
+    /// The GPU's heights buffer and this step's offset in it (GPU only): a
+    /// renderer on the same device draws it in place.
+    pub fn heights_buffer(&self) -> Option<(&phyxel_gpu::wgpu::Buffer, u32)> {
+        match self {
+            Simulation::Gpu(g) => Some(g.heights_buffer()),
+            Simulation::Cpu(_) => None,
+        }
+    }
+
+    pub fn is_gpu(&self) -> bool {
+        matches!(self, Simulation::Gpu(_))
+    }
+}
+
+impl Backend for Simulation {
+    fn coefficients(&self) -> &Coefficients {
+        self.backend().coefficients()
+    }
+    fn set_coefficients(&mut self, coef: Coefficients) -> Result<(), GridMismatch> {
+        self.backend_mut().set_coefficients(coef)
+    }
+    fn set_markers(&mut self, markers: &[Marker]) {
+        self.backend_mut().set_markers(markers)
+    }
+    fn step(&mut self) -> Result<(), SimulationError> {
+        self.backend_mut().step()
+    }
+    fn step_many(&mut self, frames: &[&[Marker]]) -> Result<(), SimulationError> {
+        self.backend_mut().step_many(frames)
+    }
+    fn finish(&self) {
+        self.backend().finish()
+    }
+    fn steps_done(&self) -> u64 {
+        self.backend().steps_done()
+    }
+    fn read_heights(&self, out: &mut Vec<f32>) {
+        self.backend().read_heights(out)
+    }
+    fn read_rest_lengths(&self, out: &mut Vec<f32>) {
+        self.backend().read_rest_lengths(out)
+    }
+    fn read_deformation(&self, out: &mut Vec<f32>) {
+        self.backend().read_deformation(out)
+    }
+    fn read_velocity(&self, out: &mut Vec<f32>) {
+        self.backend().read_velocity(out)
+    }
+    fn reset(&mut self) {
+        self.backend_mut().reset()
+    }
+    fn describe(&self) -> String {
+        self.backend().describe()
+    }
+}

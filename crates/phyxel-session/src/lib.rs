@@ -1,0 +1,432 @@
+//! # phyxel-session — one running DPCM, as every front end drives it
+//!
+//! The CLI's `run`, `listen`, `render` and `bench`, the app's simulation
+//! thread and the Python package are front ends over one [`Session`]. It
+//! owns each decision they share, once:
+//!
+//! * the model, its coefficients and live edits (from the front end, or
+//!   `/phyxel/param/…` from a source through [`Session::tuning`]);
+//! * the backend ([`backend::BackendChoice`], one enum; [`backend::Placement`]);
+//! * the marker sources under stable keys ([`sources`]), each on its own clock;
+//! * pacing ([`phyxel::pacing`]: real time, a fixed rate, or as fast as possible;
+//!   a debt of more than 0.25 s is forgiven, not paid in a burst);
+//! * batching: markers of up to [`BATCH`] steps read, then simulated together;
+//! * recording ([`record`]): heights every K steps exactly, GMS takes, CSV logs;
+//! * the look ([`look`]): the preset's, and the automatic range.
+//!
+//! Its types are plain (no CLI or window types), so a binding wraps them as they are.
+
+// `!(a < b)` is how this crate says "not less, or NaN": the NaN cases matter.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+pub mod backend;
+pub mod gesture;
+pub mod look;
+pub mod open;
+pub mod record;
+pub mod sources;
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use phyxel::markers::MarkerSource;
+use phyxel::model::{Coefficients, Model, Source};
+use phyxel::pacing::{Pacer, Pacing};
+use phyxel::{Backend, Marker, SimulationError};
+use phyxel_io::source::{Shared, Tuning};
+
+pub use backend::{BackendChoice, Placement, Simulation};
+pub use gesture::Stroke;
+pub use look::{AutoRange, Look, Palette, RenderMode};
+pub use open::{load, preset_for, scene_for, Loaded};
+pub use record::{HeightsRecording, MarkerLog, Recording, Written};
+pub use sources::{SourceHandle, SourceKind, Sources};
+
+pub use phyxel::pipeline::BATCH;
+
+/// Why a step did not happen as asked.
+#[derive(Debug, thiserror::Error)]
+pub enum StepError {
+    /// A height became non-finite; the state is the last finite step's.
+    #[error(transparent)]
+    Diverged(#[from] SimulationError),
+    /// A recording failed and was stopped; the simulation went on.
+    #[error("{0}")]
+    Recording(String),
+}
+
+/// One running model.
+pub struct Session {
+    model: Model,
+    origin: Source,
+    coef: Coefficients,
+    placement: Placement,
+    sim: Simulation,
+    sources: Sources,
+    tuning: Arc<Tuning>,
+    pacer: Pacer,
+    recording: Recording,
+    look: Look,
+    auto_range: AutoRange,
+    stroke: Stroke,
+    /// The markers of the steps of a batch, and of the last step taken.
+    frames: Vec<Vec<Marker>>,
+    markers: Vec<Marker>,
+    field: Vec<f32>,
+}
+
+impl Session {
+    /// A session of `model` (its coefficients already checked, see [`load`])
+    /// on `placement`, at rest, paced in real time, with no source.
+    pub fn new(model: Model, origin: Source, coef: Coefficients, placement: Placement) -> anyhow::Result<Session> {
+        let placement = placement.resolve()?;
+        let sim = placement.start(coef.clone())?;
+        let tuning = Arc::new(Tuning::new(model.clone(), origin.clone()));
+        let look = Look::for_preview(&model.preview);
+        Ok(Session {
+            pacer: Pacer::new(Pacing::default(), coef.tech, 0),
+            model,
+            origin,
+            coef,
+            placement,
+            sim,
+            sources: Sources::default(),
+            tuning,
+            recording: Recording::default(),
+            look,
+            auto_range: AutoRange::default(),
+            stroke: Stroke::default(),
+            frames: vec![Vec::new(); BATCH],
+            markers: Vec::new(),
+            field: Vec::new(),
+        })
+    }
+
+    /// A preset by name or TOML path, as the CLI takes it (see [`load`]).
+    pub fn open(preset: &str, grid: Option<[usize; 2]>, force: bool, placement: Placement) -> anyhow::Result<Session> {
+        let l = load(preset, grid, force)?;
+        Session::new(l.model, l.origin, l.coef, placement)
+    }
+
+    // ── the model ─────────────────────────────────────────────────────
+
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    pub fn origin(&self) -> &Source {
+        &self.origin
+    }
+
+    pub fn coefficients(&self) -> &Coefficients {
+        &self.coef
+    }
+
+    /// Where sources send `/phyxel/param/<name> f`; accepted changes apply
+    /// between two steps.
+    pub fn tuning(&self) -> &Arc<Tuning> {
+        &self.tuning
+    }
+
+    /// New coefficients: live when the grid keeps its size (the state
+    /// stays), else a new simulation at rest. The model is the one they
+    /// were made from (`None`: the same, edited live).
+    pub fn set_coefficients(&mut self, coef: Coefficients, model: Option<Model>) -> anyhow::Result<()> {
+        let same = coef.width() == self.coef.width() && coef.height() == self.coef.height();
+        if !(same && self.sim.set_coefficients(coef.clone()).is_ok()) {
+            self.sim =
+                self.placement.start(coef.clone()).map_err(|e| anyhow::anyhow!("cannot start the new model: {e}"))?;
+            self.auto_range.reset();
+            self.pacer.restart(0);
+        }
+        if self.coef.tech != coef.tech {
+            self.pacer.set(self.pacer.pacing(), coef.tech, self.sim.steps_done());
+        }
+        self.coef = coef;
+        if let Some(m) = model {
+            self.tuning = Arc::new(Tuning::new(m.clone(), self.origin.clone()));
+            self.model = m;
+        }
+        Ok(())
+    }
+
+    // ── the simulation ────────────────────────────────────────────────
+
+    pub fn simulation(&self) -> &Simulation {
+        &self.sim
+    }
+
+    pub fn simulation_mut(&mut self) -> &mut Simulation {
+        &mut self.sim
+    }
+
+    pub fn steps_done(&self) -> u64 {
+        self.sim.steps_done()
+    }
+
+    /// Model time of the next step (seconds).
+    pub fn time(&self) -> f64 {
+        self.sim.steps_done() as f64 * self.coef.tech
+    }
+
+    /// The markers of the last step taken.
+    pub fn markers(&self) -> &[Marker] {
+        &self.markers
+    }
+
+    /// Back to the rest state (paper §4.2.4), time 0: the sources' clocks
+    /// restart, the automatic range is found again.
+    pub fn reset(&mut self) {
+        self.sim.reset();
+        self.sources.restart(&self.model);
+        self.stroke = Stroke::default();
+        self.markers.clear();
+        self.auto_range.reset();
+        self.pacer.restart(0);
+    }
+
+    // ── the sources ───────────────────────────────────────────────────
+
+    /// Start a source of `kind`; its handle (key, counters, controls).
+    pub fn add_source(&mut self, kind: &SourceKind) -> anyhow::Result<SourceHandle> {
+        let shared = Shared { tuio_area: None, tuning: Some(self.tuning.clone()), tap: None };
+        let (src, h) = sources::open(kind, &self.model, &shared)?;
+        self.sources.insert(src, h, self.time())
+    }
+
+    /// Add a source a program made (a threaded scene, a Python callback).
+    pub fn add_marker_source(&mut self, source: Box<dyn MarkerSource + Send>) -> anyhow::Result<SourceHandle> {
+        let h = SourceHandle {
+            key: 0,
+            kind: None,
+            local: None,
+            counters: None,
+            calibrator: None,
+            player: None,
+            gesture: None,
+        };
+        self.sources.insert(source, h, self.time())
+    }
+
+    /// Add a source opened elsewhere ([`sources::open`], on another thread)
+    /// under the key its handle names.
+    pub fn insert_source(
+        &mut self,
+        source: Box<dyn MarkerSource + Send>,
+        handle: SourceHandle,
+    ) -> anyhow::Result<SourceHandle> {
+        self.sources.insert_keyed(source, handle, self.time())
+    }
+
+    pub fn remove_source(&mut self, key: u32) -> bool {
+        self.sources.remove(key)
+    }
+
+    pub fn sources(&self) -> &Sources {
+        &self.sources
+    }
+
+    /// A pointer's or device's marker (`None`: lifted): it glides between
+    /// the samples over the steps that separate them ([`Stroke`]).
+    pub fn set_gesture(&mut self, target: Option<Marker>) {
+        self.stroke.aim(target, self.sim.steps_done());
+    }
+
+    // ── pacing and stepping ───────────────────────────────────────────
+
+    pub fn pacing(&self) -> Pacing {
+        self.pacer.pacing()
+    }
+
+    pub fn set_pacing(&mut self, pacing: Pacing) {
+        self.pacer.set(pacing, self.coef.tech, self.sim.steps_done());
+    }
+
+    /// Count the pace from now (after a pause).
+    pub fn restart_clock(&mut self) {
+        self.pacer.restart(self.sim.steps_done());
+    }
+
+    /// Steps the pacing owes now, at most a batch.
+    pub fn steps_due(&mut self) -> u64 {
+        self.pacer.due(self.sim.steps_done(), BATCH as u64)
+    }
+
+    /// How long until the next step is due.
+    pub fn wait(&self) -> Duration {
+        self.pacer.wait(self.sim.steps_done())
+    }
+
+    /// The pacer's counters: steps forgiven, the most a step was late (s).
+    pub fn lateness(&self) -> (u64, f64) {
+        (self.pacer.forgiven(), self.pacer.max_late())
+    }
+
+    /// Take the steps due now (see [`Session::steps_due`]); how many.
+    pub fn tick(&mut self) -> Result<u64, StepError> {
+        let n = self.steps_due();
+        if n > 0 {
+            self.step(n)?;
+        }
+        Ok(n)
+    }
+
+    /// Take `n` steps: live parameter changes first, then batches of markers
+    /// read and simulated together; a batch ends at each heights frame.
+    pub fn step(&mut self, n: u64) -> Result<(), StepError> {
+        if let Some(c) = self.tuning.take() {
+            self.set_coefficients(c, None).map_err(|e| StepError::Recording(e.to_string()))?;
+        }
+        let mut left = n;
+        let mut recording_error = None;
+        while left > 0 {
+            let t0 = self.sim.steps_done();
+            let mut k = left.min(BATCH as u64);
+            if let Some(to_frame) = self.recording.steps_to_frame(t0) {
+                k = k.min(to_frame);
+            }
+            let k = k as usize;
+            let dt = self.coef.tech;
+            for (s, f) in self.frames[..k].iter_mut().enumerate() {
+                let step = t0 + s as u64;
+                self.sources.markers_at(step as f64 * dt, f);
+                f.extend(self.stroke.at(step));
+            }
+            let refs: Vec<&[Marker]> = self.frames[..k].iter().map(Vec::as_slice).collect();
+            self.sim.step_many(&refs)?;
+            self.markers.clone_from(&self.frames[k - 1]);
+            if let Err(e) = self.recording.markers(&self.frames[..k], t0, dt) {
+                recording_error = Some(e);
+            }
+            let done = self.sim.steps_done();
+            if self.recording.frame_due(done) {
+                self.sim.read_deformation(&mut self.field);
+                if let Err(e) = self.recording.write_heights(&self.field, done, done as f64 * dt) {
+                    recording_error = Some(e);
+                }
+            }
+            left -= k as u64;
+        }
+        recording_error.map_or(Ok(()), |e| Err(StepError::Recording(e)))
+    }
+
+    /// Step until model time `t` (the step nearest it): what a video frame at `t` shows.
+    pub fn advance_to(&mut self, t: f64) -> Result<(), StepError> {
+        let target = (t / self.coef.tech).round() as u64;
+        let done = self.sim.steps_done();
+        if target > done {
+            self.step(target - done)?;
+        }
+        Ok(())
+    }
+
+    /// The deformation `u = z − L0` now.
+    pub fn deformation(&self, out: &mut Vec<f32>) {
+        self.sim.read_deformation(out)
+    }
+
+    // ── recording ─────────────────────────────────────────────────────
+
+    /// Write deformation frames every `every` steps (exactly: a batch ends
+    /// at each), the present state first; `None` stops.
+    pub fn record_heights(&mut self, rec: Option<HeightsRecording>) -> anyhow::Result<()> {
+        self.recording.heights = rec;
+        let done = self.sim.steps_done();
+        if self.recording.heights.is_some() {
+            self.sim.read_deformation(&mut self.field);
+            self.recording
+                .write_heights(&self.field, done, done as f64 * self.coef.tech)
+                .map_err(anyhow::Error::msg)?;
+        }
+        Ok(())
+    }
+
+    /// Write a heights frame of the present state now (the end of a run
+    /// that is not a multiple of the frame interval, the last finite state).
+    pub fn write_frame_now(&mut self) -> anyhow::Result<()> {
+        let done = self.sim.steps_done();
+        self.sim.read_deformation(&mut self.field);
+        self.recording.write_heights(&self.field, done, done as f64 * self.coef.tech).map_err(anyhow::Error::msg)
+    }
+
+    /// The heights recording in progress.
+    pub fn heights_recording(&self) -> Option<&HeightsRecording> {
+        self.recording.heights.as_ref()
+    }
+
+    /// Write the markers of every step into a GMS take at the model's step rate; `None` closes it.
+    pub fn record_markers(&mut self, path: Option<&std::path::Path>) -> anyhow::Result<()> {
+        if let Some(r) = self.recording.markers.take() {
+            r.finish().map_err(|e| anyhow::anyhow!("the marker recording did not close: {e}"))?;
+        }
+        if let Some(p) = path {
+            let r = phyxel_io::record::Recorder::new(p, 64, Some(1.0 / self.coef.tech))
+                .map_err(|e| anyhow::anyhow!("cannot record the markers into {}: {e}", p.display()))?;
+            self.recording.markers = Some(r);
+        }
+        Ok(())
+    }
+
+    /// Log the markers each step took as CSV rows; `None` stops.
+    pub fn log_markers(&mut self, log: Option<MarkerLog>) {
+        self.recording.log = log;
+    }
+
+    pub fn written(&self) -> Written {
+        self.recording.written()
+    }
+
+    /// Close every recording (headers completed, buffers flushed).
+    pub fn finish_recording(&mut self) -> anyhow::Result<()> {
+        self.recording.finish().map_err(anyhow::Error::msg)
+    }
+
+    // ── the look ──────────────────────────────────────────────────────
+
+    pub fn look(&self) -> &Look {
+        &self.look
+    }
+
+    pub fn set_look(&mut self, look: Look) {
+        self.look = look;
+    }
+
+    pub fn auto_range(&self) -> AutoRange {
+        self.auto_range
+    }
+
+    /// The look to draw now: the automatic range filled in from the field
+    /// (read back from the GPU too, until the range is found).
+    pub fn look_now(&mut self) -> Look {
+        if AutoRange::is_asked_by(&self.look) {
+            self.find_auto_range();
+        }
+        self.auto_range.apply(&self.look)
+    }
+
+    /// Find the automatic range again (the user asked for it).
+    pub fn reset_auto_range(&mut self) {
+        self.auto_range.reset();
+    }
+
+    /// Read the field back if the automatic range is still wanted, and look at it.
+    pub fn find_auto_range(&mut self) {
+        if self.auto_range.wants_field() {
+            self.sim.read_deformation(&mut self.field);
+            self.auto_range.observe(&self.field);
+        }
+    }
+
+    /// Look at a field the caller already read (the CPU frame a display got).
+    pub fn observe_field(&mut self, u: &[f32]) {
+        self.auto_range.observe(u);
+    }
+}
+
+impl Drop for Session {
+    fn drop(&mut self) {
+        if let Err(e) = self.recording.finish() {
+            tracing::warn!("{e}");
+        }
+    }
+}

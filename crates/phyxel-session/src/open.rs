@@ -1,0 +1,67 @@
+//! Which model and scene a front end opens: a preset by name or path, at
+//! the size asked, checked for stability; the scene that drives it.
+
+use anyhow::{bail, Context, Result};
+use phyxel::model::{presets, Coefficients, Model, Source};
+
+/// A model ready to run: the model as loaded (resized if asked), where it
+/// came from, its per-step coefficients, and the warning of a forced run.
+pub struct Loaded {
+    pub model: Model,
+    pub origin: Source,
+    pub coef: Coefficients,
+    /// Set when an unstable model runs because `force` was given.
+    pub warning: Option<String>,
+}
+
+/// A preset (a built-in's name or a TOML path) at `grid` if given, with its
+/// coefficients; refused when unstable unless `force` (then with a warning).
+pub fn load(preset: &str, grid: Option<[usize; 2]>, force: bool) -> Result<Loaded> {
+    let (mut model, origin) = presets::resolve(preset)?;
+    if let Some([w, h]) = grid {
+        model = model.resized(w, h);
+        // the limits on a side hold on every path (a TOML grid is checked as it loads)
+        let sides = phyxel::model::GRID_SIDES;
+        if ![w, h].iter().all(|s| sides.contains(s)) {
+            bail!("{origin} with --grid {w}x{h}: each side must be {} to {} phyxels", sides.start(), sides.end());
+        }
+    }
+    let coef = Coefficients::new(&model, &origin)?;
+    let stab = coef.stability();
+    let mut warning = None;
+    if !stab.is_stable() {
+        if force {
+            warning = Some(format!("{} — running anyway (--force)", stab.refusal()));
+        } else {
+            bail!("{}: {} (pass --force to run it anyway)", origin, stab.refusal());
+        }
+    }
+    Ok(Loaded { model, origin, coef, warning })
+}
+
+/// The preset a command runs: the one asked for, else the upstream scene's
+/// pairing, else [`presets::DEFAULT`].
+pub fn preset_for(asked: Option<&str>, scene: Option<&phyxel_upstream::Scene>) -> String {
+    match (asked, scene) {
+        (Some(p), _) => p.to_string(),
+        (None, Some(s)) => s.pairing.clone().unwrap_or_else(|| presets::DEFAULT.into()),
+        (None, None) => presets::DEFAULT.into(),
+    }
+}
+
+/// The upstream scene to step: the one asked for, else (when no motion file
+/// is given either) the one the preset is made for.
+pub fn scene_for(
+    asked: Option<phyxel_upstream::Scene>,
+    model: &Model,
+    markers_given: bool,
+) -> Result<Option<phyxel_upstream::Scene>> {
+    match (asked, &model.upstream) {
+        (Some(s), _) => Ok(Some(s)),
+        (None, Some(name)) if !markers_given => Ok(Some(
+            phyxel_upstream::scenes::resolve(name)
+                .with_context(|| format!("preset {}: `upstream = \"{name}\"`", model.name))?,
+        )),
+        _ => Ok(None),
+    }
+}

@@ -1,0 +1,407 @@
+//! The marker sources of a session, under stable keys (docs/sources.md#merging-sources).
+//!
+//! A source is one of a few kinds a user asks for by name — the model's
+//! scripted paths, an upstream scene, a network port, a motion file — or
+//! any [`MarkerSource`] a program hands in. Each one added gets a key that
+//! it keeps until removed: marker `id` of the source under key `k` becomes
+//! `k·2²⁴ + (id mod 2²⁴)` in the step's set, so removing a source never
+//! renumbers the markers of the others (their previous positions are
+//! remembered by id). The source under key 0 keeps its ids as they are,
+//! so a lone source's ids are the ones it sent.
+//!
+//! Every source runs on its own clock, from 0 when it is added: a scene
+//! started at t = 288 s starts where a scene starts, it is not
+//! fast-forwarded over 288 s of model time.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+
+use phyxel::markers::MarkerSource;
+use phyxel::model::Model;
+use phyxel::Marker;
+use phyxel_io::source::{merged_id, Calibrator, Counters, LiveSource, Playback, Shared, SourceSpec, Timing, Transport};
+use serde::{Deserialize, Serialize};
+
+/// A source as a user asks for it (and as a scene file keeps it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum SourceKind {
+    /// The model's own scripted paths (`[[path]]`).
+    Script,
+    /// A built-in upstream scene (smoke, boats, …) or a scene file, by name,
+    /// stepped at the simulation's time (deterministic).
+    Upstream { scene: String },
+    /// A network port: UDP or TCP frames, OSC.
+    Network { spec: SourceSpec },
+    /// A motion file (.gms, .csv) played on a timeline.
+    File {
+        path: PathBuf,
+        looped: bool,
+        /// Hold each frame (the default for a run) or move between frames.
+        #[serde(default = "interpolate")]
+        timing: Timing,
+    },
+}
+
+fn interpolate() -> Timing {
+    Timing::Interpolate
+}
+
+impl SourceKind {
+    pub fn udp(address: &str) -> SourceKind {
+        SourceKind::Network { spec: SourceSpec::new(Transport::Udp, address) }
+    }
+
+    pub fn file(path: impl Into<PathBuf>) -> SourceKind {
+        SourceKind::File { path: path.into(), looped: false, timing: Timing::Interpolate }
+    }
+
+    pub fn describe(&self) -> String {
+        match self {
+            SourceKind::Script => "the preset's paths".into(),
+            SourceKind::Upstream { scene } => format!("scene {scene}"),
+            SourceKind::Network { spec } => spec.display_name(),
+            SourceKind::File { path, .. } => format!("file {}", path.display()),
+        }
+    }
+
+    /// The source a model comes with: its upstream scene, or its scripted paths.
+    pub fn of_model(model: &Model) -> Option<SourceKind> {
+        match (&model.upstream, model.paths.is_empty()) {
+            (Some(scene), _) => Some(SourceKind::Upstream { scene: scene.clone() }),
+            (None, false) => Some(SourceKind::Script),
+            (None, true) => None,
+        }
+    }
+}
+
+/// The controls of a file player, shared with its source on the simulation thread.
+#[derive(Debug)]
+pub struct Player {
+    pub playing: AtomicBool,
+    pub looped: AtomicBool,
+    /// Speed ×, position and a pending seek, in the file's seconds.
+    pub speed: Mutex<f64>,
+    pub position: Mutex<f64>,
+    pub seek: Mutex<Option<f64>>,
+    pub duration: f64,
+}
+
+/// What a front end keeps of a running source: its counters and controls.
+#[derive(Clone)]
+pub struct SourceHandle {
+    pub key: u32,
+    pub kind: Option<SourceKind>,
+    /// The address it listens on (network sources).
+    pub local: Option<String>,
+    pub counters: Option<Arc<Counters>>,
+    /// Changes a network source's mapping and marker parameters in place.
+    pub calibrator: Option<Calibrator>,
+    pub player: Option<Arc<Player>>,
+    /// The upstream scene's gesture point (world), fed by a pointer or a device.
+    pub gesture: Option<Arc<Mutex<Option<[f64; 3]>>>>,
+}
+
+impl SourceHandle {
+    /// What the source is, in words.
+    pub fn describe(&self) -> String {
+        self.kind.as_ref().map_or_else(|| format!("source {}", self.key), SourceKind::describe)
+    }
+
+    fn bare(key: u32, kind: Option<SourceKind>) -> SourceHandle {
+        SourceHandle { key, kind, local: None, counters: None, calibrator: None, player: None, gesture: None }
+    }
+}
+
+/// Open a source of `kind` for `model`: the source for the simulation and
+/// the handle for the front end. `shared` carries the TUIO area and where
+/// `/phyxel/param` changes go.
+pub fn open(
+    kind: &SourceKind,
+    model: &Model,
+    shared: &Shared,
+) -> anyhow::Result<(Box<dyn MarkerSource + Send>, SourceHandle)> {
+    let mut h = SourceHandle::bare(0, Some(kind.clone()));
+    let src: Box<dyn MarkerSource + Send> = match kind {
+        SourceKind::Script => phyxel::pipeline::marker_source(model, None)?,
+        SourceKind::Upstream { scene } => {
+            let s = phyxel_upstream::scenes::resolve(scene)?;
+            let engine = phyxel_upstream::Engine::new(&s)?;
+            let g = Arc::new(Mutex::new(None));
+            h.gesture = Some(g.clone());
+            Box::new(SceneSource { stepped: phyxel_upstream::run::Stepped::new(engine), gesture: g })
+        }
+        SourceKind::Network { spec } => {
+            let mut shared = shared.clone();
+            shared.tuio_area.get_or_insert((model.grid.origin, model.grid.extent()));
+            // the error names the address; the caller names the source
+            let live = LiveSource::start(spec, &shared).map_err(|e| anyhow::anyhow!("{e}"))?;
+            h.local = Some(live.local.to_string());
+            h.counters = Some(live.counters().clone());
+            h.calibrator = Some(live.calibrator());
+            Box::new(live)
+        }
+        SourceKind::File { path, looped, timing } => {
+            let store = phyxel_io::open_motion(path)?;
+            let playback = Playback::new(store, *timing, false);
+            let player = Arc::new(Player {
+                playing: AtomicBool::new(true),
+                looped: AtomicBool::new(*looped),
+                speed: Mutex::new(1.0),
+                position: Mutex::new(0.0),
+                seek: Mutex::new(None),
+                duration: playback.duration(),
+            });
+            h.player = Some(player.clone());
+            Box::new(FilePlayer { playback, player, anchor: None })
+        }
+    };
+    Ok((src, h))
+}
+
+/// An upstream scene stepped with the simulation; a pointer or device drives its gesture.
+struct SceneSource {
+    stepped: phyxel_upstream::run::Stepped,
+    gesture: Arc<Mutex<Option<[f64; 3]>>>,
+}
+
+impl MarkerSource for SceneSource {
+    fn markers_at(&mut self, t: f64, out: &mut Vec<Marker>) {
+        if let Some(g) = *self.gesture.lock().unwrap_or_else(|e| e.into_inner()) {
+            self.stepped.engine.set_gesture(Some(g));
+        }
+        self.stepped.markers_at(t, out);
+    }
+}
+
+/// A motion file on a timeline: the simulation's time advances the file's
+/// by `speed` while playing; a seek jumps; past the end it loops or holds.
+/// The position is the anchor's plus the time since it, times the speed —
+/// not a running sum — so a file played at ×1 from the start is read at
+/// exactly the session's times, as `phyxel run --markers` reads it.
+struct FilePlayer {
+    playback: Playback,
+    player: Arc<Player>,
+    /// Source time, file position, speed and playing at the last change.
+    anchor: Option<(f64, f64, f64, bool)>,
+}
+
+impl MarkerSource for FilePlayer {
+    fn markers_at(&mut self, t: f64, out: &mut Vec<Marker>) {
+        let p = &self.player;
+        let speed = *p.speed.lock().unwrap_or_else(|e| e.into_inner());
+        let playing = p.playing.load(Ordering::Relaxed);
+        let seek = p.seek.lock().unwrap_or_else(|e| e.into_inner()).take();
+        let current = *p.position.lock().unwrap_or_else(|e| e.into_inner());
+        let pos = match (seek, self.anchor) {
+            (Some(s), _) => {
+                self.anchor = Some((t, s, speed, playing));
+                s
+            }
+            (None, Some((t0, p0, sp, pl))) if t >= t0 && sp == speed && pl == playing => {
+                if playing {
+                    p0 + (t - t0) * speed
+                } else {
+                    p0
+                }
+            }
+            // a new speed, a pause or play, or a reset (the file stays where it is)
+            (None, Some(_)) => {
+                self.anchor = Some((t, current, speed, playing));
+                current
+            }
+            (None, None) => {
+                self.anchor = Some((t, 0.0, speed, playing));
+                0.0
+            }
+        };
+        let d = p.duration.max(1e-9);
+        let pos = if p.looped.load(Ordering::Relaxed) { pos.rem_euclid(d) } else { pos.clamp(0.0, d) };
+        *p.position.lock().unwrap_or_else(|e| e.into_inner()) = pos;
+        self.playback.markers_at(pos, out);
+    }
+}
+
+/// The most sources a session holds at once (keys 0–254; 255 is the gesture's).
+pub const MAX_SOURCES: u32 = 255;
+
+/// The id range of key 255: a pointer's or device's gesture marker.
+pub const GESTURE_KEY: u32 = 255;
+
+struct Entry {
+    key: u32,
+    kind: Option<SourceKind>,
+    source: Box<dyn MarkerSource + Send>,
+    /// Session time at which this source's own clock reads 0.
+    t0: f64,
+    handle: SourceHandle,
+}
+
+/// The sources of a session, merged into the markers of each step.
+#[derive(Default)]
+pub struct Sources {
+    entries: Vec<Entry>,
+    scratch: Vec<Marker>,
+}
+
+impl Sources {
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// The lowest free key.
+    fn free_key(&self) -> Option<u32> {
+        (0..MAX_SOURCES).find(|k| self.entries.iter().all(|e| e.key != *k))
+    }
+
+    /// Add a source, its clock starting at session time `t`; its key.
+    pub fn insert(
+        &mut self,
+        source: Box<dyn MarkerSource + Send>,
+        mut handle: SourceHandle,
+        t: f64,
+    ) -> anyhow::Result<SourceHandle> {
+        let key = self
+            .free_key()
+            .ok_or_else(|| anyhow::anyhow!("a session holds at most {MAX_SOURCES} sources; remove one first"))?;
+        handle.key = key;
+        let kind = handle.kind.clone();
+        self.entries.push(Entry { key, kind, source, t0: t, handle: handle.clone() });
+        self.entries.sort_by_key(|e| e.key);
+        Ok(handle)
+    }
+
+    /// Add a source under the key its handle names (a front end that numbers its own).
+    pub fn insert_keyed(
+        &mut self,
+        source: Box<dyn MarkerSource + Send>,
+        handle: SourceHandle,
+        t: f64,
+    ) -> anyhow::Result<SourceHandle> {
+        let key = handle.key;
+        anyhow::ensure!(key < MAX_SOURCES, "source key {key} is out of range (0 to {})", MAX_SOURCES - 1);
+        anyhow::ensure!(self.entries.iter().all(|e| e.key != key), "source key {key} is taken");
+        let kind = handle.kind.clone();
+        self.entries.push(Entry { key, kind, source, t0: t, handle: handle.clone() });
+        self.entries.sort_by_key(|e| e.key);
+        Ok(handle)
+    }
+
+    /// The lowest key no source holds (a front end that numbers its own asks here).
+    pub fn next_key(&self) -> Option<u32> {
+        self.free_key()
+    }
+
+    /// Remove the source under `key`; false if there was none.
+    pub fn remove(&mut self, key: u32) -> bool {
+        let n = self.entries.len();
+        self.entries.retain(|e| e.key != key);
+        n != self.entries.len()
+    }
+
+    pub fn clear(&mut self) {
+        self.entries.clear();
+    }
+
+    pub fn handles(&self) -> impl Iterator<Item = &SourceHandle> {
+        self.entries.iter().map(|e| &e.handle)
+    }
+
+    /// Back to time 0 (a reset): every clock restarts; the preset's paths and
+    /// upstream scenes start over from their beginning (reopened), the
+    /// others go on (a port keeps listening, a file stays where it is).
+    pub fn restart(&mut self, model: &Model) {
+        for e in &mut self.entries {
+            e.t0 = 0.0;
+            let fresh = match &e.kind {
+                Some(k @ SourceKind::Script) => open(k, model, &Shared::default()).ok(),
+                Some(k @ SourceKind::Upstream { .. }) => open(k, model, &Shared::default()).ok(),
+                _ => None,
+            };
+            if let Some((src, h)) = fresh {
+                e.source = src;
+                // the front end's gesture handle stays the one it holds
+                if let (Some(old), Some(new)) = (&e.handle.gesture, &h.gesture) {
+                    *new.lock().unwrap_or_else(|e| e.into_inner()) = *old.lock().unwrap_or_else(|e| e.into_inner());
+                }
+                e.handle.gesture = h.gesture;
+            }
+        }
+    }
+
+    /// The merged markers of session time `t` into `out` (cleared first).
+    pub fn markers_at(&mut self, t: f64, out: &mut Vec<Marker>) {
+        out.clear();
+        for e in &mut self.entries {
+            e.source.markers_at((t - e.t0).max(0.0), &mut self.scratch);
+            let k = e.key;
+            out.extend(self.scratch.iter().map(|m| Marker { id: merged_id(k as usize, m.id), ..*m }));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A source of one marker at x = its own time.
+    struct Clock(u32);
+    impl MarkerSource for Clock {
+        fn markers_at(&mut self, t: f64, out: &mut Vec<Marker>) {
+            out.clear();
+            out.push(Marker::new_2d(self.0, t as f32, 0.0));
+        }
+    }
+
+    #[test]
+    fn keys_are_stable_when_another_source_goes() {
+        let mut s = Sources::default();
+        let a = s.insert(Box::new(Clock(1)), SourceHandle::bare(0, None), 0.0).unwrap();
+        let b = s.insert(Box::new(Clock(1)), SourceHandle::bare(0, None), 0.0).unwrap();
+        let c = s.insert(Box::new(Clock(1)), SourceHandle::bare(0, None), 0.0).unwrap();
+        let mut out = Vec::new();
+        s.markers_at(1.0, &mut out);
+        let ids: Vec<u32> = out.iter().map(|m| m.id).collect();
+        assert_eq!(ids, [1, 1 << 24 | 1, 2 << 24 | 1], "key 0 keeps its ids");
+        assert!(s.remove(b.key));
+        s.markers_at(1.0, &mut out);
+        let ids: Vec<u32> = out.iter().map(|m| m.id).collect();
+        assert_eq!(ids, [1, 2 << 24 | 1], "the third source keeps its ids");
+        assert_eq!((a.key, c.key), (0, 2));
+        // a new source takes the free key
+        assert_eq!(s.insert(Box::new(Clock(1)), SourceHandle::bare(0, None), 0.0).unwrap().key, 1);
+    }
+
+    #[test]
+    fn a_source_starts_on_its_own_clock() {
+        let mut s = Sources::default();
+        s.insert(Box::new(Clock(1)), SourceHandle::bare(0, None), 288.0).unwrap();
+        let mut out = Vec::new();
+        s.markers_at(290.0, &mut out);
+        assert_eq!(out[0].x, 2.0, "two seconds into its own time, not 290");
+        s.restart(&phyxel::model::presets::built_in("ripples").unwrap());
+        s.markers_at(3.0, &mut out);
+        assert_eq!(out[0].x, 3.0, "a reset restarts every clock");
+    }
+
+    #[test]
+    fn an_upstream_scene_added_late_starts_at_its_beginning() {
+        let m = phyxel::model::presets::built_in("ripples").unwrap();
+        let kind = SourceKind::Upstream { scene: "smoke".into() };
+        let (mut fresh, _) = open(&kind, &m, &Shared::default()).unwrap();
+        let mut want = Vec::new();
+        fresh.markers_at(0.05, &mut want);
+        let mut s = Sources::default();
+        let (src, h) = open(&kind, &m, &Shared::default()).unwrap();
+        s.insert(src, h, 10_000.0).unwrap();
+        let mut out = Vec::new();
+        s.markers_at(10_000.05, &mut out);
+        assert!(!want.is_empty());
+        assert_eq!(out, want, "the scene's first 0.05 s, not 10,000 s fast-forwarded");
+    }
+}
