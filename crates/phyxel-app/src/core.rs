@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use phyxel_session::{SourceHandle, SourceKind};
 
-use crate::engine::{Command, Frame, Simulator};
+use crate::engine::{Command, Simulator, Snapshot};
 use crate::state::{AppState, Edit};
 use crate::view::View;
 
@@ -17,7 +17,7 @@ pub struct Core {
     pub view: View,
     pub sources: Vec<SourceHandle>,
     /// The newest frame, kept for the panels.
-    pub frame: Option<Arc<Frame>>,
+    pub frame: Option<Arc<Snapshot>>,
     /// The message line: text, when, whether an error.
     pub message: Option<(String, Instant, bool)>,
     pub(crate) coef_cache: Option<(phyxel::model::Model, phyxel::Coefficients)>,

@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use arc_swap::ArcSwapOption;
 use phyxel::markers::MarkerSource;
-use phyxel::model::{Model, Source};
+use phyxel::model::{Model, Origin};
 use phyxel::output::FrameFormat;
 use phyxel::pacing::Pacing;
 use phyxel::{Backend, Coefficients, Marker};
@@ -23,7 +23,7 @@ use phyxel_session::{HeightsRecording, Placement, Session, SourceHandle, StepErr
 use crate::state::Speed;
 
 /// The newest state of the simulation, as published after a batch of steps.
-pub struct Frame {
+pub struct Snapshot {
     pub steps: u64,
     /// Model time, seconds.
     pub time: f64,
@@ -76,8 +76,8 @@ pub enum Command {
     RecordMarkers(Option<PathBuf>),
 }
 
-struct Shared {
-    frame: ArcSwapOption<Frame>,
+struct Mailbox {
+    frame: ArcSwapOption<Snapshot>,
     /// The UI wants a fresh CPU frame (it sets this every repaint).
     wanted: AtomicBool,
     /// The gesture's marker, while the pointer presses.
@@ -88,15 +88,15 @@ struct Shared {
 /// The running simulation thread.
 pub struct Simulator {
     tx: Sender<Command>,
-    shared: Arc<Shared>,
+    shared: Arc<Mailbox>,
     thread: Option<JoinHandle<()>>,
 }
 
 impl Simulator {
-    pub fn start(model: Model, origin: Source, coef: Coefficients, placement: Placement) -> anyhow::Result<Simulator> {
+    pub fn start(model: Model, origin: Origin, coef: Coefficients, placement: Placement) -> anyhow::Result<Simulator> {
         let session = Session::new(model, origin, coef, placement)?;
         let (tx, rx) = mpsc::channel();
-        let shared = Arc::new(Shared {
+        let shared = Arc::new(Mailbox {
             frame: ArcSwapOption::empty(),
             wanted: AtomicBool::new(true),
             gesture: Mutex::new(None),
@@ -115,7 +115,7 @@ impl Simulator {
     }
 
     /// The newest frame, and a request for the next one.
-    pub fn frame(&self) -> Option<Arc<Frame>> {
+    pub fn frame(&self) -> Option<Arc<Snapshot>> {
         self.shared.wanted.store(true, Ordering::Relaxed);
         self.shared.frame.load_full()
     }
@@ -147,7 +147,7 @@ fn pacing(s: Speed) -> Pacing {
 struct Worker {
     session: Session,
     rx: Receiver<Command>,
-    shared: Arc<Shared>,
+    shared: Arc<Mailbox>,
     paused: bool,
     single: u64,
     failure: Option<String>,
@@ -157,7 +157,7 @@ struct Worker {
 }
 
 impl Worker {
-    fn new(session: Session, rx: Receiver<Command>, shared: Arc<Shared>) -> Worker {
+    fn new(session: Session, rx: Receiver<Command>, shared: Arc<Mailbox>) -> Worker {
         Worker {
             session,
             rx,
@@ -299,7 +299,7 @@ impl Worker {
             }
         };
         let written = s.written();
-        self.shared.frame.store(Some(Arc::new(Frame {
+        self.shared.frame.store(Some(Arc::new(Snapshot {
             steps,
             time: s.time(),
             deformation,
@@ -325,12 +325,12 @@ mod tests {
 
     fn start(name: &str) -> (Simulator, Coefficients) {
         let m = presets::built_in(name).unwrap().resized(48, 48);
-        let o = Source::BuiltIn(name.into());
+        let o = Origin::BuiltIn(name.into());
         let c = Coefficients::new(&m, &o).unwrap();
         (Simulator::start(m, o, c.clone(), Placement::new(phyxel_session::BackendChoice::Cpu)).unwrap(), c)
     }
 
-    fn wait_for(sim: &Simulator, ok: impl Fn(&Frame) -> bool) -> Arc<Frame> {
+    fn wait_for(sim: &Simulator, ok: impl Fn(&Snapshot) -> bool) -> Arc<Snapshot> {
         let t = Instant::now();
         loop {
             if let Some(f) = sim.frame() {

@@ -8,7 +8,7 @@ use std::time::Instant;
 use egui::{Color32, Pos2, Rect, Stroke, StrokeKind, Vec2};
 
 use crate::core::Core;
-use crate::engine::Frame;
+use crate::engine::Snapshot;
 
 /// Step times (ms) and display frame times (s) lately.
 pub struct FrameHistory {
@@ -25,7 +25,7 @@ impl Default for FrameHistory {
 
 impl FrameHistory {
     /// A display frame begins; `f` is the simulation's newest frame.
-    pub fn on_paint(&mut self, f: Option<&Frame>) {
+    pub fn on_paint(&mut self, f: Option<&Snapshot>) {
         let now = Instant::now();
         self.frame_times.push_back(now.duration_since(self.last_paint).as_secs_f64());
         self.last_paint = now;
@@ -40,7 +40,7 @@ impl FrameHistory {
         }
     }
 
-    pub fn ui(&self, ui: &egui::Ui, rect: Rect, f: &Frame, core: &Core) {
+    pub fn ui(&self, ui: &egui::Ui, rect: Rect, f: &Snapshot, core: &Core) {
         let fps = {
             let t: f64 = self.frame_times.iter().sum();
             if t > 0.0 {

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use phyxel::model::{Model, Source};
+use phyxel::model::{Model, Origin};
 use serde::{Deserialize, Serialize};
 
 use crate::state::{GestureSettings, LookSettings, Speed};
@@ -36,12 +36,12 @@ impl SceneFile {
 
     /// Read and check a scene: the model is validated like a preset, with
     /// errors that name the file and the key.
-    pub fn open(path: &Path) -> anyhow::Result<(SceneFile, Source)> {
+    pub fn open(path: &Path) -> anyhow::Result<(SceneFile, Origin)> {
         let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
         let scene: SceneFile =
             toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.message()))?;
         scene.model.validate().map_err(|e| anyhow::anyhow!("{}: model: {e}", path.display()))?;
-        Ok((scene, Source::File(path.to_path_buf())))
+        Ok((scene, Origin::File(path.to_path_buf())))
     }
 }
 

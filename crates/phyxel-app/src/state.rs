@@ -3,7 +3,7 @@
 //! calibration. Every edit goes through here, so the tests can drive the
 //! app without a window; the UI only reads this and calls its methods.
 
-use phyxel::model::{params, presets, Coefficients, GroundLaw, Model, Source, Stability, TopologyKind};
+use phyxel::model::{params, presets, Coefficients, GroundLaw, Model, Origin, Stability, TopologyKind};
 use phyxel::output::ColorMap;
 use phyxel::Marker;
 use phyxel_gpu::render::{Look, Palette, RenderMode};
@@ -176,7 +176,7 @@ pub struct AppState {
     /// The preset (or file) the model came from.
     pub preset: String,
     pub model: Model,
-    pub source: Source,
+    pub source: Origin,
     /// The model's stability, kept current with every edit.
     pub stability: Stability,
     pub look: LookSettings,
@@ -218,7 +218,7 @@ impl AppState {
     }
 
     /// Take a model (from a preset or a scene file).
-    pub fn load_model(&mut self, name: &str, model: Model, source: Source) -> anyhow::Result<Coefficients> {
+    pub fn load_model(&mut self, name: &str, model: Model, source: Origin) -> anyhow::Result<Coefficients> {
         let coef = Coefficients::new(&model, &source)?;
         if !coef.stability().is_stable() {
             anyhow::bail!("{source}: {}", coef.stability().refusal());

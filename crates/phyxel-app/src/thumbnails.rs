@@ -4,7 +4,7 @@
 use std::sync::mpsc::{self, Receiver};
 
 use phyxel::markers::MarkerSource;
-use phyxel::model::{presets, Coefficients, Source};
+use phyxel::model::{presets, Coefficients, Origin};
 use phyxel::output::robust_amplitude;
 use phyxel::{Backend, CpuSimulation, Marker};
 
@@ -28,7 +28,7 @@ pub fn start() -> Receiver<(String, Vec<u8>)> {
 fn thumbnail(name: &str) -> Option<Vec<u8>> {
     let model = presets::built_in(name).ok()?;
     let model = model.variants().ok()?.remove(0).1.resized(SIZE, SIZE);
-    let coef = Coefficients::new(&model, &Source::BuiltIn(name.into())).ok()?;
+    let coef = Coefficients::new(&model, &Origin::BuiltIn(name.into())).ok()?;
     let mut sim = CpuSimulation::with_threads(coef.clone(), Some(1));
     let mut src: Box<dyn MarkerSource> = match &model.upstream {
         Some(s) => {

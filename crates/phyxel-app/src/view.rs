@@ -10,7 +10,7 @@ use phyxel::Coefficients;
 use phyxel_gpu::render::{Look, Renderer};
 use phyxel_gpu::Gpu;
 
-use crate::engine::Frame;
+use crate::engine::Snapshot;
 
 pub struct View {
     gpu: Arc<Gpu>,
@@ -32,7 +32,7 @@ impl View {
     pub fn draw(
         &mut self,
         rs: &egui_wgpu::RenderState,
-        frame: &Frame,
+        frame: &Snapshot,
         coef: &Coefficients,
         size: [u32; 2],
         look: &Look,

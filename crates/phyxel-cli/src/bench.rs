@@ -101,7 +101,7 @@ pub fn bench_cmd(a: BenchArgs) -> Result<()> {
             eprintln!("note: {} is a software rasteriser: its figures say nothing of a real GPU", gpu.describe());
         }
         // fail here, with the reason, rather than inside the timing loop
-        let probe = Coefficients::new(&bench::model(cfg.grid), &phyxel::model::Source::BuiltIn("bench".into()))?;
+        let probe = Coefficients::new(&bench::model(cfg.grid), &phyxel::model::Origin::BuiltIn("bench".into()))?;
         drop(phyxel_gpu::GpuSimulation::new(gpu.clone(), probe)?);
         let mut make = |c: Coefficients| -> Box<dyn Backend> {
             Box::new(phyxel_gpu::GpuSimulation::new(gpu.clone(), c).expect("the GPU took this grid a moment ago"))

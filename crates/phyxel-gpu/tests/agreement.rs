@@ -7,7 +7,7 @@
 
 use std::sync::Arc;
 
-use phyxel::model::{presets, Coefficients, Model, Source};
+use phyxel::model::{presets, Coefficients, Model, Origin};
 use phyxel::{Backend, CpuSimulation, Marker};
 use phyxel_gpu::{AdapterChoice, Gpu, GpuSimulation};
 
@@ -28,7 +28,7 @@ fn gpu() -> Option<Arc<Gpu>> {
 }
 
 fn coef(m: &Model) -> Coefficients {
-    Coefficients::new(m, &Source::BuiltIn(m.name.clone())).unwrap()
+    Coefficients::new(m, &Origin::BuiltIn(m.name.clone())).unwrap()
 }
 
 fn max_diff(a: &[f32], b: &[f32]) -> f32 {

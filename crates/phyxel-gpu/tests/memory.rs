@@ -4,7 +4,7 @@
 
 use std::sync::Mutex;
 
-use phyxel::model::{presets, Coefficients, Source};
+use phyxel::model::{presets, Coefficients, Origin};
 use phyxel::{Backend, Marker};
 use phyxel_gpu::render::{Look, RenderMode, Renderer};
 use phyxel_gpu::{AdapterChoice, Gpu, GpuSimulation};
@@ -79,7 +79,7 @@ fn a_long_gpu_run_runs_in_constant_memory() {
     let Some(g) = gpu() else { return };
     for name in ["ripples", "sandy-terrain"] {
         let m = presets::built_in(name).unwrap().resized(64, 64);
-        let coef = Coefficients::new(&m, &Source::BuiltIn(m.name.clone())).unwrap();
+        let coef = Coefficients::new(&m, &Origin::BuiltIn(m.name.clone())).unwrap();
         let mut s = GpuSimulation::new(g.clone(), coef).unwrap();
         let press = [Marker::new_2d(0, 0.3, 0.3)];
         let frames: Vec<&[Marker]> = vec![&press; 64];

@@ -16,7 +16,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
-use phyxel::model::{Coefficients, Model, Source};
+use phyxel::model::{Coefficients, Model, Origin};
 use phyxel::{Backend, CpuSimulation, Marker, ReferenceSimulation};
 use phyxel_gpu::{AdapterChoice, Gpu, GpuSimulation};
 use proptest::prelude::*;
@@ -248,7 +248,7 @@ fn draw_model(seed: u64, w: usize, h: usize, dir: &Path) -> Model {
         }
     }
     let file = dir.join("model.toml");
-    let mut m = Model::from_toml(&t, &Source::File(file.clone())).unwrap_or_else(|e| panic!("{e}\n{t}"));
+    let mut m = Model::from_toml(&t, &Origin::File(file.clone())).unwrap_or_else(|e| panic!("{e}\n{t}"));
     // into the stable region, with room: every stiffness and viscosity
     // scales the margin's terms linearly
     let s = coef(&m, &file).stability();
@@ -272,7 +272,7 @@ fn draw_model(seed: u64, w: usize, h: usize, dir: &Path) -> Model {
 }
 
 fn coef(m: &Model, file: &Path) -> Coefficients {
-    Coefficients::new(m, &Source::File(file.to_path_buf())).unwrap_or_else(|e| panic!("{e}"))
+    Coefficients::new(m, &Origin::File(file.to_path_buf())).unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn max_diff(a: &[f32], b: &[f32]) -> f32 {

@@ -30,7 +30,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use phyxel::markers::MarkerSource;
-use phyxel::model::{Coefficients, Model, Source};
+use phyxel::model::{Coefficients, Model, Origin};
 use phyxel::pacing::{Pacer, Pacing};
 use phyxel::{Backend, Marker, SimulationError};
 use phyxel_io::source::{Shared, Tuning};
@@ -58,7 +58,7 @@ pub enum StepError {
 /// One running model.
 pub struct Session {
     model: Model,
-    origin: Source,
+    origin: Origin,
     coef: Coefficients,
     placement: Placement,
     sim: Simulation,
@@ -78,7 +78,7 @@ pub struct Session {
 impl Session {
     /// A session of `model` (its coefficients already checked, see [`load`])
     /// on `placement`, at rest, paced in real time, with no source.
-    pub fn new(model: Model, origin: Source, coef: Coefficients, placement: Placement) -> anyhow::Result<Session> {
+    pub fn new(model: Model, origin: Origin, coef: Coefficients, placement: Placement) -> anyhow::Result<Session> {
         let placement = placement.resolve()?;
         let sim = placement.start(coef.clone())?;
         let tuning = Arc::new(Tuning::new(model.clone(), origin.clone()));
@@ -114,7 +114,7 @@ impl Session {
         &self.model
     }
 
-    pub fn origin(&self) -> &Source {
+    pub fn origin(&self) -> &Origin {
         &self.origin
     }
 

@@ -2,13 +2,13 @@
 //! the size asked, checked for stability; the scene that drives it.
 
 use anyhow::{bail, Context, Result};
-use phyxel::model::{presets, Coefficients, Model, Source};
+use phyxel::model::{presets, Coefficients, Model, Origin};
 
 /// A model ready to run: the model as loaded (resized if asked), where it
 /// came from, its per-step coefficients, and the warning of a forced run.
 pub struct Loaded {
     pub model: Model,
-    pub origin: Source,
+    pub origin: Origin,
     pub coef: Coefficients,
     /// Set when an unstable model runs because `force` was given.
     pub warning: Option<String>,

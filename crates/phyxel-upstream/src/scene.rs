@@ -292,8 +292,8 @@ pub enum SceneError {
     Syntax { source_name: String, line: usize, message: String },
     #[error("{source_name}: `{key}` {message}")]
     Invalid { source_name: String, key: String, message: String },
-    #[error("no built-in scene named '{0}' (built-in: {list})", list = crate::scenes::names().join(", "))]
-    Unknown(String),
+    #[error("no built-in scene named '{name}' (built-in: {built_in})")]
+    Unknown { name: String, built_in: String },
 }
 
 impl Scene {

@@ -23,7 +23,9 @@ pub fn resolve(name_or_path: &str) -> Result<Scene, SceneError> {
         let text = std::fs::read_to_string(p).map_err(|err| SceneError::Io { path: p.display().to_string(), err })?;
         return Scene::from_toml(&text, &p.display().to_string());
     }
-    let (_, text) =
-        BUILT_IN.iter().find(|(n, _)| *n == name_or_path).ok_or_else(|| SceneError::Unknown(name_or_path.into()))?;
+    let (_, text) = BUILT_IN
+        .iter()
+        .find(|(n, _)| *n == name_or_path)
+        .ok_or_else(|| SceneError::Unknown { name: name_or_path.into(), built_in: names().join(", ") })?;
     Scene::from_toml(text, name_or_path)
 }

@@ -6,7 +6,7 @@
 //! grids where the behaviour allows), with the markers the figure needs.
 
 use phyxel::markers::MarkerSource;
-use phyxel::model::{presets, Model, Source};
+use phyxel::model::{presets, Model, Origin};
 use phyxel::{Backend, Coefficients, CpuSimulation, Marker};
 
 fn preset(name: &str) -> Model {
@@ -14,7 +14,7 @@ fn preset(name: &str) -> Model {
 }
 
 fn coef(m: &Model) -> Coefficients {
-    Coefficients::new(m, &Source::BuiltIn(m.name.clone())).unwrap_or_else(|e| panic!("{e}"))
+    Coefficients::new(m, &Origin::BuiltIn(m.name.clone())).unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn deformation(sim: &impl Backend) -> Vec<f32> {

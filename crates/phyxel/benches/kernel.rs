@@ -6,12 +6,12 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use phyxel::markers::script::{PathSpec, Script};
 use phyxel::markers::MarkerSource;
-use phyxel::model::{presets, Source};
+use phyxel::model::{presets, Origin};
 use phyxel::{Backend, Coefficients, CpuSimulation};
 
 fn step(c: &mut Criterion) {
     let model = presets::built_in("bench").unwrap().resized(512, 512);
-    let coef = Coefficients::new(&model, &Source::BuiltIn("bench".into())).unwrap();
+    let coef = Coefficients::new(&model, &Origin::BuiltIn("bench".into())).unwrap();
     for markers in [0usize, 100] {
         let mut sim = CpuSimulation::new(coef.clone());
         let e = coef.placement.extent();

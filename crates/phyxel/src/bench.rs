@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use crate::markers::script::{PathSpec, Script};
 use crate::markers::MarkerSource;
-use crate::model::{presets, Coefficients, GroundLaw, Model, Source};
+use crate::model::{presets, Coefficients, GroundLaw, Model, Origin};
 use crate::simulation::Backend;
 
 /// Table 1 of the paper: markers → Hz on a GeForce 8800 GTX, 1100×1100.
@@ -71,7 +71,7 @@ pub fn time_steps(
     make: &mut MakeBackend,
     tick: &mut dyn FnMut(),
 ) -> (f64, String) {
-    let coef = Coefficients::new(model, &Source::BuiltIn(model.name.clone())).expect("bench model");
+    let coef = Coefficients::new(model, &Origin::BuiltIn(model.name.clone())).expect("bench model");
     let mut sim = make(coef.clone());
     let e = coef.placement.extent();
     let o = coef.placement.origin;

@@ -164,7 +164,7 @@ fn direction_dependent_3x3_weights_are_not_grouped() {
         );
         let per_link =
             format!("{text}[maps]\nneighbour_stiffness = {{ image = \"one.png\", low = 1.0, high = 1.0 }}\n");
-        let src = phyxel::model::Source::File(dir.join("m.toml"));
+        let src = phyxel::model::Origin::File(dir.join("m.toml"));
         let run = |t: &str| {
             let m = Model::from_toml(t, &src).unwrap();
             let c = phyxel::Coefficients::new(&m, &src).unwrap();

@@ -3,7 +3,7 @@
 
 mod common;
 
-use phyxel::model::{presets, Coefficients, Model, ModelError, Source};
+use phyxel::model::{presets, Coefficients, Model, ModelError, Origin};
 use phyxel::{Backend, CpuSimulation};
 
 #[test]
@@ -11,14 +11,14 @@ fn every_built_in_preset_loads_and_is_stable() {
     for (name, _) in presets::BUILT_IN {
         let m = presets::built_in(name).unwrap();
         assert!(!m.description.is_empty(), "{name} has no description");
-        let c = Coefficients::new(&m, &Source::BuiltIn(name.to_string())).unwrap();
+        let c = Coefficients::new(&m, &Origin::BuiltIn(name.to_string())).unwrap();
         let s = c.stability();
         assert!(s.is_stable(), "{name}: {}", s.refusal());
     }
 }
 
 fn err(text: &str) -> ModelError {
-    Model::from_toml(text, &Source::File("scene.toml".into())).unwrap_err()
+    Model::from_toml(text, &Origin::File("scene.toml".into())).unwrap_err()
 }
 
 #[test]
@@ -58,7 +58,7 @@ fn compared_variants_are_checked_at_load_naming_the_line() {
     // good ones give one model per value, captioned
     let m = Model::from_toml(
         "[grid]\nsize = [8, 8]\n[compare]\nkey = \"storage.bits\"\nvalues = [8, 32]\n",
-        &Source::BuiltIn("t".into()),
+        &Origin::BuiltIn("t".into()),
     )
     .unwrap();
     let v = m.variants().unwrap();
@@ -207,7 +207,7 @@ fn a_flattened_marker_at_the_margin_does_not_diverge() {
 #[test]
 fn a_grid_beyond_memory_is_refused_naming_the_need() {
     let m = common::model("[grid]\nsize = [65536, 65536]\n");
-    let e = phyxel::Coefficients::new(&m, &phyxel::model::Source::BuiltIn("big".into())).unwrap_err().to_string();
+    let e = phyxel::Coefficients::new(&m, &phyxel::model::Origin::BuiltIn("big".into())).unwrap_err().to_string();
     assert!(e.contains("65536×65536") && e.contains("needs about") && e.contains("available"), "{e}");
     assert_eq!(e.lines().count(), 1, "{e}");
     assert!(m.memory_estimate() > 100 * (1 << 30));

@@ -320,7 +320,7 @@ fn solid_mask_phyxels_never_move() {
     let file = dir.join("island.toml");
     std::fs::write(&file, text).unwrap();
     let m = phyxel::Model::from_file(&file).unwrap();
-    let c = phyxel::Coefficients::new(&m, &phyxel::model::Source::File(file)).unwrap();
+    let c = phyxel::Coefficients::new(&m, &phyxel::model::Origin::File(file)).unwrap();
     let mobile = c.fields.mobile.clone().expect("the mask is loaded");
     assert_eq!(mobile.iter().filter(|&&v| v == 0.0).count(), 144);
     let mut sim = CpuSimulation::new(c);

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use phyxel::output::{FrameFormat, VideoSink};
 
 use crate::core::Core;
-use crate::engine::{Command, Frame};
+use crate::engine::{Command, Snapshot};
 
 /// A video being recorded: the simulation advances exactly one frame's
 /// steps, the view draws it, the frame is written, and so on — every frame
@@ -149,7 +149,7 @@ impl RecordingPanel {
 
     /// When the simulation has reached the next frame's step: write the
     /// picture drawn from it, and let the simulation go one frame further.
-    pub fn record_video_frame(&mut self, f: &Frame, core: &mut Core) {
+    pub fn record_video_frame(&mut self, f: &Snapshot, core: &mut Core) {
         let Some(v) = &self.video else { return };
         if f.steps < v.target {
             return;

@@ -6,15 +6,15 @@ use std::sync::{Arc, Mutex};
 
 use arc_swap::ArcSwapOption;
 use phyxel::model::params::{self, ParamError};
-use phyxel::model::{Coefficients, Model, Source};
+use phyxel::model::{Coefficients, Model, Origin};
 
 pub struct Tuning {
-    model: Mutex<(Model, Source)>,
+    model: Mutex<(Model, Origin)>,
     pending: ArcSwapOption<Coefficients>,
 }
 
 impl Tuning {
-    pub fn new(model: Model, source: Source) -> Tuning {
+    pub fn new(model: Model, source: Origin) -> Tuning {
         Tuning { model: Mutex::new((model, source)), pending: ArcSwapOption::empty() }
     }
 

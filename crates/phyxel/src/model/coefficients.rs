@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use super::{maps, Edge, GroundLaw, Model, ModelError, Source, TopologyKind};
+use super::{maps, Edge, GroundLaw, Model, ModelError, Origin, TopologyKind};
 use crate::geometry::topology::stochastic_keep;
 use crate::geometry::{Placement, Stencil};
 use crate::markers::{ActiveMarker, Marker};
@@ -169,7 +169,7 @@ impl Stability {
 
 impl Coefficients {
     /// Convert a validated model. `source` locates the map images.
-    pub fn new(model: &Model, source: &Source) -> Result<Coefficients, ModelError> {
+    pub fn new(model: &Model, source: &Origin) -> Result<Coefficients, ModelError> {
         let w = model.grid.width();
         let h = model.grid.height();
         // refuse a grid that cannot fit before allocating any of it (every
@@ -244,7 +244,7 @@ impl Coefficients {
             };
             // a built-in preset's map, also when a scene saved from it names it
             let grey = match (source, super::presets::built_in_map(rel)) {
-                (Source::BuiltIn(_), Some(bytes)) => maps::load_grey_bytes(bytes, rel, w, h),
+                (Origin::BuiltIn(_), Some(bytes)) => maps::load_grey_bytes(bytes, rel, w, h),
                 (_, Some(bytes)) if !path.exists() => maps::load_grey_bytes(bytes, rel, w, h),
                 _ => maps::load_grey(&path, w, h),
             };
@@ -455,3 +455,28 @@ pub fn stiffest_mode_3x3(w: [f32; 8]) -> f64 {
 /// Per-step ground viscosity at the very edge of an absorbing band, unless
 /// the model gives one: strong enough to absorb, far from the limit of 4.
 const DEFAULT_BAND_Z: f32 = 0.3;
+
+// (here rather than beside the model: it counts the stencil's links)
+impl super::Model {
+    /// About how many bytes simulating this model takes: the state (heights
+    /// at n, n−1 and n+1, two rest lengths), the per-phyxel fields its maps,
+    /// absorbing band or per-link weights need (kept by the coefficients
+    /// and again by a kernel), and a frame to read back or draw.
+    pub fn memory_estimate(&self) -> u64 {
+        let n = self.grid.size[0] as u64 * self.grid.size[1] as u64;
+        let mut per_phyxel = 5 * 4 + 2 * 4;
+        let m = &self.maps;
+        let ground_maps =
+            [m.mask.is_some(), m.ground_stiffness.is_some(), m.ground_viscosity.is_some(), m.threshold.is_some()];
+        if ground_maps.iter().any(|&b| b) || self.boundary.edge == super::Edge::Absorbing {
+            // the coefficients' fields, and the kernel's four full ones
+            per_phyxel += ground_maps.iter().filter(|&&b| b).count() as u64 * 4 + 16;
+        }
+        let per_link = self.neighbours.topology == super::TopologyKind::Stochastic || m.neighbour_stiffness.is_some();
+        if per_link {
+            let links = Stencil::from_neighbours(&self.neighbours).links.len() as u64;
+            per_phyxel += 2 * 4 * links + 4;
+        }
+        n * per_phyxel
+    }
+}

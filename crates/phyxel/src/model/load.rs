@@ -8,28 +8,28 @@ use super::{Edge, Model, TopologyKind};
 
 /// Where a model's text came from, for error messages and relative paths.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Source {
+pub enum Origin {
     /// A built-in preset, by name.
     BuiltIn(String),
     /// A file on disk.
     File(PathBuf),
 }
 
-impl Source {
+impl Origin {
     /// The folder that relative map paths are resolved against.
     pub fn base_dir(&self) -> Option<&Path> {
         match self {
-            Source::BuiltIn(_) => None,
-            Source::File(p) => p.parent(),
+            Origin::BuiltIn(_) => None,
+            Origin::File(p) => p.parent(),
         }
     }
 }
 
-impl fmt::Display for Source {
+impl fmt::Display for Origin {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Source::BuiltIn(name) => write!(f, "built-in preset '{name}'"),
-            Source::File(p) => write!(f, "{}", p.display()),
+            Origin::BuiltIn(name) => write!(f, "built-in preset '{name}'"),
+            Origin::File(p) => write!(f, "{}", p.display()),
         }
     }
 }
@@ -101,15 +101,15 @@ struct Violation {
 
 impl Model {
     /// Parse and validate a model from TOML text.
-    pub fn from_toml(text: &str, source: &Source) -> Result<Model, ModelError> {
+    pub fn from_toml(text: &str, source: &Origin) -> Result<Model, ModelError> {
         let mut model: Model = toml::from_str(text).map_err(|e| {
             let line = e.span().map(|s| line_of(text, s.start)).unwrap_or(1);
             ModelError::Syntax { source_name: source.to_string(), line, message: e.message().trim().to_string() }
         })?;
         if model.name.is_empty() {
             model.name = match source {
-                Source::BuiltIn(n) => n.clone(),
-                Source::File(p) => p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+                Origin::BuiltIn(n) => n.clone(),
+                Origin::File(p) => p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
             };
         }
         if let Some(v) = model.check().into_iter().next() {
@@ -133,7 +133,7 @@ impl Model {
     /// Read a model from a file.
     pub fn from_file(path: &Path) -> Result<Model, ModelError> {
         let text = std::fs::read_to_string(path).map_err(|err| ModelError::Io { path: path.to_path_buf(), err })?;
-        Model::from_toml(&text, &Source::File(path.to_path_buf()))
+        Model::from_toml(&text, &Origin::File(path.to_path_buf()))
     }
 
     /// Validate ranges; returns every violation, in the order of the file's sections.

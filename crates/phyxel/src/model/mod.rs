@@ -14,7 +14,7 @@ pub mod presets;
 pub use coefficients::{
     Coefficients, Fields, GroundCoefficients, LinkCoefficients, MarkerCoefficients, Quantiser, Stability,
 };
-pub use load::{available_memory, human_bytes, ModelError, Source};
+pub use load::{available_memory, human_bytes, ModelError, Origin};
 
 use serde::{Deserialize, Serialize};
 
@@ -418,28 +418,6 @@ pub struct Maps {
 pub const GRID_SIDES: std::ops::RangeInclusive<usize> = 3..=65536;
 
 impl Model {
-    /// About how many bytes simulating this model takes: the state (heights
-    /// at n, n−1 and n+1, two rest lengths), the per-phyxel fields its maps,
-    /// absorbing band or per-link weights need (kept by the coefficients
-    /// and again by a kernel), and a frame to read back or draw.
-    pub fn memory_estimate(&self) -> u64 {
-        let n = self.grid.size[0] as u64 * self.grid.size[1] as u64;
-        let mut per_phyxel = 5 * 4 + 2 * 4;
-        let m = &self.maps;
-        let ground_maps =
-            [m.mask.is_some(), m.ground_stiffness.is_some(), m.ground_viscosity.is_some(), m.threshold.is_some()];
-        if ground_maps.iter().any(|&b| b) || self.boundary.edge == Edge::Absorbing {
-            // the coefficients' fields, and the kernel's four full ones
-            per_phyxel += ground_maps.iter().filter(|&&b| b).count() as u64 * 4 + 16;
-        }
-        let per_link = self.neighbours.topology == TopologyKind::Stochastic || m.neighbour_stiffness.is_some();
-        if per_link {
-            let links = crate::geometry::Stencil::from_neighbours(&self.neighbours).links.len() as u64;
-            per_phyxel += 2 * 4 * links + 4;
-        }
-        n * per_phyxel
-    }
-
     /// The description's title: its words before the first `: ` (or its
     /// first sentence), for one-line listings.
     pub fn title(&self) -> String {

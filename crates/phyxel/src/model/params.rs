@@ -4,7 +4,7 @@
 //! range or a change that would make the model unstable is refused, and the
 //! running model is left as it was.
 
-use super::{Coefficients, Model, Source};
+use super::{Coefficients, Model, Origin};
 
 /// One tunable value: its dotted name (the TOML key) and what it is.
 #[derive(Debug, Clone, Copy)]
@@ -114,7 +114,7 @@ pub fn set(model: &Model, name: &str, value: f64) -> Result<Model, ParamError> {
 
 /// Set a live parameter on a copy of `model` and return the copy with its
 /// coefficients, or why the change is refused. `model` itself never changes.
-pub fn with_param(model: &Model, source: &Source, name: &str, value: f64) -> Result<(Model, Coefficients), ParamError> {
+pub fn with_param(model: &Model, source: &Origin, name: &str, value: f64) -> Result<(Model, Coefficients), ParamError> {
     let m = set(model, name, value)?;
     let coef = Coefficients::new(&m, source).map_err(|e| ParamError::OutOfRange(e.to_string()))?;
     let s = coef.stability();

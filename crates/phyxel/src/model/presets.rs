@@ -1,6 +1,6 @@
 //! Built-in presets, embedded in the binary (the TOML files in `presets/`).
 
-use super::{Model, ModelError, Source};
+use super::{Model, ModelError, Origin};
 
 /// `(name, TOML text)` of every built-in preset.
 pub const BUILT_IN: &[(&str, &str)] = &[
@@ -39,7 +39,7 @@ pub const APP_DEFAULT: &str = "lake-boats";
 pub fn built_in(name: &str) -> Result<Model, ModelError> {
     let (_, text) =
         BUILT_IN.iter().find(|(n, _)| *n == name).ok_or_else(|| ModelError::UnknownPreset(name.to_string()))?;
-    Model::from_toml(text, &Source::BuiltIn(name.to_string()))
+    Model::from_toml(text, &Origin::BuiltIn(name.to_string()))
 }
 
 /// Whether a name a user gave is a file's path rather than a built-in's
@@ -53,12 +53,12 @@ pub fn is_path(name_or_path: &str) -> bool {
 }
 
 /// A preset by name, or a path to a TOML file (see [`is_path`]).
-pub fn resolve(name_or_path: &str) -> Result<(Model, Source), ModelError> {
+pub fn resolve(name_or_path: &str) -> Result<(Model, Origin), ModelError> {
     let p = std::path::Path::new(name_or_path);
     if is_path(name_or_path) {
         let m = Model::from_file(p)?;
-        Ok((m, Source::File(p.to_path_buf())))
+        Ok((m, Origin::File(p.to_path_buf())))
     } else {
-        Ok((built_in(name_or_path)?, Source::BuiltIn(name_or_path.to_string())))
+        Ok((built_in(name_or_path)?, Origin::BuiltIn(name_or_path.to_string())))
     }
 }

@@ -88,11 +88,11 @@ impl FrameWriter {
         // what an earlier run wrote here would mix with this run's frames:
         // the files its index lists, its animation, and stray numbered frames
         let listed = earlier_index_files(dir);
-        remove_own_frames(dir, |name| {
+        super::frames::remove_own_frames(dir, |name| {
             listed.iter().any(|f| f == name)
                 || name == "index.json"
                 || name == "animation.gif"
-                || super::video::is_frame_name(name, 6, &["png", "exr", "npy"])
+                || super::frames::is_frame_name(name, 6, &["png", "exr", "npy"])
         })?;
         // fail now, not after the first frame, if the folder cannot be written
         let probe = dir.join("index.json");
@@ -252,22 +252,6 @@ fn earlier_index_files(dir: &Path) -> Vec<String> {
         .as_array()
         .map(|a| a.iter().filter_map(|f| f["file"].as_str().map(str::to_string)).collect())
         .unwrap_or_default()
-}
-
-/// Remove the files of `dir` (not folders, not beyond it) whose names
-/// `ours` recognises as written by phyxel.
-pub(crate) fn remove_own_frames(dir: &Path, ours: impl Fn(&str) -> bool) -> Result<()> {
-    let entries = std::fs::read_dir(dir).with_context(|| format!("cannot read the output folder {}", dir.display()))?;
-    for e in entries.flatten() {
-        let name = e.file_name();
-        let Some(name) = name.to_str() else { continue };
-        // a name with a separator could point elsewhere: the index is only trusted for plain names
-        if e.file_type().is_ok_and(|t| t.is_file()) && ours(name) {
-            std::fs::remove_file(e.path())
-                .with_context(|| format!("cannot remove the earlier {}", e.path().display()))?;
-        }
-    }
-    Ok(())
 }
 
 /// NumPy format 1.0: magic, header dict padded to 64 bytes, raw data.

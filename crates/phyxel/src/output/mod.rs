@@ -2,6 +2,7 @@
 
 pub mod colormap;
 pub mod formats;
+mod frames;
 pub mod look;
 pub mod video;
 

@@ -53,7 +53,7 @@ impl VideoSink {
             None => {
                 std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
                 // frames of an earlier render would mix with this one's
-                super::formats::remove_own_frames(out, |name| is_frame_name(name, 5, &["png"]))?;
+                super::frames::remove_own_frames(out, |name| super::frames::is_frame_name(name, 5, &["png"]))?;
                 Ok(VideoSink::Frames(out.to_path_buf()))
             }
             Some(e) => bail!("{}: unknown output kind `.{e}`: use .mp4, .gif or a folder", out.display()),
@@ -98,12 +98,4 @@ impl VideoSink {
         }
         Ok(())
     }
-}
-
-/// Whether `name` is one of the numbered frames phyxel writes:
-/// `frame_` then `digits` digits then one of `exts`.
-pub(crate) fn is_frame_name(name: &str, digits: usize, exts: &[&str]) -> bool {
-    let Some(rest) = name.strip_prefix("frame_") else { return false };
-    let Some((num, ext)) = rest.split_once('.') else { return false };
-    num.len() == digits && num.bytes().all(|b| b.is_ascii_digit()) && exts.contains(&ext)
 }

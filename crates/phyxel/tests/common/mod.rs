@@ -2,16 +2,16 @@
 //! marker pulses, measurements.
 #![allow(dead_code)]
 
-use phyxel::model::{Model, Source};
+use phyxel::model::{Model, Origin};
 use phyxel::{Backend, Coefficients, CpuSimulation, Marker, ReferenceSimulation};
 
 /// A model from TOML text (panics with the loader's message if invalid).
 pub fn model(toml: &str) -> Model {
-    Model::from_toml(toml, &Source::BuiltIn("test".into())).unwrap_or_else(|e| panic!("{e}"))
+    Model::from_toml(toml, &Origin::BuiltIn("test".into())).unwrap_or_else(|e| panic!("{e}"))
 }
 
 pub fn coef(m: &Model) -> Coefficients {
-    Coefficients::new(m, &Source::BuiltIn(m.name.clone())).unwrap()
+    Coefficients::new(m, &Origin::BuiltIn(m.name.clone())).unwrap()
 }
 
 pub fn cpu(m: &Model) -> CpuSimulation {
