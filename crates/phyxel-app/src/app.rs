@@ -10,7 +10,7 @@ use std::sync::Arc;
 
 use egui::{Color32, Pos2, Rect, Sense, Stroke, Vec2};
 use phyxel::output::FrameFormat;
-use phyxel_gpu::render::RenderMode;
+use phyxel_gpu::render::{PictureMap, RenderMode};
 use phyxel_gpu::Gpu;
 use phyxel_io::source::Transport;
 use phyxel_session::{BackendChoice, Placement, SourceKind};
@@ -275,11 +275,12 @@ impl PhyxelApp {
         });
         let marker = match (pressed, pos) {
             (true, Some(p)) => {
-                // the renderer's mapping: the grid covers the picture, centred, north up
+                // the renderer's own mapping (phyxel_gpu::render::PictureMap), in points
+                let map = PictureMap::new([shown.width(), shown.height()], [coef.width(), coef.height()]);
+                let [gi, gj] = map.grid_at([p.x - shown.left(), p.y - shown.top()]);
                 let (gw, gh) = (coef.width() as f32, coef.height() as f32);
-                let s = (shown.width() / gw).max(shown.height() / gh);
-                let gx = (p.x - shown.center().x) / s + 0.5 * gw;
-                let gy = (shown.center().y - p.y) / s + 0.5 * gh;
+                // as fractions of the extent (phyxel i covers [i, i + 1) of W)
+                let (gx, gy) = (gi + 0.5, gj + 0.5);
                 let m = self.core.state.gesture_marker(gx / gw, gy / gh, pressure.unwrap_or(1.0));
                 // the pointer also leads the upstream scenes' gesture (the digger's handle)
                 for s in &self.core.sources {

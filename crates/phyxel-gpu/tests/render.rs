@@ -35,8 +35,12 @@ fn check(name: &str, img: &image::RgbaImage) {
 }
 
 fn renderer() -> Option<Renderer> {
+    gpu().map(|g| Renderer::new(g, GRID, [128, 96]))
+}
+
+fn gpu() -> Option<std::sync::Arc<Gpu>> {
     match Gpu::new(AdapterChoice::Any) {
-        Ok(g) => Some(Renderer::new(g, GRID, [128, 96])),
+        Ok(g) => Some(g),
         Err(e) if std::env::var("PHYXEL_REQUIRE_GPU").is_ok_and(|v| v == "1") => panic!("PHYXEL_REQUIRE_GPU=1 but {e}"),
         Err(e) => {
             eprintln!("NOTICE: rendering tests skipped: {e}");
@@ -156,4 +160,33 @@ fn a_solid_mask_is_drawn_as_rock_and_leaves_the_surface_alone() {
     }
     r.set_solid(None);
     assert_eq!(r.render_field(&u, &look), plain, "without the mask the picture is as before");
+}
+
+/// The shader draws phyxel (i, j) where `PictureMap` says it does (the app
+/// maps the pointer with it): one raised phyxel, on a picture wider than
+/// the grid's aspect and on one taller.
+#[test]
+fn a_phyxel_is_drawn_where_the_picture_map_says() {
+    let Some(gpu) = gpu() else { return };
+    for size in [[200u32, 90], [90, 200]] {
+        let grid = [40usize, 30];
+        let mut r = Renderer::new(gpu.clone(), grid, size);
+        let (pi, pj) = (21usize, 7usize); // east of the centre, near the south edge: on both pictures
+        let mut u = vec![0.0f32; grid[0] * grid[1]];
+        u[pj * grid[0] + pi] = 1.0;
+        let look = Look { palette: Palette::Named(ColorMap::Grey), range: 1.0, ..Look::default() };
+        let img = r.render_field(&u, &look);
+        // the brightest pixel is the raised phyxel's centre
+        let (mut best, mut at) = (0u32, (0u32, 0u32));
+        for (x, y, p) in img.enumerate_pixels() {
+            if p[0] as u32 > best {
+                (best, at) = (p[0] as u32, (x, y));
+            }
+        }
+        let map = phyxel_gpu::render::PictureMap::new([size[0] as f32, size[1] as f32], grid);
+        let want = map.picture_at([pi as f32, pj as f32]);
+        let d = ((at.0 as f32 + 0.5 - want[0]).powi(2) + (at.1 as f32 + 0.5 - want[1]).powi(2)).sqrt();
+        // within a pixel and a bit: a half-phyxel error (the 0.5 offset) is 2.5–3.3 pixels here
+        assert!(d <= 0.25 * map.scale() + 0.71, "{size:?}: drawn at {at:?}, the map says {want:?} ({d:.1} px off)");
+    }
 }

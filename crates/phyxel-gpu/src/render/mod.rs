@@ -13,6 +13,46 @@ use wgpu::util::DeviceExt;
 
 use crate::device::Gpu;
 
+/// Where the grid lands in a picture: it covers the picture, centred, its
+/// aspect kept, north up — the mapping `field.wgsl`'s `grid_pos` draws with,
+/// here for whoever maps a pointer onto the grid or a phyxel onto the
+/// screen. Grid coordinates are in phyxels, phyxel (i, j)'s centre at (i, j).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PictureMap {
+    /// The picture's size (any unit: pixels, points).
+    pub picture: [f32; 2],
+    pub grid: [usize; 2],
+}
+
+impl PictureMap {
+    pub fn new(picture: [f32; 2], grid: [usize; 2]) -> PictureMap {
+        PictureMap { picture, grid }
+    }
+
+    /// Picture units per phyxel.
+    pub fn scale(&self) -> f32 {
+        (self.picture[0] / self.grid[0] as f32).max(self.picture[1] / self.grid[1] as f32)
+    }
+
+    /// The grid position under a point of the picture (from its top-left corner).
+    pub fn grid_at(&self, p: [f32; 2]) -> [f32; 2] {
+        let s = self.scale();
+        [
+            (p[0] - 0.5 * self.picture[0]) / s + 0.5 * self.grid[0] as f32 - 0.5,
+            (0.5 * self.picture[1] - p[1]) / s + 0.5 * self.grid[1] as f32 - 0.5,
+        ]
+    }
+
+    /// The point of the picture a grid position is drawn at.
+    pub fn picture_at(&self, g: [f32; 2]) -> [f32; 2] {
+        let s = self.scale();
+        [
+            (g[0] + 0.5 - 0.5 * self.grid[0] as f32) * s + 0.5 * self.picture[0],
+            0.5 * self.picture[1] - (g[1] + 0.5 - 0.5 * self.grid[1] as f32) * s,
+        ]
+    }
+}
+
 /// A lake bed: sand with pebbles (the default background of the water mode).
 pub fn default_background(size: u32) -> image::RgbaImage {
     image::RgbaImage::from_fn(size, size, |x, y| {
@@ -771,6 +811,20 @@ impl Renderer {
 mod tests {
     use super::*;
     use crate::layout::{assert_same, rust_layout, wgsl};
+
+    #[test]
+    fn the_picture_map_goes_there_and_back() {
+        let m = PictureMap::new([640.0, 360.0], [100, 100]);
+        assert_eq!(m.scale(), 6.4, "a square grid covers a wide picture: its width fits");
+        for g in [[0.0, 0.0], [99.0, 99.0], [12.5, 70.25]] {
+            let p = m.picture_at(g);
+            let back = m.grid_at(p);
+            assert!((back[0] - g[0]).abs() < 1e-4 && (back[1] - g[1]).abs() < 1e-4, "{g:?} -> {p:?} -> {back:?}");
+        }
+        let c = m.grid_at([320.0, 180.0]);
+        assert_eq!(c, [49.5, 49.5], "the picture's centre is the grid's");
+        assert!(m.picture_at([50.0, 60.0])[1] < 180.0, "north up: a higher row is higher on screen");
+    }
 
     #[test]
     fn the_uniforms_have_one_layout_in_rust_and_wgsl() {
