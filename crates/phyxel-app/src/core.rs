@@ -86,7 +86,7 @@ impl Core {
                 let own: Vec<u32> = self
                     .sources
                     .iter()
-                    .filter(|s| matches!(s.kind, Some(SourceKind::Upstream { .. } | SourceKind::Script)))
+                    .filter(|s| s.kind.as_ref().is_some_and(SourceKind::belongs_to_model))
                     .map(|s| s.key)
                     .collect();
                 for k in own {

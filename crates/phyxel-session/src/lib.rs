@@ -39,7 +39,7 @@ pub use backend::{BackendChoice, Placement, Simulation};
 pub use gesture::Stroke;
 pub use look::{AutoRange, Look, Palette, RenderMode};
 pub use open::{load, preset_for, scene_for, Loaded};
-pub use record::{HeightsRecording, MarkerLog, Recording, Written};
+pub use record::{HeightsRecording, MarkerLog, Recording, VideoClock, Written};
 pub use sources::{SourceHandle, SourceKind, Sources};
 
 pub use phyxel::pipeline::BATCH;

@@ -181,3 +181,48 @@ impl Recording {
         err.map_or(Ok(()), Err)
     }
 }
+
+/// The steps a video's frames show: frame k at k·`frame_dt` seconds of
+/// model time after the step it starts at, the nearest step — the rule of
+/// [`Session::advance_to`](crate::Session::advance_to), so a video recorded
+/// in the app and one rendered by `phyxel render` show the same steps, and
+/// a frame interval that is no whole number of steps does not drift.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VideoClock {
+    pub start: u64,
+    /// Model seconds between two frames (1/fps, or a time-lapse's interval).
+    pub frame_dt: f64,
+    /// The model's time step.
+    pub dt: f64,
+    /// Frames in the video.
+    pub frames: u64,
+}
+
+impl VideoClock {
+    /// `seconds` of model time at `fps`, from step `start`.
+    pub fn new(start: u64, fps: f64, seconds: f64, dt: f64) -> VideoClock {
+        VideoClock { start, frame_dt: 1.0 / fps, dt, frames: (seconds * fps).round().max(1.0) as u64 }
+    }
+
+    /// The step frame `k` shows.
+    pub fn step_of(&self, k: u64) -> u64 {
+        self.start + (k as f64 * self.frame_dt / self.dt).round() as u64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_video_clock_does_not_drift() {
+        // 30 fps at 1 ms a step: 33.3 steps a frame
+        let c = VideoClock::new(500, 30.0, 10.0, 1e-3);
+        assert_eq!(c.frames, 300);
+        assert_eq!(c.step_of(0), 500, "the first frame is the present state");
+        assert_eq!(c.step_of(1), 533);
+        assert_eq!(c.step_of(2), 567);
+        assert_eq!(c.step_of(300), 10_500, "10 s later, exactly");
+        assert_eq!(VideoClock::new(0, 30.0, 0.0, 1e-3).frames, 1, "at least one frame");
+    }
+}

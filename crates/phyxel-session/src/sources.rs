@@ -66,6 +66,12 @@ impl SourceKind {
         }
     }
 
+    /// Whether this is a model's own source (its paths, its scene): what a
+    /// new preset replaces, where ports and files stay.
+    pub fn belongs_to_model(&self) -> bool {
+        matches!(self, SourceKind::Script | SourceKind::Upstream { .. })
+    }
+
     /// The source a model comes with: its upstream scene, or its scripted paths.
     pub fn of_model(model: &Model) -> Option<SourceKind> {
         match (&model.upstream, model.paths.is_empty()) {
@@ -356,6 +362,18 @@ mod tests {
             out.clear();
             out.push(Marker::new_2d(self.0, t as f32, 0.0));
         }
+    }
+
+    #[test]
+    fn a_new_preset_replaces_its_own_sources_only() {
+        assert!(SourceKind::Script.belongs_to_model());
+        assert!(SourceKind::Upstream { scene: "smoke".into() }.belongs_to_model());
+        assert!(!SourceKind::udp(":9000").belongs_to_model());
+        assert!(!SourceKind::file("take.gms").belongs_to_model());
+        let lake = phyxel::model::presets::built_in("lake-boats").unwrap();
+        assert_eq!(SourceKind::of_model(&lake), Some(SourceKind::Upstream { scene: "boats".into() }));
+        let ripples = phyxel::model::presets::built_in("ripples").unwrap();
+        assert_eq!(SourceKind::of_model(&ripples), Some(SourceKind::Script));
     }
 
     #[test]

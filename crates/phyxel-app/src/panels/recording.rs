@@ -5,22 +5,23 @@ use std::path::PathBuf;
 
 use phyxel::output::{FrameFormat, VideoSink};
 
+use phyxel_session::VideoClock;
+
 use crate::core::Core;
 use crate::engine::{Command, Snapshot};
 
-/// A video being recorded: the simulation advances exactly one frame's
-/// steps, the view draws it, the frame is written, and so on — every frame
-/// at its model time, whatever the display's rate (the offscreen path of
-/// `phyxel render`, shown as it goes).
+/// A video being recorded: the simulation advances exactly to the next
+/// frame's step, the view draws it, the frame is written, and so on — every
+/// frame at its model time, whatever the display's rate (the offscreen path
+/// of `phyxel render`, shown as it goes).
 pub struct Video {
     pub sink: VideoSink,
     pub path: PathBuf,
     pub fps: f64,
-    pub steps_per_frame: u64,
-    /// The step the next frame shows.
-    pub target: u64,
+    /// Which step each frame shows.
+    pub clock: VideoClock,
+    /// Frames written.
     pub frames: u64,
-    pub total: u64,
     /// Whether the simulation ran before the recording (it resumes after).
     pub was_running: bool,
 }
@@ -72,8 +73,8 @@ impl RecordingPanel {
             None => start_video = ui.button("Record video").clicked(),
             Some(v) => {
                 ui.add(
-                    egui::ProgressBar::new(v.frames as f32 / v.total.max(1) as f32)
-                        .text(format!("{} / {} frames", v.frames, v.total)),
+                    egui::ProgressBar::new(v.frames as f32 / v.clock.frames.max(1) as f32)
+                        .text(format!("{} / {} frames", v.frames, v.clock.frames)),
                 );
                 stop_video = ui.button("Stop").clicked();
             }
@@ -86,22 +87,19 @@ impl RecordingPanel {
             let size = core.view.size();
             match VideoSink::open(&path, size, rec.video_fps) {
                 Ok(sink) => {
-                    let tech = core.state.model.time.step;
-                    let steps_per_frame = ((1.0 / rec.video_fps) / tech).round().max(1.0) as u64;
                     let now = f.as_ref().map_or(0, |f| f.steps);
-                    let total = (rec.video_seconds * rec.video_fps).round().max(1.0) as u64;
+                    let clock = VideoClock::new(now, rec.video_fps, rec.video_seconds, core.state.model.time.step);
                     rec.video = Some(Video {
                         sink,
                         path,
                         fps: rec.video_fps,
-                        steps_per_frame,
-                        target: now + steps_per_frame,
+                        clock,
                         frames: 0,
-                        total,
                         was_running: !core.state.paused,
                     });
+                    // held still: the first frame is the present one
                     core.state.paused = true;
-                    core.sim.send(Command::RunFor(steps_per_frame));
+                    core.sim.send(Command::RunFor(0));
                 }
                 Err(e) => core.say(format!("{e:#}"), true),
             }
@@ -151,7 +149,7 @@ impl RecordingPanel {
     /// picture drawn from it, and let the simulation go one frame further.
     pub fn record_video_frame(&mut self, f: &Snapshot, core: &mut Core) {
         let Some(v) = &self.video else { return };
-        if f.steps < v.target {
+        if f.steps < v.clock.step_of(v.frames) {
             return;
         }
         let Some(img) = core.view.picture() else { return };
@@ -161,11 +159,10 @@ impl RecordingPanel {
             return core.say(format!("the video stopped: {e:#}"), true);
         }
         v.frames += 1;
-        v.target += v.steps_per_frame;
-        if v.frames >= v.total {
+        if v.frames >= v.clock.frames {
             self.finish_video(core);
         } else {
-            core.sim.send(Command::RunFor(v.steps_per_frame));
+            core.sim.send(Command::RunFor(v.clock.step_of(v.frames).saturating_sub(f.steps)));
         }
     }
 
