@@ -225,3 +225,17 @@ fn a_negative_threshold_is_refused_on_any_ground() {
     let e = phyxel::model::params::with_param(&m, &src, "ground.threshold", -1.0).unwrap_err().to_string();
     assert!(e.contains("ground.threshold"), "{e}");
 }
+
+/// A preset at any grid size is a valid model: what `--grid` and Python's
+/// `Model.resized` make reads back from its own TOML.
+#[test]
+fn every_preset_resized_stays_a_valid_model() {
+    for (name, _) in presets::BUILT_IN {
+        for [w, h] in [[8, 8], [16, 40], [40, 40], [300, 64]] {
+            let m = presets::built_in(name).unwrap().resized(w, h);
+            let text = toml::to_string(&m).unwrap();
+            let back = phyxel::Model::from_toml(&text, &Origin::BuiltIn(name.to_string()));
+            assert!(back.is_ok(), "{name} at {w}x{h}: {}", back.unwrap_err());
+        }
+    }
+}

@@ -13,6 +13,8 @@ pub enum Origin {
     BuiltIn(String),
     /// A file on disk.
     File(PathBuf),
+    /// Text a program gave (a Python dict or string): how to call it in messages.
+    Given(String),
 }
 
 impl Origin {
@@ -21,6 +23,8 @@ impl Origin {
         match self {
             Origin::BuiltIn(_) => None,
             Origin::File(p) => p.parent(),
+            // relative map paths are the working folder's
+            Origin::Given(_) => None,
         }
     }
 }
@@ -30,6 +34,7 @@ impl fmt::Display for Origin {
         match self {
             Origin::BuiltIn(name) => write!(f, "built-in preset '{name}'"),
             Origin::File(p) => write!(f, "{}", p.display()),
+            Origin::Given(what) => f.write_str(what),
         }
     }
 }
@@ -109,6 +114,7 @@ impl Model {
         if model.name.is_empty() {
             model.name = match source {
                 Origin::BuiltIn(n) => n.clone(),
+                Origin::Given(_) => "model".into(),
                 Origin::File(p) => p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
             };
         }

@@ -460,6 +460,10 @@ impl Model {
     /// scene's bodies move in world units) and changes its pitch.
     pub fn resized(&self, width: usize, height: usize) -> Model {
         let mut m = self.clone();
+        // the pitch stays: an absorbing band keeps its width in phyxels,
+        // narrowed where the grid is too small for it (under half a side)
+        let half = width.min(height).saturating_sub(1) / 2;
+        m.boundary.band = m.boundary.band.min(half).max(1);
         if self.upstream.is_some() {
             m.grid.size = [width, height];
             m.grid.extent = Some(self.grid.extent());

@@ -44,12 +44,12 @@ pub fn built_in(name: &str) -> Result<Model, ModelError> {
 
 /// Whether a name a user gave is a file's path rather than a built-in's
 /// name: it ends in `.toml`, holds a path separator, or a file of that name
-/// exists. The one rule for presets and upstream scenes alike.
+/// exists (a folder of that name does not count). The one rule for presets and upstream scenes alike.
 pub fn is_path(name_or_path: &str) -> bool {
     name_or_path.ends_with(".toml")
         || name_or_path.contains(std::path::MAIN_SEPARATOR)
         || name_or_path.contains('/')
-        || std::path::Path::new(name_or_path).exists()
+        || std::path::Path::new(name_or_path).is_file()
 }
 
 /// A preset by name, or a path to a TOML file (see [`is_path`]).

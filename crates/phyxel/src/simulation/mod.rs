@@ -192,6 +192,17 @@ impl State {
         let l0 = coef.ground.rest_length;
         State { z: vec![l0; n], zp: vec![l0; n], l: vec![l0; n], markers: MarkerSet::new(), step: 0 }
     }
+
+    /// Back to rest in place: the buffers keep their memory (a view of them,
+    /// the Python package's, stays valid).
+    pub fn reset(&mut self, coef: &Coefficients) {
+        let l0 = coef.ground.rest_length;
+        for v in [&mut self.z, &mut self.zp, &mut self.l] {
+            v.fill(l0);
+        }
+        self.markers = MarkerSet::new();
+        self.step = 0;
+    }
 }
 
 /// Energy-like diagnostics used by tests and reports: `Σ Δz²` (kinetic)

@@ -495,7 +495,7 @@ impl Backend for CpuSimulation {
     }
 
     fn reset(&mut self) {
-        self.state = State::at_rest(&self.coef);
+        self.state.reset(&self.coef);
     }
 
     fn describe(&self) -> String {
