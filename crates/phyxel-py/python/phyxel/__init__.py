@@ -1,0 +1,289 @@
+"""phyxel — the Dynamic Particle Coating Method from Python.
+
+A DPCM is a grid of *phyxels*, masses that move along the plane's normal,
+tied to the ground and to their neighbours, engraved by moving *markers*
+(Sillam, Evrard & Luciani, 2007). This package is phyxel's Rust engine —
+the same kernels, the same session as the ``phyxel`` command — driven from
+NumPy::
+
+    import phyxel
+    sim = phyxel.Simulation(phyxel.Model.preset("ripples"))
+    sim.add_source("paths")          # the preset's own scripted markers
+    sim.step(1000)
+    u = sim.deformation              # float32 (H, W), z − L0
+
+The reference is docs/python.md in the repository.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any, Callable, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from . import _phyxel
+from ._phyxel import Diverged, Model, Video, live_parameters, presets, scenes
+from . import upstream
+
+__all__ = [
+    "Model",
+    "Simulation",
+    "Video",
+    "Diverged",
+    "presets",
+    "scenes",
+    "live_parameters",
+    "markers",
+    "render",
+    "upstream",
+]
+
+#: The columns of a marker array, in the order the engine takes them.
+MARKER_FIELDS = ("id", "x", "y", "z", "radius", "stiffness", "viscosity", "flattening")
+
+
+def markers(data: Any) -> np.ndarray:
+    """Marker rows as the engine takes them: an ``(N, 8)`` float64 array of
+    ``id, x, y, z, radius, stiffness, viscosity, flattening`` (NaN: not given).
+
+    ``data`` may be an ``(N, 3)`` array of ``id, x, y`` (2D markers, which
+    take the model's marker height), ``(N, 4)`` with ``z`` (3D markers),
+    ``(N, 8)`` as above, or a structured array with fields ``id``, ``x``,
+    ``y`` and any of ``z``, ``radius``, ``stiffness``, ``viscosity``,
+    ``flattening`` — each marker's own parameters, over the model's.
+    """
+    a = np.asarray(data)
+    if a.dtype.names is not None:
+        names = a.dtype.names
+        missing = [f for f in ("id", "x", "y") if f not in names]
+        if missing:
+            raise ValueError(f"markers: a structured array needs the fields id, x, y; missing {', '.join(missing)}")
+        unknown = [f for f in names if f not in MARKER_FIELDS]
+        if unknown:
+            raise ValueError(f"markers: unknown field(s) {', '.join(unknown)}; the fields are {', '.join(MARKER_FIELDS)}")
+        a = a.reshape(-1)
+        out = np.full((a.shape[0], 8), np.nan)
+        for k, f in enumerate(MARKER_FIELDS):
+            if f in names:
+                out[:, k] = a[f]
+        return out
+    if a.size == 0:
+        return np.zeros((0, 8))
+    if a.ndim == 1 and a.shape[0] in (3, 4, 8):
+        a = a.reshape(1, -1)
+    if a.ndim != 2 or a.shape[1] not in (3, 4, 8):
+        raise ValueError(
+            f"markers: expected an (N, 3) array of id, x, y, an (N, 4) one with z, (N, 8), "
+            f"or a structured array; got shape {a.shape}"
+        )
+    if not (np.issubdtype(a.dtype, np.number) or a.dtype == np.bool_):
+        raise ValueError(f"markers: expected numbers, got dtype {a.dtype}")
+    out = np.full((a.shape[0], 8), np.nan)
+    out[:, : a.shape[1]] = a
+    return out
+
+
+class Simulation:
+    """A running model: its phyxels, its marker sources, its backend.
+
+    ``backend`` is ``"auto"`` (a hardware GPU if there is one, else the CPU),
+    ``"cpu"`` or ``"gpu"`` (a software one, Mesa's llvmpipe, included);
+    ``threads`` the CPU backend's worker threads (default: all cores). An
+    unstable model is refused (``ValueError`` naming the parameter to lower)
+    unless ``force=True``.
+    """
+
+    def __init__(self, model: Model, backend: str = "auto", threads: Optional[int] = None, force: bool = False):
+        if not isinstance(model, Model):
+            raise TypeError(f"Simulation takes a phyxel.Model, got {type(model).__name__}")
+        self._native = _phyxel.NativeSimulation(model, backend, threads, force)
+
+    # -- stepping ---------------------------------------------------------
+
+    def step(self, n: int = 1, markers: Any = None, progress: Union[bool, Callable[[int, int], None], None] = None) -> int:
+        """Take ``n`` steps; the number of steps taken since the rest state.
+
+        ``markers`` (see :func:`phyxel.markers`) are held for these steps and
+        the next, until given again; the sources added with
+        :meth:`add_source` join them. The GIL is released while stepping;
+        Ctrl-C stops between chunks of 4,096 steps (``KeyboardInterrupt``,
+        the steps taken are kept). ``progress`` is a callback
+        ``progress(done, n)``, or ``True`` for a bar on a terminal.
+        A non-finite height raises :class:`Diverged`.
+        """
+        n = int(n)
+        if n < 0:
+            raise ValueError(f"n must be ≥ 0, got {n}")
+        rows = None if markers is None else globals()["markers"](markers)
+        cb = _progress_bar(n) if progress is True else (progress or None)
+        try:
+            return self._native.step(n, rows, cb)
+        finally:
+            if progress is True and cb is not None:
+                cb.close()
+
+    def add_source(self, kind: str, name: Optional[str] = None, looped: bool = False, interpolate: bool = True) -> int:
+        """Start a marker source; its key (for :meth:`remove_source`).
+
+        ``"paths"``: the preset's own scripted paths; ``"upstream"``: a scene
+        (``name``: ``"smoke"``, ``"boats"``, … or a scene file) stepped with
+        the simulation; ``"file"``: a ``.gms`` or ``.csv`` motion file
+        (``name``: its path); ``"udp"``, ``"osc"``, ``"tcp"``: a live network
+        source (``name``: the address, ``":9000"``, ``"127.0.0.1:0"``). Each
+        source starts on its own clock, at its beginning.
+        """
+        key, local = self._native.add_source(kind, name, looped, interpolate)
+        if local is not None:
+            self.last_source_address = local
+        return key
+
+    def remove_source(self, key: int) -> bool:
+        """Stop the source under ``key``; False if there was none."""
+        return self._native.remove_source(key)
+
+    def set(self, name: str, value: float) -> None:
+        """Change a live parameter (``phyxel.live_parameters()``), between two
+        steps. Refused (``ValueError``) when unknown, out of range or when it
+        would make the model unstable — the simulation keeps the old value."""
+        self._native.set(name, float(value))
+
+    def reset(self) -> None:
+        """Back to the rest state (``z = L = L0``, no velocity), time 0."""
+        self._native.reset()
+
+    # -- the state --------------------------------------------------------
+
+    @property
+    def heights(self) -> np.ndarray:
+        """Heights ``z`` (H, W), float32. On the CPU backend, a read-only view
+        of the simulation's own state, no copy: valid until the next step
+        (then it shows another step's buffer); ``.copy()`` it to keep it.
+        Copied from the GPU on the GPU backend."""
+        return self._native.heights
+
+    @property
+    def rest_lengths(self) -> np.ndarray:
+        """Rest lengths ``L`` (H, W), float32: the plastic memory. A view on the CPU, as :attr:`heights`."""
+        return self._native.rest_lengths
+
+    @property
+    def deformation(self) -> np.ndarray:
+        """Deformation ``u = z − L0`` (H, W), float32, a new array: what the pictures show."""
+        return self._native.deformation
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """Velocity ``Δz = z[n] − z[n−1]`` per step (H, W), float32, a new array."""
+        return self._native.velocity
+
+    @property
+    def markers(self) -> np.ndarray:
+        """The markers of the last step, ``(N, 4)``: id, x, y, z (NaN for a 2D marker)."""
+        return self._native.markers()
+
+    @property
+    def steps(self) -> int:
+        return self._native.steps
+
+    @property
+    def time(self) -> float:
+        """Model time, seconds."""
+        return self._native.time
+
+    @property
+    def grid(self) -> Tuple[int, int]:
+        """``(width, height)`` in phyxels; arrays are ``(height, width)``, row j north of row j − 1."""
+        return self._native.grid
+
+    @property
+    def backend(self) -> str:
+        return self._native.backend
+
+    @property
+    def model(self) -> Model:
+        """The model with every live change."""
+        return self._native.model
+
+    # -- pictures ---------------------------------------------------------
+
+    def render(
+        self,
+        mode: Optional[str] = None,
+        size: Tuple[int, int] = (640, 480),
+        colormap: Optional[str] = None,
+        range: Optional[float] = None,
+    ) -> np.ndarray:
+        """The present state as a picture: RGBA uint8 ``(height, width, 4)``.
+
+        ``mode``: ``"colormap"``, ``"bump"``, ``"water"`` or ``"displacement"``
+        (default: the preset's); ``colormap``: ``"pinscreen"``, ``"grey"``,
+        ``"viridis"``, ``"magma"``, ``"diverging"``; ``range``: ±A shown
+        (default: the preset's, else found from the first field that moves).
+        Drawn on a GPU — Mesa's software one will do.
+        """
+        return self._native.render(mode, tuple(size), colormap, range)
+
+    def __repr__(self) -> str:
+        w, h = self.grid
+        return f"Simulation({self.model.name!r}, {w}×{h} phyxels, {self.backend}, step {self.steps})"
+
+
+def render(
+    model: Model,
+    out: str,
+    seconds: float = 5.0,
+    fps: float = 30.0,
+    size: Tuple[int, int] = (640, 480),
+    mode: Optional[str] = None,
+    colormap: Optional[str] = None,
+    source: Union[str, Sequence[str], None] = "own",
+    backend: str = "auto",
+    progress: bool = False,
+) -> str:
+    """Simulate ``model`` for ``seconds`` and write it as a video: ``.mp4``
+    (through ffmpeg), ``.gif``, ``.png`` (the last frame) or a folder ``DIR/``
+    of PNGs — what ``phyxel render`` does. ``source`` is ``"own"`` (the
+    preset's scene or paths), a ``(kind, name)`` pair as
+    :meth:`Simulation.add_source` takes, or None. Returns ``out``."""
+    sim = Simulation(model, backend=backend)
+    if source == "own":
+        if model.upstream is not None:
+            sim.add_source("upstream", model.upstream)
+        else:
+            sim.add_source("paths")
+    elif source is not None:
+        kind, name = (source, None) if isinstance(source, str) else source
+        sim.add_source(kind, name)
+    frames = max(1, round(seconds * fps))
+    dt = model.time_step
+    bar = _progress_bar(frames) if progress else None
+    with Video(out, tuple(size), fps) as v:
+        for k in range(frames):
+            target = round(k / fps / dt)
+            if target > sim.steps:
+                sim.step(target - sim.steps)
+            v.push(sim.render(mode, size, colormap))
+            if bar is not None:
+                bar(k + 1, frames)
+    if bar is not None:
+        bar.close()
+    return out
+
+
+class _progress_bar:
+    """A one-line bar on stderr (a terminal only; nothing otherwise)."""
+
+    def __init__(self, total: int):
+        self.total = max(1, total)
+        self.tty = sys.stderr.isatty()
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.tty:
+            k = int(30 * done / max(1, total))
+            sys.stderr.write(f"\r[{'#' * k}{'.' * (30 - k)}] {done}/{total} steps")
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            sys.stderr.write("\n")

@@ -1,0 +1,367 @@
+//! `phyxel.Simulation`'s native part: a session (phyxel-session) behind a
+//! lock, its fields as NumPy arrays, long work without the GIL.
+
+use std::sync::{Arc, Mutex, MutexGuard};
+
+use numpy::ndarray::ArrayView2;
+use numpy::{PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2};
+use phyxel::markers::MarkerSource;
+use phyxel::{Backend, Marker};
+use phyxel_gpu::render::{Palette, Renderer};
+use phyxel_io::source::{SourceSpec, Timing, Transport};
+use phyxel_session::{BackendChoice, Look, Placement, RenderMode, Session, Simulation, SourceKind, StepError};
+use pyo3::prelude::*;
+
+use crate::model::Model;
+use crate::{anyhow_error, value_error, Diverged};
+
+/// Markers a program sets between steps: held until set again.
+#[derive(Clone, Default)]
+struct Held(Arc<Mutex<Vec<Marker>>>);
+
+impl MarkerSource for Held {
+    fn markers_at(&mut self, _t: f64, out: &mut Vec<Marker>) {
+        out.clear();
+        out.extend_from_slice(&self.0.lock().unwrap_or_else(|e| e.into_inner()));
+    }
+}
+
+struct Inner {
+    session: Session,
+    held: Option<Held>,
+    renderer: Option<Renderer>,
+}
+
+/// Steps taken between two looks at Ctrl-C and the progress callback.
+const CHUNK: u64 = 4096;
+
+#[pyclass(module = "phyxel._phyxel")]
+pub struct NativeSimulation {
+    inner: Mutex<Inner>,
+    grid: [usize; 2],
+}
+
+impl NativeSimulation {
+    fn lock(&self) -> MutexGuard<'_, Inner> {
+        self.inner.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn field<'py>(
+        slf: &Bound<'py, Self>,
+        read: impl Fn(&Simulation, &mut Vec<f32>),
+        view: impl Fn(&phyxel::CpuSimulation) -> &[f32],
+        borrow: bool,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let py = slf.py();
+        let this = slf.borrow();
+        let [w, h] = this.grid;
+        let g = this.lock();
+        if let (true, Simulation::Cpu(c)) = (borrow, g.session.simulation()) {
+            let data = view(c);
+            let a = ArrayView2::from_shape((h, w), data).map_err(value_error)?;
+            // SAFETY: the CPU state's buffers are allocated once, at the
+            // simulation's grid size, and never reallocated while this object
+            // lives (a grid change is refused: see `set`); the array keeps this
+            // object alive as its base. Their contents change at the next step,
+            // as documented: the view is read-only and valid until then.
+            let arr = unsafe { PyArray2::borrow_from_array(&a, slf.clone().into_any()) };
+            drop(g);
+            arr.getattr("flags")?.setattr("writeable", false)?;
+            return Ok(arr);
+        }
+        let mut v = Vec::new();
+        read(g.session.simulation(), &mut v);
+        drop(g);
+        Ok(numpy::PyArray1::from_vec(py, v).reshape([h, w])?)
+    }
+}
+
+/// The markers of an `(N, 8)` float64 array: id, x, y, z, radius,
+/// stiffness, viscosity, flattening (NaN: not given), sorted by id.
+fn markers_of(a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Marker>> {
+    let a = a.as_array();
+    if a.ncols() != 8 {
+        return Err(value_error(format!("markers: expected 8 columns, got {}", a.ncols())));
+    }
+    let given = |v: f64| (!v.is_nan()).then_some(v);
+    let mut out = Vec::with_capacity(a.nrows());
+    for (k, r) in a.rows().into_iter().enumerate() {
+        let id = r[0];
+        if !(id.is_finite() && id >= 0.0 && id.fract() == 0.0 && id < (1u64 << 24) as f64) {
+            return Err(value_error(format!("markers[{k}]: the id must be a whole number from 0 to 2^24 - 1, got {id}")));
+        }
+        if !(r[1].is_finite() && r[2].is_finite()) || r[3].is_infinite() {
+            return Err(value_error(format!("markers[{k}] (id {id}): the position must be finite, got ({}, {}, {})", r[1], r[2], r[3])));
+        }
+        let m = Marker {
+            id: id as u32,
+            x: r[1] as f32,
+            y: r[2] as f32,
+            z: given(r[3]).map(|z| z as f32),
+            radius: given(r[4]).map(|v| v as f32),
+            stiffness: given(r[5]),
+            viscosity: given(r[6]),
+            flattening: given(r[7]).map(|v| v as f32),
+        };
+        if m.has_params() {
+            m.params().validate().map_err(|e| value_error(format!("markers[{k}] (id {id}): {e}")))?;
+        }
+        out.push(m);
+    }
+    out.sort_by_key(|m| m.id);
+    if let Some(w) = out.windows(2).find(|w| w[0].id == w[1].id) {
+        return Err(value_error(format!("markers: the id {} is given twice", w[0].id)));
+    }
+    Ok(out)
+}
+
+fn step_error(e: StepError) -> PyErr {
+    match e {
+        StepError::Diverged(d) => {
+            let err = Diverged::new_err(d.to_string());
+            Python::attach(|py| {
+                let v = err.value(py);
+                let _ = v.setattr("step", d.step);
+                let _ = v.setattr("i", d.i);
+                let _ = v.setattr("j", d.j);
+                let _ = v.setattr("value", d.value);
+            });
+            err
+        }
+        e @ StepError::Recording(_) => value_error(e),
+    }
+}
+
+#[pymethods]
+impl NativeSimulation {
+    #[new]
+    #[pyo3(signature = (model, backend = "auto", threads = None, force = false))]
+    fn new(py: Python<'_>, model: &Model, backend: &str, threads: Option<usize>, force: bool) -> PyResult<Self> {
+        let choice: BackendChoice = backend.parse().map_err(value_error)?;
+        if threads == Some(0) {
+            return Err(value_error("threads must be at least 1"));
+        }
+        let coef = model.checked(force)?;
+        let grid = [coef.width(), coef.height()];
+        let (m, origin) = (model.model.clone(), model.origin.clone());
+        let placement = Placement::new(choice).with_threads(threads);
+        let session = py.detach(move || Session::new(m, origin, coef, placement)).map_err(anyhow_error)?;
+        Ok(NativeSimulation { inner: Mutex::new(Inner { session, held: None, renderer: None }), grid })
+    }
+
+    /// Take `n` steps; `markers` (an (N, 8) float64 array, see the Python
+    /// side) are held for all of them. Without the GIL; Ctrl-C stops between
+    /// chunks; `progress(done, n)` is called after each chunk.
+    #[pyo3(signature = (n, markers = None, progress = None))]
+    fn step(
+        &self,
+        py: Python<'_>,
+        n: u64,
+        markers: Option<PyReadonlyArray2<'_, f64>>,
+        progress: Option<Bound<'_, PyAny>>,
+    ) -> PyResult<u64> {
+        let mut g = self.lock();
+        if let Some(a) = &markers {
+            let ms = markers_of(a)?;
+            if g.held.is_none() {
+                let held = Held::default();
+                g.session.add_marker_source(Box::new(held.clone())).map_err(anyhow_error)?;
+                g.held = Some(held);
+            }
+            *g.held.as_ref().expect("just set").0.lock().unwrap_or_else(|e| e.into_inner()) = ms;
+        }
+        let mut done = 0;
+        while done < n {
+            let k = (n - done).min(CHUNK);
+            let s = &mut g.session;
+            py.detach(|| s.step(k)).map_err(step_error)?;
+            done += k;
+            if let Some(p) = &progress {
+                p.call1((done, n))?;
+            }
+            py.check_signals()?;
+        }
+        Ok(g.session.steps_done())
+    }
+
+    /// Start a source: `kind` is "paths" (the preset's own), "upstream"
+    /// (`name` a scene), "file" (`name` a .gms or .csv path), or "udp",
+    /// "osc", "tcp" (`name` an address). Its key, and the address it
+    /// listens on for a network source.
+    #[pyo3(signature = (kind, name = None, looped = false, interpolate = true))]
+    fn add_source(
+        &self,
+        kind: &str,
+        name: Option<String>,
+        looped: bool,
+        interpolate: bool,
+    ) -> PyResult<(u32, Option<String>)> {
+        let need = |what: &str| name.clone().ok_or_else(|| value_error(format!("a {kind} source needs {what}")));
+        let k = match kind {
+            "paths" | "script" => SourceKind::Script,
+            "upstream" => SourceKind::Upstream { scene: need("a scene name")? },
+            "file" => SourceKind::File {
+                path: need("a path")?.into(),
+                looped,
+                timing: if interpolate { Timing::Interpolate } else { Timing::Hold },
+            },
+            "udp" | "osc" | "tcp" => {
+                let t = match kind {
+                    "udp" => Transport::Udp,
+                    "osc" => Transport::Osc,
+                    _ => Transport::Tcp,
+                };
+                let mut spec = SourceSpec::new(t, &need("an address")?);
+                spec.timing = if interpolate { Timing::Interpolate } else { Timing::Hold };
+                SourceKind::Network { spec }
+            }
+            _ => {
+                return Err(value_error(format!(
+                    "`{kind}` is not a source kind: one of paths, upstream, file, udp, osc, tcp"
+                )))
+            }
+        };
+        let h = self.lock().session.add_source(&k).map_err(|e| value_error(format!("{}: {e:#}", k.describe())))?;
+        Ok((h.key, h.local))
+    }
+
+    fn remove_source(&self, key: u32) -> bool {
+        self.lock().session.remove_source(key)
+    }
+
+    /// Change a live parameter (`phyxel.live_parameters()`), refused as the app refuses it.
+    fn set(&self, name: &str, value: f64) -> PyResult<()> {
+        let mut g = self.lock();
+        let model = g.session.tuning().model();
+        let (m, c) = phyxel::model::params::with_param(&model, g.session.origin(), name, value).map_err(value_error)?;
+        if [c.width(), c.height()] != self.grid {
+            return Err(value_error(format!("{name}: a live change cannot resize the grid (make a new Simulation)")));
+        }
+        g.session.set_coefficients(c, Some(m)).map_err(anyhow_error)
+    }
+
+    /// Back to the rest state, time 0.
+    fn reset(&self) {
+        self.lock().session.reset();
+    }
+
+    #[getter]
+    fn steps(&self) -> u64 {
+        self.lock().session.steps_done()
+    }
+
+    #[getter]
+    fn time(&self) -> f64 {
+        self.lock().session.time()
+    }
+
+    #[getter]
+    fn backend(&self) -> String {
+        self.lock().session.simulation().describe()
+    }
+
+    #[getter]
+    fn grid(&self) -> (usize, usize) {
+        (self.grid[0], self.grid[1])
+    }
+
+    #[getter]
+    fn model(&self) -> Model {
+        let g = self.lock();
+        Model { model: g.session.tuning().model(), origin: g.session.origin().clone() }
+    }
+
+    /// The markers of the last step, as (id, x, y, z) rows (z NaN for a 2D marker).
+    fn markers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let g = self.lock();
+        let rows: Vec<Vec<f64>> = g
+            .session
+            .markers()
+            .iter()
+            .map(|m| vec![m.id as f64, m.x as f64, m.y as f64, m.z.map_or(f64::NAN, |z| z as f64)])
+            .collect();
+        if rows.is_empty() {
+            return Ok(numpy::PyArray1::<f64>::zeros(py, 0, false).reshape([0, 4])?);
+        }
+        PyArray2::from_vec2(py, &rows).map_err(value_error)
+    }
+
+    /// Heights z (H, W): a read-only view of the CPU state (valid until the next step), a copy from the GPU.
+    #[getter]
+    fn heights<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        NativeSimulation::field(slf, |s, v| s.read_heights(v), |c| c.heights(), true)
+    }
+
+    /// Rest lengths L (the plastic memory): a view on the CPU, a copy from the GPU.
+    #[getter]
+    fn rest_lengths<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        NativeSimulation::field(slf, |s, v| s.read_rest_lengths(v), |c| c.rest_lengths(), true)
+    }
+
+    /// Deformation u = z − L0 (H, W), a new array.
+    #[getter]
+    fn deformation<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        NativeSimulation::field(slf, |s, v| s.read_deformation(v), |c| c.heights(), false)
+    }
+
+    /// Velocity Δz = z[n] − z[n−1] per step (H, W), a new array.
+    #[getter]
+    fn velocity<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        NativeSimulation::field(slf, |s, v| s.read_velocity(v), |c| c.heights(), false)
+    }
+
+    /// The picture of the present state: RGBA uint8 (height, width, 4).
+    #[pyo3(signature = (mode = None, size = (640, 480), colormap = None, range = None))]
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        mode: Option<&str>,
+        size: (u32, u32),
+        colormap: Option<&str>,
+        range: Option<f32>,
+    ) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        if !(8..=8192).contains(&size.0) || !(8..=8192).contains(&size.1) {
+            return Err(value_error(format!("size: 8 to 8192 pixels a side, got {}x{}", size.0, size.1)));
+        }
+        let mut g = self.lock();
+        let mut look = g.session.look().clone();
+        if let Some(m) = mode {
+            look.set_mode(m.parse::<RenderMode>().map_err(value_error)?);
+        }
+        if let Some(c) = colormap {
+            look.palette = Palette::Named(c.parse().map_err(value_error)?);
+        }
+        if let Some(r) = range {
+            if !(r > 0.0 && r.is_finite()) {
+                return Err(value_error(format!("range must be > 0, got {r}")));
+            }
+            look.range = r;
+        }
+        g.session.set_look(look);
+        let look: Look = g.session.look_now();
+        let mut u = Vec::new();
+        g.session.deformation(&mut u);
+        let coef = g.session.coefficients().clone();
+        let grid = self.grid;
+        let renderer = g.renderer.take();
+        let (img, renderer) = py
+            .detach(move || -> anyhow::Result<(image::RgbaImage, Renderer)> {
+                let mut r = match renderer {
+                    Some(r) if r.size() == [size.0, size.1] => r,
+                    _ => {
+                        let gpu = phyxel_gpu::Gpu::new(phyxel_gpu::AdapterChoice::Any)?;
+                        let mut r = Renderer::new(gpu, grid, [size.0, size.1]);
+                        r.set_solid(coef.fields.mobile.as_deref());
+                        r
+                    }
+                };
+                let img = r.render_field(&u, &look);
+                Ok((img, r))
+            })
+            .map_err(anyhow_error)?;
+        g.renderer = Some(renderer);
+        drop(g);
+        let (w, h) = img.dimensions();
+        Ok(numpy::PyArray1::from_vec(py, img.into_raw()).reshape([h as usize, w as usize, 4])?)
+    }
+}

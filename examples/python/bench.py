@@ -1,0 +1,100 @@
+"""The paper's Table 1 configuration stepped from Python, against
+`phyxel bench` in the same run (docs/python.md#performance).
+
+1100 × 1100 phyxels (the `bench` preset), 300 markers of radius 10 phyxels
+on random walks whose positions NumPy computes and hands over as arrays:
+once per batch of 64 steps (the markers held over the batch), and once per
+step. Then the cost of a call on a tiny grid, where the simulation itself
+costs next to nothing: the binding's overhead.
+
+    python examples/python/bench.py [--grid 1100] [--markers 300] [--steps 640] [--phyxel target/release/phyxel]
+"""
+
+import argparse
+import json
+import pathlib
+import subprocess
+import tempfile
+import time
+
+import numpy as np
+
+import phyxel
+
+here = pathlib.Path(__file__).resolve().parents[2]
+ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+ap.add_argument("--grid", type=int, default=1100)
+ap.add_argument("--markers", type=int, default=300)
+ap.add_argument("--steps", type=int, default=640, help="timed steps (after a tenth as many to warm up)")
+ap.add_argument("--phyxel", default=str(here / "target" / "release" / "phyxel"), help="the phyxel binary to compare with")
+a = ap.parse_args()
+
+model = phyxel.Model.preset("bench").resized(a.grid, a.grid)
+pitch = model.check()["pitch"][0]
+extent = pitch * a.grid
+rng = np.random.default_rng(1)
+pos = rng.uniform(0.1, 0.9, (a.markers, 2)) * extent
+vel = rng.normal(0, 1, (a.markers, 2))
+vel *= (0.5 * extent) / np.linalg.norm(vel, axis=1, keepdims=True)  # across the grid in ~2 s
+ids = np.arange(a.markers, dtype=float)
+
+
+def walk(dt):
+    """The markers one step of dt later, bouncing off the grid's edges."""
+    global pos
+    pos += vel * dt
+    out = (pos < 0) | (pos > extent)
+    vel[out] *= -1
+    pos = np.clip(pos, 0, extent)
+    return np.column_stack([ids, pos])
+
+
+def timed(batch):
+    sim = phyxel.Simulation(model, backend="cpu")
+    dt = model.time_step
+    for _ in range(max(1, a.steps // 10 // batch)):
+        sim.step(batch, markers=walk(dt * batch))
+    t = time.perf_counter()
+    n = 0
+    while n < a.steps:
+        sim.step(batch, markers=walk(dt * batch))
+        n += batch
+    return n / (time.perf_counter() - t), sim.backend
+
+
+batched, backend = timed(64)
+per_step, _ = timed(1)
+
+# the binding's overhead: a call on a 16 × 16 grid, against the same steps in one call
+tiny = phyxel.Simulation(phyxel.Model.preset("bench").resized(16, 16), backend="cpu")
+m = np.array([[0, 0.008, 0.008]])
+k = 20_000
+t = time.perf_counter()
+tiny.step(k, markers=m)
+inner = (time.perf_counter() - t) / k
+t = time.perf_counter()
+for _ in range(k):
+    tiny.step(1, markers=m)
+call = (time.perf_counter() - t) / k
+t = time.perf_counter()
+for _ in range(k):
+    tiny.step(1)
+bare_call = (time.perf_counter() - t) / k
+
+rust = None
+exe = pathlib.Path(a.phyxel)
+if exe.is_file():
+    with tempfile.TemporaryDirectory() as d:
+        j = pathlib.Path(d) / "bench.json"
+        subprocess.run([str(exe), "bench", "--grid", f"{a.grid}x{a.grid}", "--markers", str(a.markers),
+                        "--steps", str(a.steps), "--json", str(j)], check=True, capture_output=True)
+        rust = json.loads(j.read_text())["results"][0]["steps_per_s"]
+
+print(f"phyxel from Python — {a.grid}×{a.grid} phyxels, {a.markers} markers, {backend}")
+print(f"{'':38} {'steps/s':>10}")
+if rust is not None:
+    print(f"{'phyxel bench (Rust, scripted paths)':38} {rust:>10.0}")
+print(f"{'Python, markers per batch of 64 steps':38} {batched:>10.0}" + (f"   {100 * (batched / rust - 1):+.1f} %" if rust else ""))
+print(f"{'Python, markers every step':38} {per_step:>10.0}" + (f"   {100 * (per_step / rust - 1):+.1f} %" if rust else ""))
+print(f"a call on 16×16: {call * 1e6:.1f} µs with a marker array, {bare_call * 1e6:.1f} µs without, "
+      f"of which the steps {inner * 1e6:.1f} µs: overhead {(call - inner) * 1e6:.1f} µs / {(bare_call - inner) * 1e6:.1f} µs")
