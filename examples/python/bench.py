@@ -2,9 +2,8 @@
 `phyxel bench` in the same run (docs/python.md#performance).
 
 1100 × 1100 phyxels (the `bench` preset), 300 markers of radius 10 phyxels
-on random walks whose positions NumPy computes and hands over as arrays:
-once per batch of 64 steps (the markers held over the batch), and once per
-step. Then the cost of a call on a tiny grid, where the simulation itself
+on random walks whose positions NumPy computes for every step: handed over
+64 steps' frames a call, and one step a call. Then the cost of a call on a tiny grid, where the simulation itself
 costs next to nothing: the binding's overhead.
 
     python examples/python/bench.py [--grid 1100] [--markers 300] [--steps 640] [--phyxel target/release/phyxel]
@@ -50,14 +49,21 @@ def walk(dt):
 
 
 def timed(batch):
+    """Steps/s with the markers of each step computed by NumPy and handed
+    over `batch` steps at a time (one frame per step, as `phyxel bench`
+    moves its scripted markers every step)."""
     sim = phyxel.Simulation(model, backend="cpu")
     dt = model.time_step
+
+    def frames():
+        return [walk(dt) for _ in range(batch)] if batch > 1 else walk(dt)
+
     for _ in range(max(1, a.steps // 10 // batch)):
-        sim.step(batch, markers=walk(dt * batch))
+        sim.step(batch, markers=frames())
     t = time.perf_counter()
     n = 0
     while n < a.steps:
-        sim.step(batch, markers=walk(dt * batch))
+        sim.step(batch, markers=frames())
         n += batch
     return n / (time.perf_counter() - t), sim.backend
 
@@ -93,8 +99,8 @@ if exe.is_file():
 print(f"phyxel from Python — {a.grid}×{a.grid} phyxels, {a.markers} markers, {backend}")
 print(f"{'':38} {'steps/s':>10}")
 if rust is not None:
-    print(f"{'phyxel bench (Rust, scripted paths)':38} {rust:>10.0}")
-print(f"{'Python, markers per batch of 64 steps':38} {batched:>10.0}" + (f"   {100 * (batched / rust - 1):+.1f} %" if rust else ""))
-print(f"{'Python, markers every step':38} {per_step:>10.0}" + (f"   {100 * (per_step / rust - 1):+.1f} %" if rust else ""))
+    print(f"{'phyxel bench (Rust, scripted paths)':38} {rust:>10.0f}")
+print(f"{'Python, 64 steps a call':38} {batched:>10.0f}" + (f"   {100 * (batched / rust - 1):+.1f} %" if rust else ""))
+print(f"{'Python, one step a call':38} {per_step:>10.0f}" + (f"   {100 * (per_step / rust - 1):+.1f} %" if rust else ""))
 print(f"a call on 16×16: {call * 1e6:.1f} µs with a marker array, {bare_call * 1e6:.1f} µs without, "
       f"of which the steps {inner * 1e6:.1f} µs: overhead {(call - inner) * 1e6:.1f} µs / {(bare_call - inner) * 1e6:.1f} µs")

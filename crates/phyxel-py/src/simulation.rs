@@ -15,20 +15,37 @@ use pyo3::prelude::*;
 use crate::model::Model;
 use crate::{anyhow_error, value_error, Diverged};
 
-/// Markers a program sets between steps: held until set again.
-#[derive(Clone, Default)]
-struct Held(Arc<Mutex<Vec<Marker>>>);
+/// Markers a program sets between steps: one set held until set again, or
+/// one set per step of a batch (the last held after it).
+#[derive(Default)]
+struct Given {
+    /// The frames, and the source-clock step the first one is for.
+    frames: Vec<Vec<Marker>>,
+    first: u64,
+}
+
+#[derive(Clone)]
+struct Held {
+    given: Arc<Mutex<Given>>,
+    dt: f64,
+}
 
 impl MarkerSource for Held {
-    fn markers_at(&mut self, _t: f64, out: &mut Vec<Marker>) {
+    fn markers_at(&mut self, t: f64, out: &mut Vec<Marker>) {
+        let g = self.given.lock().unwrap_or_else(|e| e.into_inner());
         out.clear();
-        out.extend_from_slice(&self.0.lock().unwrap_or_else(|e| e.into_inner()));
+        let step = (t / self.dt).round() as u64;
+        let k = (step.saturating_sub(g.first) as usize).min(g.frames.len().saturating_sub(1));
+        if let Some(f) = g.frames.get(k) {
+            out.extend_from_slice(f);
+        }
     }
 }
 
 struct Inner {
     session: Session,
-    held: Option<Held>,
+    /// The markers given to `step`, and the session step their source's clock started at.
+    held: Option<(Held, u64)>,
     renderer: Option<Renderer>,
 }
 
@@ -76,22 +93,33 @@ impl NativeSimulation {
     }
 }
 
-/// The markers of an `(N, 8)` float64 array: id, x, y, z, radius,
-/// stiffness, viscosity, flattening (NaN: not given), sorted by id.
+/// The markers of an `(N, 3)`, `(N, 4)` or `(N, 8)` float64 array: id, x,
+/// y, then z, radius, stiffness, viscosity, flattening (NaN or a missing
+/// column: not given), sorted by id.
 fn markers_of(a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Marker>> {
     let a = a.as_array();
-    if a.ncols() != 8 {
-        return Err(value_error(format!("markers: expected 8 columns, got {}", a.ncols())));
+    let cols = a.ncols();
+    if ![3, 4, 8].contains(&cols) {
+        return Err(value_error(format!("markers: expected 3, 4 or 8 columns, got {cols}")));
     }
     let given = |v: f64| (!v.is_nan()).then_some(v);
     let mut out = Vec::with_capacity(a.nrows());
-    for (k, r) in a.rows().into_iter().enumerate() {
+    for (k, row) in a.rows().into_iter().enumerate() {
+        let mut r = [f64::NAN; 8];
+        for (c, v) in row.iter().enumerate() {
+            r[c] = *v;
+        }
         let id = r[0];
         if !(id.is_finite() && id >= 0.0 && id.fract() == 0.0 && id < (1u64 << 24) as f64) {
-            return Err(value_error(format!("markers[{k}]: the id must be a whole number from 0 to 2^24 - 1, got {id}")));
+            return Err(value_error(format!(
+                "markers[{k}]: the id must be a whole number from 0 to 2^24 - 1, got {id}"
+            )));
         }
         if !(r[1].is_finite() && r[2].is_finite()) || r[3].is_infinite() {
-            return Err(value_error(format!("markers[{k}] (id {id}): the position must be finite, got ({}, {}, {})", r[1], r[2], r[3])));
+            return Err(value_error(format!(
+                "markers[{k}] (id {id}): the position must be finite, got ({}, {}, {})",
+                r[1], r[2], r[3]
+            )));
         }
         let m = Marker {
             id: id as u32,
@@ -149,26 +177,46 @@ impl NativeSimulation {
         Ok(NativeSimulation { inner: Mutex::new(Inner { session, held: None, renderer: None }), grid })
     }
 
-    /// Take `n` steps; `markers` (an (N, 8) float64 array, see the Python
-    /// side) are held for all of them. Without the GIL; Ctrl-C stops between
-    /// chunks; `progress(done, n)` is called after each chunk.
-    #[pyo3(signature = (n, markers = None, progress = None))]
+    /// Take `n` steps. `markers` (an (N, 3|4|8) float64 array, see the
+    /// Python side) are held for all of them; `frames` (a list of such
+    /// arrays) give each step its own, the last held after them. Without
+    /// the GIL; Ctrl-C stops between chunks; `progress(done, n)` is called
+    /// after each chunk.
+    #[pyo3(signature = (n, markers = None, progress = None, frames = None))]
     fn step(
         &self,
         py: Python<'_>,
         n: u64,
         markers: Option<PyReadonlyArray2<'_, f64>>,
         progress: Option<Bound<'_, PyAny>>,
+        frames: Option<Vec<PyReadonlyArray2<'_, f64>>>,
     ) -> PyResult<u64> {
-        let mut g = self.lock();
-        if let Some(a) = &markers {
-            let ms = markers_of(a)?;
-            if g.held.is_none() {
-                let held = Held::default();
-                g.session.add_marker_source(Box::new(held.clone())).map_err(anyhow_error)?;
-                g.held = Some(held);
+        let given = match (&markers, &frames) {
+            (Some(a), _) => Some(vec![markers_of(a)?]),
+            (None, Some(f)) => {
+                if f.len() as u64 != n {
+                    return Err(value_error(format!("markers: {} steps' frames for {n} steps", f.len())));
+                }
+                Some(
+                    f.iter()
+                        .enumerate()
+                        .map(|(k, a)| markers_of(a).map_err(|e| value_error(format!("frame {k}: {e}"))))
+                        .collect::<PyResult<Vec<_>>>()?,
+                )
             }
-            *g.held.as_ref().expect("just set").0.lock().unwrap_or_else(|e| e.into_inner()) = ms;
+            (None, None) => None,
+        };
+        let mut g = self.lock();
+        if let Some(frames) = given {
+            if g.held.is_none() {
+                let held = Held { given: Arc::default(), dt: g.session.coefficients().tech };
+                g.session.add_marker_source(Box::new(held.clone())).map_err(anyhow_error)?;
+                let at = g.session.steps_done();
+                g.held = Some((held, at));
+            }
+            let (held, at) = g.held.as_ref().expect("just set");
+            let first = g.session.steps_done() - at;
+            *held.given.lock().unwrap_or_else(|e| e.into_inner()) = Given { frames, first };
         }
         let mut done = 0;
         while done < n {
@@ -240,9 +288,17 @@ impl NativeSimulation {
         g.session.set_coefficients(c, Some(m)).map_err(anyhow_error)
     }
 
-    /// Back to the rest state, time 0.
+    /// Back to the rest state, time 0 (the markers given are kept, from step 0).
     fn reset(&self) {
-        self.lock().session.reset();
+        let mut g = self.lock();
+        g.session.reset();
+        if let Some((h, at)) = &mut g.held {
+            *at = 0;
+            let mut given = h.given.lock().unwrap_or_else(|e| e.into_inner());
+            if let Some(last) = given.frames.pop() {
+                *given = Given { frames: vec![last], first: 0 };
+            }
+        }
     }
 
     #[getter]

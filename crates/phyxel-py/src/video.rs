@@ -41,7 +41,8 @@ impl Video {
                 self.size.1, self.size.0
             )));
         }
-        let data = picture.as_slice().map(<[u8]>::to_vec).unwrap_or_else(|_| picture.as_array().iter().copied().collect());
+        let data =
+            picture.as_slice().map(<[u8]>::to_vec).unwrap_or_else(|_| picture.as_array().iter().copied().collect());
         let img = image::RgbaImage::from_raw(self.size.0, self.size.1, data).expect("the shape was checked");
         let sink = self.sink.as_mut().ok_or_else(|| value_error("the video is finished"))?;
         let (k, fps) = (self.frames, self.fps);

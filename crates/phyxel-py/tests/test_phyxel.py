@@ -300,3 +300,23 @@ def test_an_upstream_scene_coated_from_python():
     assert s.deformation.min() < -1e-3, "the wheels left tracks"
     with pytest.raises(ValueError, match="no built-in scene"):
         phyxel.upstream.Scene("no-such-scene")
+
+
+def test_markers_may_come_one_frame_per_step():
+    """Frames for each step of a batch give the same steps as one call a step."""
+    m = phyxel.Model.preset("loose-soil-tracks").resized(64, 64)
+    frames = [np.array([[1, 0.2 + 0.002 * k, 0.3], [2, 0.4, 0.3 - 0.001 * k]]) for k in range(40)]
+    a = phyxel.Simulation(m, backend="cpu")
+    a.step(40, markers=frames)
+    b = phyxel.Simulation(m, backend="cpu")
+    for f in frames:
+        b.step(1, markers=f)
+    assert np.array_equal(a.deformation, b.deformation)
+    assert a.markers[0, 1] == pytest.approx(0.2 + 0.002 * 39)
+    a.step(5)
+    assert a.markers[0, 1] == pytest.approx(0.2 + 0.002 * 39), "the last frame is held"
+    c = phyxel.Simulation(m, backend="cpu")
+    c.step(40, markers=np.stack(frames))
+    assert np.array_equal(c.deformation, b.deformation), "an (n, N, 3) array is n frames"
+    with pytest.raises(ValueError, match="frames for"):
+        c.step(3, markers=frames[:2])

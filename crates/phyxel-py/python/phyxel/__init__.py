@@ -17,14 +17,38 @@ The reference is docs/python.md in the repository.
 
 from __future__ import annotations
 
+import os
+import stat
 import sys
+import tempfile
 from typing import Any, Callable, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from . import _phyxel
-from ._phyxel import Diverged, Model, Video, live_parameters, presets, scenes
-from . import upstream
+
+def _quiet_wayland_probe() -> None:
+    """Without XDG_RUNTIME_DIR (a headless machine, a container), the Vulkan
+    driver prints "error: XDG_RUNTIME_DIR is invalid" each time a GPU is
+    looked for (its Wayland probe), which reads like a failure of phyxel's.
+    With no Wayland display there is nothing to find: point the variable at
+    a private folder of this user's, as the `phyxel` command does."""
+    if os.name != "posix" or os.environ.get("XDG_RUNTIME_DIR") or os.environ.get("WAYLAND_DISPLAY"):
+        return
+    d = os.path.join(tempfile.gettempdir(), f"phyxel-runtime-{os.getuid()}")
+    try:
+        os.makedirs(d, mode=0o700, exist_ok=True)
+        st = os.lstat(d)
+    except OSError:
+        return
+    if stat.S_ISDIR(st.st_mode) and st.st_uid == os.getuid() and st.st_mode & 0o077 == 0:
+        os.environ["XDG_RUNTIME_DIR"] = d
+
+
+_quiet_wayland_probe()
+
+from . import _phyxel  # noqa: E402  (after the probe: the native module may look for a GPU)
+from ._phyxel import Diverged, Model, Video, live_parameters, presets, scenes  # noqa: E402
+from . import upstream  # noqa: E402
 
 __all__ = [
     "Model",
@@ -41,6 +65,10 @@ __all__ = [
 
 #: The columns of a marker array, in the order the engine takes them.
 MARKER_FIELDS = ("id", "x", "y", "z", "radius", "stiffness", "viscosity", "flattening")
+
+
+def _rows(data: Any) -> np.ndarray:
+    return markers(data)
 
 
 def markers(data: Any) -> np.ndarray:
@@ -105,8 +133,9 @@ class Simulation:
         """Take ``n`` steps; the number of steps taken since the rest state.
 
         ``markers`` (see :func:`phyxel.markers`) are held for these steps and
-        the next, until given again; the sources added with
-        :meth:`add_source` join them. The GIL is released while stepping;
+        the next, until given again; or, as an ``(n, N, columns)`` array or a
+        list of ``n`` marker arrays, one set per step (the last held after
+        them). The sources added with :meth:`add_source` join them. The GIL is released while stepping;
         Ctrl-C stops between chunks of 4,096 steps (``KeyboardInterrupt``,
         the steps taken are kept). ``progress`` is a callback
         ``progress(done, n)``, or ``True`` for a bar on a terminal.
@@ -115,10 +144,24 @@ class Simulation:
         n = int(n)
         if n < 0:
             raise ValueError(f"n must be ≥ 0, got {n}")
-        rows = None if markers is None else globals()["markers"](markers)
+        rows = frames = None
+        if markers is None:
+            pass
+        elif type(markers) is np.ndarray and markers.dtype == np.float64 and markers.ndim == 2 and markers.shape[1] in (3, 4, 8):
+            rows = markers  # as the engine takes it: no conversion (the per-step path)
+        elif (isinstance(markers, np.ndarray) and markers.dtype.names is None and markers.ndim == 3) or (
+            isinstance(markers, (list, tuple)) and markers and all(
+                isinstance(f, np.ndarray) and (f.ndim == 2 or f.dtype.names is not None) for f in markers)
+        ):
+            # one frame of markers per step
+            if len(markers) != n:
+                raise ValueError(f"markers: {len(markers)} frames for {n} steps (one frame per step)")
+            frames = [_rows(f) for f in markers]
+        else:
+            rows = _rows(markers)
         cb = _progress_bar(n) if progress is True else (progress or None)
         try:
-            return self._native.step(n, rows, cb)
+            return self._native.step(n, rows, cb, frames)
         finally:
             if progress is True and cb is not None:
                 cb.close()
