@@ -26,6 +26,7 @@ ap.add_argument("--grid", type=int, default=1100)
 ap.add_argument("--markers", type=int, default=300)
 ap.add_argument("--steps", type=int, default=640, help="timed steps (after a tenth as many to warm up)")
 ap.add_argument("--phyxel", default=str(here / "target" / "release" / "phyxel"), help="the phyxel binary to compare with")
+ap.add_argument("--repeat", type=int, default=3, help="runs of each, alternated; the medians are reported")
 a = ap.parse_args()
 
 model = phyxel.Model.preset("bench").resized(a.grid, a.grid)
@@ -60,16 +61,18 @@ def timed(batch):
 
     for _ in range(max(1, a.steps // 10 // batch)):
         sim.step(batch, markers=frames())
-    t = time.perf_counter()
+    # each call timed on its own, the NumPy work of its frames included; the
+    # median, as `phyxel bench` takes the median of its 64-step batches
+    per = []
     n = 0
     while n < a.steps:
+        t = time.perf_counter()
         sim.step(batch, markers=frames())
+        per.append((time.perf_counter() - t) / batch)
         n += batch
-    return n / (time.perf_counter() - t), sim.backend
+    return 1.0 / float(np.median(per)), sim.backend
 
 
-batched, backend = timed(64)
-per_step, _ = timed(1)
 
 # the binding's overhead: a call on a 16 × 16 grid, against the same steps in one call
 tiny = phyxel.Simulation(phyxel.Model.preset("bench").resized(16, 16), backend="cpu")
@@ -87,16 +90,32 @@ for _ in range(k):
     tiny.step(1)
 bare_call = (time.perf_counter() - t) / k
 
-rust = None
 exe = pathlib.Path(a.phyxel)
-if exe.is_file():
+
+
+def rust_bench():
+    if not exe.is_file():
+        return None
     with tempfile.TemporaryDirectory() as d:
         j = pathlib.Path(d) / "bench.json"
         subprocess.run([str(exe), "bench", "--grid", f"{a.grid}x{a.grid}", "--markers", str(a.markers),
                         "--steps", str(a.steps), "--json", str(j)], check=True, capture_output=True)
-        rust = json.loads(j.read_text())["results"][0]["steps_per_s"]
+        return json.loads(j.read_text())["results"][0]["steps_per_s"]
 
-print(f"phyxel from Python — {a.grid}×{a.grid} phyxels, {a.markers} markers, {backend}")
+
+# alternated, so that a shared machine's slow spells fall on both sides
+runs = {"rust": [], "batched": [], "per_step": []}
+for _ in range(max(1, a.repeat)):
+    r = rust_bench()
+    if r is not None:
+        runs["rust"].append(r)
+    b, backend = timed(64)
+    runs["batched"].append(b)
+    runs["per_step"].append(timed(1)[0])
+med = {k: (float(np.median(v)) if v else None) for k, v in runs.items()}
+rust, batched, per_step = med["rust"], med["batched"], med["per_step"]
+
+print(f"phyxel from Python — {a.grid}×{a.grid} phyxels, {a.markers} markers, {backend}; medians of {a.repeat} alternated runs")
 print(f"{'':38} {'steps/s':>10}")
 if rust is not None:
     print(f"{'phyxel bench (Rust, scripted paths)':38} {rust:>10.0f}")

@@ -71,6 +71,11 @@ def _rows(data: Any) -> np.ndarray:
     return markers(data)
 
 
+def _as_is(a: Any) -> bool:
+    """Whether a marker array goes to the engine as it is: float64 (N, 3|4|8)."""
+    return type(a) is np.ndarray and a.dtype == np.float64 and a.ndim == 2 and a.shape[1] in (3, 4, 8)
+
+
 def markers(data: Any) -> np.ndarray:
     """Marker rows as the engine takes them: an ``(N, 8)`` float64 array of
     ``id, x, y, z, radius, stiffness, viscosity, flattening`` (NaN: not given).
@@ -147,7 +152,7 @@ class Simulation:
         rows = frames = None
         if markers is None:
             pass
-        elif type(markers) is np.ndarray and markers.dtype == np.float64 and markers.ndim == 2 and markers.shape[1] in (3, 4, 8):
+        elif _as_is(markers):
             rows = markers  # as the engine takes it: no conversion (the per-step path)
         elif (isinstance(markers, np.ndarray) and markers.dtype.names is None and markers.ndim == 3) or (
             isinstance(markers, (list, tuple)) and markers and all(
@@ -156,7 +161,7 @@ class Simulation:
             # one frame of markers per step
             if len(markers) != n:
                 raise ValueError(f"markers: {len(markers)} frames for {n} steps (one frame per step)")
-            frames = [_rows(f) for f in markers]
+            frames = [f if _as_is(f) else _rows(f) for f in markers]
         else:
             rows = _rows(markers)
         cb = _progress_bar(n) if progress is True else (progress or None)
