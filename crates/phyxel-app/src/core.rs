@@ -49,7 +49,13 @@ impl Core {
     /// Hand an edit's outcome to the simulation, or say why not.
     pub fn apply(&mut self, e: Edit) {
         match e {
-            Edit::Applied(c) => self.sim.send(Command::Coefficients(c, None)),
+            Edit::Applied(c) => {
+                self.sim.send(Command::Coefficients(c, None));
+                // a refusal shown before is answered by this valid edit
+                if self.message.as_ref().is_some_and(|m| m.2) {
+                    self.message = None;
+                }
+            }
             Edit::Unstable(_) => {} // shown in the panel, with "apply anyway"
             Edit::Invalid(why) => self.say(why, true),
         }

@@ -62,12 +62,17 @@ impl FrameHistory {
             format!("{} — {}", core.state.model.name, f.backend),
             format!("t = {:.2} s, step {}", f.time, f.steps),
             format!("{:.0} steps/s, {:.0} frames/s", f.steps_per_s, fps),
-            format!("{} markers", f.markers.len()),
+            match f.markers.len() {
+                1 => "1 marker".to_string(),
+                n => format!("{n} markers"),
+            },
             format!("received {received}, lost {lost}, invalid {invalid}"),
             format!("stability margin {:.3}", core.state.stability.margin),
         ];
         let painter = ui.painter_at(rect);
-        let w = 250.0;
+        // as wide as its longest line (11 px monospace digits are ~6.7 px), within the view
+        let longest = lines.iter().map(|l| l.chars().count()).max().unwrap_or(0) as f32;
+        let w = (longest * 6.8 + 16.0).clamp(250.0, (rect.width() - 16.0).max(250.0));
         let h = 16.0 * lines.len() as f32 + 54.0;
         let bg = Rect::from_min_size(rect.right_top() + Vec2::new(-w - 8.0, 8.0), Vec2::new(w, h));
         painter.rect_filled(bg, 4.0, Color32::from_black_alpha(170));

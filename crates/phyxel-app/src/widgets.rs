@@ -1,5 +1,13 @@
 //! Small editors the panels share.
 
+/// A number field that takes a typed value when the user commits it —
+/// Enter or leaving the field; Esc puts the old value back — not at every
+/// keystroke: typing `0.25` must not apply `0` (refused, and the field
+/// rewritten under the cursor) on the way. Dragging changes it live.
+pub fn number<N: egui::emath::Numeric>(value: &mut N) -> egui::DragValue<'_> {
+    egui::DragValue::new(value).update_while_editing(false)
+}
+
 use phyxel::markers::MarkerParams;
 use phyxel::model::MarkerDefaults;
 
@@ -18,7 +26,7 @@ pub fn marker_params(ui: &mut egui::Ui, p: &mut MarkerParams, model: &MarkerDefa
             let mut own = p.get(name).is_some();
             ui.checkbox(&mut own, name);
             let mut v = p.get(name).unwrap_or(default);
-            ui.add_enabled(own, egui::DragValue::new(&mut v).speed(speed).range(min..=f64::MAX));
+            ui.add_enabled(own, number(&mut v).speed(speed).range(min..=f64::MAX));
             if !own {
                 ui.weak("(the model's)");
             }

@@ -288,6 +288,21 @@ impl NativeSimulation {
         g.session.set_coefficients(c, Some(m)).map_err(anyhow_error)
     }
 
+    /// Start from the heights `z` (H, W) at rest: no velocity; the rest
+    /// lengths, markers and step count stay.
+    fn set_heights(&self, z: PyReadonlyArray2<'_, f32>) -> PyResult<()> {
+        let [w, h] = self.grid;
+        let a = z.as_array();
+        if a.shape() != [h, w] {
+            return Err(value_error(format!("heights: expected shape ({h}, {w}), got {:?}", a.shape())));
+        }
+        if let Some(k) = a.iter().position(|v| !v.is_finite()) {
+            return Err(value_error(format!("heights: a non-finite value at row {}, column {}", k / w, k % w)));
+        }
+        let v: Vec<f32> = a.iter().copied().collect();
+        self.lock().session.simulation_mut().set_heights(&v).map_err(value_error)
+    }
+
     /// Back to the rest state, time 0 (the markers given are kept, from step 0).
     fn reset(&self) {
         let mut g = self.lock();

@@ -320,3 +320,36 @@ def test_markers_may_come_one_frame_per_step():
     assert np.array_equal(c.deformation, b.deformation), "an (n, N, 3) array is n frames"
     with pytest.raises(ValueError, match="frames for"):
         c.step(3, markers=frames[:2])
+
+
+def test_a_simulation_starts_from_given_heights():
+    m = phyxel.Model.preset("ripples").resized(32, 32)
+    s = phyxel.Simulation(m, backend="cpu")
+    z = s.heights.copy()
+    z[16, 16] += 0.05  # a bump, released at rest
+    s.set_heights(z)
+    assert np.array_equal(s.heights, z) and s.steps == 0
+    assert not s.velocity.any(), "at rest"
+    s.step(30)
+    assert s.heights[16, 16] < z[16, 16], "the bump falls and spreads"
+    with pytest.raises(ValueError, match="shape"):
+        s.set_heights(np.zeros((8, 8)))
+    bad = z.copy()
+    bad[3, 4] = np.nan
+    with pytest.raises(ValueError, match="row 3, column 4"):
+        s.set_heights(bad)
+
+
+def test_given_heights_agree_on_the_gpu():
+    require_gpu()
+    m = phyxel.Model.preset("ripples").resized(32, 32)
+    out = []
+    for backend in ("cpu", "gpu"):
+        s = phyxel.Simulation(m, backend=backend)
+        z = s.heights.copy()
+        z[10:14, 20:22] += 0.03
+        s.step(5)
+        s.set_heights(z)
+        s.step(40)
+        out.append(s.deformation)
+    assert np.array_equal(out[0], out[1])

@@ -186,6 +186,9 @@ impl Backend for Simulation {
     fn reset(&mut self) {
         self.backend_mut().reset()
     }
+    fn set_heights(&mut self, z: &[f32]) -> Result<(), phyxel::simulation::FieldMismatch> {
+        self.backend_mut().set_heights(z)
+    }
     fn describe(&self) -> String {
         self.backend().describe()
     }

@@ -184,3 +184,30 @@ fn direction_dependent_3x3_weights_are_not_grouped() {
         );
     }
 }
+
+/// A field given with `set_heights` starts both kernels from the same state,
+/// at rest: they agree after it as they do from rest, and a wrong size is refused.
+#[test]
+fn both_kernels_start_from_given_heights() {
+    let m = presets::built_in("ripples").unwrap().resized(40, 32);
+    let (mut fast, mut slow) = (cpu(&m), reference(&m));
+    let mut z = Vec::new();
+    fast.read_heights(&mut z);
+    for (k, v) in z.iter_mut().enumerate() {
+        *v += 0.02 * ((k % 40) as f32 * 0.3).sin() * ((k / 40) as f32 * 0.2).cos();
+    }
+    fast.set_heights(&z).unwrap();
+    slow.set_heights(&z).unwrap();
+    let mut v = Vec::new();
+    fast.read_velocity(&mut v);
+    assert!(v.iter().all(|&x| x == 0.0), "at rest");
+    let frames = vec![Vec::new(); 200];
+    let refs: Vec<&[Marker]> = frames.iter().map(Vec::as_slice).collect();
+    fast.step_many(&refs).unwrap();
+    slow.step_many(&refs).unwrap();
+    let (a, b) = (deformation(&fast), deformation(&slow));
+    assert!(max_difference(&a, &b) <= 1e-5 * amplitude(&b), "the given field evolves alike");
+    assert!(amplitude(&b) > 0.0);
+    let e = fast.set_heights(&z[..10]).unwrap_err();
+    assert_eq!(e.to_string(), "10 values for a grid of 1280 phyxels");
+}

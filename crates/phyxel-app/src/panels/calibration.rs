@@ -24,17 +24,17 @@ impl CalibrationPanel {
         let mut changed = false;
         ui.horizontal(|ui| {
             ui.label("origin");
-            changed |= ui.add(egui::DragValue::new(&mut origin[0]).speed(0.01)).changed();
-            changed |= ui.add(egui::DragValue::new(&mut origin[1]).speed(0.01)).changed();
+            changed |= ui.add(crate::widgets::number(&mut origin[0]).speed(0.01)).changed();
+            changed |= ui.add(crate::widgets::number(&mut origin[1]).speed(0.01)).changed();
         });
         ui.horizontal(|ui| {
             ui.label("extent");
-            changed |= ui.add(egui::DragValue::new(&mut extent[0]).speed(0.01).range(1e-3..=1e6)).changed();
-            changed |= ui.add(egui::DragValue::new(&mut extent[1]).speed(0.01).range(1e-3..=1e6)).changed();
+            changed |= ui.add(crate::widgets::number(&mut extent[0]).speed(0.01).range(1e-3..=1e6)).changed();
+            changed |= ui.add(crate::widgets::number(&mut extent[1]).speed(0.01).range(1e-3..=1e6)).changed();
         });
         ui.horizontal(|ui| {
             ui.label("plane height");
-            changed |= ui.add(egui::DragValue::new(&mut plane).speed(0.01)).changed();
+            changed |= ui.add(crate::widgets::number(&mut plane).speed(0.01)).changed();
         });
         if changed {
             let e = core.state.edit_model("grid", |m| {
@@ -77,9 +77,9 @@ impl CalibrationPanel {
                 for (k, a) in ["x", "y", "z"].iter().enumerate() {
                     ui.horizontal(|ui| {
                         ui.label(format!("{a}: scale"));
-                        ui.add(egui::DragValue::new(&mut m.scale[k]).speed(0.01));
+                        ui.add(crate::widgets::number(&mut m.scale[k]).speed(0.01));
                         ui.label("offset");
-                        ui.add(egui::DragValue::new(&mut m.offset[k]).speed(0.01));
+                        ui.add(crate::widgets::number(&mut m.offset[k]).speed(0.01));
                     });
                 }
                 let mut h = m.height.is_some();
@@ -87,7 +87,7 @@ impl CalibrationPanel {
                     ui.checkbox(&mut h, "2D height");
                     let mut v = m.height.unwrap_or(0.0);
                     if h {
-                        ui.add(egui::DragValue::new(&mut v).speed(0.005));
+                        ui.add(crate::widgets::number(&mut v).speed(0.005));
                     }
                     m.height = h.then_some(v);
                 });
@@ -98,7 +98,7 @@ impl CalibrationPanel {
                 for (k, e) in spec.marker.iter_mut().enumerate() {
                     ui.horizontal(|ui| {
                         ui.label("id");
-                        ui.add(egui::DragValue::new(&mut e.id));
+                        ui.add(crate::widgets::number(&mut e.id));
                         if ui.small_button("remove").clicked() {
                             remove = Some(k);
                         }

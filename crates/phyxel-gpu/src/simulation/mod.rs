@@ -727,6 +727,18 @@ impl Backend for GpuSimulation {
         out.iter_mut().zip(&prev).for_each(|(z, p)| *z -= p);
     }
 
+    fn set_heights(&mut self, z: &[f32]) -> Result<(), phyxel::simulation::FieldMismatch> {
+        if z.len() != self.n {
+            return Err(phyxel::simulation::FieldMismatch { expected: self.n, got: z.len() });
+        }
+        // z[n] and z[n−1], where the next step reads them
+        let q = &self.gpu.queue;
+        for slot in [self.step % 3, (self.step + 2) % 3] {
+            q.write_buffer(&self.heights, (slot as usize * self.n * 4) as u64, bytemuck::cast_slice(z));
+        }
+        Ok(())
+    }
+
     fn reset(&mut self) {
         let l0 = self.coef.ground.rest_length;
         let q = &self.gpu.queue;

@@ -200,6 +200,13 @@ class Simulation:
         """Back to the rest state (``z = L = L0``, no velocity), time 0."""
         self._native.reset()
 
+    def set_heights(self, z: Any) -> None:
+        """Start from the heights ``z`` (an (H, W) array, world units) at
+        rest — no velocity. The rest lengths, the markers and the step count
+        stay (a plastic ground then springs back toward its rest lengths
+        unless ``z`` is within its threshold of them)."""
+        self._native.set_heights(np.ascontiguousarray(z, dtype=np.float32))
+
     # -- the state --------------------------------------------------------
 
     @property

@@ -27,6 +27,14 @@ pub struct SimulationError {
     pub value: f32,
 }
 
+/// A field must have one value per phyxel.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{got} values for a grid of {expected} phyxels")]
+pub struct FieldMismatch {
+    pub expected: usize,
+    pub got: usize,
+}
+
 /// Live coefficients must keep the grid the state was laid out for.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("the new coefficients are for a {}×{} grid but the simulation runs {}×{}: a live change cannot resize the grid", .new[0], .new[1], .old[0], .old[1])]
@@ -74,6 +82,10 @@ pub trait Backend {
     fn read_velocity(&self, out: &mut Vec<f32>);
     /// Back to the rest state (paper §4.2.4): `z = L = L0`, `Δz = 0`, no markers.
     fn reset(&mut self);
+    /// Start from the heights `z` (row-major, one per phyxel) at rest:
+    /// `z[n−1] = z[n]`, so no velocity. The rest lengths, the markers and the
+    /// step count stay.
+    fn set_heights(&mut self, z: &[f32]) -> Result<(), FieldMismatch>;
     /// A short name for reports ("cpu (avx512, 2 threads)").
     fn describe(&self) -> String;
 }
@@ -115,6 +127,9 @@ impl<B: Backend + ?Sized> Backend for Box<B> {
     }
     fn reset(&mut self) {
         (**self).reset()
+    }
+    fn set_heights(&mut self, z: &[f32]) -> Result<(), FieldMismatch> {
+        (**self).set_heights(z)
     }
     fn describe(&self) -> String {
         (**self).describe()
@@ -191,6 +206,16 @@ impl State {
         let n = coef.width() * coef.height();
         let l0 = coef.ground.rest_length;
         State { z: vec![l0; n], zp: vec![l0; n], l: vec![l0; n], markers: MarkerSet::new(), step: 0 }
+    }
+
+    /// Start from the heights `z` at rest, in place.
+    pub fn set_heights(&mut self, z: &[f32]) -> Result<(), FieldMismatch> {
+        if z.len() != self.z.len() {
+            return Err(FieldMismatch { expected: self.z.len(), got: z.len() });
+        }
+        self.z.copy_from_slice(z);
+        self.zp.copy_from_slice(z);
+        Ok(())
     }
 
     /// Back to rest in place: the buffers keep their memory (a view of them,

@@ -159,6 +159,10 @@ impl Backend for ReferenceSimulation {
         out.extend(self.state.z.iter().zip(&self.state.zp).map(|(a, b)| a - b));
     }
 
+    fn set_heights(&mut self, z: &[f32]) -> Result<(), crate::simulation::FieldMismatch> {
+        self.state.set_heights(z)
+    }
+
     fn reset(&mut self) {
         self.state = State::at_rest(&self.coef);
     }
