@@ -4,8 +4,29 @@
 /// Enter or leaving the field; Esc puts the old value back — not at every
 /// keystroke: typing `0.25` must not apply `0` (refused, and the field
 /// rewritten under the cursor) on the way. Dragging changes it live.
-pub fn number<N: egui::emath::Numeric>(value: &mut N) -> egui::DragValue<'_> {
-    egui::DragValue::new(value).update_while_editing(false)
+/// `build` sets the field's speed, range, prefix…
+pub fn number<N: egui::emath::Numeric>(
+    ui: &mut egui::Ui,
+    value: &mut N,
+    build: impl FnOnce(egui::DragValue<'_>) -> egui::DragValue<'_>,
+) -> egui::Response {
+    let before = *value;
+    let r = ui.add(build(egui::DragValue::new(value).update_while_editing(false)));
+    // egui commits a typed value when the field loses focus, and Esc makes it
+    // lose focus a frame before it looks for Esc: remember the Esc, undo the commit
+    let esc = ui.input(|i| i.key_pressed(egui::Key::Escape));
+    let flag = r.id.with("escaped");
+    if esc && (r.has_focus() || r.lost_focus()) {
+        ui.data_mut(|d| d.insert_temp(flag, true));
+    }
+    let escaped = ui.data(|d| d.get_temp::<bool>(flag).unwrap_or(false));
+    if escaped && r.changed() {
+        *value = before;
+    }
+    if escaped && !r.has_focus() && !esc {
+        ui.data_mut(|d| d.remove::<bool>(flag));
+    }
+    r
 }
 
 use phyxel::markers::MarkerParams;
@@ -26,7 +47,7 @@ pub fn marker_params(ui: &mut egui::Ui, p: &mut MarkerParams, model: &MarkerDefa
             let mut own = p.get(name).is_some();
             ui.checkbox(&mut own, name);
             let mut v = p.get(name).unwrap_or(default);
-            ui.add_enabled(own, number(&mut v).speed(speed).range(min..=f64::MAX));
+            ui.add_enabled_ui(own, |ui| number(ui, &mut v, |d| d.speed(speed).range(min..=f64::MAX)));
             if !own {
                 ui.weak("(the model's)");
             }

@@ -24,17 +24,17 @@ impl CalibrationPanel {
         let mut changed = false;
         ui.horizontal(|ui| {
             ui.label("origin");
-            changed |= ui.add(crate::widgets::number(&mut origin[0]).speed(0.01)).changed();
-            changed |= ui.add(crate::widgets::number(&mut origin[1]).speed(0.01)).changed();
+            changed |= crate::widgets::number(ui, &mut origin[0], |d| d.speed(0.01)).changed();
+            changed |= crate::widgets::number(ui, &mut origin[1], |d| d.speed(0.01)).changed();
         });
         ui.horizontal(|ui| {
             ui.label("extent");
-            changed |= ui.add(crate::widgets::number(&mut extent[0]).speed(0.01).range(1e-3..=1e6)).changed();
-            changed |= ui.add(crate::widgets::number(&mut extent[1]).speed(0.01).range(1e-3..=1e6)).changed();
+            changed |= crate::widgets::number(ui, &mut extent[0], |d| d.speed(0.01).range(1e-3..=1e6)).changed();
+            changed |= crate::widgets::number(ui, &mut extent[1], |d| d.speed(0.01).range(1e-3..=1e6)).changed();
         });
         ui.horizontal(|ui| {
             ui.label("plane height");
-            changed |= ui.add(crate::widgets::number(&mut plane).speed(0.01)).changed();
+            changed |= crate::widgets::number(ui, &mut plane, |d| d.speed(0.01)).changed();
         });
         if changed {
             let e = core.state.edit_model("grid", |m| {
@@ -77,9 +77,9 @@ impl CalibrationPanel {
                 for (k, a) in ["x", "y", "z"].iter().enumerate() {
                     ui.horizontal(|ui| {
                         ui.label(format!("{a}: scale"));
-                        ui.add(crate::widgets::number(&mut m.scale[k]).speed(0.01));
+                        crate::widgets::number(ui, &mut m.scale[k], |d| d.speed(0.01));
                         ui.label("offset");
-                        ui.add(crate::widgets::number(&mut m.offset[k]).speed(0.01));
+                        crate::widgets::number(ui, &mut m.offset[k], |d| d.speed(0.01));
                     });
                 }
                 let mut h = m.height.is_some();
@@ -87,7 +87,7 @@ impl CalibrationPanel {
                     ui.checkbox(&mut h, "2D height");
                     let mut v = m.height.unwrap_or(0.0);
                     if h {
-                        ui.add(crate::widgets::number(&mut v).speed(0.005));
+                        crate::widgets::number(ui, &mut v, |d| d.speed(0.005));
                     }
                     m.height = h.then_some(v);
                 });
@@ -98,7 +98,7 @@ impl CalibrationPanel {
                 for (k, e) in spec.marker.iter_mut().enumerate() {
                     ui.horizontal(|ui| {
                         ui.label("id");
-                        ui.add(crate::widgets::number(&mut e.id));
+                        crate::widgets::number(ui, &mut e.id, |d| d);
                         if ui.small_button("remove").clicked() {
                             remove = Some(k);
                         }

@@ -64,8 +64,8 @@ impl RecordingPanel {
         ui.label("Video (mp4 through ffmpeg, .gif, or a folder/ of PNGs)");
         ui.add(egui::TextEdit::singleline(&mut rec.video_path));
         ui.horizontal(|ui| {
-            ui.add(crate::widgets::number(&mut rec.video_fps).range(1.0..=120.0).suffix(" fps"));
-            ui.add(crate::widgets::number(&mut rec.video_seconds).range(0.1..=3600.0).suffix(" s of model time"));
+            crate::widgets::number(ui, &mut rec.video_fps, |d| d.range(1.0..=120.0).suffix(" fps"));
+            crate::widgets::number(ui, &mut rec.video_seconds, |d| d.range(0.1..=3600.0).suffix(" s of model time"));
         });
         let mut start_video = false;
         let mut stop_video = false;
@@ -117,7 +117,7 @@ impl RecordingPanel {
                     ui.selectable_value(&mut rec.heights_format, fm, format!("{fm:?}"));
                 }
             });
-            ui.add(crate::widgets::number(&mut rec.heights_every).range(1..=100000).prefix("every "));
+            crate::widgets::number(ui, &mut rec.heights_every, |d| d.range(1..=100000).prefix("every "));
         });
         let label = if rec.heights_on { "Stop heights" } else { "Record heights" };
         if ui.button(label).clicked() {

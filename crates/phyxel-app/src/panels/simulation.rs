@@ -207,7 +207,7 @@ impl SimulationPanel {
                             .clamping(egui::SliderClamping::Never)
                             .show_value(false),
                     );
-                    let d = ui.add(crate::widgets::number(&mut x).speed(v.abs() * 0.01 + 1e-6));
+                    let d = crate::widgets::number(ui, &mut x, |d| d.speed(v.abs() * 0.01 + 1e-6));
                     ui.label(p.name).on_hover_text(p.doc);
                     s.changed() || d.changed()
                 })
