@@ -38,6 +38,7 @@ impl TopBar {
             let speeds = [
                 (Speed::RealTime, "real time"),
                 (Speed::Times(0.25), "×0.25"),
+                (Speed::Times(0.5), "×0.5"),
                 (Speed::Times(2.0), "×2"),
                 (Speed::Times(4.0), "×4"),
                 (Speed::Times(10.0), "×10"),
