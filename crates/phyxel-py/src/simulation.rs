@@ -89,7 +89,7 @@ impl NativeSimulation {
         let mut v = Vec::new();
         read(g.session.simulation(), &mut v);
         drop(g);
-        Ok(numpy::PyArray1::from_vec(py, v).reshape([h, w])?)
+        numpy::PyArray1::from_vec(py, v).reshape([h, w])
     }
 }
 
@@ -352,7 +352,7 @@ impl NativeSimulation {
             .map(|m| vec![m.id as f64, m.x as f64, m.y as f64, m.z.map_or(f64::NAN, |z| z as f64)])
             .collect();
         if rows.is_empty() {
-            return Ok(numpy::PyArray1::<f64>::zeros(py, 0, false).reshape([0, 4])?);
+            return numpy::PyArray1::<f64>::zeros(py, 0, false).reshape([0, 4]);
         }
         PyArray2::from_vec2(py, &rows).map_err(value_error)
     }
@@ -433,6 +433,6 @@ impl NativeSimulation {
         g.renderer = Some(renderer);
         drop(g);
         let (w, h) = img.dimensions();
-        Ok(numpy::PyArray1::from_vec(py, img.into_raw()).reshape([h as usize, w as usize, 4])?)
+        numpy::PyArray1::from_vec(py, img.into_raw()).reshape([h as usize, w as usize, 4])
     }
 }

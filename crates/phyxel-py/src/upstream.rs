@@ -74,7 +74,7 @@ impl Scene {
                 ]
             })
             .collect();
-        Ok(numpy::PyArray1::from_vec(py, rows).reshape([out.len(), 8])?)
+        numpy::PyArray1::from_vec(py, rows).reshape([out.len(), 8])
     }
 
     /// Every mass's position (N, 3), world units.
@@ -82,7 +82,7 @@ impl Scene {
     fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let e = self.engine.lock().unwrap_or_else(|e| e.into_inner());
         let flat: Vec<f64> = e.positions().iter().flat_map(|p| *p).collect();
-        Ok(numpy::PyArray1::from_vec(py, flat).reshape([e.mass_count(), 3])?)
+        numpy::PyArray1::from_vec(py, flat).reshape([e.mass_count(), 3])
     }
 
     /// Lead the scene's gesture (the digger's handle) to a point, or let go (`None`).
