@@ -3,8 +3,9 @@ prints they left.
 
     python examples/python/gms_paths.py [TAKE] [--small] [--out paths.png]
 
-Without TAKE it plays the repository's data/two-markers.csv. A GMS take is
-what `phyxel record` writes (or the app's "Record markers").
+Without TAKE it plays the repository's data/two-markers.gms: the two
+markers of data/two-markers.csv sent by `phyxel send --udp` and recorded by
+`phyxel record` (what the app's "Record markers" writes too).
 """
 
 import argparse
@@ -20,7 +21,7 @@ import phyxel
 
 here = pathlib.Path(__file__).resolve().parents[2]
 ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-ap.add_argument("take", nargs="?", default=str(here / "data" / "two-markers.csv"))
+ap.add_argument("take", nargs="?", default=str(here / "data" / "two-markers.gms"))
 ap.add_argument("--small", action="store_true", help="a quick run (CI)")
 ap.add_argument("--out", default="paths.png")
 a = ap.parse_args()
