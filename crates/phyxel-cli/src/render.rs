@@ -134,14 +134,11 @@ struct Panel {
 }
 
 pub fn render_cmd(a: RenderArgs) -> Result<()> {
-    let flag_scene = a.upstream.as_deref().map(phyxel_upstream::scenes::resolve).transpose()?;
-    let preset = phyxel_session::preset_for(a.preset.as_deref(), flag_scene.as_ref());
-    let loaded = phyxel_session::load(&preset, a.grid, a.force)?;
+    let loaded = phyxel_session::load_for(a.preset.as_deref(), a.upstream.as_deref(), a.grid, a.force)?;
     if let Some(w) = &loaded.warning {
         eprintln!("warning: {w}");
     }
     let (model, origin) = (loaded.model, loaded.origin);
-    let scene = phyxel_session::scene_for(flag_scene, &model, a.markers.is_some())?;
     anyhow::ensure!(a.fps > 0.0 && a.fps.is_finite(), "--fps must be positive");
     let seconds = a.seconds.or(model.preview.seconds).unwrap_or(5.0);
     let still = a.out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"));
@@ -152,11 +149,7 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
         None => 1.0 / a.fps,
     };
     // every panel takes the same markers: its own copy of one source
-    let source = match (&a.markers, &scene) {
-        (Some(p), _) => Some(SourceKind::file(p)),
-        (None, Some(_)) => a.upstream.clone().or(model.upstream.clone()).map(|scene| SourceKind::Upstream { scene }),
-        (None, None) => Some(SourceKind::Script),
-    };
+    let source = phyxel_session::source_for(a.markers.as_ref().map(SourceKind::file), a.upstream.as_deref(), &model)?;
     // the variants of `[compare]` side by side, each in its own panel
     let variants = model.variants().map_err(|e| anyhow::anyhow!("{origin}: {e}"))?;
     let n = variants.len() as u32;
@@ -190,9 +183,7 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
         let mut renderer = Renderer::new(draw_gpu.clone(), [coef.width(), coef.height()], [panel_w, size[1]]);
         renderer.set_solid(coef.fields.mobile.as_deref());
         let mut session = Session::new(vm.clone(), origin.clone(), coef, placement.clone())?;
-        if let Some(k) = &source {
-            session.add_source(k)?;
-        }
+        session.add_source(&source)?;
         panels.push(Panel { caption: caption.clone(), session, renderer });
     }
     // the preset's look, with what the command line asks over it

@@ -87,14 +87,11 @@ pub fn default_run() -> RunArgs {
 }
 
 pub fn run_cmd(a: RunArgs) -> Result<()> {
-    let asked_scene = a.upstream.as_deref().map(phyxel_upstream::scenes::resolve).transpose()?;
-    let preset = phyxel_session::preset_for(a.preset.as_deref(), asked_scene.as_ref());
-    let loaded = phyxel_session::load(&preset, a.grid, a.force)?;
+    let loaded = phyxel_session::load_for(a.preset.as_deref(), a.upstream.as_deref(), a.grid, a.force)?;
     if let Some(w) = &loaded.warning {
         eprintln!("warning: {w}");
     }
     let model = loaded.model.clone();
-    let scene = phyxel_session::scene_for(asked_scene, &model, a.markers.is_some())?;
     if model.compare.is_some() {
         eprintln!(
             "note: {} compares variants side by side; `phyxel run` writes the model as written, `phyxel render` shows them all",
@@ -104,21 +101,15 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
     let every = a.every.unwrap_or((a.steps / 100).max(1)).max(1);
     let out = a.out.clone().unwrap_or_else(|| Path::new("out").join(&model.name));
     let colormap = a.colormap.or(model.preview.colormap).unwrap_or_default();
-    let source = match (&a.markers, &scene) {
-        (Some(p), _) => Some(SourceKind::File {
-            path: p.clone(),
-            looped: false,
-            timing: if a.interpolate { Timing::Interpolate } else { Timing::Hold },
-        }),
-        // the scene by the name it was found under (a built-in's, or its file's path)
-        (None, Some(_)) => a.upstream.clone().or(model.upstream.clone()).map(|scene| SourceKind::Upstream { scene }),
-        (None, None) => Some(SourceKind::Script),
-    };
+    let file = a.markers.as_ref().map(|p| SourceKind::File {
+        path: p.clone(),
+        looped: false,
+        timing: if a.interpolate { Timing::Interpolate } else { Timing::Hold },
+    });
+    let source = phyxel_session::source_for(file, a.upstream.as_deref(), &model)?;
     let placement = Placement::new(a.backend).with_threads(a.threads);
     let mut session = Session::new(loaded.model, loaded.origin, loaded.coef, placement)?;
-    if let Some(k) = &source {
-        session.add_source(k)?;
-    }
+    session.add_source(&source)?;
     let (w, h) = (model.grid.width(), model.grid.height());
     let rec = HeightsRecording::open(&out, a.format.into(), [w, h], &model.name, every)?
         .writer(|wr| wr.with_colormap(colormap).with_range(a.range.or(model.preview.range)).keep_previews(a.gif));

@@ -38,7 +38,7 @@ use phyxel_io::source::{Shared, Tuning};
 pub use backend::{BackendChoice, Placement, Simulation};
 pub use gesture::Stroke;
 pub use look::{AutoRange, Look, Palette, RenderMode};
-pub use open::{load, preset_for, scene_for, Loaded};
+pub use open::{load, load_for, preset_for, source_for, Loaded};
 pub use record::{HeightsRecording, MarkerLog, Recording, VideoClock, Written};
 pub use sources::{SourceHandle, SourceKind, Sources};
 

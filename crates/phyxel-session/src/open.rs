@@ -4,6 +4,8 @@
 use anyhow::{bail, Context, Result};
 use phyxel::model::{presets, Coefficients, Model, Origin};
 
+use crate::sources::SourceKind;
+
 /// A model ready to run: the model as loaded (resized if asked), where it
 /// came from, its per-step coefficients, and the warning of a forced run.
 pub struct Loaded {
@@ -49,19 +51,29 @@ pub fn preset_for(asked: Option<&str>, scene: Option<&phyxel_upstream::Scene>) -
     }
 }
 
-/// The upstream scene to step: the one asked for, else (when no motion file
-/// is given either) the one the preset is made for.
-pub fn scene_for(
-    asked: Option<phyxel_upstream::Scene>,
-    model: &Model,
-    markers_given: bool,
-) -> Result<Option<phyxel_upstream::Scene>> {
-    match (asked, &model.upstream) {
-        (Some(s), _) => Ok(Some(s)),
-        (None, Some(name)) if !markers_given => Ok(Some(
+/// What a headless command (`run`, `render`) opens: the preset asked for,
+/// else the pairing of the upstream scene asked for, else the default,
+/// loaded and checked as [`load`] does.
+pub fn load_for(preset: Option<&str>, scene: Option<&str>, grid: Option<[usize; 2]>, force: bool) -> Result<Loaded> {
+    let asked = scene.map(phyxel_upstream::scenes::resolve).transpose()?;
+    load(&preset_for(preset, asked.as_ref()), grid, force)
+}
+
+/// The marker source of a headless run: the motion file if one is given,
+/// else the upstream scene asked for (by the name it was found under) or
+/// the one the preset is made for, else the preset's own paths. A preset
+/// naming a scene that does not resolve is refused here, before a step.
+pub fn source_for(file: Option<SourceKind>, scene: Option<&str>, model: &Model) -> Result<SourceKind> {
+    if let Some(f) = file {
+        return Ok(f);
+    }
+    match (scene, &model.upstream) {
+        (Some(name), _) => Ok(SourceKind::Upstream { scene: name.into() }),
+        (None, Some(name)) => {
             phyxel_upstream::scenes::resolve(name)
-                .with_context(|| format!("preset {}: `upstream = \"{name}\"`", model.name))?,
-        )),
-        _ => Ok(None),
+                .with_context(|| format!("preset {}: `upstream = \"{name}\"`", model.name))?;
+            Ok(SourceKind::Upstream { scene: name.clone() })
+        }
+        (None, None) => Ok(SourceKind::Script),
     }
 }

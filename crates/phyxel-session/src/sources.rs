@@ -115,7 +115,7 @@ impl SourceHandle {
         self.kind.as_ref().map_or_else(|| format!("source {}", self.key), SourceKind::describe)
     }
 
-    fn bare(key: u32, kind: Option<SourceKind>) -> SourceHandle {
+    pub(crate) fn bare(key: u32, kind: Option<SourceKind>) -> SourceHandle {
         SourceHandle { key, kind, local: None, counters: None, calibrator: None, player: None, gesture: None }
     }
 }
