@@ -292,6 +292,7 @@ fn agree_on(gpu: Option<Arc<Gpu>>, seed: u64, w: usize, h: usize, steps: usize) 
     let fr = phyxel::pipeline::path_frames(&m, steps);
     let refs: Vec<&[Marker]> = fr.iter().map(Vec::as_slice).collect();
     let mut reference = ReferenceSimulation::new(coef(&m, &file));
+    reference.set_reactions(true);
     reference.step_many(&refs).map_err(|e| report(&m, &file, steps, &format!("the reference kernel failed: {e}")))?;
     let mut expected = Vec::new();
     reference.read_deformation(&mut expected);
@@ -299,7 +300,9 @@ fn agree_on(gpu: Option<Arc<Gpu>>, seed: u64, w: usize, h: usize, steps: usize) 
     let tol = 1e-5 * amp;
     let mut expected_l = Vec::new();
     reference.read_rest_lengths(&mut expected_l);
-    let compare = |name: &str, sim: &mut dyn Backend| -> Result<(), String> {
+    let felt = reference.reactions().to_vec();
+    let compare = |name: &str, sim: &mut dyn Backend, exact: bool| -> Result<(), String> {
+        sim.set_reactions(true);
         sim.step_many(&refs).map_err(|e| report(&m, &file, steps, &format!("{name} failed: {e}")))?;
         let (mut u, mut l) = (Vec::new(), Vec::new());
         sim.read_deformation(&mut u);
@@ -318,13 +321,35 @@ fn agree_on(gpu: Option<Arc<Gpu>>, seed: u64, w: usize, h: usize, steps: usize) 
                 ),
             ));
         }
+        let fail =
+            |what: String| Err(report(&m, &file, steps, &format!("{name}: the reactions of the last step {what}")));
+        let got = sim.reactions();
+        if got.len() != felt.len() || got.iter().zip(&felt).any(|(a, b)| a.id != b.id) {
+            return fail(format!("are of other markers: {got:?} against {felt:?}"));
+        }
+        if exact {
+            if got.iter().zip(&felt).any(|(a, b)| a.force.to_bits() != b.force.to_bits() || a != b) {
+                return fail(format!("are not the reference's bits: {got:?} against {felt:?}"));
+            }
+        } else {
+            // summed in another order (a reduction), over heights that agree to `tol`
+            let big = felt.iter().fold(0.0f32, |a, r| a.max(r.force.abs()));
+            for (a, b) in got.iter().zip(&felt) {
+                let near = a.contacts.abs_diff(b.contacts) <= 1 + b.contacts / 50;
+                let depth = (a.depth - b.depth).abs() <= 1e-4 * b.depth.max(tol) + tol;
+                let force = a.contacts != b.contacts || (a.force - b.force).abs() <= 1e-3 * big + 1e-30;
+                if !(near && depth && force) {
+                    return fail(format!("differ: {a:?} against {b:?} (largest force {big:e})"));
+                }
+            }
+        }
         Ok(())
     };
-    compare("the fast CPU kernel", &mut CpuSimulation::new(coef(&m, &file)))?;
+    compare("the fast CPU kernel", &mut CpuSimulation::new(coef(&m, &file)), true)?;
     if let Some(g) = gpu {
         let name = format!("the GPU backend ({})", g.describe());
         let mut s = GpuSimulation::new(g, coef(&m, &file)).map_err(|e| format!("GPU: {e}"))?;
-        compare(&name, &mut s)?;
+        compare(&name, &mut s, false)?;
     }
     let _ = std::fs::remove_dir_all(&dir);
     Ok(())

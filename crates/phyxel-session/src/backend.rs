@@ -192,4 +192,10 @@ impl Backend for Simulation {
     fn describe(&self) -> String {
         self.backend().describe()
     }
+    fn set_reactions(&mut self, on: bool) {
+        self.backend_mut().set_reactions(on)
+    }
+    fn reactions(&self) -> &[phyxel::simulation::Reaction] {
+        self.backend().reactions()
+    }
 }

@@ -380,3 +380,65 @@ fn periodic_edges_wrap() {
     pulse(&mut fixed, 2.5, 16.5, 6, 10);
     assert!(deformation(&fixed)[16 * 48 + 45].abs() < 1e-6);
 }
+
+/// What a marker feels (docs/model.md#what-a-marker-feels): held still in a
+/// damped visco-elastic bed with links, once the bed has settled, every
+/// phyxel's forces balance and the links' sum to zero (action equals
+/// reaction, the edges far away), so the phyxels push the marker up with
+/// what their ground springs hold: `Σ k·(L0 − z)` in newtons, `k` the
+/// ground stiffness. Both CPU kernels give it, to the bit of each other,
+/// and `contacts`/`depth` are those of the phyxels within R.
+#[test]
+fn a_marker_held_still_feels_what_the_ground_springs_hold() {
+    let m = model(
+        r#"
+        [grid]
+        size = [48, 48]
+        extent = [0.048, 0.048]
+        [time]
+        step = 0.001
+        mass = 0.002
+        [ground]
+        stiffness = 50.0
+        viscosity = 0.5
+        [neighbours]
+        topology = "moore"
+        stiffness = 100.0
+        viscosity = 0.2
+        [markers]
+        radius = 0.004
+        stiffness = 400.0
+        viscosity = 0.1
+        "#,
+    );
+    let c = coef(&m);
+    let (mut fast, mut slow) = (cpu(&m), reference(&m));
+    fast.set_reactions(true);
+    slow.set_reactions(true);
+    let [x, y] = [0.024, 0.024];
+    // the sphere's centre a little above the plane: its lower cap presses the bed
+    let marker = [Marker::new_3d(7, x, y, c.placement.plane + c.ground.rest_length + 0.0025)];
+    let frames: Vec<&[Marker]> = vec![&marker; 3000];
+    fast.step_many(&frames).unwrap();
+    for f in &frames {
+        slow.set_markers(f);
+        slow.step().unwrap();
+    }
+    let (a, b) = (fast.reactions(), slow.reactions());
+    assert_eq!(a, b, "the fast and reference kernels feel the same");
+    let r = a[0];
+    assert_eq!(r.id, 7);
+    let held: f64 = fast.heights().iter().map(|&z| 50.0 * (c.ground.rest_length - z) as f64).sum();
+    eprintln!(
+        "reaction {:.6} N, ground springs hold {held:.6} N, {} contacts, depth {:.2e}",
+        r.force, r.contacts, r.depth
+    );
+    assert!(held > 0.0 && r.force > 0.0, "the bed pushes the marker up: {r:?}, held {held}");
+    assert!(((r.force as f64) - held).abs() <= 2e-3 * held, "reaction {} against {held}", r.force);
+    assert!(r.contacts > 4 && r.depth > 0.0 && r.depth < 0.004, "{r:?}");
+    // a marker that reaches no phyxel feels nothing
+    let far = [Marker::new_3d(8, x, y, c.placement.plane + 1.0)];
+    fast.set_markers(&far);
+    fast.step().unwrap();
+    assert_eq!(fast.reactions()[0], phyxel::simulation::Reaction { id: 8, force: 0.0, depth: 0.0, contacts: 0 });
+}

@@ -10,11 +10,14 @@ use std::sync::Arc;
 use bytemuck::{Pod, Zeroable};
 use phyxel::markers::MarkerSet;
 use phyxel::model::{Coefficients, Edge, GroundLaw};
-use phyxel::simulation::{GridMismatch, GroupedLinks};
+use phyxel::simulation::{GridMismatch, GroupedLinks, Reaction};
 use phyxel::{Backend, Marker, SimulationError};
 use wgpu::util::DeviceExt;
 
 use crate::device::{Gpu, GpuError};
+
+mod reaction;
+use reaction::{ReactionInfo, ReactionPass};
 
 /// Phyxels per side of a workgroup and of a marker tile.
 pub const TILE: u32 = 16;
@@ -266,6 +269,13 @@ pub struct GpuSimulation {
     pending: Option<Vec<Marker>>,
     /// The markers of the last step (held when a step comes without new ones).
     last_input: Vec<Marker>,
+    /// The reaction pass, once reactions are asked for; whether it is on,
+    /// whether its bind group names buffers made again since, and what the
+    /// markers felt in the last step.
+    reaction: Option<ReactionPass>,
+    reactions_on: bool,
+    rebind_reactions: bool,
+    felt: Vec<Reaction>,
 }
 
 impl GpuSimulation {
@@ -277,7 +287,9 @@ impl GpuSimulation {
         check_size(&gpu.limits, &gpu.info.name, gpu.is_software(), grid, 4 * data.len() as u64)?;
         let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("phyxel step"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("step.wgsl").into()),
+            source: wgpu::ShaderSource::Wgsl(
+                concat!(include_str!("common.wgsl"), "\n", include_str!("step.wgsl")).into(),
+            ),
         });
         let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
             binding,
@@ -394,6 +406,10 @@ impl GpuSimulation {
             infos: Vec::new(),
             pending: None,
             last_input: Vec::new(),
+            reaction: None,
+            reactions_on: false,
+            rebind_reactions: true,
+            felt: Vec::new(),
         })
     }
 
@@ -444,6 +460,7 @@ impl GpuSimulation {
     }
 
     fn rebuild_group(&mut self) {
+        self.rebind_reactions = true;
         self.group0 = Self::state_group(
             &self.gpu.device,
             &self.layout0,
@@ -538,6 +555,7 @@ impl GpuSimulation {
         self.words.clear();
         self.infos.clear();
         let n = self.n as u32;
+        let mut react = None;
         for (s, f) in frames.iter().enumerate() {
             self.markers.update(f, &self.coef);
             let (marker_base, tile_base) = self.pack_markers();
@@ -552,6 +570,10 @@ impl GpuSimulation {
                 tile_base,
                 step: (k + 1) as u32,
             };
+            if self.reactions_on && s + 1 == frames.len() {
+                let count = self.markers.len() as u32;
+                react = Some(ReactionInfo { z_cur: info.z_cur, z_prev: info.z_prev, marker_base, count });
+            }
             self.infos.extend_from_slice(bytemuck::bytes_of(&info));
             self.infos.resize((s + 1) * self.step_stride as usize, 0);
         }
@@ -571,6 +593,22 @@ impl GpuSimulation {
             q.write_buffer(&self.marker_buf, 0, bytemuck::cast_slice(&self.words));
         }
         q.write_buffer(&self.step_info, 0, &self.infos);
+        if let (Some(info), Some(pass)) = (react, self.reaction.as_mut()) {
+            let ms = self.markers.as_slice();
+            pass.prepare(
+                d,
+                q,
+                &self.coef,
+                ms,
+                info,
+                &self.params,
+                &self.heights,
+                &self.marker_buf,
+                self.rebind_reactions,
+            );
+            self.rebind_reactions = false;
+        }
+        let reaction = self.reaction.as_ref().filter(|_| react.is_some());
         let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("phyxel steps") });
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
@@ -580,13 +618,25 @@ impl GpuSimulation {
             pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, &self.group0, &[]);
             for s in 0..frames.len() {
+                if let Some(r) = reaction.filter(|_| s + 1 == frames.len()) {
+                    // before the step that reads the same heights
+                    r.encode(&mut pass);
+                    pass.set_pipeline(&self.pipeline);
+                    pass.set_bind_group(0, &self.group0, &[]);
+                }
                 pass.set_bind_group(1, &self.group1, &[(s as u64 * self.step_stride) as u32]);
                 pass.dispatch_workgroups(self.tiles[0], self.tiles[1], 1);
             }
         }
         enc.copy_buffer_to_buffer(&self.status, 0, &self.status_read, 0, 16);
+        if let Some(r) = reaction {
+            r.copy_out(&mut enc);
+        }
         q.submit([enc.finish()]);
-        let status = self.read_status();
+        let status = self.read_status(reaction);
+        if let Some(r) = reaction {
+            r.read(&self.coef, &mut self.felt);
+        }
         if status[0] != 0 {
             // the failed step is status[0]; the state before it is intact
             let failed = status[0] as u64;
@@ -600,9 +650,13 @@ impl GpuSimulation {
         Ok(())
     }
 
-    fn read_status(&self) -> [u32; 4] {
+    /// The status word (and the reactions' results mapped in the same wait).
+    fn read_status(&self, reaction: Option<&ReactionPass>) -> [u32; 4] {
         let slice = self.status_read.slice(..);
         slice.map_async(wgpu::MapMode::Read, |_| {});
+        if let Some(r) = reaction {
+            r.map();
+        }
         let _ = self.gpu.device.poll(wgpu::PollType::wait_indefinitely());
         let v = match slice.get_mapped_range() {
             Ok(data) => {
@@ -749,10 +803,24 @@ impl Backend for GpuSimulation {
         self.markers.clear();
         self.pending = None;
         self.last_input.clear();
+        self.felt.clear();
     }
 
     fn describe(&self) -> String {
         format!("gpu ({})", self.gpu.describe())
+    }
+
+    fn set_reactions(&mut self, on: bool) {
+        if on && self.reaction.is_none() {
+            self.reaction = Some(ReactionPass::new(&self.gpu.device));
+            self.rebind_reactions = true;
+        }
+        self.reactions_on = on;
+        self.felt.clear();
+    }
+
+    fn reactions(&self) -> &[Reaction] {
+        &self.felt
     }
 }
 
@@ -763,7 +831,7 @@ mod tests {
 
     #[test]
     fn the_uniforms_have_one_layout_in_rust_and_wgsl() {
-        let src = include_str!("step.wgsl");
+        let src = concat!(include_str!("common.wgsl"), "\n", include_str!("step.wgsl"));
         let params = rust_layout!(Params;
             width, height, links, flags, edge, tiles_x, n, q_max, k0, z0, l0, threshold, recovery, kn, zn,
             slope, origin_x, origin_y, pitch_x, pitch_y, plane, q_lo, q_step, q_inv, off_links, off_k0,

@@ -1,49 +1,8 @@
 // One DPCM step for every phyxel: the laws of docs/model.md in the order and
 // form of `phyxel::simulation::law` (markers, links, ground, integration), so
 // the GPU and CPU backends agree to the bit. One invocation per phyxel; a 16×16
-// workgroup is one marker tile.
-
-struct Params {
-    width: u32,
-    height: u32,
-    links: u32,
-    flags: u32,
-    edge: u32,
-    tiles_x: u32,
-    n: u32,
-    q_max: u32,
-    k0: f32,
-    z0: f32,
-    l0: f32,
-    threshold: f32,
-    recovery: f32,
-    kn: f32,
-    zn: f32,
-    slope: f32,
-    origin_x: f32,
-    origin_y: f32,
-    pitch_x: f32,
-    pitch_y: f32,
-    plane: f32,
-    q_lo: f32,
-    q_step: f32,
-    q_inv: f32,
-    // offsets into `model` (in floats)
-    off_links: u32,
-    off_k0: u32,
-    off_z0: u32,
-    off_threshold: u32,
-    off_mobile: u32,
-    off_wk: u32,
-    off_wz: u32,
-    // the grouped link form (mask | GROUPED_EVERYWHERE, 0: link by link),
-    // its weights, and the narrowest grid whose interior it covers
-    grouped: u32,
-    grouped_axis: f32,
-    grouped_diagonal: f32,
-    grouped_min_width: u32,
-    _pad5: u32,
-};
+// workgroup is one marker tile. Compiled after `common.wgsl` (Params, the
+// marker law).
 
 // Per dispatch (a dynamic offset picks the step's entry).
 struct StepInfo {
@@ -100,15 +59,6 @@ fn has(f: u32) -> bool {
     return (FLAGS & f) != 0u;
 }
 
-// A product rounded on its own before it is summed, as the CPU kernel does:
-// the shader compiler may otherwise fuse `a·b + c` into one rounding, and the
-// two backends would drift apart in chaotic, lightly damped models. The
-// selector is a flag the host never sets, which the compiler cannot know.
-const NEVER: u32 = 0x80000000u;
-fn rounded(p: f32) -> f32 {
-    return select(p, 0.0, (P.flags & NEVER) != 0u);
-}
-
 // The neighbour at (i + di, j + dj): its index, −1 for the rest height
 // beyond a fixed or absorbing edge, −2 for none (a free edge).
 // v brought into [0, n) by whole turns (a stencil reaches at most 8
@@ -149,29 +99,17 @@ fn neighbour(i: i32, j: i32, di: i32, dj: i32) -> i32 {
 }
 
 fn marker_force(i: u32, j: u32, z: f32, dz: f32, tile: u32) -> f32 {
-    let px = P.origin_x + (f32(i32(i)) + 0.5) * P.pitch_x;
-    let py = P.origin_y + (f32(i32(j)) + 0.5) * P.pitch_y;
+    let px = phyxel_x(i);
+    let py = phyxel_y(j);
     let first = markers[S.tile_base + tile];
     let last = markers[S.tile_base + tile + 1u];
     var f = 0.0;
     for (var k = first; k < last; k = k + 1u) {
-        let m = S.marker_base + markers[k] * 8u;
-        let mx = bitcast<f32>(markers[m]);
-        let my = bitcast<f32>(markers[m + 1u]);
-        let mz = bitcast<f32>(markers[m + 2u]);
-        let radius = bitcast<f32>(markers[m + 3u]);
-        let km = bitcast<f32>(markers[m + 4u]);
-        let zm = bitcast<f32>(markers[m + 5u]);
-        let inv_f = bitcast<f32>(markers[m + 6u]);
-        let dz_marker = bitcast<f32>(markers[m + 7u]);
-        let dx = px - mx;
-        let dy = py - my;
-        let dzm = P.plane + z - mz;
-        let t = dzm * inv_f;
-        let d = sqrt(rounded(rounded(dx * dx) + rounded(dy * dy)) + rounded(t * t));
-        let s = select(-1.0, 1.0, dzm > 0.0);
-        if (d < radius) {
-            f = f + (rounded(s * km * (radius - d)) - rounded(zm * (dz - dz_marker)));
+        let m = marker_at(S.marker_base + markers[k] * 8u);
+        let dzm = P.plane + z - m.z;
+        let d = marker_distance(px - m.x, py - m.y, dzm, m.inv_f);
+        if (d < m.radius) {
+            f = f + marker_law(m, d, dzm, dz);
         }
     }
     return f;

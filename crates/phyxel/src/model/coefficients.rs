@@ -123,6 +123,8 @@ pub struct Coefficients {
     pub placement: Placement,
     /// Time step Tech in seconds.
     pub tech: f64,
+    /// A phyxel's mass m in kg (forces in newtons are per-step forces × m/Tech²).
+    pub mass: f64,
     pub ground: GroundCoefficients,
     pub links: LinkCoefficients,
     pub markers: MarkerCoefficients,
@@ -290,6 +292,7 @@ impl Coefficients {
         let mut c = Coefficients {
             placement,
             tech: t,
+            mass: m,
             ground,
             links,
             markers,

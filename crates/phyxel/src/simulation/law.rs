@@ -149,3 +149,12 @@ pub fn marker(
         0.0
     }
 }
+
+/// Whether a phyxel tip is within a marker's reach (`d < R`, the test of
+/// [`marker`]) and by how much, `R − d`: a contact and its penetration.
+#[inline(always)]
+pub fn marker_reach(dx: f32, dy: f32, dz: f32, inv_flattening: f32, radius: f32) -> (bool, f32) {
+    let t = dz * inv_flattening;
+    let d = (dx * dx + dy * dy + t * t).sqrt();
+    (d < radius, radius - d)
+}

@@ -7,10 +7,12 @@
 
 mod cpu;
 pub mod law;
+pub mod reaction;
 mod reference;
 
 pub use cpu::form::{group_mask, GroupedLinks};
 pub use cpu::{CpuSimulation, Isa};
+pub use reaction::Reaction;
 pub use reference::ReferenceSimulation;
 
 use crate::markers::{Marker, MarkerSet};
@@ -88,6 +90,12 @@ pub trait Backend {
     fn set_heights(&mut self, z: &[f32]) -> Result<(), FieldMismatch>;
     /// A short name for reports ("cpu (avx512, 2 threads)").
     fn describe(&self) -> String;
+    /// Compute what each marker feels ([`Reaction`], docs/model.md#what-a-marker-feels)
+    /// in the steps that follow. Off by default: it costs a pass over every
+    /// marker's footprint, for the last step of each `step_many`.
+    fn set_reactions(&mut self, on: bool);
+    /// What each marker felt in the last step taken, in id order (empty when off).
+    fn reactions(&self) -> &[Reaction];
 }
 
 /// A boxed backend is a backend (the CLI picks one at run time).
@@ -133,6 +141,12 @@ impl<B: Backend + ?Sized> Backend for Box<B> {
     }
     fn describe(&self) -> String {
         (**self).describe()
+    }
+    fn set_reactions(&mut self, on: bool) {
+        (**self).set_reactions(on)
+    }
+    fn reactions(&self) -> &[Reaction] {
+        (**self).reactions()
     }
 }
 
@@ -190,6 +204,7 @@ pub(crate) struct State {
     pub l: Vec<f32>,
     pub markers: MarkerSet,
     pub step: u64,
+    pub reactions: reaction::Reactions,
 }
 
 impl State {
@@ -205,7 +220,14 @@ impl State {
     pub fn at_rest(coef: &Coefficients) -> State {
         let n = coef.width() * coef.height();
         let l0 = coef.ground.rest_length;
-        State { z: vec![l0; n], zp: vec![l0; n], l: vec![l0; n], markers: MarkerSet::new(), step: 0 }
+        State {
+            z: vec![l0; n],
+            zp: vec![l0; n],
+            l: vec![l0; n],
+            markers: MarkerSet::new(),
+            step: 0,
+            reactions: Default::default(),
+        }
     }
 
     /// Start from the heights `z` at rest, in place.
@@ -227,6 +249,7 @@ impl State {
         }
         self.markers = MarkerSet::new();
         self.step = 0;
+        self.reactions.last.clear();
     }
 }
 

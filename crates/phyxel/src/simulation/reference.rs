@@ -31,6 +31,8 @@ impl ReferenceSimulation {
 
     /// One step, subnormals flushed (see [`super::flush_subnormals`]).
     fn step_flushed(&mut self) -> Result<(), SimulationError> {
+        let st = &mut self.state;
+        st.reactions.before_step(&self.coef, &st.z, &st.zp, st.markers.as_slice());
         let c = &self.coef;
         let (w, h) = (c.width(), c.height());
         let s = &self.state;
@@ -164,10 +166,20 @@ impl Backend for ReferenceSimulation {
     }
 
     fn reset(&mut self) {
+        let on = self.state.reactions.on;
         self.state = State::at_rest(&self.coef);
+        self.state.reactions.on = on;
     }
 
     fn describe(&self) -> String {
         "reference (naive, 1 thread)".into()
+    }
+
+    fn set_reactions(&mut self, on: bool) {
+        self.state.reactions.set(on);
+    }
+
+    fn reactions(&self) -> &[super::Reaction] {
+        &self.state.reactions.last
     }
 }

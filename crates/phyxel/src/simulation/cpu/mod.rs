@@ -178,7 +178,12 @@ impl CpuSimulation {
         &self.state.markers
     }
 
-    fn step_inner(&mut self) -> Result<(), SimulationError> {
+    /// One step; `react`: compute its reactions (when they are asked for).
+    fn step_inner(&mut self, react: bool) -> Result<(), SimulationError> {
+        if react {
+            let st = &mut self.state;
+            st.reactions.before_step(&self.coef, &st.z, &st.zp, st.markers.as_slice());
+        }
         let w = self.coef.width();
         let step = self.state.step + 1;
         let bad = if wavefront::eligible(&self.params, &self.coef) {
@@ -289,13 +294,26 @@ impl CpuSimulation {
         work()
     }
 
+    /// The steps of `frames`; reactions (when asked for) of the last one
+    /// only, which then runs on its own, from the state before it.
     fn step_many_inner(&mut self, frames: &[&[Marker]]) -> Result<(), SimulationError> {
+        match frames.split_last() {
+            Some((last, rest)) if self.state.reactions.on => {
+                self.steps_of(rest)?;
+                self.set_markers(last);
+                self.step_inner(true)
+            }
+            _ => self.steps_of(frames),
+        }
+    }
+
+    fn steps_of(&mut self, frames: &[&[Marker]]) -> Result<(), SimulationError> {
         let blocked =
             self.block_steps > 1 && wavefront::eligible(&self.params, &self.coef) && wavefront::blocks(&self.coef);
         if !blocked {
             for f in frames {
                 self.set_markers(f);
-                self.step_inner()?;
+                self.step_inner(false)?;
             }
             return Ok(());
         }
@@ -324,7 +342,7 @@ impl CpuSimulation {
             // and phyxel, keeping the last finite state
             for f in frames {
                 self.set_markers(f);
-                self.step_inner()?;
+                self.step_inner(false)?;
             }
             return Ok(());
         }
@@ -467,7 +485,7 @@ impl Backend for CpuSimulation {
 
     fn step(&mut self) -> Result<(), SimulationError> {
         let pool = self.pool.clone();
-        pool.install(|| self.step_inner())
+        pool.install(|| self.step_inner(true))
     }
 
     fn step_many(&mut self, frames: &[&[Marker]]) -> Result<(), SimulationError> {
@@ -505,5 +523,13 @@ impl Backend for CpuSimulation {
     fn describe(&self) -> String {
         let n = self.threads();
         format!("cpu ({}, {n} thread{})", self.isa.name(), if n == 1 { "" } else { "s" })
+    }
+
+    fn set_reactions(&mut self, on: bool) {
+        self.state.reactions.set(on);
+    }
+
+    fn reactions(&self) -> &[crate::simulation::Reaction] {
+        &self.state.reactions.last
     }
 }
