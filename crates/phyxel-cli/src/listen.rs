@@ -66,6 +66,8 @@ pub struct ListenArgs {
     /// Run even if the model is unstable.
     #[arg(long)]
     force: bool,
+    #[command(flatten)]
+    outputs: crate::output_args::OutputArgs,
 }
 
 #[derive(serde::Serialize)]
@@ -108,6 +110,7 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
         println!("upstream: {} on its own thread at {:.0} steps/s", sc.name, 1.0 / engine.time_step());
         session.add_marker_source(Box::new(phyxel_upstream::run::Threaded::start(engine, gesture)?))?;
     }
+    a.outputs.start(&mut session)?;
     if let Some(dir) = &a.out {
         let (w, h) = (model.grid.width(), model.grid.height());
         let rec = HeightsRecording::open(dir, a.format.into(), [w, h], &model.name, a.every)?
@@ -181,6 +184,7 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
     for s in &stats {
         print_source_summary(s);
     }
+    crate::output_args::OutputArgs::report(&session);
     if let Some((p, mut file)) = stats_file {
         let json = serde_json::json!({
             "preset": model.name,
@@ -189,6 +193,16 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
             "steps": steps,
             "steps_per_s": steps as f64 / seconds.max(1e-9),
             "sources": stats,
+            "outputs": session.outputs().iter().map(|o| {
+                let c = o.counters();
+                serde_json::json!({
+                    "output": o.spec().describe(),
+                    "sent": c.sent,
+                    "dropped": c.dropped,
+                    "errors": c.errors,
+                    "last_error": c.last_error,
+                })
+            }).collect::<Vec<_>>(),
             "ticks": ticks,
         });
         file.write_all(serde_json::to_string_pretty(&json)?.as_bytes())

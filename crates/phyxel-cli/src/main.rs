@@ -5,6 +5,7 @@ mod args;
 mod bench;
 mod listen;
 mod messages;
+mod output_args;
 mod presets;
 mod record;
 mod render;

@@ -64,6 +64,8 @@ pub struct RunArgs {
     /// Run even if the model is unstable.
     #[arg(long)]
     pub force: bool,
+    #[command(flatten)]
+    pub outputs: crate::output_args::OutputArgs,
 }
 
 pub fn default_run() -> RunArgs {
@@ -83,6 +85,7 @@ pub fn default_run() -> RunArgs {
         threads: None,
         backend: BackendChoice::Auto,
         force: false,
+        outputs: Default::default(),
     }
 }
 
@@ -110,6 +113,7 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
     let placement = Placement::new(a.backend).with_threads(a.threads);
     let mut session = Session::new(loaded.model, loaded.origin, loaded.coef, placement)?;
     session.add_source(&source)?;
+    a.outputs.start(&mut session)?;
     let (w, h) = (model.grid.width(), model.grid.height());
     let rec = HeightsRecording::open(&out, a.format.into(), [w, h], &model.name, every)?
         .writer(|wr| wr.with_colormap(colormap).with_range(a.range.or(model.preview.range)).keep_previews(a.gif));
@@ -171,6 +175,7 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
         out.display(),
         gif.map(|g| format!("; animation: {}", g.display())).unwrap_or_default()
     );
+    crate::output_args::OutputArgs::report(&session);
     tracing::debug!("wall time {:.2} s", started.elapsed().as_secs_f64());
     Ok(())
 }

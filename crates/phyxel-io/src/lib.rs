@@ -13,7 +13,9 @@
 //!   calibration, counters, hold or interpolation, the merge of several
 //!   sources, live parameter changes;
 //! * [`send`] and [`record`] — replaying a file to the network, recording
-//!   the network to a file.
+//!   the network to a file;
+//! * [`wire::out`] — what goes back out: the forces frame, the OSC output
+//!   bundle, downsampled height blobs.
 
 pub mod flood;
 pub mod frame;
@@ -24,6 +26,7 @@ pub mod source;
 pub mod wire {
     pub mod gms;
     pub mod osc;
+    pub mod out;
     pub mod stream;
     pub mod udp;
 }

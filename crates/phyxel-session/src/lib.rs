@@ -12,6 +12,8 @@
 //!   a debt of more than 0.25 s is forgiven, not paid in a burst);
 //! * batching: markers of up to [`BATCH`] steps read, then simulated together;
 //! * recording ([`record`]): heights every K steps exactly, GMS takes, CSV logs;
+//! * live output ([`outputs`]): what each marker feels and the field, to
+//!   other programs over OSC, UDP, TCP or shared memory, each at its own rate;
 //! * the look ([`look`]): the preset's, and the automatic range.
 //!
 //! Its types are plain (no CLI or window types), so a binding wraps them as they are.
@@ -23,6 +25,7 @@ pub mod backend;
 pub mod gesture;
 pub mod look;
 pub mod open;
+pub mod outputs;
 pub mod record;
 pub mod sources;
 
@@ -39,6 +42,7 @@ pub use backend::{BackendChoice, Placement, Simulation};
 pub use gesture::Stroke;
 pub use look::{AutoRange, Look, Palette, RenderMode};
 pub use open::{load, load_for, preset_for, source_for, Loaded};
+pub use outputs::{Output, OutputKind, OutputSpec, Outputs};
 pub use record::{HeightsRecording, MarkerLog, Recording, VideoClock, Written};
 pub use sources::{SourceHandle, SourceKind, Sources};
 
@@ -66,6 +70,7 @@ pub struct Session {
     tuning: Arc<Tuning>,
     pacer: Pacer,
     recording: Recording,
+    outputs: Outputs,
     look: Look,
     auto_range: AutoRange,
     stroke: Stroke,
@@ -93,6 +98,7 @@ impl Session {
             sources: Sources::default(),
             tuning,
             recording: Recording::default(),
+            outputs: Outputs::default(),
             look,
             auto_range: AutoRange::default(),
             stroke: Stroke::default(),
@@ -136,6 +142,8 @@ impl Session {
         if !(same && self.sim.set_coefficients(coef.clone()).is_ok()) {
             self.sim =
                 self.placement.start(coef.clone()).map_err(|e| anyhow::anyhow!("cannot start the new model: {e}"))?;
+            self.sim.set_reactions(self.wants_reactions());
+            self.outputs.restart(0, coef.tech);
             self.auto_range.reset();
             self.pacer.restart(0);
         }
@@ -183,6 +191,7 @@ impl Session {
         self.markers.clear();
         self.auto_range.reset();
         self.pacer.restart(0);
+        self.outputs.restart(0, self.coef.tech);
     }
 
     // ── the sources ───────────────────────────────────────────────────
@@ -285,6 +294,9 @@ impl Session {
             if let Some(to_frame) = self.recording.steps_to_frame(t0) {
                 k = k.min(to_frame);
             }
+            if let Some(to_tick) = self.outputs.steps_to_tick(t0) {
+                k = k.min(to_tick);
+            }
             let k = k as usize;
             let dt = self.coef.tech;
             for (s, f) in self.frames[..k].iter_mut().enumerate() {
@@ -299,11 +311,19 @@ impl Session {
                 recording_error = Some(e);
             }
             let done = self.sim.steps_done();
-            if self.recording.frame_due(done) {
+            let frame_due = self.recording.frame_due(done);
+            let field_due = self.outputs.field_due(done);
+            if frame_due || field_due {
                 self.sim.read_deformation(&mut self.field);
+            }
+            if frame_due {
                 if let Err(e) = self.recording.write_heights(&self.field, done, done as f64 * dt) {
                     recording_error = Some(e);
                 }
+            }
+            if !self.outputs.is_empty() {
+                let field = field_due.then_some(self.field.as_slice());
+                self.outputs.tick(done, &self.coef, self.sim.reactions(), field);
             }
             left -= k as u64;
         }
@@ -379,6 +399,36 @@ impl Session {
     /// Close every recording (headers completed, buffers flushed).
     pub fn finish_recording(&mut self) -> anyhow::Result<()> {
         self.recording.finish().map_err(anyhow::Error::msg)
+    }
+
+    // ── live output ───────────────────────────────────────────────────
+
+    /// Start an output (it ticks from the next step on).
+    pub fn add_output(&mut self, spec: OutputSpec) -> anyhow::Result<()> {
+        let o = Output::open(spec, &self.coef, self.sim.steps_done())?;
+        self.outputs.push(o);
+        self.sim.set_reactions(self.wants_reactions());
+        Ok(())
+    }
+
+    pub fn remove_output(&mut self, i: usize) -> bool {
+        let gone = self.outputs.remove(i).is_some();
+        self.sim.set_reactions(self.wants_reactions());
+        gone
+    }
+
+    pub fn outputs(&self) -> &[Output] {
+        self.outputs.list()
+    }
+
+    /// What each marker felt in the last step, when an output or a coupling asks for it.
+    pub fn reactions(&self) -> &[phyxel::simulation::Reaction] {
+        self.sim.reactions()
+    }
+
+    /// Whether the backend computes reactions: an output needs them.
+    fn wants_reactions(&self) -> bool {
+        !self.outputs.is_empty()
     }
 
     // ── the look ──────────────────────────────────────────────────────

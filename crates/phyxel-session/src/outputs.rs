@@ -1,0 +1,633 @@
+//! Live output (docs/output.md#live-output): what the coat does, sent to
+//! other programs while it runs. Each output has its own rate, in model
+//! time (60 Hz out of a 2 kHz simulation: every 33⅓ steps, rounded tick by
+//! tick so that the mean rate is exact); a batch ends at each tick, so
+//! what goes out is the state of that step.
+//!
+//! * `osc` — one OSC bundle a tick over UDP: the frame, each marker's
+//!   reaction, optionally the field downsampled ([`phyxel_io::wire::out`]);
+//! * `udp` — the forces frame, one datagram a tick (the paper's frame
+//!   style, for programs that read the marker frame, and for feedback);
+//! * `tcp` — the same frames on a stream, to a program that listens; a
+//!   thread of its own connects (again every second after a failure) and
+//!   writes, so a slow reader never holds the simulation: what it cannot
+//!   take is dropped and counted;
+//! * `shm` — the latest field in a file that another process maps
+//!   ([`Shm`], a seqlock: a reader never sees a torn frame).
+//!
+//! Sending never waits and never stops a run: a failure is counted and
+//! its message kept for the front end to show.
+
+use std::net::{SocketAddr, TcpStream, ToSocketAddrs, UdpSocket};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{fence, AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{sync_channel, SyncSender, TrySendError};
+use std::sync::Arc;
+use std::time::Duration;
+
+use phyxel::simulation::Reaction;
+use phyxel::Coefficients;
+use phyxel_io::wire::out::{self, Felt, HeightsBlob, Sample};
+use serde::{Deserialize, Serialize};
+
+/// Where an output goes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OutputKind {
+    /// OSC bundles to HOST:PORT over UDP.
+    Osc(String),
+    /// Forces frames to HOST:PORT over UDP.
+    Udp(String),
+    /// Forces frames on a TCP stream to HOST:PORT.
+    Tcp(String),
+    /// The field in a shared-memory file (a bare name goes in /dev/shm).
+    Shm(String),
+}
+
+/// One output as a front end asks for it (a CLI flag, a scene file's
+/// `[[output]]`, the app's panel, Python).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OutputSpec {
+    #[serde(flatten)]
+    pub kind: OutputKind,
+    /// Ticks per second of model time.
+    #[serde(default = "default_rate")]
+    pub rate: f64,
+    /// OSC: send the field downsampled to this size (none by default).
+    /// Shared memory: the field's size there (the grid's by default).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub heights: Option<[usize; 2]>,
+    /// OSC: how the field's values travel.
+    #[serde(default)]
+    pub sample: Sample,
+    /// OSC, u16 values: the range they span (each frame's own by default).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub range: Option<[f32; 2]>,
+}
+
+fn default_rate() -> f64 {
+    60.0
+}
+
+impl OutputSpec {
+    pub fn new(kind: OutputKind) -> OutputSpec {
+        OutputSpec { kind, rate: default_rate(), heights: None, sample: Sample::F32, range: None }
+    }
+
+    pub fn describe(&self) -> String {
+        let what = match &self.kind {
+            OutputKind::Osc(a) => format!("OSC to {a}"),
+            OutputKind::Udp(a) => format!("forces over UDP to {a}"),
+            OutputKind::Tcp(a) => format!("forces over TCP to {a}"),
+            OutputKind::Shm(p) => format!("field in {}", shm_path(p).display()),
+        };
+        format!("{what} at {} Hz", self.rate)
+    }
+
+    /// Refuse what cannot work, naming it: a rate, a size, a field too large for a datagram.
+    pub fn check(&self, coef: &Coefficients) -> anyhow::Result<()> {
+        if !(self.rate > 0.0 && self.rate.is_finite()) {
+            anyhow::bail!("{}: the rate must be a positive number of ticks per second, got {}", self.what(), self.rate);
+        }
+        if let Some([w, h]) = self.heights {
+            if w == 0 || h == 0 || w > coef.width() || h > coef.height() {
+                anyhow::bail!(
+                    "{}: a heights size of {w}×{h} must be at least 1×1 and at most the grid's {}×{}",
+                    self.what(),
+                    coef.width(),
+                    coef.height()
+                );
+            }
+            if let OutputKind::Osc(_) = self.kind {
+                let bytes = out::osc_heights_bytes(w, h, self.sample);
+                if bytes > phyxel_io::wire::udp::MAX_DATAGRAM {
+                    anyhow::bail!(
+                        "{}: a {w}×{h} field of {:?} takes {bytes} bytes, more than one UDP datagram holds ({}); \
+                         ask for a smaller size (e.g. 120×120 f32 or 180×180 u16) or use shared memory",
+                        self.what(),
+                        self.sample,
+                        phyxel_io::wire::udp::MAX_DATAGRAM
+                    );
+                }
+            }
+        }
+        if let Some([lo, hi]) = self.range {
+            if !(lo < hi) {
+                anyhow::bail!("{}: the range {lo}:{hi} must go from low to high", self.what());
+            }
+        }
+        Ok(())
+    }
+
+    fn what(&self) -> String {
+        match &self.kind {
+            OutputKind::Osc(a) => format!("--osc-out {a}"),
+            OutputKind::Udp(a) => format!("--udp-out {a}"),
+            OutputKind::Tcp(a) => format!("--tcp-out {a}"),
+            OutputKind::Shm(p) => format!("--shm {p}"),
+        }
+    }
+}
+
+/// Where a shared-memory output's name puts its file: a bare name in
+/// `/dev/shm` (the temporary folder where there is none), a path as given.
+pub fn shm_path(name: &str) -> PathBuf {
+    if name.contains('/') {
+        PathBuf::from(name)
+    } else {
+        let shm = Path::new("/dev/shm");
+        if shm.is_dir() {
+            shm.join(name)
+        } else {
+            std::env::temp_dir().join(name)
+        }
+    }
+}
+
+/// The steps of an output's ticks: tick k at `start + round(k · steps)`.
+#[derive(Debug, Clone, Copy)]
+struct Ticks {
+    start: u64,
+    every: f64,
+    k: u64,
+}
+
+impl Ticks {
+    fn new(start: u64, rate: f64, tech: f64) -> Ticks {
+        Ticks { start, every: (1.0 / (rate * tech)).max(1.0), k: 1 }
+    }
+
+    fn next(&self) -> u64 {
+        self.start + (self.k as f64 * self.every).round() as u64
+    }
+
+    /// Past the tick at `done`, if it is one (or was skipped).
+    fn take(&mut self, done: u64) -> bool {
+        if done < self.next() {
+            return false;
+        }
+        while self.next() <= done {
+            self.k += 1;
+        }
+        true
+    }
+}
+
+/// What an output did so far.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct OutputCounters {
+    /// Ticks sent (frames, datagrams, shared-memory frames).
+    pub sent: u64,
+    /// Ticks not sent: a full socket or a slow TCP reader.
+    pub dropped: u64,
+    /// Sends that failed, and the last failure's message.
+    pub errors: u64,
+    pub last_error: Option<String>,
+    /// TCP: whether a reader is connected now.
+    pub connected: bool,
+}
+
+/// A running output.
+pub struct Output {
+    spec: OutputSpec,
+    sink: Sink,
+    ticks: Ticks,
+    frame: u32,
+    counters: OutputCounters,
+    bytes: Vec<u8>,
+}
+
+enum Sink {
+    Osc(UdpSocket, SocketAddr),
+    Udp(UdpSocket, SocketAddr),
+    Tcp(TcpSender),
+    Shm(Shm),
+}
+
+fn resolve(addr: &str, flag: &str) -> anyhow::Result<SocketAddr> {
+    addr.to_socket_addrs()
+        .map_err(|e| anyhow::anyhow!("{flag} {addr}: not an address (HOST:PORT): {e}"))?
+        .next()
+        .ok_or_else(|| anyhow::anyhow!("{flag} {addr}: the name resolves to no address"))
+}
+
+fn udp_to(addr: &str, flag: &str) -> anyhow::Result<(UdpSocket, SocketAddr)> {
+    let to = resolve(addr, flag)?;
+    let bind = if to.is_ipv6() { "[::]:0" } else { "0.0.0.0:0" };
+    let s = UdpSocket::bind(bind).map_err(|e| anyhow::anyhow!("{flag} {addr}: cannot open a socket: {e}"))?;
+    s.set_nonblocking(true)?;
+    Ok((s, to))
+}
+
+impl Output {
+    /// Open `spec` (sockets, the shared file) for a run at step `start`.
+    pub fn open(spec: OutputSpec, coef: &Coefficients, start: u64) -> anyhow::Result<Output> {
+        spec.check(coef)?;
+        let flag = spec.what();
+        let sink = match &spec.kind {
+            OutputKind::Osc(a) => {
+                let (s, to) = udp_to(a, "--osc-out")?;
+                Sink::Osc(s, to)
+            }
+            OutputKind::Udp(a) => {
+                let (s, to) = udp_to(a, "--udp-out")?;
+                Sink::Udp(s, to)
+            }
+            OutputKind::Tcp(a) => {
+                resolve(a, "--tcp-out")?;
+                Sink::Tcp(TcpSender::start(a.clone()))
+            }
+            OutputKind::Shm(name) => {
+                let [w, h] = spec.heights.unwrap_or([coef.width(), coef.height()]);
+                let path = shm_path(name);
+                Sink::Shm(Shm::create(&path, w, h).map_err(|e| anyhow::anyhow!("{flag}: {e}"))?)
+            }
+        };
+        Ok(Output {
+            ticks: Ticks::new(start, spec.rate, coef.tech),
+            spec,
+            sink,
+            frame: 0,
+            counters: OutputCounters::default(),
+            bytes: Vec::new(),
+        })
+    }
+
+    pub fn spec(&self) -> &OutputSpec {
+        &self.spec
+    }
+
+    pub fn counters(&self) -> OutputCounters {
+        let mut c = self.counters.clone();
+        if let Sink::Tcp(t) = &self.sink {
+            c.connected = t.connected.load(Ordering::Relaxed);
+            c.dropped += t.failed.load(Ordering::Relaxed);
+        }
+        c
+    }
+
+    /// Whether the output sends the field (it is read back for it).
+    pub fn wants_field(&self) -> bool {
+        matches!(self.sink, Sink::Shm(_)) || (matches!(self.sink, Sink::Osc(..)) && self.spec.heights.is_some())
+    }
+
+    /// The path of a shared-memory output's file.
+    pub fn shm_file(&self) -> Option<&Path> {
+        match &self.sink {
+            Sink::Shm(s) => Some(&s.path),
+            _ => None,
+        }
+    }
+
+    fn send(&mut self, felt: &[Felt], field: &Field, scratch: &mut Vec<f32>) {
+        let frame = self.frame;
+        self.frame = self.frame.wrapping_add(1);
+        let result = match &mut self.sink {
+            Sink::Osc(s, to) => {
+                let heights = self.spec.heights.map(|size| {
+                    out::downsample(field.u, field.w, field.h, size, scratch);
+                    HeightsBlob::encode(size[0], size[1], scratch, self.spec.sample, self.spec.range)
+                });
+                self.bytes = out::encode_osc(frame, felt, heights.as_ref());
+                if self.bytes.len() > phyxel_io::wire::udp::MAX_DATAGRAM {
+                    // many markers beside the field: the field in a bundle of its own, same frame
+                    self.bytes = out::encode_osc(frame, felt, None);
+                    datagram(s, *to, &self.bytes)
+                        .and_then(|_| datagram(s, *to, &out::encode_osc(frame, &[], heights.as_ref())))
+                } else {
+                    datagram(s, *to, &self.bytes)
+                }
+            }
+            Sink::Udp(s, to) => {
+                out::encode_forces(frame, felt, &mut self.bytes);
+                datagram(s, *to, &self.bytes)
+            }
+            Sink::Tcp(t) => {
+                out::encode_forces(frame, felt, &mut self.bytes);
+                Ok(t.offer(self.bytes.clone()))
+            }
+            Sink::Shm(shm) => {
+                let values = if [shm.width, shm.height] == [field.w, field.h] {
+                    field.u
+                } else {
+                    out::downsample(field.u, field.w, field.h, [shm.width, shm.height], scratch);
+                    scratch.as_slice()
+                };
+                shm.write(values, field.step, field.time);
+                Ok(true)
+            }
+        };
+        match result {
+            Ok(true) => self.counters.sent += 1,
+            Ok(false) => self.counters.dropped += 1,
+            Err(e) => {
+                self.counters.errors += 1;
+                if self.counters.last_error.as_deref() != Some(&e) {
+                    tracing::warn!("{}: {e}", self.spec.describe());
+                }
+                self.counters.last_error = Some(e);
+            }
+        }
+    }
+}
+
+/// Send one datagram without waiting: `Ok(false)` when the socket is full.
+fn datagram(s: &UdpSocket, to: SocketAddr, bytes: &[u8]) -> Result<bool, String> {
+    match s.send_to(bytes, to) {
+        Ok(_) => Ok(true),
+        Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => Ok(false),
+        // nobody listens there (yet): not an error of ours, the next tick tries again
+        Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => Ok(false),
+        Err(e) => Err(format!("cannot send to {to}: {e}")),
+    }
+}
+
+/// The field an output tick sends, as the session read it.
+struct Field<'a> {
+    u: &'a [f32],
+    w: usize,
+    h: usize,
+    step: u64,
+    time: f64,
+}
+
+/// Every output of a session.
+#[derive(Default)]
+pub struct Outputs {
+    list: Vec<Output>,
+    felt: Vec<Felt>,
+    scratch: Vec<f32>,
+}
+
+impl Outputs {
+    pub fn is_empty(&self) -> bool {
+        self.list.is_empty()
+    }
+
+    pub fn list(&self) -> &[Output] {
+        &self.list
+    }
+
+    pub fn push(&mut self, o: Output) {
+        self.list.push(o);
+    }
+
+    pub fn remove(&mut self, i: usize) -> Option<Output> {
+        (i < self.list.len()).then(|| self.list.remove(i))
+    }
+
+    /// Steps from `done` to the next tick of any output.
+    pub fn steps_to_tick(&self, done: u64) -> Option<u64> {
+        self.list.iter().map(|o| o.ticks.next().saturating_sub(done).max(1)).min()
+    }
+
+    /// Start every output's ticks again from step `start` (a reset).
+    pub fn restart(&mut self, start: u64, tech: f64) {
+        for o in &mut self.list {
+            o.ticks = Ticks::new(start, o.spec.rate, tech);
+        }
+    }
+
+    /// Whether an output ticks at `done` and wants the field.
+    pub fn field_due(&self, done: u64) -> bool {
+        self.list.iter().any(|o| o.ticks.next() <= done && o.wants_field())
+    }
+
+    /// Send what is due at step `done`: the reactions of its last step, the field if read.
+    pub fn tick(&mut self, done: u64, coef: &Coefficients, reactions: &[Reaction], field: Option<&[f32]>) {
+        let due: Vec<usize> = (0..self.list.len()).filter(|&i| self.list[i].ticks.take(done)).collect();
+        if due.is_empty() {
+            return;
+        }
+        let cell = coef.placement.pitch[0] * coef.placement.pitch[1];
+        self.felt.clear();
+        self.felt.extend(reactions.iter().map(|r| Felt {
+            id: r.id,
+            force: r.force,
+            depth: r.depth,
+            contacts: r.contacts,
+            area: r.contacts as f32 * cell,
+        }));
+        let field = Field {
+            u: field.unwrap_or(&[]),
+            w: coef.width(),
+            h: coef.height(),
+            step: done,
+            time: done as f64 * coef.tech,
+        };
+        for i in due {
+            let o = &mut self.list[i];
+            if o.wants_field() && field.u.is_empty() {
+                continue;
+            }
+            o.send(&self.felt, &field, &mut self.scratch);
+        }
+    }
+}
+
+/// A TCP output's writer thread: frames offered are written in order; at
+/// most a few wait, the rest are dropped.
+struct TcpSender {
+    queue: Option<SyncSender<Vec<u8>>>,
+    connected: Arc<AtomicBool>,
+    failed: Arc<AtomicU64>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl TcpSender {
+    fn start(addr: String) -> TcpSender {
+        let (tx, rx) = sync_channel::<Vec<u8>>(8);
+        let connected = Arc::new(AtomicBool::new(false));
+        let failed = Arc::new(AtomicU64::new(0));
+        let (c, f) = (connected.clone(), failed.clone());
+        let thread = std::thread::Builder::new()
+            .name("phyxel-tcp-out".into())
+            .spawn(move || {
+                use std::io::Write;
+                let mut stream: Option<TcpStream> = None;
+                let mut last_try = None::<std::time::Instant>;
+                while let Ok(frame) = rx.recv() {
+                    if stream.is_none() && last_try.is_none_or(|t| t.elapsed() >= Duration::from_secs(1)) {
+                        last_try = Some(std::time::Instant::now());
+                        stream = addr
+                            .to_socket_addrs()
+                            .ok()
+                            .and_then(|mut a| a.next())
+                            .and_then(|a| TcpStream::connect_timeout(&a, Duration::from_millis(500)).ok());
+                        if let Some(s) = &stream {
+                            let _ = s.set_nodelay(true);
+                        }
+                        c.store(stream.is_some(), Ordering::Relaxed);
+                    }
+                    match stream.as_mut() {
+                        Some(s) => {
+                            if s.write_all(&frame).is_err() {
+                                stream = None;
+                                c.store(false, Ordering::Relaxed);
+                                f.fetch_add(1, Ordering::Relaxed);
+                            }
+                        }
+                        None => {
+                            f.fetch_add(1, Ordering::Relaxed);
+                        }
+                    }
+                }
+            })
+            .expect("cannot start the TCP output's thread");
+        TcpSender { queue: Some(tx), connected, failed, thread: Some(thread) }
+    }
+
+    /// Hand a frame to the thread; false when it is behind (dropped).
+    fn offer(&self, frame: Vec<u8>) -> bool {
+        match self.queue.as_ref().map(|q| q.try_send(frame)) {
+            Some(Ok(())) => true,
+            Some(Err(TrySendError::Full(_))) | Some(Err(TrySendError::Disconnected(_))) | None => false,
+        }
+    }
+}
+
+impl Drop for TcpSender {
+    fn drop(&mut self) {
+        self.queue = None;
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// The shared-memory field (docs/output.md#shared-memory): a 64-byte
+/// header, then `width × height` little-endian f32, the deformation in
+/// metres, row-major.
+///
+/// | offset | type | |
+/// |---|---|---|
+/// | 0 | 8 bytes | `PHYXSHM1` |
+/// | 8 | u32 | version (1) |
+/// | 12 | u32 | header bytes (64) |
+/// | 16 | u32 | width |
+/// | 20 | u32 | height |
+/// | 24 | u64 | step of the frame |
+/// | 32 | f64 | model time of the frame (s) |
+/// | 40 | u64 | frames written |
+/// | 48 | u64 | sequence: odd while a frame is written, even when whole; written last |
+/// | 56 | u64 | 0 |
+///
+/// A reader takes the sequence, copies, and takes it again: the copy is
+/// whole when both are the same even number (a seqlock). The writer never
+/// waits for a reader.
+pub struct Shm {
+    path: PathBuf,
+    map: memmap2::MmapMut,
+    width: usize,
+    height: usize,
+    frames: u64,
+}
+
+pub const SHM_MAGIC: &[u8; 8] = b"PHYXSHM1";
+pub const SHM_HEADER: usize = 64;
+
+impl Shm {
+    pub fn create(path: &Path, width: usize, height: usize) -> std::io::Result<Shm> {
+        let len = SHM_HEADER + 4 * width * height;
+        let file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .open(path)
+            .map_err(|e| std::io::Error::new(e.kind(), format!("cannot create {}: {e}", path.display())))?;
+        file.set_len(len as u64)?;
+        // SAFETY: the file is ours, sized above; other processes only read it
+        let mut map = unsafe { memmap2::MmapMut::map_mut(&file)? };
+        map[..8].copy_from_slice(SHM_MAGIC);
+        map[8..12].copy_from_slice(&1u32.to_le_bytes());
+        map[12..16].copy_from_slice(&(SHM_HEADER as u32).to_le_bytes());
+        map[16..20].copy_from_slice(&(width as u32).to_le_bytes());
+        map[20..24].copy_from_slice(&(height as u32).to_le_bytes());
+        Ok(Shm { path: path.to_path_buf(), map, width, height, frames: 0 })
+    }
+
+    fn seq(&self) -> &AtomicU64 {
+        // SAFETY: offset 48 of a page-aligned map is 8-byte aligned, and
+        // the map lives as long as `self`
+        unsafe { &*(self.map.as_ptr().add(48) as *const AtomicU64) }
+    }
+
+    /// Write a frame (`values` of the output's size).
+    pub fn write(&mut self, values: &[f32], step: u64, time: f64) {
+        let seq = self.seq().load(Ordering::Relaxed);
+        self.seq().store(seq + 1, Ordering::Relaxed);
+        fence(Ordering::Release);
+        self.frames += 1;
+        self.map[24..32].copy_from_slice(&step.to_le_bytes());
+        self.map[32..40].copy_from_slice(&time.to_le_bytes());
+        self.map[40..48].copy_from_slice(&self.frames.to_le_bytes());
+        let body = &mut self.map[SHM_HEADER..SHM_HEADER + 4 * values.len()];
+        for (b, v) in body.chunks_exact_mut(4).zip(values) {
+            b.copy_from_slice(&v.to_le_bytes());
+        }
+        self.seq().store(seq + 2, Ordering::Release);
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for Shm {
+    fn drop(&mut self) {
+        // the file is the run's: gone with it, as shared memory is
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ticks_keep_the_mean_rate_exact() {
+        // 60 Hz out of 1 kHz: ticks 17, 33, 50, 67, 83, 100 …
+        let mut t = Ticks::new(0, 60.0, 0.001);
+        let mut at = Vec::new();
+        for done in 1..=1000 {
+            if t.take(done) {
+                at.push(done);
+            }
+        }
+        assert_eq!(&at[..6], &[17, 33, 50, 67, 83, 100]);
+        assert_eq!(at.len(), 60);
+        // faster than the steps: every step
+        let mut t = Ticks::new(5, 1e6, 0.001);
+        assert!(t.take(6) && t.take(7));
+    }
+
+    #[test]
+    fn a_too_large_osc_field_is_refused_with_a_size_that_fits() {
+        let m = phyxel::model::presets::built_in("ripples").unwrap().resized(300, 300);
+        let coef = Coefficients::new(&m, &phyxel::model::Origin::BuiltIn("ripples".into())).unwrap();
+        let mut s = OutputSpec::new(OutputKind::Osc("127.0.0.1:9".into()));
+        s.heights = Some([200, 200]);
+        let e = s.check(&coef).unwrap_err().to_string();
+        assert!(e.contains("200×200") && e.contains("datagram") && e.contains("120×120"), "{e}");
+        s.heights = Some([120, 120]);
+        s.check(&coef).unwrap();
+        s.rate = 0.0;
+        assert!(s.check(&coef).unwrap_err().to_string().contains("rate"));
+    }
+
+    #[test]
+    fn a_shared_field_reads_back_whole() {
+        let p = std::env::temp_dir().join(format!("phyxel-shm-test-{}", std::process::id()));
+        let mut s = Shm::create(&p, 3, 2).unwrap();
+        s.write(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0], 40, 0.04);
+        let b = std::fs::read(&p).unwrap();
+        assert_eq!(&b[..8], SHM_MAGIC);
+        assert_eq!(u64::from_le_bytes(b[48..56].try_into().unwrap()), 2, "even: whole");
+        assert_eq!(u64::from_le_bytes(b[24..32].try_into().unwrap()), 40);
+        let v: Vec<f32> = b[64..].chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect();
+        assert_eq!(v, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        drop(s);
+        assert!(!p.exists(), "the file goes with the run");
+    }
+}
