@@ -142,7 +142,7 @@ impl Session {
         if !(same && self.sim.set_coefficients(coef.clone()).is_ok()) {
             self.sim =
                 self.placement.start(coef.clone()).map_err(|e| anyhow::anyhow!("cannot start the new model: {e}"))?;
-            self.sim.set_reactions(self.wants_reactions());
+            self.sync_reactions();
             self.outputs.restart(0, coef.tech);
             self.auto_range.reset();
             self.pacer.restart(0);
@@ -200,7 +200,9 @@ impl Session {
     pub fn add_source(&mut self, kind: &SourceKind) -> anyhow::Result<SourceHandle> {
         let shared = Shared { tuio_area: None, tuning: Some(self.tuning.clone()), tap: None };
         let (src, h) = sources::open(kind, &self.model, &shared)?;
-        self.sources.insert(src, h, self.time())
+        let h = self.sources.insert(src, h, self.time())?;
+        self.sync_reactions();
+        Ok(h)
     }
 
     /// Add a source a program made (a threaded scene, a Python callback).
@@ -214,7 +216,9 @@ impl Session {
             player: None,
             gesture: None,
         };
-        self.sources.insert(source, h, self.time())
+        let h = self.sources.insert(source, h, self.time())?;
+        self.sync_reactions();
+        Ok(h)
     }
 
     /// Add a source opened elsewhere ([`sources::open`], on another thread)
@@ -224,11 +228,15 @@ impl Session {
         source: Box<dyn MarkerSource + Send>,
         handle: SourceHandle,
     ) -> anyhow::Result<SourceHandle> {
-        self.sources.insert_keyed(source, handle, self.time())
+        let h = self.sources.insert_keyed(source, handle, self.time())?;
+        self.sync_reactions();
+        Ok(h)
     }
 
     pub fn remove_source(&mut self, key: u32) -> bool {
-        self.sources.remove(key)
+        let gone = self.sources.remove(key);
+        self.sync_reactions();
+        gone
     }
 
     pub fn sources(&self) -> &Sources {
@@ -297,6 +305,11 @@ impl Session {
             if let Some(to_tick) = self.outputs.steps_to_tick(t0) {
                 k = k.min(to_tick);
             }
+            let coupled = self.sources.feel_the_coat();
+            if coupled {
+                // what the markers feel goes back before the next step
+                k = 1;
+            }
             let k = k as usize;
             let dt = self.coef.tech;
             for (s, f) in self.frames[..k].iter_mut().enumerate() {
@@ -307,6 +320,9 @@ impl Session {
             let refs: Vec<&[Marker]> = self.frames[..k].iter().map(Vec::as_slice).collect();
             self.sim.step_many(&refs)?;
             self.markers.clone_from(&self.frames[k - 1]);
+            if coupled {
+                self.sources.feel(self.sim.reactions());
+            }
             if let Err(e) = self.recording.markers(&self.frames[..k], t0, dt) {
                 recording_error = Some(e);
             }
@@ -407,13 +423,13 @@ impl Session {
     pub fn add_output(&mut self, spec: OutputSpec) -> anyhow::Result<()> {
         let o = Output::open(spec, &self.coef, self.sim.steps_done())?;
         self.outputs.push(o);
-        self.sim.set_reactions(self.wants_reactions());
+        self.sync_reactions();
         Ok(())
     }
 
     pub fn remove_output(&mut self, i: usize) -> bool {
         let gone = self.outputs.remove(i).is_some();
-        self.sim.set_reactions(self.wants_reactions());
+        self.sync_reactions();
         gone
     }
 
@@ -426,9 +442,14 @@ impl Session {
         self.sim.reactions()
     }
 
-    /// Whether the backend computes reactions: an output needs them.
+    /// Whether the backend computes reactions: an output or a coupled source needs them.
     fn wants_reactions(&self) -> bool {
-        !self.outputs.is_empty()
+        !self.outputs.is_empty() || self.sources.feel_the_coat()
+    }
+
+    fn sync_reactions(&mut self) {
+        let on = self.wants_reactions();
+        self.sim.set_reactions(on);
     }
 
     // ── the look ──────────────────────────────────────────────────────

@@ -179,6 +179,14 @@ impl MarkerSource for SceneSource {
         }
         self.stepped.markers_at(t, out);
     }
+
+    fn feels(&self) -> bool {
+        self.stepped.feels()
+    }
+
+    fn feel(&mut self, felt: &[phyxel::simulation::Reaction]) {
+        self.stepped.feel(felt)
+    }
 }
 
 /// A motion file on a timeline: the simulation's time advances the file's
@@ -249,6 +257,7 @@ struct Entry {
 pub struct Sources {
     entries: Vec<Entry>,
     scratch: Vec<Marker>,
+    felt: Vec<phyxel::simulation::Reaction>,
 }
 
 impl Sources {
@@ -336,6 +345,27 @@ impl Sources {
                     *new.lock().unwrap_or_else(|e| e.into_inner()) = *old.lock().unwrap_or_else(|e| e.into_inner());
                 }
                 e.handle.gesture = h.gesture;
+            }
+        }
+    }
+
+    /// Whether a source feels the coat (the session then steps one at a time).
+    pub fn feel_the_coat(&self) -> bool {
+        self.entries.iter().any(|e| e.source.feels())
+    }
+
+    /// Hand each coupled source what its own markers felt (`felt` in
+    /// merged ids, sorted, as the backend reports them).
+    pub fn feel(&mut self, felt: &[phyxel::simulation::Reaction]) {
+        for e in &mut self.entries {
+            if e.source.feels() {
+                let k = e.key;
+                self.felt.clear();
+                self.felt.extend(felt.iter().filter(|r| r.id >> 24 == k).map(|r| phyxel::simulation::Reaction {
+                    id: r.id & (phyxel_io::source::IDS_PER_SOURCE - 1),
+                    ..*r
+                }));
+                e.source.feel(&self.felt);
             }
         }
     }

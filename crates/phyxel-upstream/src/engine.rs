@@ -116,6 +116,11 @@ pub struct Engine {
     is_marker_group: Vec<bool>,
     markers_named: bool,
     marker_radius: Option<f32>,
+    /// The coupling: its gain, which masses feel the coat, and what each
+    /// felt last (N along z), applied at every step until the next reactions.
+    coupling_gain: f64,
+    coupled: Vec<bool>,
+    felt: Vec<f64>,
     // scratch and diagnostics
     hash: crate::hash::SpatialHash,
     wind_at: Vec<V>,
@@ -189,6 +194,9 @@ impl Engine {
             is_marker_group: vec![],
             markers_named: !scene.markers.groups.is_empty(),
             marker_radius: scene.markers.radius,
+            coupling_gain: scene.coupling.as_ref().map_or(0.0, |c| c.gain),
+            coupled: vec![],
+            felt: vec![],
             hash: Default::default(),
             wind_at: vec![],
             rule_of: vec![],
@@ -358,7 +366,106 @@ impl Engine {
                 return Err(err("markers.groups".into(), format!("no mass, body or emitter is in group `{g}`")));
             }
         }
+        if let Some(c) = &scene.coupling {
+            if dims != 3 {
+                return Err(err(
+                    "coupling".into(),
+                    "needs a 3D scene (`dims = 3`): the coat pushes its markers along the plane's normal, z".into(),
+                ));
+            }
+            if !(c.gain >= 0.0 && c.gain.is_finite()) {
+                return Err(err("coupling.gain".into(), format!("must be a non-negative number, got {}", c.gain)));
+            }
+            for (k, name) in c.masses.iter().enumerate() {
+                let key = format!("coupling.masses[{k}]");
+                let group = e.group_names.iter().position(|g| g == name);
+                let hit: Vec<usize> = match (names.get(name), group) {
+                    (Some(&i), _) => vec![i],
+                    (None, Some(g)) => (0..e.pos.len()).filter(|&i| e.group[i] as usize == g).collect(),
+                    (None, None) => return Err(err(key, format!("no mass or group named `{name}`"))),
+                };
+                if hit.is_empty() {
+                    return Err(err(
+                        key,
+                        format!("`{name}` has no mass at the start (emitted masses cannot feel the coat)"),
+                    ));
+                }
+                for i in hit {
+                    if !e.is_marker_group[e.group[i] as usize] || e.inv_mass[i] == 0.0 {
+                        return Err(err(
+                            key,
+                            format!("`{name}` must be mobile masses that are markers, to feel the coat"),
+                        ));
+                    }
+                    e.coupled[i] = true;
+                }
+            }
+        }
         Ok(e)
+    }
+
+    /// Whether some masses feel the coat.
+    pub fn is_coupled(&self) -> bool {
+        self.coupled.iter().any(|&c| c)
+    }
+
+    /// The coupling's gain.
+    pub fn coupling_gain(&self) -> f64 {
+        self.coupling_gain
+    }
+
+    /// What the coat's phyxels exerted on each marker (id, newtons along
+    /// z), sorted by id; coupled masses feel it, times the gain, at every
+    /// step until the next call. A coupled mass whose marker is not listed
+    /// feels nothing.
+    pub fn feel(&mut self, felt: &[(u32, f32)]) {
+        for i in 0..self.pos.len() {
+            if self.coupled[i] {
+                self.felt[i] = match felt.binary_search_by_key(&self.id[i], |f| f.0) {
+                    Ok(k) => felt[k].1 as f64 * self.coupling_gain,
+                    Err(_) => 0.0,
+                };
+            }
+        }
+    }
+
+    /// The force (N along z) each coupled mass feels now, by mass name order of creation.
+    pub fn felt(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
+        (0..self.pos.len()).filter(|&i| self.coupled[i]).map(|i| (i, self.felt[i]))
+    }
+
+    /// Kinetic energy `Σ ½·m·v²` of the mobile masses (J).
+    pub fn kinetic_energy(&self) -> f64 {
+        let mut e = 0.0;
+        for i in 0..self.pos.len() {
+            if self.inv_mass[i] > 0.0 {
+                let v = scale(sub(self.pos[i], self.prev[i]), 1.0 / self.dt);
+                e += 0.5 * dot(v, v) / self.inv_mass[i];
+            }
+        }
+        e
+    }
+
+    /// The index of the mass named `name` in a scene's order (bodies'
+    /// masses `<body>.<k>`), for tests and tools.
+    pub fn mass_index(scene: &Scene, name: &str) -> Option<usize> {
+        let mut k = 0;
+        for m in &scene.masses {
+            if m.name == name {
+                return Some(k);
+            }
+            k += 1;
+        }
+        for b in &scene.bodies {
+            let n = b.count[0] * b.count[1].max(1);
+            for j in 0..n {
+                if format!("{}.{j}", b.name) == name {
+                    return Some(k);
+                }
+                k += 1;
+            }
+        }
+        None
     }
 
     fn group_of(&mut self, name: &str) -> u16 {
@@ -382,6 +489,8 @@ impl Engine {
         self.next_id = self.next_id.wrapping_add(1);
         self.born.push(self.time());
         self.emitter_of.push(emitter);
+        self.coupled.push(false);
+        self.felt.push(0.0);
         self.pos.len() - 1
     }
 
@@ -505,6 +614,14 @@ impl Engine {
             *f = [0.0; 3];
         }
         self.fields(t);
+        if self.coupling_gain > 0.0 {
+            let dt2 = self.dt * self.dt;
+            for i in 0..n {
+                if self.coupled[i] {
+                    self.force[i][2] += self.felt[i] * dt2;
+                }
+            }
+        }
         self.links_step();
         self.pairwise_step();
         self.ties_step(t);
@@ -758,6 +875,8 @@ impl Engine {
         self.id.swap_remove(i);
         self.born.swap_remove(i);
         self.emitter_of.swap_remove(i);
+        self.coupled.swap_remove(i);
+        self.felt.swap_remove(i);
     }
 
     /// The stability report (like the DPCM's): the largest `(λK + 2·λZ)/M`

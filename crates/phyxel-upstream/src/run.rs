@@ -39,11 +39,12 @@ impl GestureInput {
 pub struct Stepped {
     pub engine: Engine,
     pub gesture: Option<GestureInput>,
+    felt: Vec<(u32, f32)>,
 }
 
 impl Stepped {
     pub fn new(engine: Engine) -> Stepped {
-        Stepped { engine, gesture: None }
+        Stepped { engine, gesture: None, felt: Vec::new() }
     }
 }
 
@@ -58,6 +59,16 @@ impl MarkerSource for Stepped {
             self.engine.step();
         }
         self.engine.markers(out);
+    }
+
+    fn feels(&self) -> bool {
+        self.engine.is_coupled()
+    }
+
+    fn feel(&mut self, felt: &[phyxel::simulation::Reaction]) {
+        self.felt.clear();
+        self.felt.extend(felt.iter().map(|r| (r.id, r.force)));
+        self.engine.feel(&self.felt);
     }
 }
 

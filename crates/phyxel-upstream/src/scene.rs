@@ -40,6 +40,23 @@ pub struct Scene {
     pub gesture: Option<GestureSpec>,
     #[serde(default)]
     pub markers: MarkerSpec,
+    /// Masses that feel the coat (a two-way coupling; none by default, the
+    /// paper's chain is one-way).
+    #[serde(default)]
+    pub coupling: Option<CouplingSpec>,
+}
+
+/// A two-way coupling (docs/upstream.md#two-way-coupling): each step the
+/// reaction the phyxels exert on a coupled mass's marker (newtons, along
+/// the plane's normal, `z`) times `gain` is added to the mass's forces.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CouplingSpec {
+    #[serde(default = "one")]
+    pub gain: f64,
+    /// Mass names or group names (a body's masses are its group); every
+    /// one must be a marker.
+    pub masses: Vec<String>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -10,6 +10,9 @@ pub const BUILT_IN: &[(&str, &str)] = &[
     ("digger", include_str!("../scenes/digger.toml")),
     ("creature", include_str!("../scenes/creature.toml")),
     ("rain", include_str!("../scenes/rain.toml")),
+    ("boats-afloat", include_str!("../scenes/boats-afloat.toml")),
+    ("vehicles-sinking", include_str!("../scenes/vehicles-sinking.toml")),
+    ("digger-felt", include_str!("../scenes/digger-felt.toml")),
 ];
 
 pub fn names() -> Vec<&'static str> {

@@ -350,6 +350,14 @@ const PARALLEL_MARKERS: usize = 4096;
 pub trait MarkerSource {
     /// The markers at time `t` (seconds since the start), into `out` (cleared first).
     fn markers_at(&mut self, t: f64, out: &mut Vec<Marker>);
+    /// Whether the source feels the coat (a two-way coupling,
+    /// docs/upstream.md#two-way-coupling): a session then steps it one
+    /// step at a time and hands it what its markers felt after each.
+    fn feels(&self) -> bool {
+        false
+    }
+    /// What its markers felt in the last step (their own ids, sorted by id).
+    fn feel(&mut self, _felt: &[crate::simulation::Reaction]) {}
 }
 
 #[cfg(test)]

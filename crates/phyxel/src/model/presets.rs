@@ -17,6 +17,9 @@ pub const BUILT_IN: &[(&str, &str)] = &[
     ("quantisation", include_str!("../../presets/quantisation.toml")),
     ("wide-waves", include_str!("../../presets/wide-waves.toml")),
     ("pinscreen", include_str!("../../presets/pinscreen.toml")),
+    ("boats-afloat", include_str!("../../presets/boats-afloat.toml")),
+    ("vehicles-sinking", include_str!("../../presets/vehicles-sinking.toml")),
+    ("digging-resisted", include_str!("../../presets/digging-resisted.toml")),
     ("bench", include_str!("../../presets/bench.toml")),
 ];
 
