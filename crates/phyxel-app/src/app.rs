@@ -90,6 +90,7 @@ impl PhyxelApp {
         };
         let mut state = AppState::new(&opts.preset)?;
         let mut start_sources = opts.sources.clone();
+        let mut start_outputs = Vec::new();
         if let Some(p) = &opts.scene {
             let (scene, source) = SceneFile::open(p)?;
             state.load_model(&scene.preset, scene.model, source)?;
@@ -97,12 +98,16 @@ impl PhyxelApp {
             state.speed = scene.speed;
             state.gesture = scene.gesture;
             start_sources.extend(scene.sources);
+            start_outputs = scene.outputs;
         }
         if opts.calibration {
             state.set_mode(AppMode::Calibration);
         }
         let sim = Simulator::start(state.model.clone(), state.source.clone(), state.coefficients()?, placement)?;
         sim.send(Command::Speed(state.speed));
+        for o in start_outputs {
+            sim.send(Command::AddOutput(Box::new(o)));
+        }
         if opts.stop_after.is_some() {
             // held still until its sources are in (below), so that the picture
             // after N steps does not depend on how fast this thread gets there
@@ -129,6 +134,7 @@ impl PhyxelApp {
                     address: ":9000".into(),
                     file: "data/two-markers.csv".into(),
                 },
+                new_output: Default::default(),
             },
             recording: RecordingPanel {
                 video_path: "out/phyxel.mp4".into(),

@@ -18,7 +18,8 @@ use phyxel::model::{Model, Origin};
 use phyxel::output::FrameFormat;
 use phyxel::pacing::Pacing;
 use phyxel::{Backend, Coefficients, Marker};
-use phyxel_session::{HeightsRecording, Placement, Session, SourceHandle, StepError, BATCH};
+use phyxel_session::outputs::OutputCounters;
+use phyxel_session::{HeightsRecording, OutputSpec, Placement, Session, SourceHandle, StepError, BATCH};
 
 use crate::state::Speed;
 
@@ -50,6 +51,8 @@ pub struct Snapshot {
     /// Recording in progress: heights frames and marker frames written.
     pub heights_written: u64,
     pub markers_written: u32,
+    /// Each live output: what it is and what it did.
+    pub outputs: Vec<(OutputSpec, OutputCounters)>,
 }
 
 /// What the UI asks of the simulation.
@@ -74,6 +77,9 @@ pub enum Command {
     RecordHeights(Option<(PathBuf, FrameFormat, u64)>),
     /// Write the markers of every step into a GMS file, or stop.
     RecordMarkers(Option<PathBuf>),
+    /// Start a live output (docs/output.md#live-output); a failure is the notice.
+    AddOutput(Box<OutputSpec>),
+    RemoveOutput(usize),
 }
 
 struct Mailbox {
@@ -267,6 +273,17 @@ impl Worker {
                     self.notice = Some(format!("{e:#}"));
                 }
             }
+            Command::AddOutput(spec) => {
+                let what = spec.describe();
+                if let Err(e) = s.add_output(*spec) {
+                    self.notice = Some(format!("output {what}: {e:#}"));
+                }
+                self.publish();
+            }
+            Command::RemoveOutput(i) => {
+                s.remove_output(i);
+                self.publish();
+            }
         }
     }
 
@@ -314,6 +331,7 @@ impl Worker {
             notice: self.notice.clone(),
             heights_written: written.height_frames,
             markers_written: written.marker_frames,
+            outputs: s.outputs().iter().map(|o| (o.spec().clone(), o.counters())).collect(),
         })));
     }
 }

@@ -7,7 +7,7 @@ use phyxel::model::{Model, Origin};
 use serde::{Deserialize, Serialize};
 
 use crate::state::{GestureSettings, LookSettings, Speed};
-use phyxel_session::SourceKind;
+use phyxel_session::{OutputSpec, SourceKind};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -22,6 +22,9 @@ pub struct SceneFile {
     /// Sources started when the scene opens.
     #[serde(default, rename = "source", skip_serializing_if = "Vec::is_empty")]
     pub sources: Vec<SourceKind>,
+    /// Live outputs started when the scene opens (docs/output.md#live-output).
+    #[serde(default, rename = "output", skip_serializing_if = "Vec::is_empty")]
+    pub outputs: Vec<OutputSpec>,
     pub model: Model,
 }
 
@@ -49,6 +52,7 @@ impl SceneFile {
 mod tests {
     use super::*;
     use crate::state::AppState;
+    use phyxel_session::OutputKind;
 
     #[test]
     fn a_saved_scene_opens_as_it_was() {
@@ -62,6 +66,10 @@ mod tests {
             gesture: s.gesture,
             look: s.look.clone(),
             sources: vec![SourceKind::Upstream { scene: "boats".into() }, SourceKind::udp(":9000"), SourceKind::Script],
+            outputs: vec![
+                OutputSpec { heights: Some([64, 64]), ..OutputSpec::new(OutputKind::Osc("127.0.0.1:9100".into())) },
+                OutputSpec { rate: 30.0, ..OutputSpec::new(OutputKind::Shm("phyxel-field".into())) },
+            ],
             model: s.model.clone(),
         };
         let dir = std::env::temp_dir().join(format!("phyxel-scene-{}", std::process::id()));

@@ -72,6 +72,10 @@ pub struct BenchArgs {
     /// Instead of the table: the step time of each upstream scene.
     #[arg(long)]
     upstream: bool,
+    /// Instead of the table: what computing the markers' reactions and each
+    /// live output cost a step (the first of --markers, 300 by default).
+    #[arg(long)]
+    outputs: bool,
 }
 
 pub fn bench_cmd(a: BenchArgs) -> Result<()> {
@@ -80,6 +84,10 @@ pub fn bench_cmd(a: BenchArgs) -> Result<()> {
     }
     if a.upstream {
         return crate::upstream::bench_upstream();
+    }
+    if a.outputs {
+        let m = if a.markers == [1, 20, 50, 100, 300, 1000, 10000] { 300 } else { a.markers[0] };
+        return bench_outputs(a.grid, a.threads, m, a.steps.max(1000));
     }
     anyhow::ensure!(a.steps > 0, "--steps must be at least 1");
     let cfg = BenchConfig {
@@ -191,3 +199,88 @@ fn print_report(report: &bench::BenchReport, cfg: &BenchConfig) {
         }
     }
 }
+
+/// `phyxel bench --outputs`: steps/s of a session on the bench model with
+/// `markers` markers on random walks, without and with reactions and each
+/// live output (at 60 Hz of model time, to receivers on this machine that
+/// read everything); each row the best of [`ROUNDS`] runs of `steps` steps.
+fn bench_outputs(grid: [usize; 2], threads: Option<usize>, markers: usize, steps: usize) -> Result<()> {
+    use phyxel::markers::script::{PathSpec, Script};
+    use phyxel_session::{OutputKind, OutputSpec, Placement, Session};
+    use std::io::Read;
+    use std::time::Instant;
+
+    // receivers that take everything, as a program on the other end would
+    let udp = std::net::UdpSocket::bind("127.0.0.1:0")?;
+    let tcp = std::net::TcpListener::bind("127.0.0.1:0")?;
+    let (udp_at, tcp_at) = (udp.local_addr()?.to_string(), tcp.local_addr()?.to_string());
+    std::thread::spawn(move || {
+        let mut b = vec![0u8; 65536];
+        while udp.recv(&mut b).is_ok() {}
+    });
+    std::thread::spawn(move || {
+        for c in tcp.incoming().flatten() {
+            std::thread::spawn(move || {
+                let mut c = c;
+                let mut b = vec![0u8; 1 << 16];
+                while c.read(&mut b).is_ok_and(|n| n > 0) {}
+            });
+        }
+    });
+    let shm = format!("phyxel-bench-{}", std::process::id());
+    let rows: Vec<(&str, bool, Option<OutputSpec>)> = vec![
+        ("no output", false, None),
+        ("reactions only", true, None),
+        ("OSC, markers", false, Some(OutputSpec::new(OutputKind::Osc(udp_at.clone())))),
+        (
+            "OSC, markers + 64×64 field",
+            false,
+            Some(OutputSpec { heights: Some([64, 64]), ..OutputSpec::new(OutputKind::Osc(udp_at.clone())) }),
+        ),
+        ("UDP forces frames", false, Some(OutputSpec::new(OutputKind::Udp(udp_at)))),
+        ("TCP forces frames", false, Some(OutputSpec::new(OutputKind::Tcp(tcp_at)))),
+        ("shared memory, whole field", false, Some(OutputSpec::new(OutputKind::Shm(shm)))),
+    ];
+    let model = bench::model(grid);
+    let origin = phyxel::model::Origin::BuiltIn("bench".into());
+    let coef = Coefficients::new(&model, &origin)?;
+    let placement = Placement::new(BackendChoice::Cpu).with_threads(threads);
+    let e = coef.placement.extent();
+    let o = coef.placement.origin;
+    let area = [o, [o[0] + e[0], o[1] + e[1]]];
+    let r = 10.0 * coef.placement.pitch[0];
+    let speed = 0.5 * e[0].max(e[1]);
+    let paths: Vec<PathSpec> = (0..markers).map(|k| PathSpec::random_walk(1 + k as u64, area, speed, r)).collect();
+    println!(
+        "phyxel bench --outputs — {}×{} phyxels, {markers} markers on random walks, outputs at 60 Hz of a {:.0} Hz model; best of {ROUNDS} × {steps} steps",
+        grid[0],
+        grid[1],
+        1.0 / coef.tech
+    );
+    println!("{:<28} {:>10} {:>12} {:>10}", "", "steps/s", "µs/step", "cost");
+    // the rows in rounds, each round every row once: a shared machine's
+    // slow spells then fall on every row alike; each row's best round counts
+    let mut best = vec![f64::INFINITY; rows.len()];
+    for _ in 0..ROUNDS {
+        for (k, (_, react, spec)) in rows.iter().enumerate() {
+            let mut s = Session::new(model.clone(), origin.clone(), coef.clone(), placement.clone())?;
+            s.add_marker_source(Box::new(Script::new(&paths, area)))?;
+            s.track_reactions(*react);
+            if let Some(spec) = spec {
+                s.add_output(spec.clone())?;
+            }
+            s.step((steps / 10) as u64)?;
+            let t0 = Instant::now();
+            s.step(steps as u64)?;
+            best[k] = best[k].min(t0.elapsed().as_secs_f64() / steps as f64);
+        }
+    }
+    for (k, (name, _, _)) in rows.iter().enumerate() {
+        let cost = if k == 0 { "—".to_string() } else { format!("{:+.1}%", 100.0 * (best[k] / best[0] - 1.0)) };
+        println!("{:<28} {:>10.0} {:>12.1} {:>10}", name, 1.0 / best[k], best[k] * 1e6, cost);
+    }
+    Ok(())
+}
+
+/// Rounds of `bench --outputs`.
+const ROUNDS: usize = 5;

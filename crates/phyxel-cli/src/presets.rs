@@ -124,6 +124,21 @@ pub fn check(preset: &str, force: bool) -> Result<()> {
         s.lambda_k + 2.0 * s.lambda_z,
         s.margin
     );
+    let coupling = coupling_check(&model, &c)?;
+    if let Some(cs) = &coupling {
+        println!(
+            "coupling (stable when gain·contacts·km·T²/M < 1): gain {} on masses of {} kg at the lightest, \
+             up to {} contacts of {} N/m: {:.3}",
+            cs.gain, cs.lightest, cs.contacts, cs.km, cs.value
+        );
+        if !cs.is_stable() && !force {
+            bail!(
+                "{source}: the two-way coupling is unstable ({:.3} ≥ 1): lower the scene's `coupling.gain`, \
+                 make its coupled masses heavier or the markers smaller",
+                cs.value
+            );
+        }
+    }
     if s.is_stable() {
         println!("stable: {:.1}% of the limit used", 100.0 * (4.0 - s.margin) / 4.0);
         Ok(())
@@ -133,4 +148,12 @@ pub fn check(preset: &str, force: bool) -> Result<()> {
     } else {
         bail!("{}: {}", source, s.refusal())
     }
+}
+
+/// The coupling's stability, when the preset's upstream scene is coupled.
+fn coupling_check(model: &phyxel::Model, c: &Coefficients) -> Result<Option<phyxel_upstream::CouplingStability>> {
+    let Some(scene) = &model.upstream else { return Ok(None) };
+    let engine = phyxel_upstream::Engine::new(&phyxel_upstream::scenes::resolve(scene)?)?;
+    let pitch = [c.placement.pitch[0] as f64, c.placement.pitch[1] as f64];
+    Ok(engine.coupling_stability(model.markers.stiffness, c.markers.radius as f64, pitch))
 }

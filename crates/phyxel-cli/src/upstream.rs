@@ -40,6 +40,10 @@ pub struct UpstreamArgs {
     /// Run N steps offline as fast as possible and check that the model stays finite and bounded.
     #[arg(long, value_name = "N")]
     soak: Option<u64>,
+    /// Take the coat's reactions back on ADDR (forces frames from `phyxel listen --feedback`):
+    /// the scene's coupled masses feel them (a two-way coupling across processes).
+    #[arg(long, value_name = "ADDR")]
+    feedback_listen: Option<String>,
 }
 
 pub fn gesture_input(osc: Option<&str>, udp: Option<&str>) -> Result<Option<GestureInput>> {
@@ -84,6 +88,13 @@ pub fn upstream_cmd(a: UpstreamArgs) -> Result<()> {
         _ => bail!("say where to send the markers: --udp HOST:PORT or --osc HOST:PORT (or --soak N to run offline)"),
     };
     let gesture = gesture_input(a.gesture_osc.as_deref(), a.gesture_udp.as_deref())?;
+    let mut feedback = a.feedback_listen.as_deref().map(run::Feedback::bind).transpose()?;
+    if let Some(f) = &feedback {
+        println!("feedback: forces frames on {}", f.local);
+        if !engine.is_coupled() {
+            eprintln!("warning: `{}` has no [coupling]: the feedback is counted, but no mass feels it", scene.name);
+        }
+    }
     let rate = 1.0 / engine.time_step();
     println!(
         "phyxel upstream: {} ({}D, {} masses at start), {:.0} steps/s in real time, {} to {target}{}",
@@ -99,7 +110,7 @@ pub fn upstream_cmd(a: UpstreamArgs) -> Result<()> {
     let s = Stream { target, osc, three_d: a.three_d || scene.dims == 3, rate: a.rate };
     let stop = crate::args::stop_flag();
     let mut last = (Instant::now(), 0u64);
-    let r = run::stream(engine, gesture, &s, a.seconds, &stop, &mut |e, frames, pace| {
+    let r = run::stream(engine, gesture, feedback.as_mut(), &s, a.seconds, &stop, &mut |e, frames, pace| {
         let steps = pace.steps.load(Relaxed);
         let dt = last.0.elapsed().as_secs_f64();
         let st = e.stability();
@@ -113,6 +124,13 @@ pub fn upstream_cmd(a: UpstreamArgs) -> Result<()> {
             pace.max_late_us.load(Relaxed) as f64 / 1e3,
             100.0 * st.peak_used
         );
+        if let Some((z, f)) = e.coupling_report() {
+            if e.steps_done() <= 1 {
+                println!("           waiting for the coat's first feedback before stepping the coupled masses");
+            } else {
+                println!("           coupled: lowest mass at z = {z:.4} m, feeling up to {f:.1} N");
+            }
+        }
         last = (Instant::now(), steps);
     })?;
     println!(
@@ -124,6 +142,13 @@ pub fn upstream_cmd(a: UpstreamArgs) -> Result<()> {
         r.max_late_ms,
         r.skipped
     );
+    if let Some(f) = &feedback {
+        let c = &f.counters;
+        println!(
+            "feedback: {} frames taken, {} invalid, {} out of order (dropped); the longest wait between two {:.1} ms",
+            c.received, c.invalid, c.out_of_order, c.largest_gap_ms
+        );
+    }
     Ok(())
 }
 

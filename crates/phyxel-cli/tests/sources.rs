@@ -263,3 +263,57 @@ fn run_coats_an_upstream_scene_in_process() {
     assert!(t.contains("ripples"), "the scene's pairing is the default preset: {t}");
     assert!(d.join("frame_000300.png").exists());
 }
+
+/// The two-way coupling across processes, as the paper's chain runs on two
+/// machines: `phyxel upstream boats-afloat` sends its hulls to `phyxel
+/// listen`, which sends what they feel back; the upstream takes every
+/// feedback frame the coat sent, and its hulls float on the coat.
+#[test]
+fn the_feedback_loop_couples_two_processes_on_loopback() {
+    // a free port for the feedback (the upstream binds it)
+    let port = std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let feedback = format!("127.0.0.1:{port}");
+    let (mut listen, addr, out) = start_listening(&[
+        "listen",
+        "--udp",
+        "127.0.0.1:0",
+        "--preset",
+        "boats-afloat",
+        "--grid",
+        "128x128",
+        "--backend",
+        "cpu",
+        "--seconds",
+        "4",
+        "--feedback",
+        &feedback,
+    ]);
+    let up = Command::new(env!("CARGO_BIN_EXE_phyxel"))
+        .args(["upstream", "boats-afloat", "--udp", &addr, "--feedback-listen", &feedback, "--seconds", "5"])
+        .output()
+        .expect("run phyxel upstream");
+    assert!(listen.wait().unwrap().success());
+    let listened = out.join().unwrap();
+    let upstream = String::from_utf8_lossy(&up.stdout);
+    assert!(up.status.success(), "{upstream}\n{}", String::from_utf8_lossy(&up.stderr));
+    let sent: u64 = listened
+        .lines()
+        .find_map(|l| l.strip_prefix("output: forces over UDP to ").and_then(|l| l.split(" — ").nth(1)))
+        .and_then(|l| l.split(' ').next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no output line in:\n{listened}"));
+    let taken: u64 = upstream
+        .lines()
+        .find_map(|l| l.strip_prefix("feedback: ").and_then(|l| l.split(' ').next()?.parse().ok()))
+        .unwrap_or_else(|| panic!("no feedback line in:\n{upstream}"));
+    eprintln!("feedback frames: {sent} sent, {taken} taken\n{upstream}");
+    assert!(sent > 1000, "{sent} feedback frames sent in 4 s at 500 Hz");
+    // loopback loses nothing once the upstream listens (it starts a moment after the coat)
+    assert!(taken <= sent && taken + 100 >= sent, "{sent} sent, {taken} taken\n{listened}\n{upstream}");
+    // the hulls float: their lowest mass stays above the plane, within a marker's radius
+    let lowest: Vec<f64> = upstream
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("coupled: lowest mass at z = "))
+        .filter_map(|l| l.split(' ').next()?.parse().ok())
+        .collect();
+    assert!(lowest.len() >= 2 && lowest.iter().all(|&z| z > 0.0 && z < 0.05), "{upstream}");
+}

@@ -9,7 +9,9 @@ use phyxel::markers::MarkerSource;
 use phyxel::{Backend, Marker};
 use phyxel_gpu::render::{Palette, Renderer};
 use phyxel_io::source::{SourceSpec, Timing, Transport};
-use phyxel_session::{BackendChoice, Look, Placement, RenderMode, Session, Simulation, SourceKind, StepError};
+use phyxel_session::{
+    BackendChoice, Look, OutputKind, OutputSpec, Placement, RenderMode, Session, Simulation, SourceKind, StepError,
+};
 use pyo3::prelude::*;
 
 use crate::model::Model;
@@ -48,6 +50,9 @@ struct Inner {
     held: Option<(Held, u64)>,
     renderer: Option<Renderer>,
 }
+
+/// One output as Python sees it: what, sent, dropped, errors, the last error, the shared file.
+type OutputRow = (String, u64, u64, u64, Option<String>, Option<String>);
 
 /// Steps taken between two looks at Ctrl-C and the progress callback.
 const CHUNK: u64 = 4096;
@@ -275,6 +280,72 @@ impl NativeSimulation {
 
     fn remove_source(&self, key: u32) -> bool {
         self.lock().session.remove_source(key)
+    }
+
+    /// Start a live output (docs/output.md#live-output): `kind` "osc",
+    /// "udp", "tcp" (`address` HOST:PORT) or "shm" (a name or path). Its index.
+    #[pyo3(signature = (kind, address, rate = 60.0, heights = None, sample = "f32"))]
+    fn add_output(
+        &self,
+        kind: &str,
+        address: String,
+        rate: f64,
+        heights: Option<(usize, usize)>,
+        sample: &str,
+    ) -> PyResult<usize> {
+        let kind = match kind {
+            "osc" => OutputKind::Osc(address),
+            "udp" => OutputKind::Udp(address),
+            "tcp" => OutputKind::Tcp(address),
+            "shm" => OutputKind::Shm(address),
+            _ => return Err(value_error(format!("`{kind}` is not an output kind: one of osc, udp, tcp, shm"))),
+        };
+        let spec = OutputSpec {
+            rate,
+            heights: heights.map(|(w, h)| [w, h]),
+            sample: sample.parse().map_err(value_error)?,
+            ..OutputSpec::new(kind)
+        };
+        let mut g = self.lock();
+        g.session.add_output(spec).map_err(anyhow_error)?;
+        Ok(g.session.outputs().len() - 1)
+    }
+
+    fn remove_output(&self, index: usize) -> bool {
+        self.lock().session.remove_output(index)
+    }
+
+    /// Each output: (what, sent, dropped, errors, last error, shared file).
+    fn outputs(&self) -> Vec<OutputRow> {
+        let g = self.lock();
+        g.session
+            .outputs()
+            .iter()
+            .map(|o| {
+                let c = o.counters();
+                let file = o.shm_file().map(|p| p.display().to_string());
+                (o.spec().describe(), c.sent, c.dropped, c.errors, c.last_error, file)
+            })
+            .collect()
+    }
+
+    fn track_reactions(&self, on: bool) {
+        self.lock().session.track_reactions(on);
+    }
+
+    /// What each marker felt in the last step: (id, force N, depth m, contacts) rows.
+    fn reactions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let g = self.lock();
+        let rows: Vec<Vec<f64>> = g
+            .session
+            .reactions()
+            .iter()
+            .map(|r| vec![r.id as f64, r.force as f64, r.depth as f64, r.contacts as f64])
+            .collect();
+        if rows.is_empty() {
+            return numpy::PyArray1::<f64>::zeros(py, 0, false).reshape([0, 4]);
+        }
+        PyArray2::from_vec2(py, &rows).map_err(value_error)
     }
 
     /// Change a live parameter (`phyxel.live_parameters()`), refused as the app refuses it.

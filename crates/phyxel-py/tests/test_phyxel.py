@@ -353,3 +353,50 @@ def test_given_heights_agree_on_the_gpu():
         s.step(40)
         out.append(s.deformation)
     assert np.array_equal(out[0], out[1])
+
+
+def test_reactions_and_a_udp_output_reach_a_receiver():
+    """What the markers feel, tracked and sent as forces frames to a socket."""
+    import socket
+    import struct
+
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(2.0)
+    sim = phyxel.Simulation(phyxel.Model.preset("ripples", grid=(48, 40)), backend="cpu")
+    sim.add_source("paths")
+    assert sim.reactions().shape == (0, 4)
+    index = sim.add_output("udp", "127.0.0.1:%d" % rx.getsockname()[1], rate=100.0)
+    assert index == 0
+    sim.step(100)
+    felt = sim.reactions()
+    assert felt.shape[1] == 4 and len(felt) > 0
+    frames = []
+    for _ in range(10):
+        frames.append(rx.recv(65536))
+    flag, n, frame = struct.unpack("<III", frames[-1][:12])
+    assert flag == 0xFFFFFFFD and frame == 9 and len(frames[-1]) == 12 + 20 * n
+    # the last frame is the last step's reactions: ids and forces agree
+    rec = np.frombuffer(frames[-1][12:], dtype=[("id", "<u4"), ("force", "<f4"), ("depth", "<f4"), ("contacts", "<u4"), ("area", "<f4")])
+    assert np.array_equal(rec["id"], felt[:, 0].astype(np.uint32))
+    assert np.allclose(rec["force"], felt[:, 1])
+    out = sim.outputs()
+    assert out[0]["sent"] == 10 and out[0]["errors"] == 0
+    with pytest.raises(ValueError, match="not an output kind"):
+        sim.add_output("smoke-signals", "x")
+    assert sim.remove_output(0)
+
+
+def test_the_shared_field_maps_with_numpy():
+    sim = phyxel.Simulation(phyxel.Model.preset("ripples", grid=(48, 40)), backend="cpu")
+    sim.add_source("paths")
+    name = "phyxel-pytest-%d" % os.getpid()
+    sim.add_output("shm", name, rate=50.0)
+    sim.step(200)
+    path = sim.outputs()[0]["file"]
+    head = np.memmap(path, dtype=np.uint8, mode="r", shape=(64,))
+    assert bytes(head[:8]) == b"PHYXSHM1"
+    w, h = head[16:24].view("<u4")
+    field = np.memmap(path, dtype="<f4", mode="r", offset=64, shape=(h, w))
+    assert (w, h) == (48, 40)
+    assert np.array_equal(np.asarray(field), sim.deformation)

@@ -71,6 +71,8 @@ pub struct Session {
     pacer: Pacer,
     recording: Recording,
     outputs: Outputs,
+    /// The front end asked for reactions itself (Python's `track_reactions`).
+    reactions_asked: bool,
     look: Look,
     auto_range: AutoRange,
     stroke: Stroke,
@@ -99,6 +101,7 @@ impl Session {
             tuning,
             recording: Recording::default(),
             outputs: Outputs::default(),
+            reactions_asked: false,
             look,
             auto_range: AutoRange::default(),
             stroke: Stroke::default(),
@@ -329,7 +332,7 @@ impl Session {
             let done = self.sim.steps_done();
             let frame_due = self.recording.frame_due(done);
             let field_due = self.outputs.field_due(done);
-            if frame_due || field_due {
+            if frame_due {
                 self.sim.read_deformation(&mut self.field);
             }
             if frame_due {
@@ -338,7 +341,17 @@ impl Session {
                 }
             }
             if !self.outputs.is_empty() {
-                let field = field_due.then_some(self.field.as_slice());
+                // the field as it is: the recording's frame, else the CPU's heights in place
+                let l0 = self.coef.ground.rest_length;
+                let field = match (field_due, frame_due, &self.sim) {
+                    (false, _, _) => None,
+                    (true, true, _) => Some((self.field.as_slice(), 0.0)),
+                    (true, false, Simulation::Cpu(c)) => Some((c.heights(), l0)),
+                    (true, false, sim) => {
+                        sim.read_heights(&mut self.field);
+                        Some((self.field.as_slice(), l0))
+                    }
+                };
                 self.outputs.tick(done, &self.coef, self.sim.reactions(), field);
             }
             left -= k as u64;
@@ -444,7 +457,14 @@ impl Session {
 
     /// Whether the backend computes reactions: an output or a coupled source needs them.
     fn wants_reactions(&self) -> bool {
-        !self.outputs.is_empty() || self.sources.feel_the_coat()
+        self.reactions_asked || !self.outputs.is_empty() || self.sources.feel_the_coat()
+    }
+
+    /// Compute what each marker feels after every batch even without an
+    /// output or a coupling ([`Session::reactions`]).
+    pub fn track_reactions(&mut self, on: bool) {
+        self.reactions_asked = on;
+        self.sync_reactions();
     }
 
     fn sync_reactions(&mut self) {

@@ -285,7 +285,8 @@ impl Output {
         let result = match &mut self.sink {
             Sink::Osc(s, to) => {
                 let heights = self.spec.heights.map(|size| {
-                    out::downsample(field.u, field.w, field.h, size, scratch);
+                    out::downsample(field.values, field.w, field.h, size, scratch);
+                    scratch.iter_mut().for_each(|v| *v -= field.offset);
                     HeightsBlob::encode(size[0], size[1], scratch, self.spec.sample, self.spec.range)
                 });
                 self.bytes = out::encode_osc(frame, felt, heights.as_ref());
@@ -307,13 +308,12 @@ impl Output {
                 Ok(t.offer(self.bytes.clone()))
             }
             Sink::Shm(shm) => {
-                let values = if [shm.width, shm.height] == [field.w, field.h] {
-                    field.u
+                if [shm.width, shm.height] == [field.w, field.h] {
+                    shm.write(field.values, field.offset, field.step, field.time);
                 } else {
-                    out::downsample(field.u, field.w, field.h, [shm.width, shm.height], scratch);
-                    scratch.as_slice()
-                };
-                shm.write(values, field.step, field.time);
+                    out::downsample(field.values, field.w, field.h, [shm.width, shm.height], scratch);
+                    shm.write(scratch, field.offset, field.step, field.time);
+                }
                 Ok(true)
             }
         };
@@ -342,9 +342,11 @@ fn datagram(s: &UdpSocket, to: SocketAddr, bytes: &[u8]) -> Result<bool, String>
     }
 }
 
-/// The field an output tick sends, as the session read it.
+/// The field an output tick sends, as the session has it: the
+/// deformation is `values − offset` (heights and L0, read in place).
 struct Field<'a> {
-    u: &'a [f32],
+    values: &'a [f32],
+    offset: f32,
     w: usize,
     h: usize,
     step: u64,
@@ -393,31 +395,28 @@ impl Outputs {
         self.list.iter().any(|o| o.ticks.next() <= done && o.wants_field())
     }
 
-    /// Send what is due at step `done`: the reactions of its last step, the field if read.
-    pub fn tick(&mut self, done: u64, coef: &Coefficients, reactions: &[Reaction], field: Option<&[f32]>) {
+    /// Send what is due at step `done`: the reactions of its last step, and
+    /// the field if read, as values and what to take from them (heights
+    /// and L0, or the deformation and 0).
+    pub fn tick(&mut self, done: u64, coef: &Coefficients, reactions: &[Reaction], field: Option<(&[f32], f32)>) {
         let due: Vec<usize> = (0..self.list.len()).filter(|&i| self.list[i].ticks.take(done)).collect();
         if due.is_empty() {
             return;
         }
-        let cell = coef.placement.pitch[0] * coef.placement.pitch[1];
         self.felt.clear();
         self.felt.extend(reactions.iter().map(|r| Felt {
             id: r.id,
             force: r.force,
             depth: r.depth,
             contacts: r.contacts,
-            area: r.contacts as f32 * cell,
+            area: r.area(coef),
         }));
-        let field = Field {
-            u: field.unwrap_or(&[]),
-            w: coef.width(),
-            h: coef.height(),
-            step: done,
-            time: done as f64 * coef.tech,
-        };
+        let (values, offset) = field.unwrap_or((&[], 0.0));
+        let field =
+            Field { values, offset, w: coef.width(), h: coef.height(), step: done, time: done as f64 * coef.tech };
         for i in due {
             let o = &mut self.list[i];
-            if o.wants_field() && field.u.is_empty() {
+            if o.wants_field() && field.values.is_empty() {
                 continue;
             }
             o.send(&self.felt, &field, &mut self.scratch);
@@ -553,8 +552,8 @@ impl Shm {
         unsafe { &*(self.map.as_ptr().add(48) as *const AtomicU64) }
     }
 
-    /// Write a frame (`values` of the output's size).
-    pub fn write(&mut self, values: &[f32], step: u64, time: f64) {
+    /// Write a frame: `values − offset`, of the output's size.
+    pub fn write(&mut self, values: &[f32], offset: f32, step: u64, time: f64) {
         let seq = self.seq().load(Ordering::Relaxed);
         self.seq().store(seq + 1, Ordering::Relaxed);
         fence(Ordering::Release);
@@ -563,8 +562,18 @@ impl Shm {
         self.map[32..40].copy_from_slice(&time.to_le_bytes());
         self.map[40..48].copy_from_slice(&self.frames.to_le_bytes());
         let body = &mut self.map[SHM_HEADER..SHM_HEADER + 4 * values.len()];
-        for (b, v) in body.chunks_exact_mut(4).zip(values) {
-            b.copy_from_slice(&v.to_le_bytes());
+        match bytemuck::try_cast_slice_mut::<u8, f32>(body) {
+            // little-endian and aligned (a page-aligned map, a 64-byte header): one pass the compiler vectorises
+            Ok(out) if cfg!(target_endian = "little") => {
+                for (o, v) in out.iter_mut().zip(values) {
+                    *o = v - offset;
+                }
+            }
+            _ => {
+                for (b, v) in body.chunks_exact_mut(4).zip(values) {
+                    b.copy_from_slice(&(v - offset).to_le_bytes());
+                }
+            }
         }
         self.seq().store(seq + 2, Ordering::Release);
     }
@@ -620,7 +629,7 @@ mod tests {
     fn a_shared_field_reads_back_whole() {
         let p = std::env::temp_dir().join(format!("phyxel-shm-test-{}", std::process::id()));
         let mut s = Shm::create(&p, 3, 2).unwrap();
-        s.write(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0], 40, 0.04);
+        s.write(&[1.5, 2.5, 3.5, 4.5, 5.5, 6.5], 0.5, 40, 0.04);
         let b = std::fs::read(&p).unwrap();
         assert_eq!(&b[..8], SHM_MAGIC);
         assert_eq!(u64::from_le_bytes(b[48..56].try_into().unwrap()), 2, "even: whole");

@@ -50,10 +50,6 @@ fn coupled(
     (s, shared)
 }
 
-fn z_of(sh: &Shared, i: usize) -> f64 {
-    sh.0.lock().unwrap().engine.positions()[i][2]
-}
-
 fn corr(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len() as f64;
     let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);

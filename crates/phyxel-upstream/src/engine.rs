@@ -142,6 +142,25 @@ const STABILITY_EVERY: u64 = 8;
 /// Steps between two samples of the wind at a mass.
 const WIND_EVERY: u64 = 8;
 
+/// How close a coupling is to instability: the coat, held rigid under a
+/// coupled mass, is a spring of `contacts · km`; with the gain and one step
+/// of delay, the mass's explicit step stays stable when
+/// `value = gain · contacts · km · T² / M < 1` for its lightest mass M.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CouplingStability {
+    pub gain: f64,
+    pub lightest: f64,
+    pub contacts: usize,
+    pub km: f64,
+    pub value: f64,
+}
+
+impl CouplingStability {
+    pub fn is_stable(&self) -> bool {
+        self.value < 1.0
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 #[error("scene `{scene}`: `{key}` {message}")]
 pub struct BuildError {
@@ -429,9 +448,40 @@ impl Engine {
         }
     }
 
+    /// The coupling's stability (docs/upstream.md#two-way-coupling) against
+    /// a coat whose markers have stiffness `km` (N/m per phyxel touched)
+    /// and radius `radius` (the scene's own if it sets one), on phyxels
+    /// `pitch` apart: `None` when the scene is not coupled.
+    pub fn coupling_stability(&self, km: f64, radius: f64, pitch: [f64; 2]) -> Option<CouplingStability> {
+        let lightest = (0..self.pos.len())
+            .filter(|&i| self.coupled[i])
+            .map(|i| 1.0 / self.inv_mass[i])
+            .fold(f64::INFINITY, f64::min);
+        if !lightest.is_finite() {
+            return None;
+        }
+        let r = self.marker_radius.map_or(radius, |r| r as f64);
+        // the phyxels a marker can touch: grid points within R of its centre
+        let (ni, nj) = ((r / pitch[0]).ceil() as i64, (r / pitch[1]).ceil() as i64);
+        let contacts = (-nj..=nj)
+            .flat_map(|j| (-ni..=ni).map(move |i| (i, j)))
+            .filter(|&(i, j)| ((i as f64 * pitch[0]).powi(2) + (j as f64 * pitch[1]).powi(2)).sqrt() < r)
+            .count();
+        let value = self.coupling_gain * contacts as f64 * km * self.dt * self.dt / lightest;
+        Some(CouplingStability { gain: self.coupling_gain, lightest, contacts, km, value })
+    }
+
     /// The force (N along z) each coupled mass feels now, by mass name order of creation.
     pub fn felt(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
         (0..self.pos.len()).filter(|&i| self.coupled[i]).map(|i| (i, self.felt[i]))
+    }
+
+    /// The lowest coupled mass's height and the largest force a coupled
+    /// mass feels (N), for reports; `None` when the scene is not coupled.
+    pub fn coupling_report(&self) -> Option<(f64, f64)> {
+        let mut it = (0..self.pos.len()).filter(|&i| self.coupled[i]).peekable();
+        it.peek()?;
+        Some(it.fold((f64::INFINITY, 0.0f64), |(z, f), i| (z.min(self.pos[i][2]), f.max(self.felt[i].abs()))))
     }
 
     /// Kinetic energy `Σ ½·m·v²` of the mobile masses (J).

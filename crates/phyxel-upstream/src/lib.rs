@@ -23,5 +23,5 @@ pub mod scene;
 pub mod scenes;
 mod wind;
 
-pub use engine::{Engine, Stability};
+pub use engine::{CouplingStability, Engine, Stability};
 pub use scene::{Scene, SceneError};

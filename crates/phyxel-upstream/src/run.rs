@@ -160,6 +160,82 @@ pub struct Stream {
     pub rate: Option<f64>,
 }
 
+/// What came back of the feedback (`phyxel listen --feedback`): forces
+/// frames taken, refused, older than one already taken, and the longest
+/// wait between two (ms); the longest a frame's reactions were applied.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FeedbackCounters {
+    pub received: u64,
+    pub invalid: u64,
+    pub out_of_order: u64,
+    pub largest_gap_ms: f64,
+}
+
+/// The coat's reactions coming back over UDP (forces frames, docs/output.md)
+/// for a coupled scene stepped in another process: read without waiting
+/// before each step, the newest frame kept; a lost or late frame leaves
+/// the last one applied, so neither side ever stalls.
+pub struct Feedback {
+    sock: UdpSocket,
+    pub local: std::net::SocketAddr,
+    pub counters: FeedbackCounters,
+    last_frame: Option<u32>,
+    last_at: Option<Instant>,
+    buf: Vec<u8>,
+    felt: Vec<(u32, f32)>,
+}
+
+impl Feedback {
+    pub fn bind(addr: &str) -> std::io::Result<Feedback> {
+        let addr = if addr.starts_with(':') { format!("0.0.0.0{addr}") } else { addr.to_string() };
+        let sock = UdpSocket::bind(&addr)
+            .map_err(|e| std::io::Error::new(e.kind(), format!("--feedback-listen {addr}: {e}")))?;
+        sock.set_nonblocking(true)?;
+        let local = sock.local_addr()?;
+        Ok(Feedback {
+            sock,
+            local,
+            counters: FeedbackCounters::default(),
+            last_frame: None,
+            last_at: None,
+            buf: vec![0; 65536],
+            felt: Vec::new(),
+        })
+    }
+
+    /// Take every datagram waiting; the newest valid forces frame becomes
+    /// what the scene's coupled masses feel.
+    pub fn apply(&mut self, engine: &mut Engine) {
+        let mut newest = None;
+        while let Ok((n, _)) = self.sock.recv_from(&mut self.buf) {
+            match phyxel_io::wire::out::decode_forces(&self.buf[..n]) {
+                Ok(f) => {
+                    let newer = self.last_frame.is_none_or(|l| (f.frame.wrapping_sub(l) as i32) > 0);
+                    if newer {
+                        self.counters.received += 1;
+                        self.last_frame = Some(f.frame);
+                        newest = Some(f);
+                    } else {
+                        self.counters.out_of_order += 1;
+                    }
+                }
+                Err(_) => self.counters.invalid += 1,
+            }
+        }
+        if let Some(f) = newest {
+            let now = Instant::now();
+            if let Some(t) = self.last_at {
+                self.counters.largest_gap_ms = self.counters.largest_gap_ms.max((now - t).as_secs_f64() * 1e3);
+            }
+            self.last_at = Some(now);
+            self.felt.clear();
+            self.felt.extend(f.felt.iter().map(|r| (r.id, r.force)));
+            self.felt.sort_by_key(|r| r.0);
+            engine.feel(&self.felt);
+        }
+    }
+}
+
 /// What a streaming run did.
 #[derive(Debug, Clone, Default)]
 pub struct StreamReport {
@@ -175,6 +251,7 @@ pub struct StreamReport {
 pub fn stream(
     mut engine: Engine,
     gesture: Option<GestureInput>,
+    mut feedback: Option<&mut Feedback>,
     s: &Stream,
     seconds: Option<f64>,
     stop: &AtomicBool,
@@ -208,7 +285,16 @@ pub fn stream(
         if let Some(g) = &gesture {
             g.apply(&mut engine);
         }
-        engine.step();
+        let mut held = false;
+        if let Some(f) = feedback.as_deref_mut() {
+            f.apply(&mut engine);
+            // a coupled scene waits for the coat: its masses would fall
+            // through the place where the coat will be before it answers
+            held = f.counters.received == 0 && engine.is_coupled();
+        }
+        if !held {
+            engine.step();
+        }
         if n % every == 0 {
             engine.markers(&mut out);
             if s.osc {

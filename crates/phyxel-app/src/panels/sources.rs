@@ -5,9 +5,10 @@ use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 
 use phyxel_io::source::Transport;
-use phyxel_session::SourceKind;
+use phyxel_session::{OutputKind, OutputSpec, SourceKind};
 
 use crate::core::Core;
+use crate::engine::Command;
 
 /// A new source being set up.
 pub struct NewSource {
@@ -17,8 +18,41 @@ pub struct NewSource {
     pub file: String,
 }
 
+/// A new live output being set up.
+pub struct NewOutput {
+    pub kind: usize,
+    pub address: String,
+    pub rate: f64,
+    /// OSC: send the field downsampled to this many phyxels a side.
+    pub field: Option<usize>,
+}
+
+impl Default for NewOutput {
+    fn default() -> NewOutput {
+        NewOutput { kind: 0, address: "127.0.0.1:9100".into(), rate: 60.0, field: None }
+    }
+}
+
+/// The output kinds, as the panel names them.
+const OUTPUT_KINDS: [&str; 4] = ["OSC", "UDP forces", "TCP forces", "shared memory"];
+
+impl NewOutput {
+    fn spec(&self) -> OutputSpec {
+        let a = self.address.trim().to_string();
+        let kind = match self.kind {
+            0 => OutputKind::Osc(a),
+            1 => OutputKind::Udp(a),
+            2 => OutputKind::Tcp(a),
+            _ => OutputKind::Shm(a),
+        };
+        let heights = if self.kind == 0 { self.field.map(|n| [n, n]) } else { None };
+        OutputSpec { rate: self.rate, heights, ..OutputSpec::new(kind) }
+    }
+}
+
 pub struct SourcesPanel {
     pub new_source: NewSource,
+    pub new_output: NewOutput,
 }
 
 impl SourcesPanel {
@@ -109,6 +143,69 @@ impl SourcesPanel {
         ui.small("e.g. `phyxel upstream smoke --udp 127.0.0.1:9000` into UDP :9000, with the smoke-coating preset.");
         if let Some(k) = start {
             core.add_source(k);
+        }
+        ui.separator();
+        self.outputs_ui(ui, core);
+    }
+
+    /// Live output: what runs (counters, its last failure) and what to start.
+    fn outputs_ui(&mut self, ui: &mut egui::Ui, core: &mut Core) {
+        ui.heading("Outputs").on_hover_text("What the coat does, to other programs while it runs (docs/output.md)");
+        let running = core.frame.as_ref().map(|f| f.outputs.clone()).unwrap_or_default();
+        let mut stop = None;
+        for (i, (spec, c)) in running.iter().enumerate() {
+            ui.group(|ui| {
+                ui.horizontal(|ui| {
+                    ui.strong(spec.describe());
+                    if ui.small_button("stop").clicked() {
+                        stop = Some(i);
+                    }
+                });
+                let mut line = format!("sent {} · dropped {}", c.sent, c.dropped);
+                if let OutputKind::Tcp(_) = spec.kind {
+                    line += if c.connected { " · connected" } else { " · no reader yet" };
+                }
+                ui.small(line);
+                if let Some(e) = &c.last_error {
+                    ui.colored_label(ui.visuals().error_fg_color, format!("{} failed: {e}", c.errors));
+                }
+            });
+        }
+        if let Some(i) = stop {
+            core.sim.send(Command::RemoveOutput(i));
+        }
+        let o = &mut self.new_output;
+        ui.horizontal(|ui| {
+            egui::ComboBox::from_id_salt("output kind").selected_text(OUTPUT_KINDS[o.kind]).show_ui(ui, |ui| {
+                for (k, name) in OUTPUT_KINDS.iter().enumerate() {
+                    ui.selectable_value(&mut o.kind, k, *name);
+                }
+            });
+            let hint = if o.kind == 3 { "name in /dev/shm, or a path" } else { "HOST:PORT" };
+            ui.add(egui::TextEdit::singleline(&mut o.address).hint_text(hint).desired_width(120.0));
+        });
+        ui.horizontal(|ui| {
+            ui.label("rate");
+            crate::widgets::number(ui, &mut o.rate, |d| d.range(0.1..=10_000.0).speed(1.0).suffix(" Hz"));
+            if o.kind == 0 {
+                let mut with_field = o.field.is_some();
+                ui.checkbox(&mut with_field, "field")
+                    .on_hover_text("also send the deformation, downsampled, in /phyxel/out/heights");
+                o.field = if with_field { Some(o.field.unwrap_or(64)) } else { None };
+                if let Some(n) = &mut o.field {
+                    crate::widgets::number(ui, n, |d| d.range(1..=180).suffix(" px"));
+                }
+            }
+        });
+        if ui.button("start output").clicked() {
+            let spec = o.spec();
+            match core.coefficients().map(|c| spec.check(&c)) {
+                Ok(Ok(())) => {
+                    core.say(format!("started {}", spec.describe()), false);
+                    core.sim.send(Command::AddOutput(Box::new(spec)));
+                }
+                Ok(Err(e)) | Err(e) => core.say(format!("{e:#}"), true),
+            }
         }
     }
 }

@@ -81,6 +81,7 @@ impl TopBar {
             gesture: core.state.gesture,
             look: core.state.look.clone(),
             sources: core.sources.iter().filter_map(|s| s.kind.clone()).collect(),
+            outputs: core.frame.as_ref().map(|f| f.outputs.iter().map(|o| o.0.clone()).collect()).unwrap_or_default(),
             model: core.state.model.clone(),
         };
         let p = PathBuf::from(&self.scene_path);
@@ -109,6 +110,13 @@ impl TopBar {
                 }
                 for s in scene.sources {
                     core.add_source(s);
+                }
+                let running = core.frame.as_ref().map_or(0, |f| f.outputs.len());
+                for i in (0..running).rev() {
+                    core.sim.send(Command::RemoveOutput(i));
+                }
+                for o in scene.outputs {
+                    core.sim.send(Command::AddOutput(Box::new(o)));
                 }
                 core.sim.send(Command::ResetRange);
                 core.say(format!("opened {}", p.display()), false);

@@ -272,7 +272,7 @@ pub struct GpuSimulation {
     /// The reaction pass, once reactions are asked for; whether it is on,
     /// whether its bind group names buffers made again since, and what the
     /// markers felt in the last step.
-    reaction: Option<ReactionPass>,
+    reaction: Option<Box<ReactionPass>>,
     reactions_on: bool,
     rebind_reactions: bool,
     felt: Vec<Reaction>,
@@ -572,7 +572,8 @@ impl GpuSimulation {
             };
             if self.reactions_on && s + 1 == frames.len() {
                 let count = self.markers.len() as u32;
-                react = Some(ReactionInfo { z_cur: info.z_cur, z_prev: info.z_prev, marker_base, count });
+                // after the last step: its new heights are the state the batch ends in
+                react = Some(ReactionInfo { z_cur: info.z_next, z_prev: info.z_cur, marker_base, count });
             }
             self.infos.extend_from_slice(bytemuck::bytes_of(&info));
             self.infos.resize((s + 1) * self.step_stride as usize, 0);
@@ -608,7 +609,7 @@ impl GpuSimulation {
             );
             self.rebind_reactions = false;
         }
-        let reaction = self.reaction.as_ref().filter(|_| react.is_some());
+        let reaction = self.reaction.as_deref().filter(|_| react.is_some());
         let mut enc = d.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("phyxel steps") });
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
@@ -618,14 +619,11 @@ impl GpuSimulation {
             pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, &self.group0, &[]);
             for s in 0..frames.len() {
-                if let Some(r) = reaction.filter(|_| s + 1 == frames.len()) {
-                    // before the step that reads the same heights
-                    r.encode(&mut pass);
-                    pass.set_pipeline(&self.pipeline);
-                    pass.set_bind_group(0, &self.group0, &[]);
-                }
                 pass.set_bind_group(1, &self.group1, &[(s as u64 * self.step_stride) as u32]);
                 pass.dispatch_workgroups(self.tiles[0], self.tiles[1], 1);
+            }
+            if let Some(r) = reaction {
+                r.encode(&mut pass);
             }
         }
         enc.copy_buffer_to_buffer(&self.status, 0, &self.status_read, 0, 16);
@@ -812,7 +810,7 @@ impl Backend for GpuSimulation {
 
     fn set_reactions(&mut self, on: bool) {
         if on && self.reaction.is_none() {
-            self.reaction = Some(ReactionPass::new(&self.gpu.device));
+            self.reaction = Some(Box::new(ReactionPass::new(&self.gpu.device)));
             self.rebind_reactions = true;
         }
         self.reactions_on = on;

@@ -1,6 +1,6 @@
-//! The reaction pass (`reaction.wgsl`): what each marker feels in the last
-//! step of a submission, dispatched just before that step, over each
-//! marker's footprint only. Its results come back with the status word,
+//! The reaction pass (`reaction.wgsl`): what the markers of a submission's
+//! last step feel in the state it ends in, dispatched after that step,
+//! over each marker's footprint only. Its results come back with the status word,
 //! in the same wait (16 bytes a marker).
 
 use bytemuck::{Pod, Zeroable};

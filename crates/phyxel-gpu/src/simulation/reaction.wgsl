@@ -1,9 +1,9 @@
-// What each marker feels in a step (`phyxel::simulation::reaction`,
+// What each marker feels (`phyxel::simulation::reaction`,
 // docs/model.md#what-a-marker-feels): the sum of the forces it applies
-// over its footprint, the phyxels within its reach and the deepest
-// penetration. One 64-wide workgroup per marker walks the marker's
-// footprint only, before the step that reads the same heights. Compiled
-// after `common.wgsl`.
+// over its footprint to the heights a submission ends in, the phyxels
+// within its reach and the deepest penetration. One 64-wide workgroup per
+// marker walks the marker's footprint only, after the submission's last
+// step. Compiled after `common.wgsl`.
 
 // The step the reactions are of, then 4 words a marker: its footprint's
 // first column and row, and its numbers of columns and rows.

@@ -216,15 +216,21 @@ pub fn downsample(field: &[f32], w: usize, h: usize, to: [usize; 2], out: &mut V
     let [tw, th] = to;
     out.clear();
     out.reserve(tw * th);
+    // the cells' rows summed column by column (a loop over slices the
+    // compiler vectorises), then each cell's columns: one pass over the field
+    let mut rows = vec![0.0f32; w];
     for y in 0..th {
         let (j0, j1) = (y * h / th, ((y + 1) * h / th).max(y * h / th + 1).min(h));
+        rows.fill(0.0);
+        for j in j0..j1 {
+            for (a, v) in rows.iter_mut().zip(&field[j * w..(j + 1) * w]) {
+                *a += v;
+            }
+        }
         for x in 0..tw {
             let (i0, i1) = (x * w / tw, ((x + 1) * w / tw).max(x * w / tw + 1).min(w));
-            let mut s = 0.0f64;
-            for j in j0..j1 {
-                s += field[j * w + i0..j * w + i1].iter().map(|&v| v as f64).sum::<f64>();
-            }
-            out.push((s / ((j1 - j0) * (i1 - i0)) as f64) as f32);
+            let s: f32 = rows[i0..i1].iter().sum();
+            out.push(s / ((j1 - j0) * (i1 - i0)) as f32);
         }
     }
 }

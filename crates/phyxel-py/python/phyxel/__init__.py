@@ -21,7 +21,7 @@ import os
 import stat
 import sys
 import tempfile
-from typing import Any, Callable, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -189,6 +189,47 @@ class Simulation:
     def remove_source(self, key: int) -> bool:
         """Stop the source under ``key``; False if there was none."""
         return self._native.remove_source(key)
+
+    def add_output(
+        self,
+        kind: str,
+        address: str,
+        rate: float = 60.0,
+        heights: Optional[Tuple[int, int]] = None,
+        sample: str = "f32",
+    ) -> int:
+        """Send what the coat does to other programs while it runs; the
+        output's index (for :meth:`remove_output`).
+
+        ``"osc"``: OSC bundles to ``address`` (``"127.0.0.1:9100"``), with
+        the field downsampled to ``heights = (w, h)`` if given, as ``"f32"``
+        or ``"u16"``; ``"udp"``, ``"tcp"``: forces frames; ``"shm"``: the
+        field in a shared-memory file (a bare name goes in ``/dev/shm``;
+        ``heights`` downsamples). ``rate``: ticks per second of model time.
+        Formats: docs/output.md#live-output.
+        """
+        return self._native.add_output(kind, address, float(rate), heights, sample)
+
+    def remove_output(self, index: int) -> bool:
+        """Stop the output at ``index``; False if there was none."""
+        return self._native.remove_output(index)
+
+    def outputs(self) -> List[Dict[str, Any]]:
+        """Each output and what it did: ``what``, ``sent``, ``dropped``,
+        ``errors``, ``last_error``, and ``file`` for a shared-memory one."""
+        keys = ("what", "sent", "dropped", "errors", "last_error", "file")
+        return [dict(zip(keys, o)) for o in self._native.outputs()]
+
+    def track_reactions(self, on: bool = True) -> None:
+        """Compute what each marker feels after every call to :meth:`step`
+        (outputs and coupled scenes turn it on by themselves)."""
+        self._native.track_reactions(bool(on))
+
+    def reactions(self) -> np.ndarray:
+        """What each marker felt in the last step: rows of (id, force in N
+        — positive up —, deepest penetration in m, contacts), in id order;
+        empty unless reactions are tracked (docs/model.md#what-a-marker-feels)."""
+        return self._native.reactions()
 
     def set(self, name: str, value: float) -> None:
         """Change a live parameter (``phyxel.live_parameters()``), between two

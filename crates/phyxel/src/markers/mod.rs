@@ -345,8 +345,33 @@ fn resolve_after(prev: &[ActiveMarker], input: &[Marker], coef: &Coefficients, n
 /// Markers from which [`resolve_after`] works in parallel.
 const PARALLEL_MARKERS: usize = 4096;
 
+/// What a marker feels (docs/model.md#what-a-marker-feels), computed by the
+/// backends (`crate::simulation::reaction`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Reaction {
+    /// The marker's id (as its source gave it).
+    pub id: u32,
+    /// The force the phyxels exert on the marker along the plane's normal,
+    /// in newtons: minus the sum of the marker forces it applied, each a
+    /// per-step force times m/Tech². Positive pushes the marker up, away
+    /// from the plane.
+    pub force: f32,
+    /// The deepest penetration, `max(R − d)` over the phyxels it touches
+    /// (world units; `d` is the flattened distance of the law), 0 when none.
+    pub depth: f32,
+    /// How many phyxel tips are within R (`d < R`).
+    pub contacts: u32,
+}
+
+impl Reaction {
+    /// The contact area: contacts × one phyxel's area (m²).
+    pub fn area(&self, coef: &crate::model::Coefficients) -> f32 {
+        self.contacts as f32 * coef.placement.pitch[0] * coef.placement.pitch[1]
+    }
+}
+
 /// Anything that says where the markers are at a time: a script, a motion
-/// file, later a network source.
+/// file, a network source, an upstream scene.
 pub trait MarkerSource {
     /// The markers at time `t` (seconds since the start), into `out` (cleared first).
     fn markers_at(&mut self, t: f64, out: &mut Vec<Marker>);
@@ -357,7 +382,7 @@ pub trait MarkerSource {
         false
     }
     /// What its markers felt in the last step (their own ids, sorted by id).
-    fn feel(&mut self, _felt: &[crate::simulation::Reaction]) {}
+    fn feel(&mut self, _felt: &[Reaction]) {}
 }
 
 #[cfg(test)]

@@ -91,10 +91,11 @@ pub trait Backend {
     /// A short name for reports ("cpu (avx512, 2 threads)").
     fn describe(&self) -> String;
     /// Compute what each marker feels ([`Reaction`], docs/model.md#what-a-marker-feels)
-    /// in the steps that follow. Off by default: it costs a pass over every
-    /// marker's footprint, for the last step of each `step_many`.
+    /// after the steps that follow. Off by default: it costs a pass over
+    /// every marker's footprint after each `step` or `step_many`.
     fn set_reactions(&mut self, on: bool);
-    /// What each marker felt in the last step taken, in id order (empty when off).
+    /// What the markers of the last step feel in the state the last
+    /// `step`/`step_many` ended in, in id order (empty when off).
     fn reactions(&self) -> &[Reaction];
 }
 

@@ -3,46 +3,26 @@
 //! it goes. The DPCM never applies it to its markers (the paper's model is
 //! one-way); it is an output, and the input of an optional coupling.
 //!
-//! The CPU kernels compute it here, from the state and markers a step
-//! reads, over each marker's footprint only (its cost follows the contact
-//! area, not the grid); the GPU computes the same sums in
-//! `phyxel-gpu/src/simulation/reaction.wgsl`.
+//! It is the force the markers of the last step exert on the coat as a
+//! batch of steps left it (heights at n and n−1): what those markers push
+//! against now, and what the next step would apply if they stayed. The
+//! CPU kernels compute it here, over each marker's footprint only (its
+//! cost follows the contact area, not the grid), once a batch; the GPU
+//! computes the same sums in `phyxel-gpu/src/simulation/reaction.wgsl`.
 
 use super::law;
 use crate::markers::ActiveMarker;
 use crate::model::Coefficients;
 
-/// One marker's reaction in one step.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Reaction {
-    /// The marker's id (as its source gave it).
-    pub id: u32,
-    /// The force the phyxels exert on the marker along the plane's normal,
-    /// in newtons: minus the sum of the marker forces it applied, each a
-    /// per-step force times m/Tech². Positive pushes the marker up, away
-    /// from the plane.
-    pub force: f32,
-    /// The deepest penetration, `max(R − d)` over the phyxels it touches
-    /// (world units; `d` is the flattened distance of the law), 0 when none.
-    pub depth: f32,
-    /// How many phyxel tips are within R (`d < R`).
-    pub contacts: u32,
-}
-
-impl Reaction {
-    /// The contact area: contacts × one phyxel's area (m²).
-    pub fn area(&self, coef: &Coefficients) -> f32 {
-        self.contacts as f32 * coef.placement.pitch[0] * coef.placement.pitch[1]
-    }
-}
+pub use crate::markers::Reaction;
 
 /// The factor from a per-step force to newtons, `m / Tech²`.
 pub fn newtons_per_step_force(coef: &Coefficients) -> f32 {
     (coef.mass / (coef.tech * coef.tech)) as f32
 }
 
-/// Each marker's reaction to the step that reads heights `z` (at n) and
-/// `zp` (at n−1), in the markers' order. Each marker's forces are summed row by row,
+/// Each marker's reaction to the coat at heights `z` (at n) and `zp` (at
+/// n−1), in the markers' order. Each marker's forces are summed row by row,
 /// column by column, in f32 (the order the GPU's reduction does not
 /// keep: the two agree to rounding, not to the bit).
 pub fn reactions(coef: &Coefficients, z: &[f32], zp: &[f32], markers: &[ActiveMarker], out: &mut Vec<Reaction>) {
@@ -82,8 +62,9 @@ pub(crate) struct Reactions {
 }
 
 impl Reactions {
-    /// Before a step that reads `z`, `zp` and `markers`: its reactions, when asked for.
-    pub fn before_step(&mut self, coef: &Coefficients, z: &[f32], zp: &[f32], markers: &[ActiveMarker]) {
+    /// After the steps of a batch, with the heights `z`, `zp` they ended
+    /// in and the markers of the last step: their reactions, when asked for.
+    pub fn after_steps(&mut self, coef: &Coefficients, z: &[f32], zp: &[f32], markers: &[ActiveMarker]) {
         if self.on {
             reactions(coef, z, zp, markers, &mut self.last);
         }

@@ -31,8 +31,6 @@ impl ReferenceSimulation {
 
     /// One step, subnormals flushed (see [`super::flush_subnormals`]).
     fn step_flushed(&mut self) -> Result<(), SimulationError> {
-        let st = &mut self.state;
-        st.reactions.before_step(&self.coef, &st.z, &st.zp, st.markers.as_slice());
         let c = &self.coef;
         let (w, h) = (c.width(), c.height());
         let s = &self.state;
@@ -116,6 +114,7 @@ impl ReferenceSimulation {
         s.zp = std::mem::replace(&mut s.z, z_next);
         s.l = l_next;
         s.step += 1;
+        s.reactions.after_steps(&self.coef, &s.z, &s.zp, s.markers.as_slice());
         Ok(())
     }
 }

@@ -178,12 +178,13 @@ impl CpuSimulation {
         &self.state.markers
     }
 
-    /// One step; `react`: compute its reactions (when they are asked for).
-    fn step_inner(&mut self, react: bool) -> Result<(), SimulationError> {
-        if react {
-            let st = &mut self.state;
-            st.reactions.before_step(&self.coef, &st.z, &st.zp, st.markers.as_slice());
-        }
+    /// What the markers of the last step feel in the state now (when asked for).
+    fn react(&mut self) {
+        let st = &mut self.state;
+        st.reactions.after_steps(&self.coef, &st.z, &st.zp, st.markers.as_slice());
+    }
+
+    fn step_inner(&mut self) -> Result<(), SimulationError> {
         let w = self.coef.width();
         let step = self.state.step + 1;
         let bad = if wavefront::eligible(&self.params, &self.coef) {
@@ -294,30 +295,20 @@ impl CpuSimulation {
         work()
     }
 
-    /// The steps of `frames`; reactions (when asked for) of the last one
-    /// only, which then runs on its own, from the state before it.
     fn step_many_inner(&mut self, frames: &[&[Marker]]) -> Result<(), SimulationError> {
-        match frames.split_last() {
-            Some((last, rest)) if self.state.reactions.on => {
-                self.steps_of(rest)?;
-                self.set_markers(last);
-                self.step_inner(true)
-            }
-            _ => self.steps_of(frames),
-        }
-    }
-
-    fn steps_of(&mut self, frames: &[&[Marker]]) -> Result<(), SimulationError> {
         let blocked =
             self.block_steps > 1 && wavefront::eligible(&self.params, &self.coef) && wavefront::blocks(&self.coef);
         if !blocked {
             for f in frames {
                 self.set_markers(f);
-                self.step_inner(false)?;
+                self.step_inner()?;
             }
             return Ok(());
         }
-        for block in frames.chunks(self.block_steps) {
+        // blocks of even size: 17 steps (an output's tick at 60 Hz of a
+        // 1 kHz model) go as 9 + 8, not as 16 and one step left unblocked
+        let blocks = frames.len().div_ceil(self.block_steps);
+        for block in frames.chunks(frames.len().div_ceil(blocks.max(1)).max(1)) {
             self.step_block(block)?;
         }
         Ok(())
@@ -342,7 +333,7 @@ impl CpuSimulation {
             // and phyxel, keeping the last finite state
             for f in frames {
                 self.set_markers(f);
-                self.step_inner(false)?;
+                self.step_inner()?;
             }
             return Ok(());
         }
@@ -485,12 +476,20 @@ impl Backend for CpuSimulation {
 
     fn step(&mut self) -> Result<(), SimulationError> {
         let pool = self.pool.clone();
-        pool.install(|| self.step_inner(true))
+        pool.install(|| {
+            let r = self.step_inner();
+            self.react();
+            r
+        })
     }
 
     fn step_many(&mut self, frames: &[&[Marker]]) -> Result<(), SimulationError> {
         let pool = self.pool.clone();
-        pool.install(|| self.step_many_inner(frames))
+        pool.install(|| {
+            let r = self.step_many_inner(frames);
+            self.react();
+            r
+        })
     }
 
     fn steps_done(&self) -> u64 {
