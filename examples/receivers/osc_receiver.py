@@ -11,6 +11,7 @@ Needs python-osc (pip install python-osc) and NumPy.
 """
 import argparse
 import json
+import socket
 import sys
 import time
 
@@ -60,6 +61,8 @@ def main():
     server = BlockingOSCUDPServer((a.host, a.port), d)
     # a bundle with a field is up to 64 KB: socketserver reads 8 KB by default
     server.max_packet_size = 65536
+    # room for a burst while Python parses a large bundle
+    server.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
     server.timeout = 0.2
     print(f"listening for /phyxel/out/* on {a.host}:{a.port}", flush=True)
     start = time.monotonic()

@@ -363,7 +363,7 @@ def test_reactions_and_a_udp_output_reach_a_receiver():
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(("127.0.0.1", 0))
     rx.settimeout(2.0)
-    sim = phyxel.Simulation(phyxel.Model.preset("ripples", grid=(48, 40)), backend="cpu")
+    sim = phyxel.Simulation(phyxel.Model.preset("ripples").resized(48, 40), backend="cpu")
     sim.add_source("paths")
     assert sim.reactions().shape == (0, 4)
     index = sim.add_output("udp", "127.0.0.1:%d" % rx.getsockname()[1], rate=100.0)
@@ -388,7 +388,7 @@ def test_reactions_and_a_udp_output_reach_a_receiver():
 
 
 def test_the_shared_field_maps_with_numpy():
-    sim = phyxel.Simulation(phyxel.Model.preset("ripples", grid=(48, 40)), backend="cpu")
+    sim = phyxel.Simulation(phyxel.Model.preset("ripples").resized(48, 40), backend="cpu")
     sim.add_source("paths")
     name = "phyxel-pytest-%d" % os.getpid()
     sim.add_output("shm", name, rate=50.0)
