@@ -264,7 +264,7 @@ mod tests {
         assert_eq!(f.decode(), v);
         let q = HeightsBlob::encode(4, 3, &v, Sample::U16, None);
         assert_eq!(q.bytes.len(), 24);
-        assert_eq!((q.lo, q.hi), (-0.005, 0.006));
+        assert_eq!((q.lo, q.hi), (v[0], v[11]), "the values' own range");
         for (a, b) in q.decode().iter().zip(&v) {
             assert!((a - b).abs() <= 0.011 / 65535.0, "{a} {b}");
         }
