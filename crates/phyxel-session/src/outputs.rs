@@ -76,7 +76,10 @@ impl OutputSpec {
 
     pub fn describe(&self) -> String {
         let what = match &self.kind {
-            OutputKind::Osc(a) => format!("OSC to {a}"),
+            OutputKind::Osc(a) => match self.heights {
+                Some([w, h]) => format!("OSC to {a} with a {w}×{h} field"),
+                None => format!("OSC to {a}"),
+            },
             OutputKind::Udp(a) => format!("forces over UDP to {a}"),
             OutputKind::Tcp(a) => format!("forces over TCP to {a}"),
             OutputKind::Shm(p) => format!("field in {}", shm_path(p).display()),
