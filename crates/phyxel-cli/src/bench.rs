@@ -205,7 +205,6 @@ fn print_report(report: &bench::BenchReport, cfg: &BenchConfig) {
 /// live output (at 60 Hz of model time, to receivers on this machine that
 /// read everything); each row the best of [`ROUNDS`] runs of `steps` steps.
 fn bench_outputs(grid: [usize; 2], threads: Option<usize>, markers: usize, steps: usize) -> Result<()> {
-    use phyxel::markers::script::{PathSpec, Script};
     use phyxel_session::{OutputKind, OutputSpec, Placement, Session};
     use std::io::Read;
     use std::time::Instant;
@@ -245,12 +244,6 @@ fn bench_outputs(grid: [usize; 2], threads: Option<usize>, markers: usize, steps
     let origin = phyxel::model::Origin::BuiltIn("bench".into());
     let coef = Coefficients::new(&model, &origin)?;
     let placement = Placement::new(BackendChoice::Cpu).with_threads(threads);
-    let e = coef.placement.extent();
-    let o = coef.placement.origin;
-    let area = [o, [o[0] + e[0], o[1] + e[1]]];
-    let r = 10.0 * coef.placement.pitch[0];
-    let speed = 0.5 * e[0].max(e[1]);
-    let paths: Vec<PathSpec> = (0..markers).map(|k| PathSpec::random_walk(1 + k as u64, area, speed, r)).collect();
     println!(
         "phyxel bench --outputs — {}×{} phyxels, {markers} markers on random walks, outputs at 60 Hz of a {:.0} Hz model; best of {ROUNDS} × {steps} steps",
         grid[0],
@@ -264,7 +257,7 @@ fn bench_outputs(grid: [usize; 2], threads: Option<usize>, markers: usize, steps
     for _ in 0..ROUNDS {
         for (k, (_, react, spec)) in rows.iter().enumerate() {
             let mut s = Session::new(model.clone(), origin.clone(), coef.clone(), placement.clone())?;
-            s.add_marker_source(Box::new(Script::new(&paths, area)))?;
+            s.add_marker_source(Box::new(bench::random_walks(&coef, markers)))?;
             s.track_reactions(*react);
             if let Some(spec) = spec {
                 s.add_output(spec.clone())?;

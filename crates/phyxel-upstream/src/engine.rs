@@ -83,6 +83,11 @@ struct Emitter {
     alive: usize,
 }
 
+mod coupling;
+mod report;
+pub use coupling::CouplingStability;
+pub use report::Stability;
+
 /// One run of a scene.
 pub struct Engine {
     pub name: String,
@@ -141,25 +146,6 @@ pub struct Engine {
 const STABILITY_EVERY: u64 = 8;
 /// Steps between two samples of the wind at a mass.
 const WIND_EVERY: u64 = 8;
-
-/// How close a coupling is to instability: the coat, held rigid under a
-/// coupled mass, is a spring of `contacts · km`; with the gain and one step
-/// of delay, the mass's explicit step stays stable when
-/// `value = gain · contacts · km · T² / M < 1` for its lightest mass M.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CouplingStability {
-    pub gain: f64,
-    pub lightest: f64,
-    pub contacts: usize,
-    pub km: f64,
-    pub value: f64,
-}
-
-impl CouplingStability {
-    pub fn is_stable(&self) -> bool {
-        self.value < 1.0
-    }
-}
 
 #[derive(Debug, thiserror::Error)]
 #[error("scene `{scene}`: `{key}` {message}")]
@@ -386,136 +372,9 @@ impl Engine {
             }
         }
         if let Some(c) = &scene.coupling {
-            if dims != 3 {
-                return Err(err(
-                    "coupling".into(),
-                    "needs a 3D scene (`dims = 3`): the coat pushes its markers along the plane's normal, z".into(),
-                ));
-            }
-            if !(c.gain >= 0.0 && c.gain.is_finite()) {
-                return Err(err("coupling.gain".into(), format!("must be a non-negative number, got {}", c.gain)));
-            }
-            for (k, name) in c.masses.iter().enumerate() {
-                let key = format!("coupling.masses[{k}]");
-                let group = e.group_names.iter().position(|g| g == name);
-                let hit: Vec<usize> = match (names.get(name), group) {
-                    (Some(&i), _) => vec![i],
-                    (None, Some(g)) => (0..e.pos.len()).filter(|&i| e.group[i] as usize == g).collect(),
-                    (None, None) => return Err(err(key, format!("no mass or group named `{name}`"))),
-                };
-                if hit.is_empty() {
-                    return Err(err(
-                        key,
-                        format!("`{name}` has no mass at the start (emitted masses cannot feel the coat)"),
-                    ));
-                }
-                for i in hit {
-                    if !e.is_marker_group[e.group[i] as usize] || e.inv_mass[i] == 0.0 {
-                        return Err(err(
-                            key,
-                            format!("`{name}` must be mobile masses that are markers, to feel the coat"),
-                        ));
-                    }
-                    e.coupled[i] = true;
-                }
-            }
+            e.couple(c, &names).map_err(|(key, message)| err(key, message))?;
         }
         Ok(e)
-    }
-
-    /// Whether some masses feel the coat.
-    pub fn is_coupled(&self) -> bool {
-        self.coupled.iter().any(|&c| c)
-    }
-
-    /// The coupling's gain.
-    pub fn coupling_gain(&self) -> f64 {
-        self.coupling_gain
-    }
-
-    /// What the coat's phyxels exerted on each marker (id, newtons along
-    /// z), sorted by id; coupled masses feel it, times the gain, at every
-    /// step until the next call. A coupled mass whose marker is not listed
-    /// feels nothing.
-    pub fn feel(&mut self, felt: &[(u32, f32)]) {
-        for i in 0..self.pos.len() {
-            if self.coupled[i] {
-                self.felt[i] = match felt.binary_search_by_key(&self.id[i], |f| f.0) {
-                    Ok(k) => felt[k].1 as f64 * self.coupling_gain,
-                    Err(_) => 0.0,
-                };
-            }
-        }
-    }
-
-    /// The coupling's stability (docs/upstream.md#two-way-coupling) against
-    /// a coat whose markers have stiffness `km` (N/m per phyxel touched)
-    /// and radius `radius` (the scene's own if it sets one), on phyxels
-    /// `pitch` apart: `None` when the scene is not coupled.
-    pub fn coupling_stability(&self, km: f64, radius: f64, pitch: [f64; 2]) -> Option<CouplingStability> {
-        let lightest = (0..self.pos.len())
-            .filter(|&i| self.coupled[i])
-            .map(|i| 1.0 / self.inv_mass[i])
-            .fold(f64::INFINITY, f64::min);
-        if !lightest.is_finite() {
-            return None;
-        }
-        let r = self.marker_radius.map_or(radius, |r| r as f64);
-        // the phyxels a marker can touch: grid points within R of its centre
-        let (ni, nj) = ((r / pitch[0]).ceil() as i64, (r / pitch[1]).ceil() as i64);
-        let contacts = (-nj..=nj)
-            .flat_map(|j| (-ni..=ni).map(move |i| (i, j)))
-            .filter(|&(i, j)| ((i as f64 * pitch[0]).powi(2) + (j as f64 * pitch[1]).powi(2)).sqrt() < r)
-            .count();
-        let value = self.coupling_gain * contacts as f64 * km * self.dt * self.dt / lightest;
-        Some(CouplingStability { gain: self.coupling_gain, lightest, contacts, km, value })
-    }
-
-    /// The force (N along z) each coupled mass feels now, by mass name order of creation.
-    pub fn felt(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
-        (0..self.pos.len()).filter(|&i| self.coupled[i]).map(|i| (i, self.felt[i]))
-    }
-
-    /// The lowest coupled mass's height and the largest force a coupled
-    /// mass feels (N), for reports; `None` when the scene is not coupled.
-    pub fn coupling_report(&self) -> Option<(f64, f64)> {
-        let mut it = (0..self.pos.len()).filter(|&i| self.coupled[i]).peekable();
-        it.peek()?;
-        Some(it.fold((f64::INFINITY, 0.0f64), |(z, f), i| (z.min(self.pos[i][2]), f.max(self.felt[i].abs()))))
-    }
-
-    /// Kinetic energy `Σ ½·m·v²` of the mobile masses (J).
-    pub fn kinetic_energy(&self) -> f64 {
-        let mut e = 0.0;
-        for i in 0..self.pos.len() {
-            if self.inv_mass[i] > 0.0 {
-                let v = scale(sub(self.pos[i], self.prev[i]), 1.0 / self.dt);
-                e += 0.5 * dot(v, v) / self.inv_mass[i];
-            }
-        }
-        e
-    }
-
-    /// The index of the mass named `name` in a scene's order (bodies'
-    /// masses `<body>.<k>`), for tests and tools.
-    pub fn mass_index(scene: &Scene, name: &str) -> Option<usize> {
-        let mut k = 0;
-        for m in &scene.masses {
-            if m.name == name {
-                return Some(k);
-            }
-            k += 1;
-        }
-        for b in &scene.bodies {
-            let n = b.count[0] * b.count[1].max(1);
-            for j in 0..n {
-                if format!("{}.{j}", b.name) == name {
-                    return Some(k);
-                }
-                k += 1;
-            }
-        }
-        None
     }
 
     fn group_of(&mut self, name: &str) -> u16 {
@@ -586,17 +445,6 @@ impl Engine {
     pub fn broken_links(&self) -> usize {
         self.links.iter().filter(|l| l.broken).count()
     }
-    /// Total momentum `Σ m·(x[n] − x[n−1])/T` of the mobile masses.
-    pub fn momentum(&self) -> V {
-        let mut p = [0.0; 3];
-        for i in 0..self.pos.len() {
-            if self.inv_mass[i] > 0.0 {
-                add_to(&mut p, scale(sub(self.pos[i], self.prev[i]), 1.0 / (self.inv_mass[i] * self.dt)));
-            }
-        }
-        p
-    }
-
     /// Drive the gesture from a device (mouse, OSC/UDP bridge); `None`
     /// hands it back to its default path.
     pub fn set_gesture(&mut self, p: Option<V>) {
@@ -927,36 +775,5 @@ impl Engine {
         self.emitter_of.swap_remove(i);
         self.coupled.swap_remove(i);
         self.felt.swap_remove(i);
-    }
-
-    /// The stability report (like the DPCM's): the largest `(λK + 2·λZ)/M`
-    /// over the masses (a Gershgorin bound of the step's stiffness and
-    /// damping), as a fraction of the limit 4: at the last sample and the
-    /// largest over the run.
-    pub fn stability(&self) -> Stability {
-        Stability { used: self.last_margin_used, peak_used: self.peak_margin_used }
-    }
-
-    /// Per-step coefficients of the explicit links, for the report.
-    pub fn link_summary(&self) -> Vec<(LinkKind, f64, f64)> {
-        let mut v: Vec<(LinkKind, f64, f64)> = Vec::new();
-        for l in &self.links {
-            let m = self.inv_mass[l.a].max(self.inv_mass[l.b]);
-            v.push((l.kind, l.k * m, l.z * m));
-        }
-        v
-    }
-}
-
-/// How much of the stability limit (`λK + 2·λZ < 4`, per mass) the model uses.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Stability {
-    pub used: f64,
-    pub peak_used: f64,
-}
-
-impl Stability {
-    pub fn is_stable(&self) -> bool {
-        self.peak_used < 1.0
     }
 }

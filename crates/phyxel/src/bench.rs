@@ -60,6 +60,18 @@ pub fn bare_model(grid: [usize; 2]) -> Model {
 /// Makes a backend for a model's coefficients (the CPU one, the GPU one).
 pub type MakeBackend<'a> = dyn FnMut(Coefficients) -> Box<dyn Backend> + 'a;
 
+/// The bench's markers: `markers` seeded random walks of radius 10
+/// phyxels over the grid, crossing it in about 2 s of simulated time.
+pub fn random_walks(coef: &Coefficients, markers: usize) -> Script {
+    let e = coef.placement.extent();
+    let o = coef.placement.origin;
+    let area = [o, [o[0] + e[0], o[1] + e[1]]];
+    let r = 10.0 * coef.placement.pitch[0];
+    let speed = 0.5 * e[0].max(e[1]);
+    let paths: Vec<PathSpec> = (0..markers).map(|k| PathSpec::random_walk(1 + k as u64, area, speed, r)).collect();
+    Script::new(&paths, area)
+}
+
 /// Time `steps` steps of a model with `markers` markers on random paths
 /// (radius 10 phyxels); `tick` is called after each step. Returns steps/s
 /// (from the median time of the batches of [`crate::pipeline::BATCH`]
@@ -73,14 +85,7 @@ pub fn time_steps(
 ) -> (f64, String) {
     let coef = Coefficients::new(model, &Origin::BuiltIn(model.name.clone())).expect("bench model");
     let mut sim = make(coef.clone());
-    let e = coef.placement.extent();
-    let o = coef.placement.origin;
-    let area = [o, [o[0] + e[0], o[1] + e[1]]];
-    let r = 10.0 * coef.placement.pitch[0];
-    // markers cross the grid in about 2 s of simulated time
-    let speed = 0.5 * e[0].max(e[1]);
-    let paths: Vec<PathSpec> = (0..markers).map(|k| PathSpec::random_walk(1 + k as u64, area, speed, r)).collect();
-    let mut script = Script::new(&paths, area);
+    let mut script = random_walks(&coef, markers);
     let block = crate::pipeline::BATCH;
     let mut frames: Vec<Vec<crate::markers::Marker>> = vec![Vec::new(); block];
     // one batch of steps: read the markers of each step, then simulate them

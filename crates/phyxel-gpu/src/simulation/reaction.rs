@@ -9,6 +9,8 @@ use phyxel::model::Coefficients;
 use phyxel::simulation::reaction::newtons_per_step_force;
 use phyxel::simulation::Reaction;
 
+use super::params::storage;
+
 /// Markers per row of the dispatch grid (as `ROW` in the shader).
 const ROW: u32 = 65535;
 
@@ -34,19 +36,6 @@ pub(super) struct ReactionPass {
     ids: Vec<u32>,
     /// The markers of the pass encoded last (its results come back for them).
     count: usize,
-}
-
-fn storage(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
 }
 
 impl ReactionPass {
