@@ -51,6 +51,17 @@ pub struct SourceArgs {
     /// World height of incoming 2D markers (default: the model's 2D marker height).
     #[arg(long, value_name = "Z")]
     height: Option<f32>,
+    /// Let a sender's markers go after this many seconds without a frame
+    /// (0: hold them until the next frame, however long).
+    #[arg(long, value_name = "SECONDS", default_value_t = phyxel_io::source::DEFAULT_SILENCE, value_parser = non_negative)]
+    silence: f64,
+}
+
+fn non_negative(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v >= 0.0 && v.is_finite() => Ok(v),
+        _ => Err(format!("expected seconds ≥ 0, got `{s}`")),
+    }
 }
 
 pub(crate) fn parse_pair(s: &str) -> Result<[f32; 2], String> {
@@ -87,6 +98,7 @@ impl SourceArgs {
                 s.order = self.order.into();
                 s.timing = if self.interpolate { Timing::Interpolate } else { Timing::Hold };
                 s.mapping = mapping.clone();
+                s.silence = self.silence;
                 out.push(s);
             }
         }

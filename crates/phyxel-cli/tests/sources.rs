@@ -107,7 +107,12 @@ fn a_gms_file_sent_over_udp_and_osc_is_what_the_simulation_used() {
         // step takes the newest frame, so under load (two frames within one
         // step) a frame may be superseded, never altered or reordered
         let got = CsvMotion::from_file(&used).unwrap();
-        let got: Vec<&Vec<Marker>> = got.frames().iter().map(|f| &f.1).collect();
+        let mut got: Vec<&Vec<Marker>> = got.frames().iter().map(|f| &f.1).collect();
+        // a second after the sender's last frame its markers are let go
+        // (`--silence`): empty steps at the end, and only there
+        while got.last().is_some_and(|g| g.is_empty()) {
+            got.pop();
+        }
         // (how many a step supersedes depends on the machine's load: most survive)
         assert!(got.len() >= 50, "{wire}: {} of 100 frames used\n{log}", got.len());
         let mut k = 0;

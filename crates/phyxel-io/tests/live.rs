@@ -267,3 +267,33 @@ fn a_calibration_changes_while_the_source_runs() {
     assert_eq!(out[0].radius, Some(0.5));
     assert_eq!((src.stats().received, src.stats().lost), (3, 0));
 }
+
+/// A sender that stops does not press forever: after the source's silence
+/// its markers are let go, and a reset passes over the frame it had.
+#[test]
+fn a_silent_senders_markers_expire_and_a_reset_forgets_them() {
+    use phyxel::markers::MarkerSource;
+    let mut spec = SourceSpec::new(Transport::Udp, "127.0.0.1:0");
+    spec.silence = 0.3;
+    let mut src = LiveSource::start(&spec, &Shared::default()).unwrap();
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let mut out = Vec::new();
+    tx.send_to(&frame(0, &[Marker::new_2d(1, 1.0, 1.0)], false, false), src.local).unwrap();
+    settle(&src, 1);
+    src.markers_at(0.0, &mut out);
+    assert_eq!(out.len(), 1, "a fresh frame presses");
+    std::thread::sleep(Duration::from_millis(450));
+    src.markers_at(0.0, &mut out);
+    assert!(out.is_empty(), "0.45 s of silence let the markers go: {out:?}");
+    tx.send_to(&frame(1, &[Marker::new_2d(1, 2.0, 1.0)], false, false), src.local).unwrap();
+    settle(&src, 2);
+    src.markers_at(0.0, &mut out);
+    assert_eq!(out.len(), 1, "the sender spoke again");
+    src.forget();
+    src.markers_at(0.0, &mut out);
+    assert!(out.is_empty(), "a reset forgets the last frame");
+    tx.send_to(&frame(2, &[Marker::new_2d(1, 3.0, 1.0)], false, false), src.local).unwrap();
+    settle(&src, 3);
+    src.markers_at(0.0, &mut out);
+    assert_eq!(out.first().map(|m| m.x), Some(3.0), "and takes the next");
+}

@@ -333,6 +333,8 @@ impl Sources {
     pub fn restart(&mut self, model: &Model) {
         for e in &mut self.entries {
             e.t0 = 0.0;
+            // a network source's last frame does not press on the fresh grid
+            e.source.forget();
             let fresh = match &e.kind {
                 Some(k @ SourceKind::Script) => open(k, model, &Shared::default()).ok(),
                 Some(k @ SourceKind::Upstream { .. }) => open(k, model, &Shared::default()).ok(),

@@ -80,3 +80,35 @@ fn a_reset_replays_the_same_run() {
     assert_eq!(first, again);
     assert!(s.simulation().describe().starts_with("cpu"));
 }
+
+/// Markers from a sender that stopped do not press after a reset (the app's
+/// Reset left them pressing forever): the reset passes over the frame the
+/// source holds, and the sender's next frame brings them back.
+#[test]
+fn a_reset_lets_a_network_sources_last_markers_go() {
+    use std::net::UdpSocket;
+    let mut s = session("ripples");
+    let h = s.add_source(&SourceKind::udp("127.0.0.1:0")).unwrap();
+    let to = h.local.clone().unwrap();
+    let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let send = |n: u32| {
+        let mut b = Vec::new();
+        phyxel_io::wire::udp::encode(n, &[phyxel::Marker::new_2d(1, 1.0, 1.0)], false, false, &mut b);
+        tx.send_to(&b, &to).unwrap();
+    };
+    let wait_for_markers = |s: &mut Session| {
+        let t = std::time::Instant::now();
+        while s.markers().is_empty() && t.elapsed().as_secs() < 5 {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+            s.step(1).unwrap();
+        }
+        assert_eq!(s.markers().len(), 1, "the frame arrived");
+    };
+    send(0);
+    wait_for_markers(&mut s);
+    s.reset();
+    s.step(1).unwrap();
+    assert!(s.markers().is_empty(), "the reset let the last frame's marker go: {:?}", s.markers());
+    send(1);
+    wait_for_markers(&mut s);
+}

@@ -60,6 +60,18 @@ pub struct SourceSpec {
     /// Parameters per id (`[[source.marker]]`), before `markers`.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub marker: Vec<IdParams>,
+    /// Seconds of silence after which the last frame's markers are let go
+    /// (a sender that stopped does not press forever); 0 holds them.
+    #[serde(default = "default_silence")]
+    pub silence: f64,
+}
+
+/// A second: long past a live sender's frame interval, short enough that a
+/// stopped sender's markers leave before the user wonders why.
+pub const DEFAULT_SILENCE: f64 = 1.0;
+
+fn default_silence() -> f64 {
+    DEFAULT_SILENCE
 }
 
 impl SourceSpec {
@@ -73,6 +85,7 @@ impl SourceSpec {
             mapping: Mapping::default(),
             markers: MarkerParams::default(),
             marker: Vec::new(),
+            silence: DEFAULT_SILENCE,
         }
     }
 
@@ -136,8 +149,12 @@ pub struct LiveSource {
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
     timing: Timing,
+    /// How long a silence lets the last frame's markers go (`None`: never).
+    silence: Option<Duration>,
     newest: Option<Arc<Published>>,
     before: Option<Arc<Published>>,
+    /// The frame that was the newest at a reset, not to be taken again.
+    forgotten: Option<u64>,
 }
 
 /// What a receiving thread needs besides its socket.
@@ -223,8 +240,10 @@ impl LiveSource {
             stop,
             thread: Some(thread),
             timing: spec.timing,
+            silence: (spec.silence > 0.0).then(|| Duration::from_secs_f64(spec.silence)),
             newest: None,
             before: None,
+            forgotten: None,
         })
     }
 
@@ -262,13 +281,16 @@ impl MarkerSource for LiveSource {
     fn markers_at(&mut self, _t: f64, out: &mut Vec<Marker>) {
         out.clear();
         let current = self.inbox.load();
-        if let Some(p) = current.as_ref() {
+        if let Some(p) = current.as_ref().filter(|p| Some(p.seq) != self.forgotten) {
             if self.newest.as_ref().is_none_or(|n| n.seq != p.seq) {
                 self.counters.taken.fetch_add(1, Relaxed);
                 self.before = self.newest.replace(p.clone());
             }
         }
         let Some(newest) = &self.newest else { return };
+        if self.silence.is_some_and(|s| newest.received_at.elapsed() > s) {
+            return; // the sender went quiet: its markers are let go
+        }
         match (self.timing, &self.before) {
             (Timing::Interpolate, Some(before)) => {
                 let span = newest.received_at.duration_since(before.received_at).as_secs_f32();
@@ -277,6 +299,13 @@ impl MarkerSource for LiveSource {
             }
             _ => out.extend_from_slice(&newest.markers),
         }
+    }
+
+    fn forget(&mut self) {
+        // the frame in the inbox now is passed over: only a newer one presses
+        self.forgotten = self.inbox.load().as_ref().map(|p| p.seq);
+        self.newest = None;
+        self.before = None;
     }
 }
 

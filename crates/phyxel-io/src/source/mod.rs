@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 pub use calibration::{IdParams, Mapping, MarkerTable};
 pub use counters::{Counters, SourceStats};
-pub use live::{Calibrator, LiveSource, Published, Shared, SourceSpec, Transport};
+pub use live::{Calibrator, LiveSource, Published, Shared, SourceSpec, Transport, DEFAULT_SILENCE};
 pub use playback::Playback;
 pub use tuning::Tuning;
 

@@ -383,6 +383,10 @@ pub trait MarkerSource {
     }
     /// What its markers felt in the last step (their own ids, sorted by id).
     fn feel(&mut self, _felt: &[Reaction]) {}
+    /// The simulation was reset: forget the markers received so far (a
+    /// network source's last frame), so that they stop pressing until
+    /// the sender speaks again.
+    fn forget(&mut self) {}
 }
 
 #[cfg(test)]
