@@ -23,8 +23,24 @@ struct MeshOut {
     @location(2) u: f32,
 };
 
+// u over a mesh cell: the mean of 3×3 samples half a mesh step apart, so
+// that a vertex standing for step×step phyxels does not pick one phyxel's
+// extreme (a dug grain) and raise a needle
+fn cell_u(i: i32, j: i32) -> f32 {
+    let h = i32(C.step) / 2;
+    var sum = 0.0;
+    for (var b = -1; b <= 1; b = b + 1) {
+        for (var a = -1; a <= 1; a = a + 1) {
+            sum = sum + u_at(i + a * h, j + b * h);
+        }
+    }
+    return sum / 9.0;
+}
+
+// The surface's height: u within ±1.5 ranges (beyond the colour map's
+// saturation a deeper dig would only stretch the mesh into spikes)
 fn surface(i: i32, j: i32) -> f32 {
-    return u_at(i, j) / V.range * C.height;
+    return clamp(cell_u(i, j), -1.5 * V.range, 1.5 * V.range) / V.range * C.height;
 }
 
 @vertex
@@ -45,7 +61,7 @@ fn vs_mesh(@builtin(vertex_index) k: u32) -> MeshOut {
     o.pos = C.view_proj * vec4<f32>(world, 1.0);
     o.normal = normalize(vec3<f32>(-dx, -dy, 1.0));
     o.world = world;
-    o.u = u_at(i, j);
+    o.u = cell_u(i, j);
     return o;
 }
 

@@ -20,6 +20,7 @@ struct View {
     light: vec4<f32>, // direction towards the light (xyz)
     base: vec4<f32>,  // bump: base colour (rgb)
     solid: vec4<u32>, // x: 1 when `mobile` holds the solid mask
+    window: vec4<f32>,// xy: the grid position at the picture's centre, z: pixels per phyxel (0: cover)
 };
 
 @group(0) @binding(0) var<uniform> V: View;
@@ -72,19 +73,35 @@ fn u_at(i: i32, j: i32) -> f32 {
     return s;
 }
 
-// pixels per phyxel: the grid covers the picture, centred, its aspect kept
-// (a square grid in a 16:9 video loses its top and bottom, never its shape)
+// pixels per phyxel: without a window the grid covers the picture, centred,
+// its aspect kept (a square grid in a 16:9 video loses its top and bottom,
+// never its shape); a window (the app's zoom and pan) says it. The mapping
+// is PictureMap's in look.rs. (selects, not branches: see SWITCH above)
 fn pixels_per_phyxel() -> f32 {
-    return max(V.view_w / f32(V.grid_w), V.view_h / f32(V.grid_h));
+    let cover = max(V.view_w / f32(V.grid_w), V.view_h / f32(V.grid_h));
+    return select(cover, V.window.z, V.window.z > 0.0);
+}
+
+// the grid position at the picture's centre
+fn view_centre() -> vec2<f32> {
+    let middle = vec2<f32>(0.5 * f32(V.grid_w) - 0.5, 0.5 * f32(V.grid_h) - 0.5);
+    return select(middle, V.window.xy, vec2<bool>(V.window.z > 0.0));
 }
 
 // the grid position (in phyxels, fractional) under a pixel, north up
 fn grid_pos(frag: vec2<f32>) -> vec2<f32> {
     let s = pixels_per_phyxel();
-    let gx = (frag.x - 0.5 * V.view_w) / s + 0.5 * f32(V.grid_w) - 0.5;
-    let gy = (0.5 * V.view_h - frag.y) / s + 0.5 * f32(V.grid_h) - 0.5;
-    return vec2<f32>(gx, gy);
+    let c = view_centre();
+    return vec2<f32>((frag.x - 0.5 * V.view_w) / s + c.x, (0.5 * V.view_h - frag.y) / s + c.y);
 }
+
+// beyond the grid's outer edges (only a window shows any)
+fn off_grid(g: vec2<f32>) -> bool {
+    return g.x < -0.5 || g.y < -0.5 || g.x > f32(V.grid_w) - 0.5 || g.y > f32(V.grid_h) - 0.5;
+}
+
+// what a picture shows off the grid: the app's own background
+const BACKDROP: vec3<f32> = vec3<f32>(0.07, 0.07, 0.08);
 
 fn bilinear(g: vec2<f32>, di: i32, dj: i32) -> f32 {
     let i = i32(floor(g.x));
@@ -116,10 +133,16 @@ fn mobile_at(i: i32, j: i32) -> f32 {
     return mobile[u32(jj) * V.grid_w + u32(ii)];
 }
 
+// Every 2D mode's last word on a pixel: the backdrop off the grid, rock on
+// solid phyxels, else the mode's colour.
+fn shore(g: vec2<f32>, c: vec3<f32>) -> vec3<f32> {
+    return select(rock_over(g, c), BACKDROP, vec3<bool>(off_grid(g)));
+}
+
 // Solid phyxels (a coast, an island, a wall) drawn as rock: a sandy stone
 // with a grain fixed to the grid, its edge smoothed bilinearly. Nothing
 // changes without a mask.
-fn shore(g: vec2<f32>, c: vec3<f32>) -> vec3<f32> {
+fn rock_over(g: vec2<f32>, c: vec3<f32>) -> vec3<f32> {
     if (SWITCH.solid.x == 0u) {
         return c;
     }

@@ -5,43 +5,64 @@ use phyxel::output::ColorMap;
 
 use super::RenderMode;
 
-/// Where the grid lands in a picture: it covers the picture, centred, its
-/// aspect kept, north up — the mapping `field.wgsl`'s `grid_pos` draws with,
-/// here for whoever maps a pointer onto the grid or a phyxel onto the
-/// screen. Grid coordinates are in phyxels, phyxel (i, j)'s centre at (i, j).
+/// Which part of the grid a 2D picture shows: the grid position at the
+/// picture's centre and the scale, in picture pixels per phyxel (a view
+/// zoomed and panned). Off the grid the picture shows a plain backdrop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Window {
+    pub centre: [f32; 2],
+    pub scale: f32,
+}
+
+/// Where the grid lands in a picture — the mapping `field.wgsl`'s
+/// `grid_pos` draws with, here for whoever maps a pointer onto the grid or
+/// a phyxel onto the screen. Without a [`Window`] the grid covers the
+/// picture, centred, its aspect kept, north up (a video crops a grid of
+/// another shape, never stretches it); with one, the window says where.
+/// Grid coordinates are in phyxels, phyxel (i, j)'s centre at (i, j).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PictureMap {
     /// The picture's size (any unit: pixels, points).
     pub picture: [f32; 2],
     pub grid: [usize; 2],
+    pub window: Option<Window>,
 }
 
 impl PictureMap {
     pub fn new(picture: [f32; 2], grid: [usize; 2]) -> PictureMap {
-        PictureMap { picture, grid }
+        PictureMap { picture, grid, window: None }
+    }
+
+    pub fn with_window(self, window: Option<Window>) -> PictureMap {
+        PictureMap { window, ..self }
     }
 
     /// Picture units per phyxel.
     pub fn scale(&self) -> f32 {
-        (self.picture[0] / self.grid[0] as f32).max(self.picture[1] / self.grid[1] as f32)
+        match self.window {
+            Some(w) => w.scale,
+            None => (self.picture[0] / self.grid[0] as f32).max(self.picture[1] / self.grid[1] as f32),
+        }
+    }
+
+    /// The grid position at the picture's centre.
+    pub fn centre(&self) -> [f32; 2] {
+        match self.window {
+            Some(w) => w.centre,
+            None => [0.5 * self.grid[0] as f32 - 0.5, 0.5 * self.grid[1] as f32 - 0.5],
+        }
     }
 
     /// The grid position under a point of the picture (from its top-left corner).
     pub fn grid_at(&self, p: [f32; 2]) -> [f32; 2] {
-        let s = self.scale();
-        [
-            (p[0] - 0.5 * self.picture[0]) / s + 0.5 * self.grid[0] as f32 - 0.5,
-            (0.5 * self.picture[1] - p[1]) / s + 0.5 * self.grid[1] as f32 - 0.5,
-        ]
+        let (s, c) = (self.scale(), self.centre());
+        [(p[0] - 0.5 * self.picture[0]) / s + c[0], (0.5 * self.picture[1] - p[1]) / s + c[1]]
     }
 
     /// The point of the picture a grid position is drawn at.
     pub fn picture_at(&self, g: [f32; 2]) -> [f32; 2] {
-        let s = self.scale();
-        [
-            (g[0] + 0.5 - 0.5 * self.grid[0] as f32) * s + 0.5 * self.picture[0],
-            0.5 * self.picture[1] - (g[1] + 0.5 - 0.5 * self.grid[1] as f32) * s,
-        ]
+        let (s, c) = (self.scale(), self.centre());
+        [(g[0] - c[0]) * s + 0.5 * self.picture[0], 0.5 * self.picture[1] - (g[1] - c[1]) * s]
     }
 }
 
@@ -54,17 +75,22 @@ pub enum Palette {
 }
 
 impl Palette {
+    /// The colour at `x` ∈ [0, 1] (low to high deformation), as the shader's table has it.
+    pub fn rgb(self, x: f32) -> [u8; 3] {
+        let x = x.clamp(0.0, 1.0);
+        match self {
+            Palette::Named(m) => m.rgb(x),
+            Palette::Axis(lo, hi) => {
+                let m = |a: u8, b: u8| (a as f32 + (b as f32 - a as f32) * x + 0.5) as u8;
+                [m(lo[0], hi[0]), m(lo[1], hi[1]), m(lo[2], hi[2])]
+            }
+        }
+    }
+
     pub(super) fn table(self) -> [u32; 256] {
         let mut t = [0u32; 256];
         for (k, e) in t.iter_mut().enumerate() {
-            let x = k as f32 / 255.0;
-            let [r, g, b] = match self {
-                Palette::Named(m) => m.rgb(x),
-                Palette::Axis(lo, hi) => {
-                    let m = |a: u8, b: u8| (a as f32 + (b as f32 - a as f32) * x + 0.5) as u8;
-                    [m(lo[0], hi[0]), m(lo[1], hi[1]), m(lo[2], hi[2])]
-                }
-            };
+            let [r, g, b] = self.rgb(k as f32 / 255.0);
             *e = r as u32 | (g as u32) << 8 | (b as u32) << 16 | 255 << 24;
         }
         t
@@ -100,6 +126,9 @@ pub struct Look {
     /// Draw the overlay (markers set by [`Renderer::set_overlay`], the grid's
     /// outline and axes) over a 2D mode.
     pub overlay: bool,
+    /// 2D modes: the part of the grid shown (zoom and pan); `None`, the
+    /// grid covers the picture.
+    pub window: Option<Window>,
 }
 
 impl Default for Look {
@@ -119,6 +148,7 @@ impl Default for Look {
             target: [0.0, 0.0],
             height: 0.12,
             overlay: false,
+            window: None,
         }
     }
 }

@@ -10,7 +10,7 @@ use bytemuck::{Pod, Zeroable};
 pub use phyxel::output::RenderMode;
 
 mod look;
-pub use look::{Look, Palette, PictureMap};
+pub use look::{Look, Palette, PictureMap, Window};
 use wgpu::util::DeviceExt;
 
 use crate::device::Gpu;
@@ -66,6 +66,7 @@ struct ViewUniform {
     light: [f32; 4],
     base: [f32; 4],
     solid: [u32; 4],
+    window: [f32; 4],
 }
 
 #[repr(C)]
@@ -534,6 +535,10 @@ impl Renderer {
             light: [look.light[0], look.light[1], look.light[2], 0.0],
             base: [look.base[0], look.base[1], look.base[2], if look.base_image { 2.0 } else { 1.0 }],
             solid: [self.has_mask as u32, 0, 0, 0],
+            window: match look.window {
+                Some(w) => [w.centre[0], w.centre[1], w.scale, 0.0],
+                None => [0.0; 4],
+            },
         };
         let q = &self.gpu.queue;
         let changed = |last: &mut Vec<u8>, now: &[u8]| {
@@ -682,7 +687,7 @@ mod tests {
         let field = include_str!("field.wgsl");
         let view = rust_layout!(ViewUniform;
             grid_w, grid_h, offset, use_kernel, view_w, view_h, l0, range, kernel0, kernel1, kernel2, relief,
-            shininess, ambient, light, base, solid);
+            shininess, ambient, light, base, solid, window);
         assert_same(view, wgsl(field, "View"), "View");
         let mesh = format!("{field}\n{}", include_str!("displacement.wgsl"));
         let camera = rust_layout!(CameraUniform; view_proj, eye, mesh_w, mesh_h, step, _pad, extent, height, _pad2);

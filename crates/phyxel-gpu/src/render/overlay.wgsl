@@ -32,16 +32,16 @@ fn fs_overlay(in: VsOut) -> @location(0) vec4<f32> {
             out = vec4<f32>(vec3<f32>(0.92, 0.36, 0.22) * shade, 0.85);
         }
     }
-    // the outline of the grid: its outer half-phyxel border
+    // the outline of the grid, along its outer edge (1.5 pixels each side)
     let w = f32(V.grid_w) - 0.5;
     let h = f32(V.grid_h) - 0.5;
     let edge = min(min(g.x + 0.5, w - g.x), min(g.y + 0.5, h - g.y));
     // (selects, not branches, on what the view uniform gives: see field.wgsl's SWITCH)
-    out = select(out, vec4<f32>(1.0, 1.0, 1.0, 0.9), edge < 1.5 * px);
+    out = select(out, vec4<f32>(1.0, 1.0, 1.0, 0.9), abs(edge) < 1.5 * px);
     // the axes from the origin corner, a fifth of the grid long
     let ox = g.x + 0.5;
     let oy = g.y + 0.5;
-    out = select(out, vec4<f32>(0.9, 0.15, 0.15, 1.0), oy < 3.0 * px && ox < 0.2 * f32(V.grid_w) && ox > 0.0);
-    out = select(out, vec4<f32>(0.2, 0.85, 0.25, 1.0), ox < 3.0 * px && oy < 0.2 * f32(V.grid_h) && oy > 0.0);
+    out = select(out, vec4<f32>(0.9, 0.15, 0.15, 1.0), abs(oy) < 3.0 * px && ox < 0.2 * f32(V.grid_w) && ox > 0.0);
+    out = select(out, vec4<f32>(0.2, 0.85, 0.25, 1.0), abs(ox) < 3.0 * px && oy < 0.2 * f32(V.grid_h) && oy > 0.0);
     return out;
 }
