@@ -512,6 +512,12 @@ impl Session {
     pub fn observe_field(&mut self, u: &[f32]) {
         self.auto_range.observe(u);
     }
+
+    /// As [`Session::observe_field`], with a range that follows the field up
+    /// ([`AutoRange::follow`]): for a display that looks now and then.
+    pub fn follow_field(&mut self, u: &[f32]) {
+        self.auto_range.follow(u);
+    }
 }
 
 impl Drop for Session {

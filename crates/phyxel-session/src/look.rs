@@ -39,6 +39,21 @@ impl AutoRange {
         self.range
     }
 
+    /// As [`AutoRange::observe`], and afterwards a range that follows the
+    /// field up: it grows when the field's amplitude outgrows it by a
+    /// quarter (tracks deepening after the first touch, smoke thickening),
+    /// never on small changes, and never shrinks (what was seen stays
+    /// comparable). For a display that looks now and then; a video keeps
+    /// the held one.
+    pub fn follow(&mut self, u: &[f32]) -> Option<f32> {
+        let Some(r) = self.range else { return self.observe(u) };
+        let a = Self::HEADROOM * robust_amplitude(u);
+        if a.is_finite() && a > 1.25 * r {
+            self.range = Some(a);
+        }
+        self.range
+    }
+
     pub fn range(&self) -> Option<f32> {
         self.range
     }
@@ -66,6 +81,18 @@ impl AutoRange {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_followed_range_grows_with_the_field_and_never_shrinks() {
+        let mut a = AutoRange::default();
+        let field = |v: f32| vec![v; 100];
+        let near = |r: Option<f32>, v: f32| r.is_some_and(|r| (r - v).abs() < 1e-6);
+        assert_eq!(a.follow(&field(0.0)), None, "at rest: nothing yet");
+        assert!(near(a.follow(&field(0.01)), 0.015));
+        assert!(near(a.follow(&field(0.011)), 0.015), "a small change keeps the scale");
+        assert!(near(a.follow(&field(0.1)), 0.15), "tracks deepened: the scale follows");
+        assert!(near(a.follow(&field(0.001)), 0.15), "never back down");
+    }
 
     #[test]
     fn the_first_moving_field_sets_the_range_and_it_holds() {
