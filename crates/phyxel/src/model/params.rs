@@ -6,30 +6,79 @@
 
 use super::{Coefficients, Model, Origin};
 
-/// One tunable value: its dotted name (the TOML key) and what it is.
+/// One tunable value: its dotted name (the TOML key) and what it is — in
+/// words with its unit, and the paper's symbol — for front ends' labels.
 #[derive(Debug, Clone, Copy)]
 pub struct LiveParam {
     pub name: &'static str,
+    /// The symbol and unit, as `phyxel params` lists them.
     pub doc: &'static str,
+    /// What it is, in words.
+    pub label: &'static str,
+    /// The formula's symbol (docs/model.md).
+    pub symbol: &'static str,
+    /// Its unit ("" for a pure number).
+    pub unit: &'static str,
+    /// How the kernel takes it each step.
+    pub per_step: PerStep,
+}
+
+/// How a parameter in physical units becomes the value a step uses
+/// (docs/model.md#time): stiffnesses times T²/m, viscosities times T/m.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PerStep {
+    Stiffness,
+    Viscosity,
+    /// Used as it is.
+    Same,
+}
+
+impl PerStep {
+    /// The per-step value of `v` in a model of step `t` (s) and phyxel mass `m` (kg).
+    pub fn of(self, v: f64, t: f64, m: f64) -> f64 {
+        match self {
+            PerStep::Stiffness => v * t * t / m,
+            PerStep::Viscosity => v * t / m,
+            PerStep::Same => v,
+        }
+    }
+}
+
+const fn param(
+    name: &'static str,
+    doc: &'static str,
+    label: &'static str,
+    symbol: &'static str,
+    unit: &'static str,
+    per_step: PerStep,
+) -> LiveParam {
+    LiveParam { name, doc, label, symbol, unit, per_step }
 }
 
 /// Every parameter that may change live. The grid, the topology's shape, the
 /// maps and the rest length are fixed for a run: they change the state's
 /// layout or meaning, so they need a new run.
 pub const LIVE_PARAMS: &[LiveParam] = &[
-    LiveParam { name: "ground.stiffness", doc: "k0, N/m" },
-    LiveParam { name: "ground.viscosity", doc: "b0, N·s/m" },
-    LiveParam { name: "ground.threshold", doc: "plastic threshold S, world units" },
-    LiveParam { name: "ground.recovery", doc: "plastic recovery per step, [0, 1]" },
-    LiveParam { name: "neighbours.stiffness", doc: "Kn, N/m" },
-    LiveParam { name: "neighbours.viscosity", doc: "Zn, N·s/m" },
-    LiveParam { name: "neighbours.diagonal_weight", doc: "weight of diagonal links" },
-    LiveParam { name: "neighbours.slope_threshold", doc: "slope threshold s, world units" },
-    LiveParam { name: "markers.radius", doc: "marker threshold R, world units" },
-    LiveParam { name: "markers.stiffness", doc: "Km, N/m" },
-    LiveParam { name: "markers.viscosity", doc: "Zm, N·s/m" },
-    LiveParam { name: "markers.flattening", doc: "vertical flattening f" },
-    LiveParam { name: "markers.height_offset", doc: "height of 2D markers above the rest surface" },
+    param("ground.stiffness", "k0, N/m", "ground stiffness", "k0", "N/m", PerStep::Stiffness),
+    param("ground.viscosity", "b0, N·s/m", "ground viscosity", "b0", "N·s/m", PerStep::Viscosity),
+    param("ground.threshold", "plastic threshold S, world units", "plastic threshold", "S", "m", PerStep::Same),
+    param("ground.recovery", "plastic recovery per step, [0, 1]", "plastic recovery", "r", "per step", PerStep::Same),
+    param("neighbours.stiffness", "Kn, N/m", "link stiffness", "Kn", "N/m", PerStep::Stiffness),
+    param("neighbours.viscosity", "Zn, N·s/m", "link viscosity", "Zn", "N·s/m", PerStep::Viscosity),
+    param("neighbours.diagonal_weight", "weight of diagonal links", "diagonal link weight", "w", "", PerStep::Same),
+    param("neighbours.slope_threshold", "slope threshold s, world units", "slope threshold", "s", "m", PerStep::Same),
+    param("markers.radius", "marker threshold R, world units", "marker radius", "R", "m", PerStep::Same),
+    param("markers.stiffness", "Km, N/m", "marker stiffness", "Km", "N/m", PerStep::Stiffness),
+    param("markers.viscosity", "Zm, N·s/m", "marker viscosity", "Zm", "N·s/m", PerStep::Viscosity),
+    param("markers.flattening", "vertical flattening f", "vertical flattening", "f", "", PerStep::Same),
+    param(
+        "markers.height_offset",
+        "height of 2D markers above the rest surface",
+        "2D marker height",
+        "h",
+        "m",
+        PerStep::Same,
+    ),
 ];
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
