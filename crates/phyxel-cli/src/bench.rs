@@ -69,9 +69,11 @@ pub struct BenchArgs {
     /// With --flood: datagrams to send.
     #[arg(long, default_value_t = 100_000)]
     datagrams: u64,
-    /// Instead of the table: the step time of each upstream scene.
-    #[arg(long)]
-    upstream: bool,
+    /// Instead of the table: the step time of each upstream scene alone; or,
+    /// given scenes (`--upstream smoke,rain`), the whole chain at --grid: the
+    /// scene's markers read by the session each step.
+    #[arg(long, value_name = "SCENES", num_args = 0..=1, value_delimiter = ',', default_missing_value = "")]
+    upstream: Option<Vec<String>>,
     /// Instead of the table: what computing the markers' reactions and each
     /// live output cost a step (the first of --markers, 300 by default).
     #[arg(long)]
@@ -82,8 +84,12 @@ pub fn bench_cmd(a: BenchArgs) -> Result<()> {
     if a.flood {
         return crate::listen::flood_bench(a.grid, a.threads, a.datagrams, 100);
     }
-    if a.upstream {
-        return crate::upstream::bench_upstream();
+    if let Some(names) = &a.upstream {
+        let names: Vec<String> = names.iter().filter(|n| !n.is_empty()).cloned().collect();
+        if names.is_empty() {
+            return crate::upstream::bench_upstream();
+        }
+        return crate::upstream::bench_coated(&names, a.grid, a.threads, a.steps.max(256) as u64);
     }
     if a.outputs {
         let m = if a.markers == [1, 20, 50, 100, 300, 1000, 10000] { 300 } else { a.markers[0] };
@@ -154,6 +160,10 @@ pub fn bench_cmd(a: BenchArgs) -> Result<()> {
     Ok(())
 }
 
+/// The state a step moves per phyxel at the least: heights z[n] and z[n−1]
+/// and the rest length read, z[n+1] and the rest length written (f32 each).
+pub const STATE_BYTES_PER_PHYXEL: f64 = 20.0;
+
 fn bench_one(cfg: &BenchConfig, name: &str, make: &mut bench::MakeBackend) -> bench::BenchReport {
     let total = (cfg.steps * (cfg.markers.len() + 1)) as u64;
     let bar = ProgressBar::new(total);
@@ -176,22 +186,47 @@ fn print_report(report: &bench::BenchReport, cfg: &BenchConfig) {
         report.bare_steps_per_s,
         1e9 / (report.bare_steps_per_s * (report.grid[0] * report.grid[1]) as f64)
     );
-    println!(
-        "{:>8} {:>12} {:>16} {:>14} {:>14} {:>14}",
-        "markers", "steps/s", "ns/phyxel-step", "of bare", "paper (Hz)", "vs paper"
-    );
+    // the floor (CPU): the one-marker step plus every pair within R at the
+    // marker law's packed-lane cost, over the threads
     let one = report.results.iter().find(|r| r.markers == 1).map(|r| r.steps_per_s);
+    let floor_ns = (report.backend == "cpu").then(bench::law_ns_per_pair);
+    let threads = cfg.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())) as f64;
+    if let Some(ns) = floor_ns {
+        println!("marker law alone: {ns:.3} ns a pair on one core (the floor under any exact kernel)");
+    }
+    println!(
+        "{:>8} {:>10} {:>15} {:>8} {:>11} {:>11} {:>9} {:>11} {:>9}",
+        "markers", "steps/s", "ns/phyxel-step", "of bare", "pairs/step", "floor", "of floor", "paper (Hz)", "vs paper"
+    );
     for r in &report.results {
         let paper = bench::paper_figure(r.markers);
+        let floor = match (floor_ns, one) {
+            (Some(ns), Some(one)) => Some(1.0 / (1.0 / one + r.pairs_per_step * ns * 1e-9 / threads)),
+            _ => None,
+        };
         println!(
-            "{:>8} {:>12.0} {:>16.3} {:>13.2}× {:>14} {:>14}",
+            "{:>8} {:>10.0} {:>15.3} {:>7.2}× {:>11.0} {:>11} {:>9} {:>11} {:>9}",
             r.markers,
             r.steps_per_s,
             r.ns_per_phyxel_step,
             report.bare_steps_per_s / r.steps_per_s,
+            r.pairs_per_step,
+            floor.map(|f| format!("{f:.0}")).unwrap_or_else(|| "—".into()),
+            floor.map(|f| format!("{:.0}%", 100.0 * r.steps_per_s / f)).unwrap_or_else(|| "—".into()),
             paper.map(|p| format!("{p:.0}")).unwrap_or_else(|| "—".into()),
             paper.map(|p| format!("{:.0}×", r.steps_per_s / p)).unwrap_or_else(|| "—".into()),
         );
+    }
+    if report.backend == "gpu" {
+        // ~20 bytes of state a phyxel a step: z[n], z[n−1] and the rest length read, z[n+1] and it written
+        let bytes = STATE_BYTES_PER_PHYXEL * (report.grid[0] * report.grid[1]) as f64;
+        for r in &report.results {
+            println!(
+                "{:>8} markers: {:.0} GB/s of state moved ({STATE_BYTES_PER_PHYXEL} B a phyxel-step)",
+                r.markers,
+                r.steps_per_s * bytes / 1e9
+            );
+        }
     }
     if let (Some(one), Some(big)) = (one, report.results.iter().max_by_key(|r| r.markers)) {
         if big.markers > 1 {

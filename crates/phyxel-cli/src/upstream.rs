@@ -218,3 +218,85 @@ pub fn bench_upstream() -> Result<()> {
     }
     Ok(())
 }
+
+/// `phyxel bench --upstream SCENE,…`: the whole chain a user pays for, at
+/// `grid`: each step the scene moves its bodies and its markers reach the
+/// simulation through the session (the reading pass and placement
+/// included), on the CPU backend, after the scene has filled up (4 s of its
+/// time, when emitters reach their steady count).
+pub fn bench_coated(names: &[String], grid: [usize; 2], threads: Option<usize>, steps: u64) -> Result<()> {
+    use phyxel_session::{BackendChoice, Placement, Session, SourceKind};
+    println!(
+        "phyxel bench --upstream — {}×{} phyxels, the scene's markers read by the session each step, {steps} timed steps after 4 s of the scene",
+        grid[0], grid[1]
+    );
+    println!("{:<10} {:<16} {:>8} {:>10} {:>14}", "scene", "preset", "markers", "steps/s", "of replayed");
+    for name in names {
+        let scene = scenes::resolve(name)?;
+        let preset = scene.pairing.clone().unwrap_or_else(|| "ripples".into());
+        let placement = Placement { threads, ..Placement::new(BackendChoice::Cpu) };
+        let mut s = Session::open(&preset, Some(grid), true, placement)?;
+        s.set_pacing(phyxel::pacing::Pacing::AsFastAsPossible);
+        s.add_source(&SourceKind::Upstream { scene: name.clone() })?;
+        let warm = (4.0 / s.coefficients().tech).round() as u64;
+        let bar = indicatif::ProgressBar::new(warm + steps);
+        bar.set_message(name.clone());
+        let mut done = 0;
+        while done < warm {
+            let n = 64.min(warm - done);
+            s.step(n).map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
+            done += n;
+            bar.set_position(done);
+        }
+        let (mut markers, mut taken) = (0usize, 0u64);
+        let t0 = Instant::now();
+        while taken < steps {
+            let n = 64.min(steps - taken);
+            s.step(n).map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
+            phyxel::Backend::finish(s.simulation());
+            markers += s.markers().len();
+            taken += n;
+            bar.set_position(done + taken);
+        }
+        let sps = steps as f64 / t0.elapsed().as_secs_f64();
+        bar.finish_and_clear();
+        let mean = markers as f64 / steps.div_ceil(64) as f64;
+        // the same scene's markers, taken ahead and replayed into the simulation alone
+        let coef = s.coefficients().clone();
+        let mut src = run::Stepped::new(Engine::new(&scene)?);
+        let mut frames = Vec::with_capacity(steps as usize);
+        let mut f = Vec::new();
+        for k in 0..warm + steps {
+            phyxel::markers::MarkerSource::markers_at(&mut src, k as f64 * coef.tech, &mut f);
+            if k >= warm {
+                frames.push(f.clone());
+            }
+        }
+        let replayed = replay_steps_per_s(&coef, &frames, threads);
+        println!("{:<10} {:<16} {:>8.0} {:>10.0} {:>13.0}%", name, preset, mean, sps, 100.0 * sps / replayed);
+    }
+    println!(
+        "(of replayed: against the simulation alone stepping the same markers, taken ahead; the rest is the scene's \
+         own step, the session reading its markers and placing them)"
+    );
+    Ok(())
+}
+
+/// Steps/s of the simulation alone on `frames` (one marker set a step), in
+/// `coef`'s model, batched as a session batches them: what remains of a
+/// chain's cost once its source is taken away.
+fn replay_steps_per_s(
+    coef: &phyxel::model::Coefficients,
+    frames: &[Vec<phyxel::Marker>],
+    threads: Option<usize>,
+) -> f64 {
+    use phyxel::Backend;
+    let mut sim = phyxel::CpuSimulation::with_threads(coef.clone(), threads);
+    let t0 = std::time::Instant::now();
+    for chunk in frames.chunks(64) {
+        let refs: Vec<&[phyxel::Marker]> = chunk.iter().map(|f| f.as_slice()).collect();
+        let _ = sim.step_many(&refs);
+    }
+    sim.finish();
+    frames.len() as f64 / t0.elapsed().as_secs_f64()
+}

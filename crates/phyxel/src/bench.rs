@@ -31,6 +31,8 @@ pub struct BenchRow {
     pub markers: usize,
     pub steps_per_s: f64,
     pub ns_per_phyxel_step: f64,
+    /// Phyxel–marker pairs within R a step (each needs one evaluation of the marker law).
+    pub pairs_per_step: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -123,6 +125,96 @@ pub fn time_steps(
     (1.0 / median(&mut per_step), sim.describe())
 }
 
+/// The phyxel–marker pairs within R a step of the bench's `markers` random
+/// walks, averaged over eight moments of their first two seconds: the work
+/// no exact kernel can skip (the marker law's reach, docs/model.md).
+pub fn pairs_per_step(coef: &Coefficients, markers: usize) -> f64 {
+    let mut script = random_walks(coef, markers);
+    let (w, h) = (coef.width() as i64, coef.height() as i64);
+    let (o, p) = (coef.placement.origin, coef.placement.pitch);
+    let mut f = Vec::new();
+    let mut total = 0u64;
+    for k in 0..8 {
+        script.markers_at(0.25 * k as f64, &mut f);
+        for m in &f {
+            let r = m.radius.unwrap_or(coef.markers.radius);
+            // phyxel i's centre is at o + (i + ½)·pitch
+            let (ci, cj) = ((m.x - o[0]) / p[0] - 0.5, (m.y - o[1]) / p[1] - 0.5);
+            let (ri, rj) = (r / p[0], r / p[1]);
+            for j in ((cj - rj).floor() as i64).max(0)..=((cj + rj).ceil() as i64).min(h - 1) {
+                for i in ((ci - ri).floor() as i64).max(0)..=((ci + ri).ceil() as i64).min(w - 1) {
+                    let (dx, dy) = ((i as f32 - ci) * p[0], (j as f32 - cj) * p[1]);
+                    total += (dx * dx + dy * dy < r * r) as u64;
+                }
+            }
+        }
+    }
+    total as f64 / 8.0
+}
+
+/// The marker law (docs/model.md) over one row of packed lanes, every lane a
+/// phyxel–marker pair, as the splat evaluates it: no waste at footprint
+/// ends, no lists. Compiled for the best instruction set this CPU has.
+pub fn marker_law_lanes(force: &mut [f32], x: &[f32], z: &[f32], zp: &[f32], px: f32) {
+    #[inline(always)]
+    fn row(force: &mut [f32], x: &[f32], z: &[f32], zp: &[f32], px: f32) {
+        let n = force.len();
+        let (x, z, zp) = (&x[..n], &z[..n], &zp[..n]);
+        for i in 0..n {
+            let dz = 0.2 + z[i] - 0.21;
+            force[i] += crate::simulation::law::marker(x[i] - px, 0.1, dz, 1.0, 2.0, 0.2, 0.1, z[i] - zp[i], 0.001);
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn row_avx2(force: &mut [f32], x: &[f32], z: &[f32], zp: &[f32], px: f32) {
+        row(force, x, z, zp, px)
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512vl,avx512bw,avx512dq,avx2,fma")]
+    unsafe fn row_avx512(force: &mut [f32], x: &[f32], z: &[f32], zp: &[f32], px: f32) {
+        row(force, x, z, zp, px)
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        if is_x86_feature_detected!("avx512f")
+            && is_x86_feature_detected!("avx512vl")
+            && is_x86_feature_detected!("avx512bw")
+            && is_x86_feature_detected!("avx512dq")
+        {
+            // SAFETY: the CPU has the features
+            return unsafe { row_avx512(force, x, z, zp, px) };
+        }
+        if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has the features
+            return unsafe { row_avx2(force, x, z, zp, px) };
+        }
+    }
+    row(force, x, z, zp, px)
+}
+
+/// Nanoseconds of one core per phyxel–marker pair at the least: the marker
+/// law alone over 4,096 packed lanes ([`marker_law_lanes`]), the best of
+/// several rounds. `cargo bench -p phyxel --bench kernel -- "marker law"`
+/// times the same loop with criterion.
+pub fn law_ns_per_pair() -> f64 {
+    const LANES: usize = 4096;
+    let x: Vec<f32> = (0..LANES).map(|i| i as f32 * 1e-3).collect();
+    let z: Vec<f32> = (0..LANES).map(|i| 0.05 * (i as f32 * 0.37).sin()).collect();
+    let zp: Vec<f32> = z.iter().map(|v| 0.99 * v).collect();
+    let mut force = vec![0.0f32; LANES];
+    let mut best = f64::INFINITY;
+    for _ in 0..20 {
+        let t0 = Instant::now();
+        for _ in 0..50 {
+            marker_law_lanes(std::hint::black_box(&mut force), &x, &z, &zp, 1.0);
+        }
+        best = best.min(t0.elapsed().as_secs_f64() * 1e9 / (50 * LANES) as f64);
+    }
+    std::hint::black_box(&force);
+    best
+}
+
 /// The median of some timings (the upper one of an even count).
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -139,7 +231,9 @@ pub fn run(cfg: &BenchConfig, backend: &str, make: &mut MakeBackend, tick: &mut 
         .iter()
         .map(|&m| {
             let (sps, _) = time_steps(&full, m, cfg, make, tick);
-            BenchRow { markers: m, steps_per_s: sps, ns_per_phyxel_step: 1e9 / (sps * phyxels) }
+            let coef = Coefficients::new(&full, &Origin::BuiltIn(full.name.clone())).expect("bench model");
+            let pairs = pairs_per_step(&coef, m);
+            BenchRow { markers: m, steps_per_s: sps, ns_per_phyxel_step: 1e9 / (sps * phyxels), pairs_per_step: pairs }
         })
         .collect();
     BenchReport { grid: cfg.grid, backend: backend.into(), describe, bare_steps_per_s: bare, results }
