@@ -17,7 +17,9 @@ use phyxel_session::{BackendChoice, Placement, SourceKind};
 
 use crate::core::Core;
 use crate::engine::{Command, Simulator};
+use crate::file_dialog::{FileDialog, Purpose, Recent};
 use crate::hud::FrameHistory;
+use crate::messages::Messages;
 use crate::panels::calibration::CalibrationPanel;
 use crate::panels::recording::RecordingPanel;
 use crate::panels::simulation::{SimulationPanel, Thumbnails};
@@ -26,6 +28,7 @@ use crate::panels::top_bar::TopBar;
 use crate::scene_file::SceneFile;
 use crate::state::{AppMode, AppState};
 use crate::view::View;
+use crate::viewport::Viewport;
 
 /// How the app starts.
 #[derive(Debug, Clone)]
@@ -66,6 +69,17 @@ pub struct PhyxelApp {
     screenshot_requested: bool,
     frames_shown: u32,
     pointer_down: bool,
+    /// The 2D view's zoom and pan, for the grid of this size.
+    viewport: Viewport,
+    viewport_grid: [usize; 2],
+    /// The user has engraved once: the view's hint has done its job.
+    engraved: bool,
+    /// `--steps N`: run N steps once the sources have started.
+    run_for: Option<u64>,
+    /// The file dialog, while one is open.
+    dialog: Option<FileDialog>,
+    /// The phyxel under the pointer whose readout was asked for.
+    probe_wanted: Option<[usize; 2]>,
 }
 
 impl PhyxelApp {
@@ -121,18 +135,28 @@ impl PhyxelApp {
                 view: View::new(gpu),
                 sources: Vec::new(),
                 frame: None,
-                message: None,
+                // notes come and go with timing; a screenshot (a test's) shows the same every time
+                messages: Messages::quiet(opts.screenshot.is_some()),
+                starting: Vec::new(),
+                ask_file: None,
                 coef_cache: None,
             },
-            top_bar: TopBar { scene_path: "out/scene.toml".into() },
+            // a narrow window starts with the right panel folded, so the view keeps room
+            top_bar: TopBar {
+                scene_path: "out/scene.toml".into(),
+                recent: Recent::load(),
+                left_open: true,
+                right_open: opts.size[0] >= 1200.0,
+            },
             simulation: SimulationPanel { thumbs: Thumbnails::start() },
-            calibration: CalibrationPanel { camera: [-30.0, 35.0] },
+            calibration: CalibrationPanel::default(),
             sources: SourcesPanel {
                 new_source: NewSource {
                     scene: "smoke".into(),
                     transport: Transport::Udp,
                     address: ":9000".into(),
-                    file: "data/two-markers.csv".into(),
+                    file: crate::paths::data("two-markers.csv"),
+                    silence: phyxel_io::source::DEFAULT_SILENCE,
                 },
                 new_output: Default::default(),
             },
@@ -156,6 +180,12 @@ impl PhyxelApp {
             screenshot_requested: false,
             frames_shown: 0,
             pointer_down: false,
+            viewport: Viewport::default(),
+            viewport_grid: [0, 0],
+            engraved: false,
+            run_for: None,
+            dialog: None,
+            probe_wanted: None,
         };
         // the preset's own scene or paths, unless sources were named
         if start_sources.is_empty() {
@@ -164,42 +194,74 @@ impl PhyxelApp {
         for s in start_sources {
             app.core.add_source(s);
         }
-        if let Some(n) = opts.stop_after {
-            app.core.sim.send(Command::RunFor(n));
-        }
+        // with --steps, the run starts once every source is in (see `ui`)
+        app.run_for = opts.stop_after;
         Ok(app)
     }
 }
 
 impl eframe::App for PhyxelApp {
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        self.probe_wanted = None; // the simulation view asks again if the pointer is over the grid
         let core = &mut self.core;
+        core.poll_starting();
+        if core.starting.is_empty() {
+            if let Some(n) = self.run_for.take() {
+                core.sim.send(Command::RunFor(n));
+            }
+        }
         core.frame = core.sim.frame();
         self.history.on_paint(core.frame.as_deref());
         self.simulation.thumbs.poll(ui.ctx());
 
         egui::Panel::top("top").show(ui, |ui| self.top_bar.ui(ui, &mut self.core));
-        egui::Panel::left("controls").resizable(true).default_size(330.0).show(ui, |ui| {
-            egui::ScrollArea::vertical().show(ui, |ui| match self.core.state.mode {
-                AppMode::Simulation => self.simulation.ui(ui, &mut self.core),
-                AppMode::Calibration => self.calibration.ui(ui, &mut self.core),
-            });
-        });
-        egui::Panel::right("io").resizable(true).default_size(300.0).show(ui, |ui| {
-            egui::ScrollArea::vertical().show(ui, |ui| {
-                self.sources.ui(ui, &mut self.core);
-                ui.separator();
-                self.recording.ui(ui, &mut self.core);
-            });
-        });
-        egui::CentralPanel::default().show(ui, |ui| match self.core.state.mode {
-            AppMode::Simulation => self.simulation_view(ui, frame),
-            AppMode::Calibration => self.calibration.view(ui, &mut self.core),
-        });
+        // side panels: resizable, folded from the top bar's Controls and Sources
+        let width = ui.ctx().content_rect().width();
+        if self.top_bar.left_open {
+            egui::Panel::left("controls")
+                .resizable(true)
+                .default_size(320.0)
+                .size_range(220.0..=(0.45 * width).max(240.0))
+                .show(ui, |ui| {
+                    egui::ScrollArea::vertical().show(ui, |ui| match self.core.state.mode {
+                        AppMode::Simulation => self.simulation.ui(ui, &mut self.core),
+                        AppMode::Calibration => self.calibration.ui(ui, &mut self.core),
+                    });
+                });
+        }
+        if self.top_bar.right_open {
+            egui::Panel::right("io")
+                .resizable(true)
+                .default_size(290.0)
+                .size_range(220.0..=(0.4 * width).max(240.0))
+                .show(ui, |ui| {
+                    egui::ScrollArea::vertical().show(ui, |ui| {
+                        self.sources.ui(ui, &mut self.core);
+                        ui.separator();
+                        self.recording.ui(ui, &mut self.core);
+                    });
+                });
+        }
+        let central = egui::CentralPanel::default()
+            .show(ui, |ui| match self.core.state.mode {
+                AppMode::Simulation => self.simulation_view(ui, frame),
+                AppMode::Calibration => self.calibration.view(ui, &mut self.core),
+            })
+            .response
+            .rect;
+        self.core.messages.ui(ui.ctx(), central);
+        self.file_dialog(ui.ctx());
+        self.shortcuts(ui);
 
         self.frames_shown += 1;
         // a screenshot once the picture is settled: the frames, the thumbnails, the steps
+        // (and the readout under the pointer, when there is one, is in)
+        let probed = self
+            .probe_wanted
+            .is_none_or(|at| self.core.frame.as_ref().and_then(|f| f.probe).is_some_and(|p| p.at == at));
         let settled = self.simulation.thumbs.done
+            && self.core.starting.is_empty()
+            && probed
             && self.stop_after.is_none_or(|n| self.core.frame.as_ref().is_some_and(|f| f.steps >= n));
         if let Some((path, after)) = self.screenshot.clone() {
             if self.frames_shown >= after && settled && !self.screenshot_requested {
@@ -218,21 +280,84 @@ impl eframe::App for PhyxelApp {
                 });
             }
             if self.screenshot_done.load(Ordering::Relaxed) {
-                self.screenshot = None;
-                ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+                // a screenshot run ends here: closing the window through winit
+                // raced X11's teardown under Xvfb (BadWindow in XGetGeometry, a panic)
+                use std::io::Write;
+                let _ = std::io::stdout().flush();
+                std::process::exit(0);
             }
         }
         ui.ctx().request_repaint();
     }
 }
 
+impl PhyxelApp {
+    /// The file dialog a panel asked for; the chosen path goes where it was asked for.
+    fn file_dialog(&mut self, ctx: &egui::Context) {
+        if let Some((purpose, start)) = self.core.ask_file.take() {
+            self.dialog = Some(FileDialog::new(purpose, &start));
+        }
+        let Some(d) = &mut self.dialog else { return };
+        let (chosen, open) = d.ui(ctx);
+        let purpose = d.purpose;
+        if !open {
+            self.dialog = None;
+        }
+        let Some(p) = chosen else { return };
+        let text = p.display().to_string();
+        match purpose {
+            Purpose::OpenScene => {
+                self.top_bar.scene_path = text;
+                self.top_bar.open_scene(&mut self.core);
+            }
+            Purpose::SaveScene => {
+                self.top_bar.scene_path = text;
+                self.top_bar.save_scene(&mut self.core);
+            }
+            Purpose::MotionFile => {
+                self.sources.new_source.file = text;
+                self.core.add_source(SourceKind::File {
+                    path: p,
+                    looped: true,
+                    timing: phyxel_io::source::Timing::Interpolate,
+                });
+            }
+            Purpose::Video => self.recording.video_path = text,
+            Purpose::HeightsFolder => self.recording.heights_dir = text,
+            Purpose::MarkersFile => self.recording.markers_path = text,
+        }
+    }
+
+    /// Undo and redo (Ctrl+Z, Ctrl+Shift+Z or Ctrl+Y), unless a text field has the keys.
+    fn shortcuts(&mut self, ui: &egui::Ui) {
+        if ui.ctx().egui_wants_keyboard_input() {
+            return;
+        }
+        let (undo, redo) = ui.input_mut(|i| {
+            let redo = i.consume_shortcut(&egui::KeyboardShortcut::new(
+                egui::Modifiers::COMMAND | egui::Modifiers::SHIFT,
+                egui::Key::Z,
+            )) || i.consume_shortcut(&egui::KeyboardShortcut::new(egui::Modifiers::COMMAND, egui::Key::Y));
+            let undo = i.consume_shortcut(&egui::KeyboardShortcut::new(egui::Modifiers::COMMAND, egui::Key::Z));
+            (undo, redo)
+        });
+        if undo {
+            self.core.undo();
+        }
+        if redo {
+            self.core.redo();
+        }
+    }
+}
+
 // ——— the simulation's view: the picture, the gesture on it, the HUD ———
 impl PhyxelApp {
-    /// The simulation's picture, the gesture on it, and the HUD.
+    /// The simulation's picture (the grid fitted, or zoomed and panned),
+    /// the gesture on it, and the HUD.
     fn simulation_view(&mut self, ui: &mut egui::Ui, eframe_frame: &eframe::Frame) {
         let rect = ui.available_rect_before_wrap();
         let response = ui.allocate_rect(rect, Sense::click_and_drag());
-        let look = self.core.state.look.look();
+        let mut look = self.core.state.look.look();
         let (Some(f), Some(rs)) = (self.core.frame.clone(), eframe_frame.wgpu_render_state()) else {
             ui.centered_and_justified(|ui| ui.spinner());
             return;
@@ -241,18 +366,120 @@ impl PhyxelApp {
             Ok(c) => c,
             Err(e) => return self.core.say(format!("{e:#}"), true),
         };
+        let grid = [coef.width(), coef.height()];
+        if self.viewport_grid != grid {
+            // another grid: show it whole
+            self.viewport.fit();
+            self.viewport_grid = grid;
+        }
         let ppp = ui.ctx().pixels_per_point();
-        let px = [(rect.width() * ppp) as u32, (rect.height() * ppp) as u32];
+        // the picture fills the panel (in steps of 16 pixels, centred); the grid is placed in it
+        self.core.view.full = self.recording.video.is_some();
+        let px = self.core.view.picture_size([(rect.width() * ppp) as u32, (rect.height() * ppp) as u32]);
+        let red = self.core.view.reduction() as f32;
+        let shown = Rect::from_center_size(rect.center(), Vec2::new(px[0] as f32, px[1] as f32) * red / ppp);
+        self.navigate(ui, &response, shown, grid, look.mode);
+        let map = self.viewport.map([shown.width(), shown.height()], grid);
+        // the window in the picture's own pixels (fewer than the screen's on a software renderer)
+        look.window = map.window.map(|w| phyxel_gpu::render::Window { scale: w.scale * ppp / red, ..w });
         if let Some(tex) = self.core.view.draw(rs, &f, &coef, px, &look) {
-            // the texture is drawn at its rounded size, centred
-            let s = self.core.view.size();
-            let size = Vec2::new(s[0] as f32 / ppp, s[1] as f32 / ppp);
-            let shown = Rect::from_center_size(rect.center(), size);
             ui.painter().image(tex, shown, Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)), Color32::WHITE);
-            self.gesture(ui, &response, shown, &coef, look.mode);
+            self.gesture(ui, &response, shown, &map, &coef, look.mode);
         }
         self.recording.record_video_frame(&f, &mut self.core);
         self.history.ui(ui, rect, &f, &self.core);
+        let hints = self.view_hints(ui, rect, look.mode);
+        crate::legend::colour_bar(ui, rect, &phyxel_session::AutoRange::from_range(f.auto_range).apply(&look));
+        // the phyxel under the pointer, read out at the view's corner
+        let under = response.hover_pos().filter(|_| look.mode != RenderMode::Displacement).and_then(|p| {
+            let g = map.grid_at([p.x - shown.left(), p.y - shown.top()]);
+            let (i, j) = (g[0].round(), g[1].round());
+            (i >= 0.0 && j >= 0.0 && (i as usize) < grid[0] && (j as usize) < grid[1])
+                .then_some([i as usize, j as usize])
+        });
+        self.core.sim.set_probe(under);
+        self.probe_wanted = under;
+        if let (Some(p), Some(at)) = (f.probe.as_ref(), under) {
+            if p.at == at {
+                let g = &self.core.state.model.grid;
+                let pitch = coef.placement.pitch;
+                let world =
+                    [g.origin[0] + (at[0] as f32 + 0.5) * pitch[0], g.origin[1] + (at[1] as f32 + 0.5) * pitch[1]];
+                crate::legend::readout(ui, rect, 18.0 * hints as f32, p, world, f.rest_length);
+            }
+        }
+    }
+
+    /// Zoom, pan and fit in the 2D modes, orbit in the 3D one: the wheel
+    /// zooms about the pointer (shift + wheel sizes the gesture, alt + wheel
+    /// its depth), a middle or right drag pans, Home or F fits; in the
+    /// displacement mode a drag orbits the camera and the wheel moves it.
+    fn navigate(&mut self, ui: &egui::Ui, response: &egui::Response, shown: Rect, grid: [usize; 2], mode: RenderMode) {
+        let pic = [shown.width(), shown.height()];
+        let (scroll, pinch, shift, alt, fit) = ui.input(|i| {
+            let d = i.smooth_scroll_delta;
+            let fit = i.key_pressed(egui::Key::Home) || i.key_pressed(egui::Key::F);
+            (d.x + d.y, i.zoom_delta(), i.modifiers.shift, i.modifiers.alt, fit)
+        });
+        if fit && !ui.ctx().egui_wants_keyboard_input() {
+            self.viewport.fit();
+        }
+        let panning =
+            response.dragged_by(egui::PointerButton::Middle) || response.dragged_by(egui::PointerButton::Secondary);
+        if mode == RenderMode::Displacement {
+            let cam = &mut self.core.state.look.camera;
+            if response.dragged_by(egui::PointerButton::Primary) || panning {
+                let d = response.drag_delta();
+                cam[0] = (cam[0] + 0.4 * d.x + 180.0).rem_euclid(360.0) - 180.0;
+                cam[1] = (cam[1] + 0.4 * d.y).clamp(5.0, 89.0);
+            }
+            if response.hovered() && (scroll != 0.0 || pinch != 1.0) {
+                cam[2] = (cam[2] * (-scroll / 400.0).exp() / pinch).clamp(0.6, 12.0);
+            }
+            return;
+        }
+        if response.hovered() {
+            if scroll != 0.0 && (shift || alt) {
+                self.core.state.scale_gesture(scroll / 40.0, alt);
+            } else if scroll != 0.0 || pinch != 1.0 {
+                if let Some(p) = response.hover_pos() {
+                    let at = [p.x - shown.left(), p.y - shown.top()];
+                    self.viewport.zoom_at((scroll / 300.0).exp() * pinch, at, pic, grid);
+                }
+            }
+        }
+        if panning {
+            let d = response.drag_delta();
+            self.viewport.pan([d.x, d.y], pic, grid);
+        }
+    }
+
+    /// What the view can do, in its corner until the user has engraved
+    /// once; the overlay's colours when it is on. How many lines it took.
+    fn view_hints(&mut self, ui: &egui::Ui, rect: Rect, mode: RenderMode) -> usize {
+        let mut lines = Vec::new();
+        if !self.engraved && mode != RenderMode::Displacement && self.core.state.gesture.enabled {
+            lines.push("drag in the view to engrave · wheel: zoom · middle or right drag: pan · F: fit".to_string());
+        }
+        if mode == RenderMode::Displacement {
+            lines.push("drag: orbit · wheel: closer or farther".to_string());
+        }
+        if self.core.state.look.overlay && mode != RenderMode::Displacement {
+            lines.push("markers as spheres of radius R · white: the grid's edge · x axis red, y axis green".into());
+        }
+        if !self.viewport.is_fitted() && mode != RenderMode::Displacement {
+            lines.push(format!("zoom {:.1}× · F or Home fits the grid", self.viewport.zoom));
+        }
+        let painter = ui.painter_at(rect);
+        for (k, l) in lines.iter().rev().enumerate() {
+            let at = rect.left_bottom() + Vec2::new(10.0, -10.0 - 18.0 * k as f32);
+            let galley = painter.layout_no_wrap(l.clone(), egui::FontId::proportional(13.0), Color32::from_gray(235));
+            let bg =
+                Rect::from_min_size(at - Vec2::new(4.0, galley.size().y + 2.0), galley.size() + Vec2::new(8.0, 4.0));
+            painter.rect_filled(bg, 3.0, Color32::from_black_alpha(150));
+            painter.galley(bg.min + Vec2::new(4.0, 2.0), galley, Color32::from_gray(235));
+        }
+        lines.len()
     }
 
     /// Drag to engrave: the pointer's grid position, the pen's pressure.
@@ -261,17 +488,14 @@ impl PhyxelApp {
         ui: &egui::Ui,
         response: &egui::Response,
         shown: Rect,
+        map: &PictureMap,
         coef: &phyxel::Coefficients,
         mode: RenderMode,
     ) {
         let usable = self.core.state.gesture.enabled && mode != RenderMode::Displacement;
-        if response.hovered() {
-            let (scroll, shift) = ui.input(|i| (i.smooth_scroll_delta.y, i.modifiers.shift));
-            if scroll != 0.0 {
-                self.core.state.scale_gesture(scroll / 40.0, shift);
-            }
-        }
-        let pressed = usable && (response.dragged() || response.is_pointer_button_down_on());
+        let pressed = usable
+            && (response.dragged_by(egui::PointerButton::Primary)
+                || response.is_pointer_button_down_on() && ui.input(|i| i.pointer.primary_down()));
         let pos = response.interact_pointer_pos().or(response.hover_pos());
         let pressure = ui.input(|i| {
             i.raw.events.iter().rev().find_map(|e| match e {
@@ -281,8 +505,8 @@ impl PhyxelApp {
         });
         let marker = match (pressed, pos) {
             (true, Some(p)) => {
+                self.engraved = true;
                 // the renderer's own mapping (phyxel_gpu::render::PictureMap), in points
-                let map = PictureMap::new([shown.width(), shown.height()], [coef.width(), coef.height()]);
                 let [gi, gj] = map.grid_at([p.x - shown.left(), p.y - shown.top()]);
                 let (gw, gh) = (coef.width() as f32, coef.height() as f32);
                 // as fractions of the extent (phyxel i covers [i, i + 1) of W)
@@ -304,7 +528,7 @@ impl PhyxelApp {
         self.pointer_down = marker.is_some();
         if let (Some(p), true) = (pos, usable && response.hovered()) {
             // the gesture's reach, as a ring under the pointer
-            let s = shown.width() / (coef.width() as f32 * coef.placement.pitch[0]);
+            let s = map.scale() / coef.placement.pitch[0];
             let r = (self.core.state.gesture.radius * s).max(2.0);
             ui.painter().circle_stroke(p, r, Stroke::new(1.0, Color32::from_white_alpha(140)));
         }

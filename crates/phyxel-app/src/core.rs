@@ -3,13 +3,21 @@
 //! line. The panels (`panels/`) each own their own settings and take this.
 
 use std::sync::Arc;
-use std::time::Instant;
 
 use phyxel_session::{SourceHandle, SourceKind};
 
 use crate::engine::{Command, Simulator, Snapshot};
+use crate::messages::Messages;
 use crate::state::{AppState, Edit};
 use crate::view::View;
+
+/// A source opening on its own thread.
+pub struct Starting {
+    pub key: u32,
+    pub kind: SourceKind,
+    rx: std::sync::mpsc::Receiver<anyhow::Result<(Box<dyn phyxel::markers::MarkerSource + Send>, SourceHandle)>>,
+    pub since: std::time::Instant,
+}
 
 pub struct Core {
     pub state: AppState,
@@ -18,8 +26,12 @@ pub struct Core {
     pub sources: Vec<SourceHandle>,
     /// The newest frame, kept for the panels.
     pub frame: Option<Arc<Snapshot>>,
-    /// The message line: text, when, whether an error.
-    pub message: Option<(String, Instant, bool)>,
+    /// What the app says (toasts over the view).
+    pub messages: Messages,
+    /// Sources being started, off the window's thread.
+    pub starting: Vec<Starting>,
+    /// A panel asks for a file dialog: what for, starting from which path.
+    pub ask_file: Option<(crate::file_dialog::Purpose, String)>,
     pub(crate) coef_cache: Option<(phyxel::model::Model, phyxel::Coefficients)>,
 }
 
@@ -43,7 +55,7 @@ impl Core {
         if error {
             tracing::warn!("{text}");
         }
-        self.message = Some((text, Instant::now(), error));
+        self.messages.say(text, error);
     }
 
     /// Hand an edit's outcome to the simulation, or say why not.
@@ -52,35 +64,87 @@ impl Core {
             Edit::Applied(c) => {
                 self.sim.send(Command::Coefficients(c, None));
                 // a refusal shown before is answered by this valid edit
-                if self.message.as_ref().is_some_and(|m| m.2) {
-                    self.message = None;
-                }
+                self.messages.clear_errors();
             }
             Edit::Unstable(_) => {} // shown in the panel, with "apply anyway"
             Edit::Invalid(why) => self.say(why, true),
         }
     }
 
+    /// Go back one edit, saying which.
+    pub fn undo(&mut self) {
+        let what = self.state.history.can_undo().map(str::to_string);
+        match (self.state.undo(), what) {
+            (Some(e), Some(w)) => {
+                self.apply(e);
+                self.say(format!("undone: {w}"), false);
+            }
+            _ => self.say("nothing to undo", false),
+        }
+    }
+
+    /// Do again the edit last undone.
+    pub fn redo(&mut self) {
+        let what = self.state.history.can_redo().map(str::to_string);
+        match (self.state.redo(), what) {
+            (Some(e), Some(w)) => {
+                self.apply(e);
+                self.say(format!("redone: {w}"), false);
+            }
+            _ => self.say("nothing to redo", false),
+        }
+    }
+
+    /// Start a source: opened on its own thread (an upstream scene builds
+    /// its bodies, a port is bound), shown as "starting…" meanwhile, handed
+    /// to the simulation when ready — the window and the simulation never wait.
     pub fn add_source(&mut self, kind: SourceKind) {
-        // the lowest key no running source holds: the simulation keeps it until removed
-        let Some(key) = (0..phyxel_session::sources::MAX_SOURCES).find(|k| self.sources.iter().all(|s| s.key != *k))
-        else {
+        // the lowest key no source holds or is about to: the simulation keeps it until removed
+        let taken = |k: &u32| self.sources.iter().any(|s| s.key == *k) || self.starting.iter().any(|s| s.key == *k);
+        let Some(key) = (0..phyxel_session::sources::MAX_SOURCES).find(|k| !taken(k)) else {
             return self.say("too many sources: remove one first", true);
         };
-        match phyxel_session::sources::open(&kind, &self.state.model, &Default::default()) {
-            Ok((src, mut handle)) => {
-                handle.key = key;
-                self.sim.send(Command::AddSource(src, Box::new(handle.clone())));
-                self.say(format!("started {}", kind.describe()), false);
-                self.sources.push(handle);
+        let (tx, rx) = std::sync::mpsc::channel();
+        let (k, model) = (kind.clone(), self.state.model.clone());
+        let spawned = std::thread::Builder::new().name("phyxel-source-start".into()).spawn(move || {
+            let _ = tx.send(phyxel_session::sources::open(&k, &model, &Default::default()));
+        });
+        match spawned {
+            Ok(_) => self.starting.push(Starting { key, kind, rx, since: std::time::Instant::now() }),
+            Err(e) => self.say(format!("{}: cannot start a thread: {e}", kind.describe()), true),
+        }
+    }
+
+    /// Hand the sources that finished starting to the simulation; say why
+    /// those that failed did. Called every frame.
+    pub fn poll_starting(&mut self) {
+        let mut k = 0;
+        while k < self.starting.len() {
+            let result = match self.starting[k].rx.try_recv() {
+                Ok(r) => r,
+                Err(std::sync::mpsc::TryRecvError::Empty) => {
+                    k += 1;
+                    continue;
+                }
+                Err(std::sync::mpsc::TryRecvError::Disconnected) => Err(anyhow::anyhow!("its start-up thread stopped")),
+            };
+            let s = self.starting.remove(k);
+            match result {
+                Ok((src, mut handle)) => {
+                    handle.key = s.key;
+                    self.sim.send(Command::AddSource(src, Box::new(handle.clone())));
+                    self.say(format!("started {}", s.kind.describe()), false);
+                    self.sources.push(handle);
+                }
+                Err(e) => self.say(format!("{}: {e:#}", s.kind.describe()), true),
             }
-            Err(e) => self.say(format!("{}: {e:#}", kind.describe()), true),
         }
     }
 
     pub fn remove_source(&mut self, key: u32) {
         self.sim.send(Command::RemoveSource(key));
         self.sources.retain(|s| s.key != key);
+        self.starting.retain(|s| s.key != key);
     }
 
     pub fn load_preset(&mut self, name: &str) {
@@ -89,12 +153,13 @@ impl Core {
                 self.sim.send(Command::Coefficients(Box::new(c), Some(Box::new(self.state.model.clone()))));
                 self.sim.send(Command::Reset);
                 // the preset's scene or paths replace those running; network and file sources stay
-                let own: Vec<u32> = self
+                let mut own: Vec<u32> = self
                     .sources
                     .iter()
                     .filter(|s| s.kind.as_ref().is_some_and(SourceKind::belongs_to_model))
                     .map(|s| s.key)
                     .collect();
+                own.extend(self.starting.iter().filter(|s| s.kind.belongs_to_model()).map(|s| s.key));
                 for k in own {
                     self.remove_source(k);
                 }

@@ -53,6 +53,8 @@ pub struct Snapshot {
     pub markers_written: u32,
     /// Each live output: what it is and what it did.
     pub outputs: Vec<(OutputSpec, OutputCounters)>,
+    /// The phyxel under the pointer, when one is asked for.
+    pub probe: Option<Probe>,
 }
 
 /// What the UI asks of the simulation.
@@ -88,7 +90,18 @@ struct Mailbox {
     wanted: AtomicBool,
     /// The gesture's marker, while the pointer presses.
     gesture: Mutex<Option<Marker>>,
+    /// The phyxel under the pointer, whose height and rest length the view reads out.
+    probe: Mutex<Option<[usize; 2]>>,
     stop: AtomicBool,
+}
+
+/// One phyxel's state, for the view's readout under the pointer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Probe {
+    pub at: [usize; 2],
+    /// Its height z and rest length L (world units; L moves under the plastic law).
+    pub height: f32,
+    pub rest_length: f32,
 }
 
 /// The running simulation thread.
@@ -106,6 +119,7 @@ impl Simulator {
             frame: ArcSwapOption::empty(),
             wanted: AtomicBool::new(true),
             gesture: Mutex::new(None),
+            probe: Mutex::new(None),
             stop: AtomicBool::new(false),
         });
         let sh = shared.clone();
@@ -124,6 +138,11 @@ impl Simulator {
     pub fn frame(&self) -> Option<Arc<Snapshot>> {
         self.shared.wanted.store(true, Ordering::Relaxed);
         self.shared.frame.load_full()
+    }
+
+    /// The phyxel to read out (None when the pointer is off the grid).
+    pub fn set_probe(&self, at: Option<[usize; 2]>) {
+        *self.shared.probe.lock().unwrap_or_else(|e| e.into_inner()) = at;
     }
 
     /// The gesture's marker (None when the pointer is up).
@@ -160,6 +179,11 @@ struct Worker {
     notice: Option<String>,
     rate: (Instant, u64, f64),
     step_ms: f32,
+    /// The last readout under the pointer, and a field's worth of scratch for it.
+    last_probe: Option<(Instant, Probe)>,
+    scratch: Vec<f32>,
+    /// When the automatic range last looked at the field.
+    range_checked: Instant,
 }
 
 impl Worker {
@@ -174,6 +198,9 @@ impl Worker {
             notice: None,
             rate: (Instant::now(), 0, 0.0),
             step_ms: 0.0,
+            last_probe: None,
+            scratch: Vec::new(),
+            range_checked: Instant::now(),
         }
     }
 
@@ -311,11 +338,17 @@ impl Worker {
             None => {
                 let mut u = Vec::new();
                 s.deformation(&mut u);
-                s.observe_field(&u);
+                // the range follows the field up, looked at twice a second (a percentile of the whole field)
+                if s.auto_range().range().is_none() || self.range_checked.elapsed().as_secs_f32() > 0.5 {
+                    s.follow_field(&u);
+                    self.range_checked = Instant::now();
+                }
                 (Some(Arc::new(u)), None)
             }
         };
         let written = s.written();
+        let probe = self.probe();
+        let s = &mut self.session;
         self.shared.frame.store(Some(Arc::new(Snapshot {
             steps,
             time: s.time(),
@@ -332,7 +365,30 @@ impl Worker {
             heights_written: written.height_frames,
             markers_written: written.marker_frames,
             outputs: s.outputs().iter().map(|o| (o.spec().clone(), o.counters())).collect(),
+            probe,
         })));
+    }
+
+    /// The phyxel under the pointer, read from the backend (whole fields are
+    /// read, so at most ten times a second).
+    fn probe(&mut self) -> Option<Probe> {
+        let at = (*self.shared.probe.lock().unwrap_or_else(|e| e.into_inner()))?;
+        if let Some((_, p)) = self.last_probe.filter(|(t, p)| p.at == at && t.elapsed().as_secs_f32() < 0.1) {
+            return Some(p);
+        }
+        let sim = self.session.simulation();
+        let (w, h) = (self.session.coefficients().width(), self.session.coefficients().height());
+        if at[0] >= w || at[1] >= h {
+            return None;
+        }
+        let k = at[1] * w + at[0];
+        sim.read_heights(&mut self.scratch);
+        let height = *self.scratch.get(k)?;
+        sim.read_rest_lengths(&mut self.scratch);
+        let rest_length = *self.scratch.get(k)?;
+        let p = Probe { at, height, rest_length };
+        self.last_probe = Some((Instant::now(), p));
+        Some(p)
     }
 }
 

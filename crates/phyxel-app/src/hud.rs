@@ -69,11 +69,14 @@ impl FrameHistory {
             format!("received {received}, lost {lost}, invalid {invalid}"),
             format!("stability margin {:.3}", core.state.stability.margin),
         ];
+        // a narrow view keeps most of itself: the first three lines, no plot
+        let compact = rect.width() < 560.0;
+        let lines = if compact { &lines[..3] } else { &lines[..] };
         let painter = ui.painter_at(rect);
         // as wide as its longest line (11 px monospace digits are ~6.7 px), within the view
         let longest = lines.iter().map(|l| l.chars().count()).max().unwrap_or(0) as f32;
-        let w = (longest * 6.8 + 16.0).clamp(250.0, (rect.width() - 16.0).max(250.0));
-        let h = 16.0 * lines.len() as f32 + 54.0;
+        let w = (longest * 6.8 + 16.0).clamp(if compact { 120.0 } else { 250.0 }, (rect.width() - 16.0).max(120.0));
+        let h = 16.0 * lines.len() as f32 + if compact { 10.0 } else { 54.0 };
         let bg = Rect::from_min_size(rect.right_top() + Vec2::new(-w - 8.0, 8.0), Vec2::new(w, h));
         painter.rect_filled(bg, 4.0, Color32::from_black_alpha(170));
         for (k, l) in lines.iter().enumerate() {
@@ -84,6 +87,18 @@ impl FrameHistory {
                 egui::FontId::monospace(11.0),
                 Color32::from_gray(230),
             );
+        }
+        if let Some(why) = &f.failure {
+            painter.text(
+                rect.center_top() + Vec2::new(0.0, 30.0),
+                egui::Align2::CENTER_TOP,
+                format!("stopped: {why} — Reset to go on"),
+                egui::FontId::proportional(15.0),
+                Color32::from_rgb(240, 100, 90),
+            );
+        }
+        if compact {
+            return;
         }
         // step time, lately (ms)
         let plot = Rect::from_min_size(
@@ -112,14 +127,5 @@ impl FrameHistory {
             egui::FontId::monospace(9.0),
             Color32::from_gray(200),
         );
-        if let Some(why) = &f.failure {
-            painter.text(
-                rect.center_top() + Vec2::new(0.0, 30.0),
-                egui::Align2::CENTER_TOP,
-                format!("stopped: {why} — Reset to go on"),
-                egui::FontId::proportional(15.0),
-                Color32::from_rgb(240, 100, 90),
-            );
-        }
     }
 }

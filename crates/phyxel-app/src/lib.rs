@@ -8,12 +8,18 @@
 pub mod app;
 pub mod core;
 pub mod engine;
+pub mod file_dialog;
+pub mod history;
 mod hud;
+mod legend;
+pub mod messages;
 mod panels;
+mod paths;
 pub mod scene_file;
 pub mod state;
 mod thumbnails;
 mod view;
+pub mod viewport;
 mod widgets;
 
 pub use app::{Options, PhyxelApp};

@@ -3,6 +3,7 @@
 //! calibration. Every edit goes through here, so the tests can drive the
 //! app without a window; the UI only reads this and calls its methods.
 
+use crate::history::History;
 use phyxel::model::{params, presets, Coefficients, GroundLaw, Model, Origin, Stability, TopologyKind};
 use phyxel::output::ColorMap;
 use phyxel::Marker;
@@ -187,6 +188,10 @@ pub struct AppState {
     pub pending: Option<Pending>,
     /// Which variant of a `[compare]` preset the view shows.
     pub variant: usize,
+    /// The model as the preset or scene file gave it: each parameter's default.
+    pub original: Model,
+    /// Undo and redo of the edits since.
+    pub history: History,
 }
 
 impl AppState {
@@ -199,6 +204,7 @@ impl AppState {
             preset: preset.to_string(),
             look: LookSettings::for_model(&model),
             stability: coef.stability(),
+            original: model.clone(),
             model,
             source,
             paused: false,
@@ -206,6 +212,7 @@ impl AppState {
             gesture: GestureSettings::default(),
             pending: None,
             variant: 0,
+            history: History::default(),
         };
         s.fit_gesture();
         Ok(s)
@@ -226,10 +233,12 @@ impl AppState {
         self.preset = name.to_string();
         self.look = LookSettings::for_model(&model);
         self.stability = coef.stability();
+        self.original = model.clone();
         self.model = model;
         self.source = source;
         self.pending = None;
         self.variant = 0;
+        self.history.clear();
         self.fit_gesture();
         self.coefficients()
     }
@@ -276,8 +285,34 @@ impl AppState {
         match Coefficients::new(&m, &self.source) {
             Err(e) => Edit::Invalid(e.to_string()),
             Ok(c) if !c.stability().is_stable() => self.hold(what.to_string(), m, c.stability().refusal()),
-            Ok(_) => self.commit(m),
+            Ok(_) => self.commit(what, m),
         }
+    }
+
+    /// A live parameter's value in the model as loaded (its "reset" value).
+    pub fn default_param(&self, name: &str) -> f64 {
+        params::get(&self.original, name).unwrap_or(f64::NAN)
+    }
+
+    /// Put a live parameter back to its value in the model as loaded.
+    pub fn reset_param(&mut self, name: &str) -> Edit {
+        // its own step of the history, even right after an edit of the same value
+        match params::set(&self.model, name, self.default_param(name)) {
+            Ok(m) => self.edit_model(&format!("{name} (reset)"), |into| *into = m),
+            Err(e) => Edit::Invalid(e.to_string()),
+        }
+    }
+
+    /// Go back one edit (Ctrl+Z); `None` when there is none.
+    pub fn undo(&mut self) -> Option<Edit> {
+        let (_, m) = self.history.undo(&self.model)?;
+        Some(self.replace(m))
+    }
+
+    /// Do again the edit last undone (Ctrl+Shift+Z).
+    pub fn redo(&mut self) -> Option<Edit> {
+        let (_, m) = self.history.redo(&self.model)?;
+        Some(self.replace(m))
     }
 
     pub fn set_ground_law(&mut self, law: GroundLaw) -> Edit {
@@ -304,7 +339,7 @@ impl AppState {
     /// Apply the held unstable edit anyway (the user confirmed).
     pub fn apply_pending(&mut self) -> Option<Edit> {
         let p = self.pending.take()?;
-        Some(self.commit(p.model))
+        Some(self.commit(&p.what, p.model))
     }
 
     /// Drop the held edit.
@@ -317,6 +352,29 @@ impl AppState {
         self.edit_model("grid.origin", |m| {
             m.grid.origin[0] += dx;
             m.grid.origin[1] += dy;
+        })
+    }
+
+    /// Calibration: drag corner `corner` (0: the origin's, then counter-
+    /// clockwise) towards world point `to`, the opposite corner fixed; the
+    /// extent scales uniformly (square phyxels stay square) by the pointer's
+    /// position along the diagonal.
+    pub fn resize_grid_from(&mut self, corner: usize, to: [f32; 2]) -> Edit {
+        let g = &self.model.grid;
+        let e = g.extent();
+        let at = |k: usize| {
+            let (fx, fy) = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)][k % 4];
+            [g.origin[0] + fx * e[0], g.origin[1] + fy * e[1]]
+        };
+        let (c, opp) = (at(corner), at(corner + 2));
+        let d = [c[0] - opp[0], c[1] - opp[1]];
+        let k = ((to[0] - opp[0]) * d[0] + (to[1] - opp[1]) * d[1]) / (d[0] * d[0] + d[1] * d[1]).max(1e-30);
+        let k = k.max(0.01);
+        let ne = [e[0] * k, e[1] * k];
+        let corner_now = [opp[0] + d[0] * k, opp[1] + d[1] * k];
+        self.edit_model("grid.extent", |m| {
+            m.grid.extent = Some(ne);
+            m.grid.origin = [opp[0].min(corner_now[0]), opp[1].min(corner_now[1])];
         })
     }
 
@@ -385,7 +443,16 @@ impl AppState {
         self.gesture.depth = 0.5 * r;
     }
 
-    fn commit(&mut self, m: Model) -> Edit {
+    /// Take an edited model, remembering the one before for undo.
+    fn commit(&mut self, what: &str, m: Model) -> Edit {
+        if Coefficients::new(&m, &self.source).is_ok() && m != self.model {
+            self.history.record(what, &self.model);
+        }
+        self.replace(m)
+    }
+
+    /// Take a model as it is (an edit checked, or one the history gives back).
+    fn replace(&mut self, m: Model) -> Edit {
         match Coefficients::new(&m, &self.source) {
             Ok(c) => {
                 self.stability = c.stability();

@@ -29,6 +29,17 @@ pub fn number<N: egui::emath::Numeric>(
     r
 }
 
+/// A value in a few significant digits, as a label shows it.
+pub fn short(v: f64) -> String {
+    if v == 0.0 || (1e-3..1e5).contains(&v.abs()) {
+        let s = format!("{v:.4}");
+        let s = s.trim_end_matches('0').trim_end_matches('.');
+        s.to_string()
+    } else {
+        format!("{v:.3e}")
+    }
+}
+
 use phyxel::markers::MarkerParams;
 use phyxel::model::MarkerDefaults;
 

@@ -46,7 +46,7 @@ fn display(test: &str) -> Option<Display> {
         !Path::new(&format!("/tmp/.X11-unix/X{n}")).exists() && !Path::new(&format!("/tmp/.X{n}-lock")).exists()
     })?;
     let started = Command::new("Xvfb")
-        .args([format!(":{n}").as_str(), "-screen", "0", "1280x800x24", "-nolisten", "tcp"])
+        .args([format!(":{n}").as_str(), "-screen", "0", "1920x1200x24", "-nolisten", "tcp"])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn();
@@ -68,8 +68,14 @@ fn display(test: &str) -> Option<Display> {
     Some(Display { name: format!(":{n}"), xvfb: Some(child) })
 }
 
-/// Run `phyxel app ARGS --screenshot FILE` on the display; the picture.
+/// Run `phyxel app ARGS --screenshot FILE` on the display, in a window of
+/// 1100×680; the picture.
 fn screenshot(d: &Display, dir: &Path, args: &[&str]) -> image::RgbaImage {
+    screenshot_at(d, dir, args, "1100x680")
+}
+
+/// The same in a window of `size` points.
+fn screenshot_at(d: &Display, dir: &Path, args: &[&str], size: &str) -> image::RgbaImage {
     let shot = dir.join("shot.png");
     let xdg = dir.join("xdg");
     std::fs::create_dir_all(&xdg).unwrap();
@@ -81,7 +87,7 @@ fn screenshot(d: &Display, dir: &Path, args: &[&str]) -> image::RgbaImage {
     let mut child = Command::new(env!("CARGO_BIN_EXE_phyxel"))
         .arg("app")
         .args(args)
-        .args(["--backend", "cpu", "--size", "1100x680", "--after", "5", "--screenshot"])
+        .args(["--backend", "cpu", "--size", size, "--after", "5", "--screenshot"])
         .arg(&shot)
         .env("DISPLAY", &d.name)
         .env_remove("WAYLAND_DISPLAY")
@@ -134,6 +140,24 @@ fn calibration_mode_on_the_smoke_matches_its_reference() {
     let dir = tmp("calib");
     let img = screenshot(&d, &dir, &["--preset", "smoke-coating", "--calibration", "--steps", "2000"]);
     check("app-calibration", &img);
+}
+
+/// The layouts a laptop and a desktop give: at 1000×700 the right panel
+/// starts folded and the grid is fitted whole (letterboxed) in the view,
+/// with the colour bar and the hint to engrave; at 1920×1080 both panels
+/// are open and the view keeps its fitted grid.
+#[test]
+fn at_1000x700_and_1920x1080_the_grid_fits_the_view_whole() {
+    for (size, name) in [("1000x700", "app-1000x700"), ("1920x1080", "app-1920x1080")] {
+        // a display each: a second window on the display the first just left
+        // met a winit race there (BadWindow in XGetGeometry)
+        let Some(d) = display(name) else { return };
+        let dir = tmp(name);
+        let img = screenshot_at(&d, &dir, &["--preset", "ripples", "--steps", "600"], size);
+        let (w, h) = size.split_once('x').map(|(w, h)| (w.parse::<u32>().unwrap(), h.parse::<u32>().unwrap())).unwrap();
+        assert_eq!((img.width(), img.height()), (w, h), "the window has the size asked");
+        check(name, &img);
+    }
 }
 
 #[test]

@@ -11,12 +11,25 @@ use crate::core::Core;
 pub struct CalibrationPanel {
     /// The view's camera: yaw and elevation, degrees.
     pub camera: [f32; 2],
+    /// Zoom over the framing, and the pan (points).
+    pub zoom: f32,
+    pub pan: Vec2,
+    /// Where the view looks, found once (F finds it again).
+    pub framing: Option<Framing>,
+    /// The preset it was found for (another one is framed afresh).
+    pub framed_for: String,
+}
+
+impl Default for CalibrationPanel {
+    fn default() -> Self {
+        CalibrationPanel { camera: [-30.0, 35.0], zoom: 1.0, pan: Vec2::ZERO, framing: None, framed_for: String::new() }
+    }
 }
 
 impl CalibrationPanel {
     pub fn ui(&mut self, ui: &mut egui::Ui, core: &mut Core) {
         ui.heading("Grid");
-        ui.small("Drag the plane to move it, a corner to resize it; or type the values.");
+        ui.small("In the view: drag a corner to resize the grid, the plane to move it, the background to turn the view; or type the values.");
         let g = core.state.model.grid.clone();
         let mut origin = g.origin;
         let mut extent = g.extent();
@@ -48,6 +61,7 @@ impl CalibrationPanel {
             let markers = core.frame.as_ref().map(|f| f.markers.clone()).unwrap_or_default();
             let e = core.state.fit_to_markers(&markers);
             core.apply(e);
+            self.framing = None; // and the view frames the new grid
         }
         ui.horizontal(|ui| {
             ui.label("view");
@@ -141,7 +155,11 @@ impl CalibrationPanel {
     }
 
     /// The markers as spheres of radius R over the DPCM plane, in 3D (an
-    /// orthographic orbit view), with the plane's handles.
+    /// orthographic orbit view), with the plane's handles: a corner resizes
+    /// the grid (the opposite corner fixed), the plane or its centre moves
+    /// it, the background orbits the view; a middle or right drag pans, the
+    /// wheel zooms, Home or F frames it all again. The view is framed once
+    /// and holds still, so a handle stays under the pointer.
     pub fn view(&mut self, ui: &mut egui::Ui, core: &mut Core) {
         let rect = ui.available_rect_before_wrap();
         let response = ui.allocate_rect(rect, Sense::click_and_drag());
@@ -150,27 +168,29 @@ impl CalibrationPanel {
         let g = core.state.model.grid.clone();
         let e = g.extent();
         let markers = core.frame.as_ref().map(|f| f.markers.clone()).unwrap_or_default();
-        // the view is fixed on the markers (their centre), so that dragging
-        // the plane moves the plane; without markers, on the grid
-        let gc = [g.origin[0] + 0.5 * e[0], g.origin[1] + 0.5 * e[1]];
-        let c = if markers.is_empty() {
-            [gc[0], gc[1], g.plane]
-        } else {
-            let n = markers.len() as f32;
-            [markers.iter().map(|m| m.x).sum::<f32>() / n, markers.iter().map(|m| m.y).sum::<f32>() / n, g.plane]
-        };
-        let mut reach = (gc[0] - c[0]).hypot(gc[1] - c[1]) + 0.5 * e[0].hypot(e[1]);
-        for m in &markers {
-            reach = reach.max((m.x - c[0]).abs()).max((m.y - c[1]).abs());
+        if ui.input(|i| i.key_pressed(egui::Key::Home) || i.key_pressed(egui::Key::F))
+            && !ui.ctx().egui_wants_keyboard_input()
+        {
+            (self.zoom, self.pan, self.framing) = (1.0, Vec2::ZERO, None);
         }
-        let scale = 0.42 * rect.width().min(rect.height()) / reach.max(1e-6);
-        let (yaw, elev) = (self.camera[0].to_radians(), self.camera[1].to_radians());
-        let project = |x: f32, y: f32, z: f32| -> Pos2 {
-            let (dx, dy, dz) = (x - c[0], y - c[1], z - c[2]);
-            let x1 = yaw.cos() * dx - yaw.sin() * dy;
-            let y1 = yaw.sin() * dx + yaw.cos() * dy;
-            rect.center() + Vec2::new(x1 * scale, -(y1 * elev.sin() + dz * elev.cos()) * scale)
+        // framed once (and again on F): the view never follows the markers or
+        // the plane by itself, so what is dragged moves and stays under the pointer
+        if self.framed_for != core.state.preset {
+            (self.framing, self.framed_for) = (None, core.state.preset.clone());
+        }
+        let framing = *self.framing.get_or_insert_with(|| Framing::of(&g, &markers, rect.size()));
+        if response.hovered() {
+            let (scroll, pinch) = ui.input(|i| (i.smooth_scroll_delta.y, i.zoom_delta()));
+            self.zoom = (self.zoom * (scroll / 300.0).exp() * pinch).clamp(0.1, 50.0);
+        }
+        let cam = Camera {
+            centre: framing.centre,
+            scale: framing.scale * self.zoom,
+            yaw: self.camera[0].to_radians(),
+            elev: self.camera[1].to_radians(),
+            origin: rect.center() + self.pan,
         };
+        let project = |x: f32, y: f32, z: f32| cam.project([x, y, z]);
         // the plane: its outline, a few phyxel rows, its axes
         let corners = [
             project(g.origin[0], g.origin[1], g.plane),
@@ -210,8 +230,7 @@ impl CalibrationPanel {
             .map(|m: &Marker| {
                 let z = m.z.unwrap_or(z2d);
                 let r = m.radius.unwrap_or(core.state.model.markers.radius);
-                let depth = yaw.sin() * (m.x - c[0]) + yaw.cos() * (m.y - c[1]);
-                (depth, project(m.x, m.y, z), r * scale)
+                (cam.depth([m.x, m.y]), project(m.x, m.y, z), r * cam.scale)
             })
             .collect();
         ms.sort_by(|a, b| b.0.total_cmp(&a.0));
@@ -223,17 +242,34 @@ impl CalibrationPanel {
                 Stroke::new(1.0, Color32::from_rgb(250, 210, 120)),
             );
         }
-        // handles: drag the plane's centre to move it, a corner to resize it
-        let centre = project(gc[0], gc[1], g.plane);
-        painter.circle_filled(centre, 6.0, Color32::WHITE);
-        for p in &corners {
-            painter.rect_filled(Rect::from_center_size(*p, Vec2::splat(9.0)), 1.0, Color32::WHITE);
+        // what a drag starting here would do, and the handles, lit under the pointer
+        let hover = response.hover_pos().map(|p| Grab::at(p, &corners));
+        let grab_id = response.id.with("grab");
+        if response.drag_started() {
+            let at = response.interact_pointer_pos().unwrap_or_default();
+            let grab =
+                if response.dragged_by(egui::PointerButton::Primary) { Grab::at(at, &corners) } else { Grab::Pan };
+            ui.data_mut(|d| d.insert_temp(grab_id, grab));
         }
+        let grab: Option<Grab> = response.dragged().then(|| ui.data(|d| d.get_temp(grab_id))).flatten();
+        let lit = grab.or(hover);
+        let centre = project(g.origin[0] + 0.5 * e[0], g.origin[1] + 0.5 * e[1], g.plane);
+        let lit_colour = Color32::from_rgb(255, 210, 90);
+        painter.circle_filled(centre, 6.0, if lit == Some(Grab::Move) { lit_colour } else { Color32::WHITE });
+        for (k, p) in corners.iter().enumerate() {
+            let c = if lit == Some(Grab::Corner(k)) { lit_colour } else { Color32::WHITE };
+            painter.rect_filled(Rect::from_center_size(*p, Vec2::splat(10.0)), 1.0, c);
+        }
+        let hint = match lit {
+            Some(Grab::Corner(_)) => "drag: resize the grid, the opposite corner fixed",
+            Some(Grab::Move) => "drag: move the grid",
+            _ => "drag: orbit · middle or right drag: pan · wheel: zoom · F: frame",
+        };
         painter.text(
             rect.left_bottom() + Vec2::new(10.0, -10.0),
             egui::Align2::LEFT_BOTTOM,
             format!(
-                "{} markers · grid {:.3} × {:.3} at ({:.3}, {:.3}), plane {:.3} · x red, y green",
+                "{} markers · grid {:.3} × {:.3} at ({:.3}, {:.3}), plane {:.3} · x red, y green\n{hint}",
                 markers.len(),
                 e[0],
                 e[1],
@@ -244,29 +280,136 @@ impl CalibrationPanel {
             egui::FontId::proportional(13.0),
             Color32::from_gray(220),
         );
-        if response.drag_started() {
-            let at = response.interact_pointer_pos().unwrap_or_default();
-            let grab = if corners.iter().any(|p| p.distance(at) < 12.0) { 2 } else { 1 };
-            ui.memory_mut(|m| m.data.insert_temp(egui::Id::unique("calib-grab"), grab));
-        }
-        if response.dragged() {
-            let grab: u8 = ui.memory(|m| m.data.get_temp(egui::Id::unique("calib-grab")).unwrap_or(1));
+        if let (Some(grab), Some(at)) = (grab, response.interact_pointer_pos()) {
             let d = response.drag_delta();
-            if grab == 2 {
-                // a corner: scale about the centre by how far the pointer moved from it
-                if let Some(at) = response.interact_pointer_pos() {
-                    let before = (at - d).distance(centre).max(1.0);
-                    let k = at.distance(centre) / before;
-                    let e = core.state.resize_grid(k);
+            match grab {
+                Grab::Corner(k) => {
+                    let e = core.state.resize_grid_from(k, cam.on_plane(at));
                     core.apply(e);
                 }
-            } else {
-                // screen → world on the plane (the inverse of the projection's ground part)
-                let (sx, sy) = (d.x / scale, -d.y / (scale * elev.sin().max(0.2)));
-                let (wx, wy) = (yaw.cos() * sx + yaw.sin() * sy, -yaw.sin() * sx + yaw.cos() * sy);
-                let e = core.state.move_grid(wx, wy);
-                core.apply(e);
+                Grab::Move => {
+                    let (a, b) = (cam.on_plane(at - d), cam.on_plane(at));
+                    let e = core.state.move_grid(b[0] - a[0], b[1] - a[1]);
+                    core.apply(e);
+                }
+                Grab::Orbit => {
+                    self.camera[0] = (self.camera[0] - 0.4 * d.x + 180.0).rem_euclid(360.0) - 180.0;
+                    self.camera[1] = (self.camera[1] + 0.4 * d.y).clamp(5.0, 90.0);
+                }
+                Grab::Pan => self.pan += d,
             }
         }
+    }
+}
+
+/// What a drag in the calibration view takes hold of.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Grab {
+    /// Corner k of the plane (0: the origin's, counter-clockwise).
+    Corner(usize),
+    /// The plane itself, or its centre.
+    Move,
+    /// The background: the camera turns.
+    Orbit,
+    Pan,
+}
+
+impl Grab {
+    /// What a primary drag from `at` takes, given the plane's corners on screen.
+    pub fn at(at: Pos2, corners: &[Pos2; 4]) -> Grab {
+        if let Some(k) = (0..4).find(|&k| corners[k].distance(at) < 12.0) {
+            return Grab::Corner(k);
+        }
+        // inside the convex quad: the same side of each edge
+        let side = |a: Pos2, b: Pos2| (b - a).x * (at - a).y - (b - a).y * (at - a).x;
+        let s: Vec<f32> = (0..4).map(|k| side(corners[k], corners[(k + 1) % 4])).collect();
+        if s.iter().all(|v| *v >= 0.0) || s.iter().all(|v| *v <= 0.0) {
+            Grab::Move
+        } else {
+            Grab::Orbit
+        }
+    }
+}
+
+/// Where the calibration view looks and how far it sees: on the markers'
+/// centre, else the grid's, far enough for both; found once, then held.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Framing {
+    pub centre: [f32; 3],
+    /// Points per world unit at zoom 1.
+    pub scale: f32,
+}
+
+impl Framing {
+    pub fn of(g: &phyxel::model::Grid, markers: &[Marker], size: Vec2) -> Framing {
+        let e = g.extent();
+        let gc = [g.origin[0] + 0.5 * e[0], g.origin[1] + 0.5 * e[1]];
+        let c = if markers.is_empty() {
+            [gc[0], gc[1], g.plane]
+        } else {
+            let n = markers.len() as f32;
+            [markers.iter().map(|m| m.x).sum::<f32>() / n, markers.iter().map(|m| m.y).sum::<f32>() / n, g.plane]
+        };
+        let mut reach = (gc[0] - c[0]).hypot(gc[1] - c[1]) + 0.5 * e[0].hypot(e[1]);
+        for m in markers {
+            reach = reach.max((m.x - c[0]).abs()).max((m.y - c[1]).abs());
+        }
+        Framing { centre: c, scale: 0.42 * size.x.min(size.y) / reach.max(1e-6) }
+    }
+}
+
+/// The orthographic orbit camera: world → screen, and screen → the plane.
+#[derive(Debug, Clone, Copy)]
+pub struct Camera {
+    pub centre: [f32; 3],
+    pub scale: f32,
+    pub yaw: f32,
+    pub elev: f32,
+    /// Where the centre lands on screen.
+    pub origin: Pos2,
+}
+
+impl Camera {
+    pub fn project(&self, p: [f32; 3]) -> Pos2 {
+        let (dx, dy, dz) = (p[0] - self.centre[0], p[1] - self.centre[1], p[2] - self.centre[2]);
+        let x1 = self.yaw.cos() * dx - self.yaw.sin() * dy;
+        let y1 = self.yaw.sin() * dx + self.yaw.cos() * dy;
+        self.origin + Vec2::new(x1 * self.scale, -(y1 * self.elev.sin() + dz * self.elev.cos()) * self.scale)
+    }
+
+    /// How far a point of the plane is from the viewer (larger: farther).
+    pub fn depth(&self, p: [f32; 2]) -> f32 {
+        self.yaw.sin() * (p[0] - self.centre[0]) + self.yaw.cos() * (p[1] - self.centre[1])
+    }
+
+    /// The point of the plane (at the centre's height) under a screen point:
+    /// the projection's inverse there.
+    pub fn on_plane(&self, s: Pos2) -> [f32; 2] {
+        let x1 = (s.x - self.origin.x) / self.scale;
+        let y1 = -(s.y - self.origin.y) / (self.scale * self.elev.sin().max(0.05));
+        let (dx, dy) = (self.yaw.cos() * x1 + self.yaw.sin() * y1, -self.yaw.sin() * x1 + self.yaw.cos() * y1);
+        [self.centre[0] + dx, self.centre[1] + dy]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_plane_under_the_pointer_is_the_projections_inverse() {
+        let cam = Camera { centre: [1.0, 2.0, 0.5], scale: 80.0, yaw: 0.6, elev: 0.7, origin: Pos2::new(400.0, 300.0) };
+        for p in [[1.0, 2.0], [3.5, -1.0], [-2.0, 0.25]] {
+            let back = cam.on_plane(cam.project([p[0], p[1], 0.5]));
+            assert!((back[0] - p[0]).abs() < 1e-4 && (back[1] - p[1]).abs() < 1e-4, "{p:?} -> {back:?}");
+        }
+    }
+
+    #[test]
+    fn a_drag_takes_a_corner_the_plane_or_the_background() {
+        let c = [Pos2::new(100.0, 300.0), Pos2::new(300.0, 300.0), Pos2::new(320.0, 150.0), Pos2::new(80.0, 150.0)];
+        assert_eq!(Grab::at(Pos2::new(305.0, 295.0), &c), Grab::Corner(1));
+        assert_eq!(Grab::at(Pos2::new(200.0, 220.0), &c), Grab::Move);
+        assert_eq!(Grab::at(Pos2::new(500.0, 50.0), &c), Grab::Orbit, "the empty background does not move the grid");
     }
 }

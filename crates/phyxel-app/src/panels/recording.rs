@@ -9,6 +9,7 @@ use phyxel_session::VideoClock;
 
 use crate::core::Core;
 use crate::engine::{Command, Snapshot};
+use crate::file_dialog::Purpose;
 
 /// A video being recorded: the simulation advances exactly to the next
 /// frame's step, the view draws it, the frame is written, and so on — every
@@ -62,7 +63,12 @@ impl RecordingPanel {
         ui.separator();
         let rec = &mut *self;
         ui.label("Video (mp4 through ffmpeg, .gif, or a folder/ of PNGs)");
-        ui.add(egui::TextEdit::singleline(&mut rec.video_path));
+        ui.horizontal(|ui| {
+            ui.add(egui::TextEdit::singleline(&mut rec.video_path).desired_width(170.0));
+            if ui.button("…").on_hover_text("choose where the video goes").clicked() {
+                core.ask_file = Some((Purpose::Video, rec.video_path.clone()));
+            }
+        });
         ui.horizontal(|ui| {
             crate::widgets::number(ui, &mut rec.video_fps, |d| d.range(1.0..=120.0).suffix(" fps"));
             crate::widgets::number(ui, &mut rec.video_seconds, |d| d.range(0.1..=3600.0).suffix(" s of model time"));
@@ -111,7 +117,10 @@ impl RecordingPanel {
         let rec = &mut *self;
         ui.label("Heights (the raw deformation)");
         ui.horizontal(|ui| {
-            ui.add(egui::TextEdit::singleline(&mut rec.heights_dir).desired_width(120.0));
+            ui.add(egui::TextEdit::singleline(&mut rec.heights_dir).desired_width(100.0));
+            if ui.button("…").on_hover_text("choose the folder").clicked() {
+                core.ask_file = Some((Purpose::HeightsFolder, rec.heights_dir.clone()));
+            }
             egui::ComboBox::from_id_salt("hfmt").selected_text(format!("{:?}", rec.heights_format)).show_ui(ui, |ui| {
                 for fm in [FrameFormat::Exr, FrameFormat::Npy, FrameFormat::Png16] {
                     ui.selectable_value(&mut rec.heights_format, fm, format!("{fm:?}"));
@@ -130,7 +139,12 @@ impl RecordingPanel {
         }
         let rec = &mut *self;
         ui.label("Incoming markers (GMS)");
-        ui.add(egui::TextEdit::singleline(&mut rec.markers_path));
+        ui.horizontal(|ui| {
+            ui.add(egui::TextEdit::singleline(&mut rec.markers_path).desired_width(170.0));
+            if ui.button("…").on_hover_text("choose the GMS file").clicked() {
+                core.ask_file = Some((Purpose::MarkersFile, rec.markers_path.clone()));
+            }
+        });
         let label = if rec.markers_on { "Stop markers" } else { "Record markers" };
         if ui.button(label).clicked() {
             rec.markers_on = !rec.markers_on;

@@ -74,23 +74,10 @@ impl SimulationPanel {
         } else {
             (Color32::from_rgb(230, 90, 80), format!("UNSTABLE — margin {:.3}", s.margin))
         };
-        ui.colored_label(c, text);
-        if let Some(p) = core.state.pending.clone() {
-            ui.group(|ui| {
-                ui.colored_label(Color32::from_rgb(230, 160, 60), format!("{} would make the model unstable:", p.what));
-                ui.small(&p.why);
-                ui.horizontal(|ui| {
-                    if ui.button("Keep the model").clicked() {
-                        core.state.drop_pending();
-                    }
-                    if ui.button("Apply anyway").clicked() {
-                        if let Some(e) = core.state.apply_pending() {
-                            core.apply(e);
-                        }
-                    }
-                });
-            });
-        }
+        // one line, whatever happens: a warning here must not move the panel under the pointer
+        let held = core.state.pending.as_ref().map(|p| format!(" · `{}` held back (see under it)", p.what));
+        let c = if held.is_some() { Color32::from_rgb(230, 160, 60) } else { c };
+        ui.add(egui::Label::new(egui::RichText::new(text + &held.unwrap_or_default()).color(c)).truncate());
     }
 
     fn preset_library(&mut self, ui: &mut egui::Ui, core: &mut Core) {
@@ -100,15 +87,16 @@ impl SimulationPanel {
             let selected = core.state.preset == *name;
             ui.horizontal(|ui| {
                 if let Some((_, t)) = self.thumbs.list.iter().find(|(n, _)| n == name) {
-                    ui.image((t.id(), Vec2::splat(40.0)));
+                    ui.image((t.id(), Vec2::splat(48.0)));
                 } else {
-                    ui.add_sized([40.0, 40.0], egui::Spinner::new());
+                    ui.add_sized([48.0, 48.0], egui::Spinner::new());
                 }
                 ui.vertical(|ui| {
                     if ui.selectable_label(selected, egui::RichText::new(*name).strong()).clicked() {
                         load = Some(name.to_string());
                     }
-                    ui.small(m.title()).on_hover_text(&m.description);
+                    ui.add(egui::Label::new(egui::RichText::new(m.title()).size(12.5)).wrap())
+                        .on_hover_text(&m.description);
                 });
             });
         }
@@ -152,6 +140,10 @@ impl SimulationPanel {
                     }
                 }
             });
+        // a law or topology switch held back is answered here, by its control
+        if core.state.pending.as_ref().is_some_and(|h| !LIVE_PARAMS.iter().any(|p| p.name == h.what)) {
+            pending_box(ui, core);
+        }
         let topologies = [
             (TopologyKind::None, "none (no links)"),
             (TopologyKind::Axis, "axis (4)"),
@@ -189,32 +181,54 @@ impl SimulationPanel {
     }
 
     fn parameters(&mut self, ui: &mut egui::Ui, core: &mut Core) {
-        ui.small("Stiffness and viscosity on logarithmic sliders; type a value to set it exactly.");
+        ui.small("Drag a slider (Shift for fine steps) or type a value and press Enter; reset (or a right click) puts the preset's value back.");
         for p in LIVE_PARAMS {
             let v = core.state.param(p.name);
             if !v.is_finite() {
                 continue;
             }
+            let default = core.state.default_param(p.name);
             let mut x = v;
-            let log = p.name.ends_with("stiffness") || p.name.ends_with("viscosity");
-            let max = if log { (v.abs() * 100.0).max(1e3) } else { (v.abs() * 4.0).max(1.0) };
+            let (t, m) = (core.state.model.time.step, core.state.model.time.mass);
+            let tip = param_tooltip(p, v, default, t, m);
+            let mut reset = false;
+            // its name in words on a line of its own (never cut), then its controls
+            let unit = if p.unit.is_empty() { String::new() } else { format!(" ({})", p.unit) };
+            let label = ui
+                .add(
+                    egui::Label::new(egui::RichText::new(format!("{}{unit}", p.label)).small())
+                        .sense(egui::Sense::click()),
+                )
+                .on_hover_text(&tip);
             let changed = ui
                 .horizontal(|ui| {
-                    // never clamped: a value outside the slider's span stays as typed
-                    let s = ui.add(
-                        egui::Slider::new(&mut x, 0.0..=max)
-                            .logarithmic(log)
-                            .clamping(egui::SliderClamping::Never)
-                            .show_value(false),
-                    );
-                    let d = crate::widgets::number(ui, &mut x, |d| d.speed(v.abs() * 0.01 + 1e-6));
-                    ui.label(p.name).on_hover_text(p.doc);
+                    ui.spacing_mut().slider_width = (ui.available_width() - 130.0).max(60.0);
+                    let s = ui.add(fine_slider(&mut x, v, default, p.name)).on_hover_text(&tip);
+                    let d = crate::widgets::number(ui, &mut x, |d| {
+                        d.speed(v.abs() * 0.01 + 1e-6).custom_formatter(|v, _| crate::widgets::short(v))
+                    })
+                    .on_hover_text(&tip);
+                    reset = ui
+                        .add_enabled(v != default, egui::Button::new("reset").small())
+                        .on_hover_text(format!("back to the preset's {}", crate::widgets::short(default)))
+                        .clicked()
+                        || label.secondary_clicked()
+                        || d.secondary_clicked();
+                    if s.dragged() && ui.input(|i| i.modifiers.shift) {
+                        x = fine(v, x, p.name);
+                    }
                     s.changed() || d.changed()
                 })
                 .inner;
-            if changed && x != v {
+            if reset {
+                let e = core.state.reset_param(p.name);
+                core.apply(e);
+            } else if changed && x != v {
                 let e = core.state.set_param(p.name, x);
                 core.apply(e);
+            }
+            if core.state.pending.as_ref().is_some_and(|h| h.what == p.name) {
+                pending_box(ui, core);
             }
         }
     }
@@ -259,4 +273,109 @@ impl SimulationPanel {
         ui.add(egui::Slider::new(&mut look.camera[2], 0.8..=6.0).text("distance"));
         ui.checkbox(&mut look.overlay, "markers as spheres (2D modes)");
     }
+}
+
+/// Where a slider of `name` runs: four decades about the preset's value for
+/// stiffness and viscosity (a pixel is then a few per cent, not a decade),
+/// up to four times it for the rest; a value beyond stays as typed.
+fn slider_span(v: f64, default: f64, name: &str) -> (std::ops::RangeInclusive<f64>, bool) {
+    let log = name.ends_with("stiffness") || name.ends_with("viscosity");
+    let base = if default.abs() > 0.0 { default.abs() } else { v.abs().max(1.0) };
+    if log {
+        (base / 100.0..=base * 100.0, true)
+    } else {
+        (0.0..=(base * 4.0).max(1.0), false)
+    }
+}
+
+fn fine_slider<'a>(x: &'a mut f64, v: f64, default: f64, name: &str) -> egui::Slider<'a> {
+    let (span, log) = slider_span(v, default, name);
+    // never clamped: a value outside the slider's span stays as typed
+    egui::Slider::new(x, span).logarithmic(log).clamping(egui::SliderClamping::Never).show_value(false)
+}
+
+/// With Shift held, a slider moves a tenth as far (in its own scale).
+fn fine(v: f64, x: f64, name: &str) -> f64 {
+    let log = name.ends_with("stiffness") || name.ends_with("viscosity");
+    if log && v > 0.0 && x > 0.0 {
+        v * (x / v).powf(0.1)
+    } else {
+        v + 0.1 * (x - v)
+    }
+}
+
+/// A parameter's tooltip: the TOML key, the formula's symbol, what a step
+/// uses, the preset's value.
+fn param_tooltip(p: &phyxel::model::params::LiveParam, v: f64, default: f64, t: f64, m: f64) -> String {
+    use phyxel::model::params::PerStep;
+    let per_step = match p.per_step {
+        PerStep::Stiffness => {
+            format!("\nper step: {}·T²/m = {}", p.symbol, crate::widgets::short(p.per_step.of(v, t, m)))
+        }
+        PerStep::Viscosity => {
+            format!("\nper step: {}·T/m = {}", p.symbol, crate::widgets::short(p.per_step.of(v, t, m)))
+        }
+        PerStep::Same => String::new(),
+    };
+    format!(
+        "{} — symbol {}{}\nTOML key `{}`{per_step}\npreset's value {} (reset, or right click)",
+        p.label,
+        p.symbol,
+        if p.unit.is_empty() { String::new() } else { format!(", in {}", p.unit) },
+        p.name,
+        crate::widgets::short(default)
+    )
+}
+
+/// An edit held back as unstable, by the control that made it: why, the
+/// values it names to lower (the parameter and the time step) to edit
+/// right there, and the choice to keep the model or apply it anyway.
+pub fn pending_box(ui: &mut egui::Ui, core: &mut Core) {
+    let Some(p) = core.state.pending.clone() else { return };
+    egui::Frame::group(ui.style()).fill(Color32::from_rgb(60, 40, 20)).show(ui, |ui| {
+        ui.colored_label(Color32::from_rgb(240, 170, 70), format!("{} would make the model unstable", p.what));
+        ui.small(&p.why);
+        let culprit = phyxel::model::Coefficients::new(&p.model, &core.state.source)
+            .map(|c| c.stability().culprit())
+            .unwrap_or("time.step");
+        for name in [culprit, "time.step"] {
+            let value = if name == "time.step" {
+                p.model.time.step
+            } else {
+                phyxel::model::params::get(&p.model, name).unwrap_or(f64::NAN)
+            };
+            if !value.is_finite() {
+                continue;
+            }
+            let mut x = value;
+            ui.horizontal(|ui| {
+                ui.label(format!("`{name}`"));
+                let r = crate::widgets::number(ui, &mut x, |d| d.speed(value.abs() * 0.01 + 1e-9));
+                if r.changed() && x != value {
+                    // the held model, with this value: applied when it is stable, else held again
+                    let mut m = p.model.clone();
+                    let ok = if name == "time.step" {
+                        m.time.step = x;
+                        true
+                    } else {
+                        phyxel::model::params::set(&m, name, x).map(|n| m = n).is_ok()
+                    };
+                    if ok {
+                        let e = core.state.edit_model(&p.what, |into| *into = m);
+                        core.apply(e);
+                    }
+                }
+            });
+        }
+        ui.horizontal(|ui| {
+            if ui.button("Keep the model").clicked() {
+                core.state.drop_pending();
+            }
+            if ui.button("Apply anyway").clicked() {
+                if let Some(e) = core.state.apply_pending() {
+                    core.apply(e);
+                }
+            }
+        });
+    });
 }

@@ -16,6 +16,8 @@ pub struct NewSource {
     pub transport: Transport,
     pub address: String,
     pub file: String,
+    /// Seconds without a frame before a network source's markers are let go.
+    pub silence: f64,
 }
 
 /// A new live output being set up.
@@ -68,7 +70,14 @@ impl SourcesPanel {
                     }
                 });
                 if let Some(l) = &s.local {
-                    ui.small(format!("listening on {l}"));
+                    let silence = match &s.kind {
+                        Some(SourceKind::Network { spec }) if spec.silence > 0.0 => {
+                            format!(" · markers let go after {:.1} s of silence", spec.silence)
+                        }
+                        Some(SourceKind::Network { .. }) => " · markers held through any silence".into(),
+                        _ => String::new(),
+                    };
+                    ui.small(format!("listening on {l}{silence}"));
                 }
                 if let Some(c) = &s.counters {
                     let st = c.snapshot("", "");
@@ -101,6 +110,18 @@ impl SourcesPanel {
                 }
             });
         }
+        for s in &core.starting {
+            ui.group(|ui| {
+                ui.horizontal(|ui| {
+                    ui.spinner();
+                    ui.strong(format!("starting {}…", s.kind.describe()));
+                    if ui.small_button("cancel").clicked() {
+                        stop = Some(s.key);
+                    }
+                });
+                ui.small(format!("{:.1} s", s.since.elapsed().as_secs_f32()));
+            });
+        }
         if let Some(k) = stop {
             core.remove_source(k);
         }
@@ -126,12 +147,23 @@ impl SourcesPanel {
                 });
             ui.add(egui::TextEdit::singleline(&mut self.new_source.address).desired_width(90.0));
             if ui.button("listen").clicked() {
-                let spec = phyxel_io::source::SourceSpec::new(self.new_source.transport, &self.new_source.address);
+                let mut spec = phyxel_io::source::SourceSpec::new(self.new_source.transport, &self.new_source.address);
+                spec.silence = self.new_source.silence;
                 start = Some(SourceKind::Network { spec });
             }
         });
         ui.horizontal(|ui| {
-            ui.add(egui::TextEdit::singleline(&mut self.new_source.file).desired_width(150.0));
+            ui.label("let markers go after");
+            crate::widgets::number(ui, &mut self.new_source.silence, |d| {
+                d.speed(0.05).range(0.0..=3600.0).suffix(" s")
+            })
+            .on_hover_text("of silence from the sender (0: hold them); TOML key `silence`");
+        });
+        ui.horizontal(|ui| {
+            ui.add(egui::TextEdit::singleline(&mut self.new_source.file).desired_width(130.0));
+            if ui.button("…").on_hover_text("pick a motion file (.gms, .csv, .json) and play it").clicked() {
+                core.ask_file = Some((crate::file_dialog::Purpose::MotionFile, self.new_source.file.clone()));
+            }
             if ui.button("play file").clicked() {
                 start = Some(SourceKind::File {
                     path: PathBuf::from(&self.new_source.file),

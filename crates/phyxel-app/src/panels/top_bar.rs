@@ -2,21 +2,26 @@
 
 use std::path::PathBuf;
 
-use egui::Color32;
-
 use crate::core::Core;
 use crate::engine::Command;
+use crate::file_dialog::{Purpose, Recent};
 use crate::scene_file::SceneFile;
 use crate::state::{AppMode, Speed};
 
 pub struct TopBar {
+    /// Where Save writes (and Open… starts).
     pub scene_path: String,
+    pub recent: Recent,
+    /// Whether the side panels are shown (the controls on the left; the
+    /// sources, outputs and recording on the right).
+    pub left_open: bool,
+    pub right_open: bool,
 }
 
 impl TopBar {
     pub fn ui(&mut self, ui: &mut egui::Ui, core: &mut Core) {
         ui.horizontal(|ui| {
-            ui.strong("phyxel");
+            ui.toggle_value(&mut self.left_open, "Controls").on_hover_text("show or hide the controls (left panel)");
             ui.separator();
             let mut mode = core.state.mode;
             ui.selectable_value(&mut mode, AppMode::Simulation, "Simulation");
@@ -32,8 +37,28 @@ impl TopBar {
             if ui.add_enabled(core.state.paused, egui::Button::new("Step")).clicked() {
                 core.sim.send(Command::Step);
             }
-            if ui.button("Reset").on_hover_text("Back to the rest state (paper §4.2.4)").clicked() {
+            if ui
+                .button("Reset")
+                .on_hover_text("Back to the rest state (paper §4.2.4); sources' last markers are let go")
+                .clicked()
+            {
                 core.sim.send(Command::Reset);
+            }
+            let undo = core.state.history.can_undo().map(|w| format!("undo {w} (Ctrl+Z)"));
+            if ui
+                .add_enabled(undo.is_some(), egui::Button::new("Undo"))
+                .on_hover_text(undo.unwrap_or("nothing to undo".into()))
+                .clicked()
+            {
+                core.undo();
+            }
+            let redo = core.state.history.can_redo().map(|w| format!("redo {w} (Ctrl+Shift+Z)"));
+            if ui
+                .add_enabled(redo.is_some(), egui::Button::new("Redo"))
+                .on_hover_text(redo.unwrap_or("nothing to redo".into()))
+                .clicked()
+            {
+                core.redo();
             }
             let speeds = [
                 (Speed::RealTime, "real time"),
@@ -53,28 +78,59 @@ impl TopBar {
                 }
             });
             ui.separator();
-            ui.label("scene");
-            ui.add(egui::TextEdit::singleline(&mut self.scene_path).desired_width(140.0));
-            if ui.button("Save").clicked() {
-                self.save_scene(core);
-            }
-            if ui.button("Open").clicked() {
+            let mut reopen = None;
+            ui.menu_button("File", |ui| {
+                if ui.button("Open…  (Ctrl+O)").clicked() {
+                    core.ask_file = Some((Purpose::OpenScene, self.scene_path.clone()));
+                    ui.close();
+                }
+                ui.add_enabled_ui(!self.recent.list.is_empty(), |ui| {
+                    ui.menu_button("Open recent", |ui| {
+                        for p in &self.recent.list {
+                            if ui.button(p.display().to_string()).clicked() {
+                                reopen = Some(p.display().to_string());
+                                ui.close();
+                            }
+                        }
+                    });
+                });
+                ui.separator();
+                if ui.button(format!("Save  (Ctrl+S)  to {}", self.scene_path)).clicked() {
+                    self.save_scene(core);
+                    ui.close();
+                }
+                if ui.button("Save as…").clicked() {
+                    core.ask_file = Some((Purpose::SaveScene, self.scene_path.clone()));
+                    ui.close();
+                }
+            });
+            if let Some(p) = reopen {
+                self.scene_path = p;
                 self.open_scene(core);
             }
-            if let Some((text, at, error)) = &core.message {
-                if at.elapsed().as_secs() < 8 {
-                    ui.separator();
-                    let c = if *error { Color32::from_rgb(230, 90, 80) } else { ui.visuals().weak_text_color() };
-                    ui.colored_label(c, text);
-                }
-            }
+            ui.with_layout(egui::Layout::right_to_left(egui::Align::Center), |ui| {
+                ui.toggle_value(&mut self.right_open, "Sources")
+                    .on_hover_text("show or hide sources, outputs and recording (right panel)");
+            });
         });
         if ui.input(|i| i.key_pressed(egui::Key::Space)) && !ui.ctx().egui_wants_keyboard_input() {
             core.toggle_pause();
         }
+        let (open, save) = ui.input_mut(|i| {
+            (
+                i.consume_shortcut(&egui::KeyboardShortcut::new(egui::Modifiers::COMMAND, egui::Key::O)),
+                i.consume_shortcut(&egui::KeyboardShortcut::new(egui::Modifiers::COMMAND, egui::Key::S)),
+            )
+        });
+        if open {
+            core.ask_file = Some((Purpose::OpenScene, self.scene_path.clone()));
+        }
+        if save {
+            self.save_scene(core);
+        }
     }
 
-    fn save_scene(&mut self, core: &mut Core) {
+    pub fn save_scene(&mut self, core: &mut Core) {
         let scene = SceneFile {
             preset: core.state.preset.clone(),
             speed: core.state.speed,
@@ -86,12 +142,15 @@ impl TopBar {
         };
         let p = PathBuf::from(&self.scene_path);
         match scene.save(&p) {
-            Ok(()) => core.say(format!("saved {}", p.display()), false),
+            Ok(()) => {
+                core.say(format!("saved {}", p.display()), false);
+                self.recent.add(&p);
+            }
             Err(e) => core.say(format!("{e:#}"), true),
         }
     }
 
-    fn open_scene(&mut self, core: &mut Core) {
+    pub fn open_scene(&mut self, core: &mut Core) {
         let p = PathBuf::from(&self.scene_path);
         let (scene, source) = match SceneFile::open(&p) {
             Ok(s) => s,
@@ -105,9 +164,11 @@ impl TopBar {
                 core.sim.send(Command::Coefficients(Box::new(c), Some(Box::new(core.state.model.clone()))));
                 core.sim.send(Command::Reset);
                 core.sim.send(Command::Speed(core.state.speed));
-                for k in core.sources.iter().map(|s| s.key).collect::<Vec<_>>() {
+                let keys = core.sources.iter().map(|s| s.key).chain(core.starting.iter().map(|s| s.key));
+                for k in keys.collect::<Vec<_>>() {
                     core.remove_source(k);
                 }
+                let asked = scene.sources.len();
                 for s in scene.sources {
                     core.add_source(s);
                 }
@@ -119,7 +180,10 @@ impl TopBar {
                     core.sim.send(Command::AddOutput(Box::new(o)));
                 }
                 core.sim.send(Command::ResetRange);
-                core.say(format!("opened {}", p.display()), false);
+                // a source that cannot start (a port in use) says so in its own
+                // toast, which stays; the rest of the scene is kept
+                core.say(format!("opened {} ({asked} sources starting)", p.display()), false);
+                self.recent.add(&p);
             }
             Err(e) => core.say(format!("{e:#}"), true),
         }
