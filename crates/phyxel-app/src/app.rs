@@ -139,6 +139,7 @@ impl PhyxelApp {
                 messages: Messages::quiet(opts.screenshot.is_some()),
                 starting: Vec::new(),
                 ask_file: None,
+                applied: Default::default(),
                 coef_cache: None,
             },
             // a narrow window starts with the right panel folded, so the view keeps room

@@ -7,6 +7,7 @@ use std::sync::Arc;
 use phyxel_session::{SourceHandle, SourceKind};
 
 use crate::engine::{Command, Simulator, Snapshot};
+use crate::history::Change;
 use crate::messages::Messages;
 use crate::state::{AppState, Edit};
 use crate::view::View;
@@ -32,6 +33,8 @@ pub struct Core {
     pub starting: Vec<Starting>,
     /// A panel asks for a file dialog: what for, starting from which path.
     pub ask_file: Option<(crate::file_dialog::Purpose, String)>,
+    /// Each network source's mapping as last applied (what an undo goes back from).
+    pub applied: std::collections::HashMap<u32, phyxel_io::source::SourceSpec>,
     pub(crate) coef_cache: Option<(phyxel::model::Model, phyxel::Coefficients)>,
 }
 
@@ -71,28 +74,72 @@ impl Core {
         }
     }
 
-    /// Go back one edit, saying which.
+    /// Go back one edit, saying which: the model's, or a source's mapping.
     pub fn undo(&mut self) {
-        let what = self.state.history.can_undo().map(str::to_string);
-        match (self.state.undo(), what) {
-            (Some(e), Some(w)) => {
-                self.apply(e);
-                self.say(format!("undone: {w}"), false);
-            }
-            _ => self.say("nothing to undo", false),
-        }
+        let r = {
+            let now = self.present();
+            self.state.history.undo(now)
+        };
+        self.take_back(r, "undone", "nothing to undo");
     }
 
     /// Do again the edit last undone.
     pub fn redo(&mut self) {
-        let what = self.state.history.can_redo().map(str::to_string);
-        match (self.state.redo(), what) {
-            (Some(e), Some(w)) => {
-                self.apply(e);
-                self.say(format!("redone: {w}"), false);
+        let r = {
+            let now = self.present();
+            self.state.history.redo(now)
+        };
+        self.take_back(r, "redone", "nothing to redo");
+    }
+
+    /// The present state of what a change of the history is about (a copy:
+    /// the history is borrowed while it asks).
+    fn present(&self) -> impl Fn(&Change) -> Option<Change> + use<> {
+        let (model, applied) = (self.state.model.clone(), self.applied.clone());
+        move |c| match c {
+            Change::Model(_) => Some(Change::Model(Box::new(model.clone()))),
+            Change::Mapping { key, .. } => {
+                applied.get(key).map(|spec| Change::Mapping { key: *key, spec: Box::new(spec.clone()) })
             }
-            _ => self.say("nothing to redo", false),
         }
+    }
+
+    fn take_back(&mut self, r: Option<(String, Change)>, done: &str, none: &str) {
+        match r {
+            Some((what, Change::Model(m))) => {
+                if let Some(e) = self.state.restore(Change::Model(m)) {
+                    self.apply(e);
+                }
+                self.say(format!("{done}: {what}"), false);
+            }
+            Some((what, Change::Mapping { key, spec })) => match self.set_mapping(key, *spec) {
+                Ok(()) => self.say(format!("{done}: {what}"), false),
+                Err(e) => self.say(format!("{what}: {e}"), true),
+            },
+            None => self.say(none, false),
+        }
+    }
+
+    /// Apply a network source's mapping as it runs (its port, counters and
+    /// numbering stay), remembering it as the one applied.
+    pub fn set_mapping(&mut self, key: u32, spec: phyxel_io::source::SourceSpec) -> Result<(), String> {
+        let s = self.sources.iter_mut().find(|s| s.key == key).ok_or("the source is gone")?;
+        let c = s.calibrator.as_ref().ok_or("the source is not running")?;
+        c.set(&spec)?;
+        s.kind = Some(SourceKind::Network { spec: spec.clone() });
+        self.applied.insert(key, spec);
+        Ok(())
+    }
+
+    /// Apply a mapping edited in the panel, as an edit that can be undone.
+    pub fn apply_mapping(&mut self, key: u32, spec: phyxel_io::source::SourceSpec) -> Result<(), String> {
+        let before = self.applied.get(&key).cloned();
+        self.set_mapping(key, spec.clone())?;
+        if let Some(before) = before.filter(|b| *b != spec) {
+            let what = format!("{} mapping", spec.display_name());
+            self.state.history.record(&what, Change::Mapping { key, spec: Box::new(before) });
+        }
+        Ok(())
     }
 
     /// Start a source: opened on its own thread (an upstream scene builds
@@ -132,6 +179,9 @@ impl Core {
             match result {
                 Ok((src, mut handle)) => {
                     handle.key = s.key;
+                    if let Some(SourceKind::Network { spec }) = &handle.kind {
+                        self.applied.insert(s.key, spec.clone());
+                    }
                     self.sim.send(Command::AddSource(src, Box::new(handle.clone())));
                     self.say(format!("started {}", s.kind.describe()), false);
                     self.sources.push(handle);

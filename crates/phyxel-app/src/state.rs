@@ -3,7 +3,7 @@
 //! calibration. Every edit goes through here, so the tests can drive the
 //! app without a window; the UI only reads this and calls its methods.
 
-use crate::history::History;
+use crate::history::{Change, History};
 use phyxel::model::{params, presets, Coefficients, GroundLaw, Model, Origin, Stability, TopologyKind};
 use phyxel::output::ColorMap;
 use phyxel::Marker;
@@ -303,16 +303,27 @@ impl AppState {
         }
     }
 
-    /// Go back one edit (Ctrl+Z); `None` when there is none.
+    /// Go back one edit of the model (Ctrl+Z); `None` when there is none.
+    /// (A source's mapping is undone by the app's core, which holds the sources.)
     pub fn undo(&mut self) -> Option<Edit> {
-        let (_, m) = self.history.undo(&self.model)?;
-        Some(self.replace(m))
+        let now = Change::Model(Box::new(self.model.clone()));
+        let (_, c) = self.history.undo(|c| matches!(c, Change::Model(_)).then(|| now.clone()))?;
+        self.restore(c)
     }
 
     /// Do again the edit last undone (Ctrl+Shift+Z).
     pub fn redo(&mut self) -> Option<Edit> {
-        let (_, m) = self.history.redo(&self.model)?;
-        Some(self.replace(m))
+        let now = Change::Model(Box::new(self.model.clone()));
+        let (_, c) = self.history.redo(|c| matches!(c, Change::Model(_)).then(|| now.clone()))?;
+        self.restore(c)
+    }
+
+    /// Take back a model the history gave.
+    pub fn restore(&mut self, c: Change) -> Option<Edit> {
+        match c {
+            Change::Model(m) => Some(self.replace(*m)),
+            Change::Mapping { .. } => None,
+        }
     }
 
     pub fn set_ground_law(&mut self, law: GroundLaw) -> Edit {
@@ -446,7 +457,7 @@ impl AppState {
     /// Take an edited model, remembering the one before for undo.
     fn commit(&mut self, what: &str, m: Model) -> Edit {
         if Coefficients::new(&m, &self.source).is_ok() && m != self.model {
-            self.history.record(what, &self.model);
+            self.history.record(what, Change::Model(Box::new(self.model.clone())));
         }
         self.replace(m)
     }

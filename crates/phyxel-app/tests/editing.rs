@@ -85,3 +85,33 @@ fn a_corner_handle_resizes_with_the_opposite_corner_fixed() {
     applied(s.undo().unwrap());
     assert_eq!(s.model.grid.extent(), e, "the resizes, one key in quick succession, undo together");
 }
+
+/// A source's mapping is undone in its turn with the model's edits, and
+/// an edit of a source removed since is passed over.
+#[test]
+fn mapping_edits_take_their_turn_in_the_history() {
+    use phyxel_app::history::{Change, History};
+    use phyxel_io::source::{SourceSpec, Transport};
+    let model = AppState::new("ripples").unwrap().model;
+    let spec = |scale: f32| {
+        let mut s = SourceSpec::new(Transport::Udp, ":9000");
+        s.mapping.scale = [scale; 3];
+        Box::new(s)
+    };
+    let mut h = History::default();
+    h.record("ground.stiffness", Change::Model(Box::new(model.clone())));
+    h.record("udp :9000 mapping", Change::Mapping { key: 3, spec: spec(1.0) });
+    h.record("udp :9001 mapping", Change::Mapping { key: 4, spec: spec(7.0) });
+    // the present: source 3 at scale 2, source 4 removed since
+    let now = |c: &Change| match c {
+        Change::Model(_) => Some(Change::Model(Box::new(model.clone()))),
+        Change::Mapping { key: 3, .. } => Some(Change::Mapping { key: 3, spec: spec(2.0) }),
+        Change::Mapping { .. } => None,
+    };
+    let (what, c) = h.undo(now).unwrap();
+    assert_eq!(what, "udp :9000 mapping", "the removed source's edit is passed over");
+    assert_eq!(c, Change::Mapping { key: 3, spec: spec(1.0) });
+    assert_eq!(h.can_undo(), Some("ground.stiffness"));
+    let (_, c) = h.redo(now).unwrap();
+    assert_eq!(c, Change::Mapping { key: 3, spec: spec(2.0) }, "redo gives the mapping as it was");
+}

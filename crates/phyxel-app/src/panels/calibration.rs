@@ -139,13 +139,12 @@ impl CalibrationPanel {
             });
             if apply {
                 // in place: the port, its counters and its frame numbering stay
-                let result = match (&s.calibrator, &s.kind) {
-                    (Some(c), Some(SourceKind::Network { spec })) => c.set(spec),
-                    _ => Err("the source is not running".into()),
-                };
-                applied = Some((s.describe(), result));
+                if let Some(SourceKind::Network { spec }) = &s.kind {
+                    applied = Some((s.describe(), key, spec.clone()));
+                }
             }
         }
+        let applied = applied.map(|(name, key, spec)| (name, core.apply_mapping(key, spec)));
         if let Some((name, result)) = applied {
             match result {
                 Ok(()) => core.say(format!("{name}: calibration applied"), false),
