@@ -218,30 +218,26 @@ impl eframe::App for PhyxelApp {
         egui::Panel::top("top").show(ui, |ui| self.top_bar.ui(ui, &mut self.core));
         // side panels: resizable, folded from the top bar's Controls and Sources
         let width = ui.ctx().content_rect().width();
+        // resizable from 220 points up to a share of the window
+        let side = |p: egui::Panel, size: f32, share: f32| {
+            p.resizable(true).default_size(size).size_range(220.0..=(share * width).max(240.0))
+        };
         if self.top_bar.left_open {
-            egui::Panel::left("controls")
-                .resizable(true)
-                .default_size(320.0)
-                .size_range(220.0..=(0.45 * width).max(240.0))
-                .show(ui, |ui| {
-                    egui::ScrollArea::vertical().show(ui, |ui| match self.core.state.mode {
-                        AppMode::Simulation => self.simulation.ui(ui, &mut self.core),
-                        AppMode::Calibration => self.calibration.ui(ui, &mut self.core),
-                    });
+            side(egui::Panel::left("controls"), 320.0, 0.45).show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| match self.core.state.mode {
+                    AppMode::Simulation => self.simulation.ui(ui, &mut self.core),
+                    AppMode::Calibration => self.calibration.ui(ui, &mut self.core),
                 });
+            });
         }
         if self.top_bar.right_open {
-            egui::Panel::right("io")
-                .resizable(true)
-                .default_size(290.0)
-                .size_range(220.0..=(0.4 * width).max(240.0))
-                .show(ui, |ui| {
-                    egui::ScrollArea::vertical().show(ui, |ui| {
-                        self.sources.ui(ui, &mut self.core);
-                        ui.separator();
-                        self.recording.ui(ui, &mut self.core);
-                    });
+            side(egui::Panel::right("io"), 290.0, 0.4).show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| {
+                    self.sources.ui(ui, &mut self.core);
+                    ui.separator();
+                    self.recording.ui(ui, &mut self.core);
                 });
+            });
         }
         let central = egui::CentralPanel::default()
             .show(ui, |ui| match self.core.state.mode {

@@ -44,20 +44,10 @@ impl TopBar {
             {
                 core.sim.send(Command::Reset);
             }
-            let undo = core.state.history.can_undo().map(|w| format!("undo {w} (Ctrl+Z)"));
-            if ui
-                .add_enabled(undo.is_some(), egui::Button::new("Undo"))
-                .on_hover_text(undo.unwrap_or("nothing to undo".into()))
-                .clicked()
-            {
+            if history_button(ui, "Undo", core.state.history.can_undo(), "Ctrl+Z") {
                 core.undo();
             }
-            let redo = core.state.history.can_redo().map(|w| format!("redo {w} (Ctrl+Shift+Z)"));
-            if ui
-                .add_enabled(redo.is_some(), egui::Button::new("Redo"))
-                .on_hover_text(redo.unwrap_or("nothing to redo".into()))
-                .clicked()
-            {
+            if history_button(ui, "Redo", core.state.history.can_redo(), "Ctrl+Shift+Z") {
                 core.redo();
             }
             let speeds = [
@@ -188,4 +178,13 @@ impl TopBar {
             Err(e) => core.say(format!("{e:#}"), true),
         }
     }
+}
+
+/// Undo or Redo: enabled when there is an edit to take, which its tooltip names.
+fn history_button(ui: &mut egui::Ui, label: &str, what: Option<&str>, keys: &str) -> bool {
+    let tip = match what {
+        Some(w) => format!("{} {w} ({keys})", label.to_lowercase()),
+        None => format!("nothing to {}", label.to_lowercase()),
+    };
+    ui.add_enabled(what.is_some(), egui::Button::new(label)).on_hover_text(tip).clicked()
 }
