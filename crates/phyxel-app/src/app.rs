@@ -137,7 +137,7 @@ impl PhyxelApp {
                 frame: None,
                 // notes come and go with timing; a screenshot (a test's) shows the same every time
                 messages: Messages::quiet(opts.screenshot.is_some()),
-                starting: Vec::new(),
+                starting: Default::default(),
                 ask_file: None,
                 applied: Default::default(),
                 coef_cache: None,

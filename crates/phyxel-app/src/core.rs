@@ -9,16 +9,9 @@ use phyxel_session::{SourceHandle, SourceKind};
 use crate::engine::{Command, Simulator, Snapshot};
 use crate::history::Change;
 use crate::messages::Messages;
+use crate::starting::Starter;
 use crate::state::{AppState, Edit};
 use crate::view::View;
-
-/// A source opening on its own thread.
-pub struct Starting {
-    pub key: u32,
-    pub kind: SourceKind,
-    rx: std::sync::mpsc::Receiver<anyhow::Result<(Box<dyn phyxel::markers::MarkerSource + Send>, SourceHandle)>>,
-    pub since: std::time::Instant,
-}
 
 pub struct Core {
     pub state: AppState,
@@ -30,7 +23,7 @@ pub struct Core {
     /// What the app says (toasts over the view).
     pub messages: Messages,
     /// Sources being started, off the window's thread.
-    pub starting: Vec<Starting>,
+    pub starting: Starter,
     /// A panel asks for a file dialog: what for, starting from which path.
     pub ask_file: Option<(crate::file_dialog::Purpose, String)>,
     /// Each network source's mapping as last applied (what an undo goes back from).
@@ -151,31 +144,19 @@ impl Core {
         let Some(key) = (0..phyxel_session::sources::MAX_SOURCES).find(|k| !taken(k)) else {
             return self.say("too many sources: remove one first", true);
         };
-        let (tx, rx) = std::sync::mpsc::channel();
-        let (k, model) = (kind.clone(), self.state.model.clone());
-        let spawned = std::thread::Builder::new().name("phyxel-source-start".into()).spawn(move || {
-            let _ = tx.send(phyxel_session::sources::open(&k, &model, &Default::default()));
-        });
-        match spawned {
-            Ok(_) => self.starting.push(Starting { key, kind, rx, since: std::time::Instant::now() }),
-            Err(e) => self.say(format!("{}: cannot start a thread: {e}", kind.describe()), true),
+        let model = self.state.model.clone();
+        let k = kind.clone();
+        let opened =
+            self.starting.start(key, kind, move || phyxel_session::sources::open(&k, &model, &Default::default()));
+        if let Err(e) = opened {
+            self.say(e, true);
         }
     }
 
     /// Hand the sources that finished starting to the simulation; say why
     /// those that failed did. Called every frame.
     pub fn poll_starting(&mut self) {
-        let mut k = 0;
-        while k < self.starting.len() {
-            let result = match self.starting[k].rx.try_recv() {
-                Ok(r) => r,
-                Err(std::sync::mpsc::TryRecvError::Empty) => {
-                    k += 1;
-                    continue;
-                }
-                Err(std::sync::mpsc::TryRecvError::Disconnected) => Err(anyhow::anyhow!("its start-up thread stopped")),
-            };
-            let s = self.starting.remove(k);
+        for (s, result) in self.starting.finished() {
             match result {
                 Ok((src, mut handle)) => {
                     handle.key = s.key;
@@ -194,7 +175,7 @@ impl Core {
     pub fn remove_source(&mut self, key: u32) {
         self.sim.send(Command::RemoveSource(key));
         self.sources.retain(|s| s.key != key);
-        self.starting.retain(|s| s.key != key);
+        self.starting.cancel(key);
     }
 
     pub fn load_preset(&mut self, name: &str) {

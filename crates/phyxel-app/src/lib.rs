@@ -16,6 +16,7 @@ pub mod messages;
 mod panels;
 mod paths;
 pub mod scene_file;
+pub mod starting;
 pub mod state;
 mod thumbnails;
 mod view;

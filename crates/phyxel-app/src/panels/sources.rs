@@ -110,7 +110,7 @@ impl SourcesPanel {
                 }
             });
         }
-        for s in &core.starting {
+        for s in core.starting.iter() {
             ui.group(|ui| {
                 ui.horizontal(|ui| {
                     ui.spinner();
