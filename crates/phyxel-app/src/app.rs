@@ -201,7 +201,19 @@ impl PhyxelApp {
     }
 }
 
+/// A panel's frame without its fill: the window is cleared to the panels'
+/// colour instead ([`eframe::App::clear_color`]), which a software renderer
+/// does for nothing, where a fill is shaded pixel by pixel (on llvmpipe the
+/// fills and the dithering were over half of a paused frame: docs/performance.md).
+fn unfilled(frame: egui::Frame) -> egui::Frame {
+    frame.fill(egui::Color32::TRANSPARENT)
+}
+
 impl eframe::App for PhyxelApp {
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        visuals.panel_fill.to_normalized_gamma_f32()
+    }
+
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         self.probe_wanted = None; // the simulation view asks again if the pointer is over the grid
         let core = &mut self.core;
@@ -215,12 +227,13 @@ impl eframe::App for PhyxelApp {
         self.history.on_paint(core.frame.as_deref());
         self.simulation.thumbs.poll(ui.ctx());
 
-        egui::Panel::top("top").show(ui, |ui| self.top_bar.ui(ui, &mut self.core));
+        let bare = unfilled(egui::Frame::side_top_panel(ui.style()));
+        egui::Panel::top("top").frame(bare).show(ui, |ui| self.top_bar.ui(ui, &mut self.core));
         // side panels: resizable, folded from the top bar's Controls and Sources
         let width = ui.ctx().content_rect().width();
         // resizable from 220 points up to a share of the window
         let side = |p: egui::Panel, size: f32, share: f32| {
-            p.resizable(true).default_size(size).size_range(220.0..=(share * width).max(240.0))
+            p.frame(bare).resizable(true).default_size(size).size_range(220.0..=(share * width).max(240.0))
         };
         if self.top_bar.left_open {
             side(egui::Panel::left("controls"), 320.0, 0.45).show(ui, |ui| {
@@ -240,6 +253,7 @@ impl eframe::App for PhyxelApp {
             });
         }
         let central = egui::CentralPanel::default()
+            .frame(unfilled(egui::Frame::central_panel(ui.style())))
             .show(ui, |ui| match self.core.state.mode {
                 AppMode::Simulation => self.simulation_view(ui, frame),
                 AppMode::Calibration => self.calibration.view(ui, &mut self.core),
