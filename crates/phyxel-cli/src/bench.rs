@@ -162,6 +162,16 @@ pub fn bench_cmd(a: BenchArgs) -> Result<()> {
 
 /// The state a step moves per phyxel at the least: heights z[n] and z[n−1]
 /// and the rest length read, z[n+1] and the rest length written (f32 each).
+/// GB/s with the digits that matter: a real card moves hundreds, a software
+/// rasteriser a fraction of one (which "0" would hide).
+fn bandwidth(gbs: f64) -> String {
+    if gbs >= 10.0 {
+        format!("{gbs:.0}")
+    } else {
+        format!("{gbs:.2}")
+    }
+}
+
 pub const STATE_BYTES_PER_PHYXEL: f64 = 20.0;
 
 fn bench_one(cfg: &BenchConfig, name: &str, make: &mut bench::MakeBackend) -> bench::BenchReport {
@@ -222,9 +232,9 @@ fn print_report(report: &bench::BenchReport, cfg: &BenchConfig) {
         let bytes = STATE_BYTES_PER_PHYXEL * (report.grid[0] * report.grid[1]) as f64;
         for r in &report.results {
             println!(
-                "{:>8} markers: {:.0} GB/s of state moved ({STATE_BYTES_PER_PHYXEL} B a phyxel-step)",
+                "{:>8} markers: {} GB/s of state moved ({STATE_BYTES_PER_PHYXEL} B a phyxel-step)",
                 r.markers,
-                r.steps_per_s * bytes / 1e9
+                bandwidth(r.steps_per_s * bytes / 1e9)
             );
         }
     }
