@@ -9,7 +9,7 @@
 //! amplitude (docs/model.md#precision-and-determinism).
 //!
 //! CI runs a bounded, seeded number of cases; a long sweep is
-//! `PROPTEST_CASES=10000 cargo test --release -p phyxel-gpu --test random_models`
+//! `PROPTEST_CASES=10000 cargo test --release -p phyxel-gpu --test suite random_models::`
 //! (docs/gpu.md#testing). A failing case prints its model as TOML, with its
 //! maps written beside it, so `phyxel run FILE --backend cpu|gpu` replays it.
 

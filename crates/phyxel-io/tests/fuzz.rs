@@ -3,7 +3,7 @@
 //!
 //! The quick run is part of the test suite; the long run (our fuzzing, see
 //! the README) is the same file with more cases:
-//! `PROPTEST_CASES=200000 cargo test --release -p phyxel-io --test fuzz`.
+//! `PROPTEST_CASES=200000 cargo test --release -p phyxel-io --test suite fuzz::`.
 
 use std::io::Cursor;
 

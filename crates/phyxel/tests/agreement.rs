@@ -6,7 +6,7 @@
 //! deadband spreads them, so there the two agree on the noise they leave.
 //! Also the instruction sets against each other (they must give the same bits).
 
-mod common;
+use crate::common;
 
 use common::*;
 use phyxel::model::presets;

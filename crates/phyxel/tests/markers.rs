@@ -2,7 +2,7 @@
 //! appearing and vanishing, for a few markers and for the thousands that
 //! are resolved in parallel.
 
-mod common;
+use crate::common;
 
 use phyxel::{Marker, MarkerSet};
 

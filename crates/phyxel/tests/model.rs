@@ -1,7 +1,7 @@
 //! The model description: presets load, bad ones are refused with the key,
 //! the file and the line; stability is reported and enforced.
 
-mod common;
+use crate::common;
 
 use phyxel::model::{presets, Coefficients, Model, ModelError, Origin};
 use phyxel::{Backend, CpuSimulation};

@@ -1,7 +1,7 @@
 //! The physical properties the paper claims, checked on small grids
 //! (issue: core engine, item 9). Each bound says where it comes from.
 
-mod common;
+use crate::common;
 
 use common::*;
 use phyxel::{Backend, CpuSimulation, Marker};

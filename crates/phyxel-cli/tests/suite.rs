@@ -1,0 +1,7 @@
+//! The integration tests of the command line and the app in a window, one module per file, built as one
+//! binary: one link instead of one per file, and their tests run side by
+//! side rather than binary after binary.
+
+mod app;
+mod cli;
+mod sources;

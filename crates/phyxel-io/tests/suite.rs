@@ -1,0 +1,8 @@
+//! The integration tests of the formats and network sources, one module per file, built as one
+//! binary: one link instead of one per file, and their tests run side by
+//! side rather than binary after binary.
+
+mod fuzz;
+mod gms;
+mod live;
+mod osc;
