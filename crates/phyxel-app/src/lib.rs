@@ -47,8 +47,8 @@ pub fn run(opts: Options) -> anyhow::Result<()> {
         viewport: egui::ViewportBuilder::default().with_inner_size(opts.size).with_title("phyxel"),
         renderer: eframe::Renderer::Wgpu,
         wgpu_options: wgpu,
-        // dithering shades every pixel of every frame (a fifth of a frame on a
-        // software renderer) against banding the app's flat panels do not have
+        // dithering shades every pixel of every frame (over a quarter of a paused
+        // frame on a software renderer) against banding the app's flat panels do not have
         dithering: false,
         ..Default::default()
     };

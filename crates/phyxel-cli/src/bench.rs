@@ -160,8 +160,6 @@ pub fn bench_cmd(a: BenchArgs) -> Result<()> {
     Ok(())
 }
 
-/// The state a step moves per phyxel at the least: heights z[n] and z[n−1]
-/// and the rest length read, z[n+1] and the rest length written (f32 each).
 /// GB/s with the digits that matter: a real card moves hundreds, a software
 /// rasteriser a fraction of one (which "0" would hide).
 fn bandwidth(gbs: f64) -> String {
@@ -172,6 +170,8 @@ fn bandwidth(gbs: f64) -> String {
     }
 }
 
+/// The state a step moves per phyxel at the least: heights z[n] and z[n−1]
+/// and the rest length read, z[n+1] and the rest length written (f32 each).
 pub const STATE_BYTES_PER_PHYXEL: f64 = 20.0;
 
 fn bench_one(cfg: &BenchConfig, name: &str, make: &mut bench::MakeBackend) -> bench::BenchReport {
