@@ -412,10 +412,7 @@ impl PhyxelApp {
         self.probe_wanted = under;
         if let (Some(p), Some(at)) = (f.probe.as_ref(), under) {
             if p.at == at {
-                let g = &self.core.state.model.grid;
-                let pitch = coef.placement.pitch;
-                let world =
-                    [g.origin[0] + (at[0] as f32 + 0.5) * pitch[0], g.origin[1] + (at[1] as f32 + 0.5) * pitch[1]];
+                let world = [coef.placement.x(at[0]), coef.placement.y(at[1])];
                 crate::legend::readout(ui, rect, 18.0 * hints as f32, p, world, f.rest_length);
             }
         }

@@ -69,20 +69,22 @@ impl Core {
 
     /// Go back one edit, saying which: the model's, or a source's mapping.
     pub fn undo(&mut self) {
-        let r = {
-            let now = self.present();
-            self.state.history.undo(now)
-        };
-        self.take_back(r, "undone", "nothing to undo");
+        self.walk_history(false);
     }
 
     /// Do again the edit last undone.
     pub fn redo(&mut self) {
-        let r = {
-            let now = self.present();
-            self.state.history.redo(now)
+        self.walk_history(true);
+    }
+
+    fn walk_history(&mut self, redo: bool) {
+        let now = self.present();
+        let (r, done, none) = if redo {
+            (self.state.history.redo(now), "redone", "nothing to redo")
+        } else {
+            (self.state.history.undo(now), "undone", "nothing to undo")
         };
-        self.take_back(r, "redone", "nothing to redo");
+        self.take_back(r, done, none);
     }
 
     /// The present state of what a change of the history is about (a copy:

@@ -306,15 +306,18 @@ impl AppState {
     /// Go back one edit of the model (Ctrl+Z); `None` when there is none.
     /// (A source's mapping is undone by the app's core, which holds the sources.)
     pub fn undo(&mut self) -> Option<Edit> {
-        let now = Change::Model(Box::new(self.model.clone()));
-        let (_, c) = self.history.undo(|c| matches!(c, Change::Model(_)).then(|| now.clone()))?;
-        self.restore(c)
+        self.walk_history(false)
     }
 
     /// Do again the edit last undone (Ctrl+Shift+Z).
     pub fn redo(&mut self) -> Option<Edit> {
+        self.walk_history(true)
+    }
+
+    fn walk_history(&mut self, redo: bool) -> Option<Edit> {
         let now = Change::Model(Box::new(self.model.clone()));
-        let (_, c) = self.history.redo(|c| matches!(c, Change::Model(_)).then(|| now.clone()))?;
+        let present = |c: &Change| matches!(c, Change::Model(_)).then(|| now.clone());
+        let (_, c) = if redo { self.history.redo(present) } else { self.history.undo(present) }?;
         self.restore(c)
     }
 
@@ -456,10 +459,13 @@ impl AppState {
 
     /// Take an edited model, remembering the one before for undo.
     fn commit(&mut self, what: &str, m: Model) -> Edit {
-        if Coefficients::new(&m, &self.source).is_ok() && m != self.model {
-            self.history.record(what, Change::Model(Box::new(self.model.clone())));
+        let before = self.model.clone();
+        let e = self.replace(m);
+        // recorded when the model was taken (replace keeps it otherwise) and changed
+        if before != self.model {
+            self.history.record(what, Change::Model(Box::new(before)));
         }
-        self.replace(m)
+        e
     }
 
     /// Take a model as it is (an edit checked, or one the history gives back).

@@ -40,10 +40,11 @@ fn marker_law(c: &mut Criterion) {
     let z: Vec<f32> = (0..LANES).map(|i| 0.05 * (i as f32 * 0.37).sin()).collect();
     let zp: Vec<f32> = z.iter().map(|v| 0.99 * v).collect();
     let mut force = vec![0.0f32; LANES];
+    let isa = phyxel::simulation::Isa::detect();
     let mut group = c.benchmark_group("marker law");
     group.throughput(criterion::Throughput::Elements(LANES as u64));
     group.bench_function("4096 pairs, best instruction set", |b| {
-        b.iter(|| phyxel::bench::marker_law_lanes(&mut force, &x, &z, &zp, 1.0))
+        b.iter(|| phyxel::bench::marker_law_lanes(isa, &mut force, &x, &z, &zp, 1.0))
     });
     group.finish();
 }

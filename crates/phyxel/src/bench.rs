@@ -8,7 +8,7 @@ use serde::Serialize;
 use crate::markers::script::{PathSpec, Script};
 use crate::markers::MarkerSource;
 use crate::model::{presets, Coefficients, GroundLaw, Model, Origin};
-use crate::simulation::Backend;
+use crate::simulation::{Backend, Isa};
 
 /// Table 1 of the paper: markers → Hz on a GeForce 8800 GTX, 1100×1100.
 pub const PAPER_TABLE_1: [(usize, f64); 5] = [(1, 690.0), (20, 220.0), (50, 104.0), (100, 55.0), (300, 23.0)];
@@ -154,8 +154,8 @@ pub fn pairs_per_step(coef: &Coefficients, markers: usize) -> f64 {
 
 /// The marker law (docs/model.md) over one row of packed lanes, every lane a
 /// phyxel–marker pair, as the splat evaluates it: no waste at footprint
-/// ends, no lists. Compiled for the best instruction set this CPU has.
-pub fn marker_law_lanes(force: &mut [f32], x: &[f32], z: &[f32], zp: &[f32], px: f32) {
+/// ends, no lists. Compiled for `isa`, as the kernels are ([`Isa::detect`]).
+pub fn marker_law_lanes(isa: Isa, force: &mut [f32], x: &[f32], z: &[f32], zp: &[f32], px: f32) {
     #[inline(always)]
     fn row(force: &mut [f32], x: &[f32], z: &[f32], zp: &[f32], px: f32) {
         let n = force.len();
@@ -175,22 +175,14 @@ pub fn marker_law_lanes(force: &mut [f32], x: &[f32], z: &[f32], zp: &[f32], px:
     unsafe fn row_avx512(force: &mut [f32], x: &[f32], z: &[f32], zp: &[f32], px: f32) {
         row(force, x, z, zp, px)
     }
-    #[cfg(target_arch = "x86_64")]
-    {
-        if is_x86_feature_detected!("avx512f")
-            && is_x86_feature_detected!("avx512vl")
-            && is_x86_feature_detected!("avx512bw")
-            && is_x86_feature_detected!("avx512dq")
-        {
-            // SAFETY: the CPU has the features
-            return unsafe { row_avx512(force, x, z, zp, px) };
-        }
-        if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
-            // SAFETY: the CPU has the features
-            return unsafe { row_avx2(force, x, z, zp, px) };
-        }
+    match isa {
+        // SAFETY: `Isa::detect` gave these only where the CPU has the features
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => unsafe { row_avx512(force, x, z, zp, px) },
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { row_avx2(force, x, z, zp, px) },
+        _ => row(force, x, z, zp, px),
     }
-    row(force, x, z, zp, px)
 }
 
 /// Nanoseconds of one core per phyxel–marker pair at the least: the marker
@@ -203,11 +195,12 @@ pub fn law_ns_per_pair() -> f64 {
     let z: Vec<f32> = (0..LANES).map(|i| 0.05 * (i as f32 * 0.37).sin()).collect();
     let zp: Vec<f32> = z.iter().map(|v| 0.99 * v).collect();
     let mut force = vec![0.0f32; LANES];
+    let isa = Isa::detect();
     let mut best = f64::INFINITY;
     for _ in 0..20 {
         let t0 = Instant::now();
         for _ in 0..50 {
-            marker_law_lanes(std::hint::black_box(&mut force), &x, &z, &zp, 1.0);
+            marker_law_lanes(isa, std::hint::black_box(&mut force), &x, &z, &zp, 1.0);
         }
         best = best.min(t0.elapsed().as_secs_f64() * 1e9 / (50 * LANES) as f64);
     }
@@ -226,12 +219,12 @@ pub fn run(cfg: &BenchConfig, backend: &str, make: &mut MakeBackend, tick: &mut 
     let full = model(cfg.grid);
     let (bare, describe) = time_steps(&bare_model(cfg.grid), 0, cfg, make, tick);
     let phyxels = (cfg.grid[0] * cfg.grid[1]) as f64;
+    let coef = Coefficients::new(&full, &Origin::BuiltIn(full.name.clone())).expect("bench model");
     let results = cfg
         .markers
         .iter()
         .map(|&m| {
             let (sps, _) = time_steps(&full, m, cfg, make, tick);
-            let coef = Coefficients::new(&full, &Origin::BuiltIn(full.name.clone())).expect("bench model");
             let pairs = pairs_per_step(&coef, m);
             BenchRow { markers: m, steps_per_s: sps, ns_per_phyxel_step: 1e9 / (sps * phyxels), pairs_per_step: pairs }
         })

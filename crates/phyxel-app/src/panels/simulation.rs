@@ -203,7 +203,7 @@ impl SimulationPanel {
             let changed = ui
                 .horizontal(|ui| {
                     ui.spacing_mut().slider_width = (ui.available_width() - 130.0).max(60.0);
-                    let s = ui.add(fine_slider(&mut x, v, default, p.name)).on_hover_text(&tip);
+                    let s = ui.add(fine_slider(&mut x, v, default, logarithmic(p))).on_hover_text(&tip);
                     let d = crate::widgets::number(ui, &mut x, |d| {
                         d.speed(v.abs() * 0.01 + 1e-6).custom_formatter(|v, _| crate::widgets::short(v))
                     })
@@ -215,7 +215,7 @@ impl SimulationPanel {
                         || label.secondary_clicked()
                         || d.secondary_clicked();
                     if s.dragged() && ui.input(|i| i.modifiers.shift) {
-                        x = fine(v, x, p.name);
+                        x = fine(v, x, logarithmic(p));
                     }
                     s.changed() || d.changed()
                 })
@@ -275,28 +275,32 @@ impl SimulationPanel {
     }
 }
 
-/// Where a slider of `name` runs: four decades about the preset's value for
+/// Whether a parameter's slider is logarithmic: the stiffnesses and
+/// viscosities (the values a step scales by T²/m or T/m), which span decades.
+fn logarithmic(p: &phyxel::model::params::LiveParam) -> bool {
+    p.per_step != phyxel::model::params::PerStep::Same
+}
+
+/// Where a slider runs: four decades about the preset's value for
 /// stiffness and viscosity (a pixel is then a few per cent, not a decade),
 /// up to four times it for the rest; a value beyond stays as typed.
-fn slider_span(v: f64, default: f64, name: &str) -> (std::ops::RangeInclusive<f64>, bool) {
-    let log = name.ends_with("stiffness") || name.ends_with("viscosity");
+fn slider_span(v: f64, default: f64, log: bool) -> std::ops::RangeInclusive<f64> {
     let base = if default.abs() > 0.0 { default.abs() } else { v.abs().max(1.0) };
     if log {
-        (base / 100.0..=base * 100.0, true)
+        base / 100.0..=base * 100.0
     } else {
-        (0.0..=(base * 4.0).max(1.0), false)
+        0.0..=(base * 4.0).max(1.0)
     }
 }
 
-fn fine_slider<'a>(x: &'a mut f64, v: f64, default: f64, name: &str) -> egui::Slider<'a> {
-    let (span, log) = slider_span(v, default, name);
+fn fine_slider<'a>(x: &'a mut f64, v: f64, default: f64, log: bool) -> egui::Slider<'a> {
+    let span = slider_span(v, default, log);
     // never clamped: a value outside the slider's span stays as typed
     egui::Slider::new(x, span).logarithmic(log).clamping(egui::SliderClamping::Never).show_value(false)
 }
 
 /// With Shift held, a slider moves a tenth as far (in its own scale).
-fn fine(v: f64, x: f64, name: &str) -> f64 {
-    let log = name.ends_with("stiffness") || name.ends_with("viscosity");
+fn fine(v: f64, x: f64, log: bool) -> f64 {
     if log && v > 0.0 && x > 0.0 {
         v * (x / v).powf(0.1)
     } else {
