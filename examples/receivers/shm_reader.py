@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Read phyxel's latest field from shared memory, without a copy by the
-writer and never a torn frame (docs/output.md#shared-memory).
+writer and never a torn frame (docs/output.md#shared-memory---shm-name).
 
     phyxel listen --upstream smoke --shm phyxel-field
     python3 examples/receivers/shm_reader.py /dev/shm/phyxel-field

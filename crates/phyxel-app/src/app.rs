@@ -92,16 +92,8 @@ impl PhyxelApp {
             info: rs.adapter.get_info(),
             limits: rs.device.limits(),
         });
-        // the GPU choice runs on the window's own device, so the view reads the heights in place
-        let on_gpu = match opts.backend {
-            BackendChoice::Cpu => false,
-            BackendChoice::Gpu => true,
-            BackendChoice::Auto => !gpu.is_software(),
-        };
-        let placement = match on_gpu {
-            true => Placement { choice: BackendChoice::Gpu, threads: None, gpu: Some(gpu.clone()) },
-            false => Placement::new(BackendChoice::Cpu),
-        };
+        // a GPU runs on the window's own device, so the view reads the heights in place
+        let placement = Placement::on_device(opts.backend, gpu.clone());
         let mut state = AppState::new(&opts.preset)?;
         let mut start_sources = opts.sources.clone();
         let mut start_outputs = Vec::new();
@@ -117,7 +109,7 @@ impl PhyxelApp {
         if opts.calibration {
             state.set_mode(AppMode::Calibration);
         }
-        let sim = Simulator::start(state.model.clone(), state.source.clone(), state.coefficients()?, placement)?;
+        let sim = Simulator::start(state.running_model(), state.source.clone(), state.coefficients()?, placement)?;
         sim.send(Command::Speed(state.speed));
         for o in start_outputs {
             sim.send(Command::AddOutput(Box::new(o)));
@@ -189,10 +181,8 @@ impl PhyxelApp {
             probe_wanted: None,
         };
         // the preset's own scene or paths, unless sources were named
-        if start_sources.is_empty() {
-            start_sources.extend(SourceKind::of_model(&app.core.state.model));
-        }
-        for s in start_sources {
+        // those named at start, else the model's own: the session's rule
+        for s in SourceKind::at_start(&app.core.state.model, start_sources) {
             app.core.add_source(s);
         }
         // with --steps, the run starts once every source is in (see `ui`)
@@ -218,6 +208,7 @@ impl eframe::App for PhyxelApp {
         self.probe_wanted = None; // the simulation view asks again if the pointer is over the grid
         let core = &mut self.core;
         core.poll_starting();
+        core.take_live_changes();
         if core.starting.is_empty() {
             if let Some(n) = self.run_for.take() {
                 core.sim.send(Command::RunFor(n));

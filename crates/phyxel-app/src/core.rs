@@ -58,12 +58,26 @@ impl Core {
     pub fn apply(&mut self, e: Edit) {
         match e {
             Edit::Applied(c) => {
-                self.sim.send(Command::Coefficients(c, None));
+                self.send_model(*c);
                 // a refusal shown before is answered by this valid edit
                 self.messages.clear_errors();
             }
             Edit::Unstable(_) => {} // shown in the panel, with "apply anyway"
             Edit::Invalid(why) => self.say(why, true),
+        }
+    }
+
+    /// Hand the running model and its coefficients `c` to the simulation.
+    pub fn send_model(&mut self, c: phyxel::Coefficients) {
+        let m = self.state.running_model();
+        self.sim.send(Command::Model(Box::new(m), self.state.source.clone(), Box::new(c)));
+    }
+
+    /// Take the live parameters that sources changed into the edited model
+    /// (so the panels show them). Called every frame.
+    pub fn take_live_changes(&mut self) {
+        for (name, value) in self.sim.take_live_changes() {
+            self.state.take_live(&name, value);
         }
     }
 
@@ -141,16 +155,16 @@ impl Core {
     /// its bodies, a port is bound), shown as "starting…" meanwhile, handed
     /// to the simulation when ready — the window and the simulation never wait.
     pub fn add_source(&mut self, kind: SourceKind) {
-        // the lowest key no source holds or is about to: the simulation keeps it until removed
-        let taken = |k: &u32| self.sources.iter().any(|s| s.key == *k) || self.starting.iter().any(|s| s.key == *k);
-        let Some(key) = (0..phyxel_session::sources::MAX_SOURCES).find(|k| !taken(k)) else {
-            return self.say("too many sources: remove one first", true);
+        // the session's key (the lowest it holds for no source or start) and its wiring
+        let opener = self.sim.opener().clone();
+        let key = match opener.reserve() {
+            Ok(k) => k,
+            Err(e) => return self.say(format!("{e:#}"), true),
         };
-        let model = self.state.model.clone();
         let k = kind.clone();
-        let opened =
-            self.starting.start(key, kind, move || phyxel_session::sources::open(&k, &model, &Default::default()));
-        if let Err(e) = opened {
+        let o = opener.clone();
+        if let Err(e) = self.starting.start(key, kind, move || o.open(&k, key)) {
+            opener.release(key);
             self.say(e, true);
         }
     }
@@ -169,7 +183,10 @@ impl Core {
                     self.say(format!("started {}", s.kind.describe()), false);
                     self.sources.push(handle);
                 }
-                Err(e) => self.say(format!("{}: {e:#}", s.kind.describe()), true),
+                Err(e) => {
+                    self.sim.opener().release(s.key);
+                    self.say(format!("{}: {e:#}", s.kind.describe()), true)
+                }
             }
         }
     }
@@ -183,7 +200,7 @@ impl Core {
     pub fn load_preset(&mut self, name: &str) {
         match self.state.load_preset(name) {
             Ok(c) => {
-                self.sim.send(Command::Coefficients(Box::new(c), Some(Box::new(self.state.model.clone()))));
+                self.send_model(c);
                 self.sim.send(Command::Reset);
                 // the preset's scene or paths replace those running; network and file sources stay
                 let mut own: Vec<u32> = self

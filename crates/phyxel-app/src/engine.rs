@@ -19,7 +19,8 @@ use phyxel::output::FrameFormat;
 use phyxel::pacing::Pacing;
 use phyxel::{Backend, Coefficients, Marker};
 use phyxel_session::outputs::OutputCounters;
-use phyxel_session::{HeightsRecording, OutputSpec, Placement, Session, SourceHandle, StepError, BATCH};
+use phyxel_session::sources::Opener;
+use phyxel_session::{OutputSpec, Placement, Session, SourceHandle, StepError, BATCH};
 
 use crate::state::Speed;
 
@@ -59,9 +60,10 @@ pub struct Snapshot {
 
 /// What the UI asks of the simulation.
 pub enum Command {
-    /// New coefficients: live when the grid keeps its size, else a new run;
-    /// with the model they came from when it is another one (a preset).
-    Coefficients(Box<Coefficients>, Option<Box<Model>>),
+    /// A model (an edit, a preset, a scene file), where it came from and its
+    /// coefficients: live when the grid keeps its size, else a new run
+    /// ([`Session::set_model`]).
+    Model(Box<Model>, Origin, Box<Coefficients>),
     /// Back to the rest state (paper §4.2.4), time 0; the sources start over.
     Reset,
     /// Find the automatic range again.
@@ -72,7 +74,7 @@ pub enum Command {
     /// Pause, then run exactly this many steps as fast as possible.
     RunFor(u64),
     Speed(Speed),
-    /// A source opened by the UI (see [`phyxel_session::sources::open`]), under the key in its handle.
+    /// A source the UI opened with [`Simulator::opener`], under the key it reserved.
     AddSource(Box<dyn MarkerSource + Send>, Box<SourceHandle>),
     RemoveSource(u32),
     /// Write the deformation every `every` steps into a folder, or stop.
@@ -92,6 +94,8 @@ struct Mailbox {
     gesture: Mutex<Option<Marker>>,
     /// The phyxel under the pointer, whose height and rest length the view reads out.
     probe: Mutex<Option<[usize; 2]>>,
+    /// Live parameters a source changed, for the UI's model ([`Session::take_live_changes`]).
+    live_changes: Mutex<Vec<(String, f64)>>,
     stop: AtomicBool,
 }
 
@@ -108,25 +112,39 @@ pub struct Probe {
 pub struct Simulator {
     tx: Sender<Command>,
     shared: Arc<Mailbox>,
+    opener: Opener,
     thread: Option<JoinHandle<()>>,
 }
 
 impl Simulator {
     pub fn start(model: Model, origin: Origin, coef: Coefficients, placement: Placement) -> anyhow::Result<Simulator> {
         let session = Session::new(model, origin, coef, placement)?;
+        let opener = session.opener();
         let (tx, rx) = mpsc::channel();
         let shared = Arc::new(Mailbox {
             frame: ArcSwapOption::empty(),
             wanted: AtomicBool::new(true),
             gesture: Mutex::new(None),
             probe: Mutex::new(None),
+            live_changes: Mutex::new(Vec::new()),
             stop: AtomicBool::new(false),
         });
         let sh = shared.clone();
         let thread = std::thread::Builder::new().name("phyxel-sim".into()).spawn(move || {
             Worker::new(session, rx, sh).run();
         })?;
-        Ok(Simulator { tx, shared, thread: Some(thread) })
+        Ok(Simulator { tx, shared, opener, thread: Some(thread) })
+    }
+
+    /// Opens sources for the session off its thread, with its live-parameter
+    /// wiring and keys ([`phyxel_session::sources::Opener`]).
+    pub fn opener(&self) -> &Opener {
+        &self.opener
+    }
+
+    /// The live parameters sources changed since the last call, oldest first.
+    pub fn take_live_changes(&self) -> Vec<(String, f64)> {
+        std::mem::take(&mut *self.shared.live_changes.lock().unwrap_or_else(|e| e.into_inner()))
     }
 
     pub fn send(&self, c: Command) {
@@ -160,6 +178,9 @@ impl Drop for Simulator {
     }
 }
 
+/// The longest the thread sleeps between two looks at its commands.
+const WAKE: Duration = Duration::from_millis(2);
+
 /// The pacing of a speed the UI offers.
 fn pacing(s: Speed) -> Pacing {
     match s {
@@ -182,8 +203,6 @@ struct Worker {
     /// The last readout under the pointer, and a field's worth of scratch for it.
     last_probe: Option<(Instant, Probe)>,
     scratch: Vec<f32>,
-    /// When the automatic range last looked at the field.
-    range_checked: Instant,
 }
 
 impl Worker {
@@ -200,7 +219,6 @@ impl Worker {
             step_ms: 0.0,
             last_probe: None,
             scratch: Vec::new(),
-            range_checked: Instant::now(),
         }
     }
 
@@ -228,19 +246,35 @@ impl Worker {
             if self.failure.is_some() {
                 continue;
             }
-            let n = if self.paused { self.single.min(BATCH as u64) } else { self.session.steps_due() };
-            if n == 0 {
-                std::thread::sleep(self.session.wait().clamp(Duration::from_micros(200), Duration::from_millis(2)));
-                self.publish_if_wanted();
-                continue;
-            }
             let target = *self.shared.gesture.lock().unwrap_or_else(|e| e.into_inner());
             self.session.set_gesture(target);
             let started = Instant::now();
-            match self.session.step(n) {
-                Ok(()) => {}
-                Err(StepError::Diverged(e)) => self.failure = Some(e.to_string()),
-                Err(e @ StepError::Recording(_)) => self.notice = Some(e.to_string()),
+            let taken = if self.paused {
+                // single steps while paused: exactly as many as asked, as fast as possible
+                let n = self.single.min(BATCH as u64);
+                self.session.step(n).map(|()| n)
+            } else {
+                // the session's paced loop (the same turn as `phyxel listen`'s)
+                self.session.tick_or_wait(WAKE)
+            };
+            let n = match taken {
+                Ok(n) => n,
+                Err(StepError::Diverged(e)) => {
+                    self.failure = Some(e.to_string());
+                    0
+                }
+                Err(e @ StepError::Recording(_)) => {
+                    self.notice = Some(e.to_string());
+                    0
+                }
+            };
+            let changed = self.session.take_live_changes();
+            if !changed.is_empty() {
+                self.shared.live_changes.lock().unwrap_or_else(|e| e.into_inner()).extend(changed);
+            }
+            if n == 0 {
+                self.publish_if_wanted();
+                continue;
             }
             self.step_ms = (started.elapsed().as_secs_f64() * 1e3 / n as f64) as f32;
             self.single = self.single.saturating_sub(n);
@@ -251,8 +285,8 @@ impl Worker {
     fn command(&mut self, c: Command) {
         let s = &mut self.session;
         match c {
-            Command::Coefficients(c, model) => {
-                if let Err(e) = s.set_coefficients(*c, model.map(|m| *m)) {
+            Command::Model(m, origin, c) => {
+                if let Err(e) = s.set_model(*m, origin, *c) {
                     self.failure = Some(format!("{e:#}"));
                 }
             }
@@ -275,7 +309,7 @@ impl Worker {
             }
             Command::Speed(speed) => s.set_pacing(pacing(speed)),
             Command::AddSource(src, h) => {
-                if let Err(e) = s.insert_source(src, *h) {
+                if let Err(e) = s.adopt_source(src, *h) {
                     self.notice = Some(format!("{e:#}"));
                 }
             }
@@ -286,11 +320,7 @@ impl Worker {
                 let _ = s.record_heights(None);
             }
             Command::RecordHeights(Some((dir, format, every))) => {
-                let c = s.coefficients();
-                let grid = [c.width(), c.height()];
-                let name = s.model().name.clone();
-                let r =
-                    HeightsRecording::open(&dir, format, grid, &name, every).and_then(|h| s.record_heights(Some(h)));
+                let r = s.open_heights_recording(&dir, format, every).and_then(|h| s.record_heights(Some(h)));
                 if let Err(e) = r {
                     self.notice = Some(format!("{e:#}"));
                 }
@@ -330,22 +360,15 @@ impl Worker {
             self.rate = (Instant::now(), steps, if r == 0.0 { now } else { 0.5 * (r + now) });
         }
         let (deformation, heights) = match s.simulation().heights_buffer().map(|(b, o)| (b.clone(), o)) {
-            Some(h) => {
-                // the range from a read-back, until one is found
-                s.find_auto_range();
-                (None, Some(h))
-            }
+            Some(h) => (None, Some(h)),
             None => {
                 let mut u = Vec::new();
                 s.deformation(&mut u);
-                // the range follows the field up, looked at twice a second (a percentile of the whole field)
-                if s.auto_range().range().is_none() || self.range_checked.elapsed().as_secs_f32() > 0.5 {
-                    s.follow_field(&u);
-                    self.range_checked = Instant::now();
-                }
                 (Some(Arc::new(u)), None)
             }
         };
+        // the session's range, or the present field's before the session found one
+        let auto_range = s.auto_range_now(deformation.as_ref().map(|u| u.as_slice()));
         let written = s.written();
         let probe = self.probe();
         let s = &mut self.session;
@@ -356,7 +379,7 @@ impl Worker {
             heights,
             rest_length: s.coefficients().ground.rest_length,
             markers: s.markers().to_vec(),
-            auto_range: s.auto_range().range(),
+            auto_range,
             steps_per_s: self.rate.2,
             step_ms: self.step_ms,
             backend: s.simulation().describe(),
@@ -420,13 +443,15 @@ mod tests {
     #[test]
     fn runs_exactly_the_steps_asked_then_waits() {
         let (sim, _) = start("ripples");
+        // as fast as possible: a thread that did not stop would be thousands
+        // of steps on by the time the next command is read
+        sim.send(Command::Speed(Speed::AsFastAsPossible));
         sim.send(Command::RunFor(300));
         let f = wait_for(&sim, |f| f.steps >= 300);
-        assert_eq!(f.steps, 300);
-        std::thread::sleep(Duration::from_millis(100));
-        assert_eq!(wait_for(&sim, |_| true).steps, 300, "paused after the steps");
+        assert_eq!(f.steps, 300, "exactly the steps asked");
+        // commands are taken in order: this step comes after the 300, so 301 shows it waited for it
         sim.send(Command::Step);
-        assert_eq!(wait_for(&sim, |f| f.steps > 300).steps, 301);
+        assert_eq!(wait_for(&sim, |f| f.steps > 300).steps, 301, "paused after the steps, then one more");
         sim.send(Command::Reset);
         assert_eq!(wait_for(&sim, |f| f.steps == 0).time, 0.0);
     }
@@ -454,5 +479,37 @@ mod tests {
         sim.send(Command::RemoveSource(7));
         sim.send(Command::RunFor(10));
         assert_eq!(wait_for(&sim, |f| f.steps >= 220).markers.len(), 1);
+    }
+
+    /// The app's sources are opened the app's way — off the window's thread,
+    /// by the simulator's opener — and take `/phyxel/param` as `phyxel
+    /// listen` does; the change comes back for the panels. (They were once
+    /// opened without the session's tuning: every parameter was refused.)
+    #[test]
+    fn a_source_the_app_opens_takes_live_parameters() {
+        let (sim, _) = start("ripples");
+        sim.send(Command::Pause(true));
+        let spec = phyxel_io::source::SourceSpec::new(phyxel_io::source::Transport::Osc, "127.0.0.1:0");
+        let key = sim.opener().reserve().unwrap();
+        let (src, h) = sim.opener().open(&phyxel_session::SourceKind::Network { spec }, key).unwrap();
+        let to = h.local.clone().unwrap();
+        sim.send(Command::AddSource(src, Box::new(h.clone())));
+        let b = rosc::encoder::encode(&rosc::OscPacket::Message(rosc::OscMessage {
+            addr: "/phyxel/param/ground/viscosity".into(),
+            args: vec![rosc::OscType::Float(0.5)],
+        }))
+        .unwrap();
+        std::net::UdpSocket::bind("127.0.0.1:0").unwrap().send_to(&b, &to).unwrap();
+        let t = Instant::now();
+        let mut heard = Vec::new();
+        while heard.is_empty() && t.elapsed() < Duration::from_secs(20) {
+            sim.send(Command::Step);
+            std::thread::sleep(Duration::from_millis(5));
+            heard = sim.take_live_changes();
+        }
+        assert_eq!(heard, vec![("ground.viscosity".to_string(), 0.5)], "applied, and told to the UI");
+        let c = h.counters.as_ref().unwrap();
+        assert_eq!(c.params_refused.load(Ordering::Relaxed), 0);
+        assert_eq!(c.params_applied.load(Ordering::Relaxed), 1);
     }
 }

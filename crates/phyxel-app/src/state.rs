@@ -148,8 +148,8 @@ impl Default for GestureSettings {
     }
 }
 
-/// The id the gesture's marker takes (far from any source's ids).
-pub const GESTURE_ID: u32 = 0xFFFF_FF00;
+/// The id the gesture's marker takes: the session's.
+pub use phyxel_session::sources::GESTURE_ID;
 
 /// What an edit of the model came to.
 #[derive(Debug, Clone, PartialEq)]
@@ -198,7 +198,8 @@ impl AppState {
     /// The state for a preset (a built-in name or a TOML file).
     pub fn new(preset: &str) -> anyhow::Result<AppState> {
         let (model, source) = presets::resolve(preset)?;
-        let coef = Coefficients::new(&model, &source)?;
+        // the one stability rule (the app opens no unstable file; its edits are held instead)
+        let (coef, _) = phyxel_session::open::checked(&model, &source, phyxel_session::open::Force::never())?;
         let mut s = AppState {
             mode: AppMode::Simulation,
             preset: preset.to_string(),
@@ -226,10 +227,7 @@ impl AppState {
 
     /// Take a model (from a preset or a scene file).
     pub fn load_model(&mut self, name: &str, model: Model, source: Origin) -> anyhow::Result<Coefficients> {
-        let coef = Coefficients::new(&model, &source)?;
-        if !coef.stability().is_stable() {
-            anyhow::bail!("{source}: {}", coef.stability().refusal());
-        }
+        let (coef, _) = phyxel_session::open::checked(&model, &source, phyxel_session::open::Force::never())?;
         self.preset = name.to_string();
         self.look = LookSettings::for_model(&model);
         self.stability = coef.stability();
@@ -271,6 +269,17 @@ impl AppState {
         match params::set(&self.model, name, value) {
             Ok(m) => self.edit_model(name, |into| *into = m),
             Err(e) => Edit::Invalid(e.to_string()),
+        }
+    }
+
+    /// A live parameter a source changed (already checked and running): the
+    /// edited model shows it. Not an edit of the history: the source made it.
+    pub fn take_live(&mut self, name: &str, value: f64) {
+        if let Ok(m) = params::set(&self.model, name, value) {
+            if let Ok(c) = Coefficients::new(&m, &self.source) {
+                self.stability = c.stability();
+            }
+            self.model = m;
         }
     }
 

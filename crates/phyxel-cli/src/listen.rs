@@ -14,7 +14,7 @@ use phyxel::model::Coefficients;
 use phyxel::pacing::Pacing;
 use phyxel::Backend;
 use phyxel_io::source::{LiveSource, Shared, SourceSpec, SourceStats, Transport};
-use phyxel_session::{BackendChoice, HeightsRecording, MarkerLog, Placement, Session, SourceKind, StepError};
+use phyxel_session::{BackendChoice, MarkerLog, Placement, Session, SourceKind, StepError};
 
 use crate::args::stop_flag;
 use crate::source_args::{print_source_summary, SourceArgs, Watched};
@@ -112,9 +112,7 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
     }
     a.outputs.start(&mut session)?;
     if let Some(dir) = &a.out {
-        let (w, h) = (model.grid.width(), model.grid.height());
-        let rec = HeightsRecording::open(dir, a.format.into(), [w, h], &model.name, a.every)?
-            .writer(|wr| wr.with_range(model.preview.range));
+        let rec = session.open_heights_recording(dir, a.format.into(), a.every)?;
         session.record_heights(Some(rec))?;
     }
     if let Some(p) = &a.used_markers {
@@ -145,8 +143,7 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
         if stop.load(Relaxed) || a.seconds.is_some_and(|s| elapsed >= s) {
             break;
         }
-        match session.tick() {
-            Ok(0) => std::thread::sleep(session.wait().min(Duration::from_millis(5))),
+        match session.tick_or_wait(WAKE) {
             Ok(_) => {}
             Err(StepError::Diverged(e)) => {
                 failure = Some(e);
@@ -192,6 +189,12 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
             "seconds": seconds,
             "steps": steps,
             "steps_per_s": steps as f64 / seconds.max(1e-9),
+            "backend": session.simulation().describe(),
+            // the running model's live parameters at the end, the sources' changes included
+            "parameters": phyxel::model::params::LIVE_PARAMS
+                .iter()
+                .filter_map(|p| Some((p.name, session.param(p.name)?)))
+                .collect::<std::collections::BTreeMap<_, _>>(),
             "sources": stats,
             "outputs": session.outputs().iter().map(|o| {
                 let c = o.counters();
@@ -214,6 +217,9 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
     }
     Ok(())
 }
+
+/// The longest the loop sleeps between two looks at the stop flag and the clock.
+const WAKE: Duration = Duration::from_millis(5);
 
 /// `phyxel bench --flood`: the simulation's steps/s with a quiet source and
 /// while a flood of datagrams, half of them malformed, hits it.

@@ -83,6 +83,10 @@ fn main() -> ExitCode {
     quiet_wayland_probe();
     messages::init();
     let cli = Cli::parse();
+    // the docs check (scripts/check-docs) parses each command line the docs show, running none
+    if std::env::var_os("PHYXEL_PARSE_ONLY").is_some() {
+        return ExitCode::SUCCESS;
+    }
     let result = match cli.command {
         None => {
             // the app on a display; the headless default run without one

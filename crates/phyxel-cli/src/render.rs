@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -175,10 +175,10 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
     };
     let mut panels = Vec::with_capacity(variants.len());
     for (caption, vm) in &variants {
-        let coef = phyxel::Coefficients::new(vm, &origin)?;
-        let stab = coef.stability();
-        if !stab.is_stable() && !a.force {
-            bail!("{origin} ({caption}): {} (pass --force to render it anyway)", stab.refusal());
+        let (coef, warning) = phyxel_session::open::checked(vm, &origin, phyxel_session::open::Force::cli(a.force))
+            .with_context(|| format!("variant {caption}"))?;
+        if let Some(w) = warning {
+            tracing::warn!("{caption}: {w}");
         }
         let mut renderer = Renderer::new(draw_gpu.clone(), [coef.width(), coef.height()], [panel_w, size[1]]);
         renderer.set_solid(coef.fields.mobile.as_deref());
@@ -253,8 +253,7 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
             .unwrap()
             .progress_chars("█▉▊▋▌▍▎▏ "),
     );
-    // the automatic range is found once, from the first panel that moves, and shared
-    let mut auto = AutoRange::default();
+
     let mut u = Vec::new();
     for k in 0..frames {
         // frame k shows the simulation at k·frame_dt (a time-lapse ends on the length itself)
@@ -267,16 +266,17 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
             continue;
         }
         let mut picture = image::RgbaImage::from_pixel(size[0], size[1], image::Rgba([24, 24, 24, 255]));
+        // the sessions' automatic range (one policy, docs/session.md#the-automatic-range), the
+        // largest of the panels', so that they compare
+        let auto = AutoRange::is_asked_by(&look).then(|| {
+            let ranges = panels.iter_mut().filter_map(|p| p.session.auto_range_now(None));
+            AutoRange::from_range(ranges.reduce(f32::max))
+        });
         for (pi, p) in panels.iter_mut().enumerate() {
-            let on_gpu = p.session.simulation().is_gpu();
-            let find_range = AutoRange::is_asked_by(&look) && auto.wants_field();
-            if find_range || !on_gpu {
+            if !p.session.simulation().is_gpu() {
                 p.session.deformation(&mut u);
-                if find_range {
-                    auto.observe(&u);
-                }
             }
-            let look = auto.apply(&look);
+            let look = auto.map_or_else(|| look.clone(), |a| a.apply(&look));
             if look.overlay {
                 // the markers of the step shown
                 p.renderer.set_overlay_markers(p.session.markers(), p.session.coefficients());

@@ -11,7 +11,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use phyxel::output::ColorMap;
 use phyxel::Backend;
 use phyxel_io::source::Timing;
-use phyxel_session::{BackendChoice, HeightsRecording, Placement, Session, SourceKind, StepError};
+use phyxel_session::{BackendChoice, Placement, Session, SourceKind, StepError};
 
 use crate::args::{parse_grid, Format};
 
@@ -115,7 +115,8 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
     session.add_source(&source)?;
     a.outputs.start(&mut session)?;
     let (w, h) = (model.grid.width(), model.grid.height());
-    let rec = HeightsRecording::open(&out, a.format.into(), [w, h], &model.name, every)?
+    let rec = session
+        .open_heights_recording(&out, a.format.into(), every)?
         .writer(|wr| wr.with_colormap(colormap).with_range(a.range.or(model.preview.range)).keep_previews(a.gif));
     println!(
         "phyxel: {} ({w}×{h} phyxels, {} steps, {}), frames every {every} steps into {}",

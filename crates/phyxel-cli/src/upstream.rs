@@ -225,7 +225,7 @@ pub fn bench_upstream() -> Result<()> {
 /// included), on the CPU backend, after the scene has filled up (4 s of its
 /// time, when emitters reach their steady count).
 pub fn bench_coated(names: &[String], grid: [usize; 2], threads: Option<usize>, steps: u64) -> Result<()> {
-    use phyxel_session::{BackendChoice, Placement, Session, SourceKind};
+    use phyxel_session::{BackendChoice, Placement, Session, SourceKind, BATCH};
     println!(
         "phyxel bench --upstream — {}×{} phyxels, the scene's markers read by the session each step, {steps} timed steps after 4 s of the scene",
         grid[0], grid[1]
@@ -233,7 +233,7 @@ pub fn bench_coated(names: &[String], grid: [usize; 2], threads: Option<usize>, 
     println!("{:<10} {:<16} {:>8} {:>10} {:>14}", "scene", "preset", "markers", "steps/s", "of replayed");
     for name in names {
         let scene = scenes::resolve(name)?;
-        let preset = scene.pairing.clone().unwrap_or_else(|| "ripples".into());
+        let preset = phyxel_session::preset_for(None, Some(&scene));
         let placement = Placement { threads, ..Placement::new(BackendChoice::Cpu) };
         let mut s = Session::open(&preset, Some(grid), true, placement)?;
         s.set_pacing(phyxel::pacing::Pacing::AsFastAsPossible);
@@ -243,7 +243,7 @@ pub fn bench_coated(names: &[String], grid: [usize; 2], threads: Option<usize>, 
         bar.set_message(name.clone());
         let mut done = 0;
         while done < warm {
-            let n = 64.min(warm - done);
+            let n = (BATCH as u64).min(warm - done);
             s.step(n).map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
             done += n;
             bar.set_position(done);
@@ -251,7 +251,7 @@ pub fn bench_coated(names: &[String], grid: [usize; 2], threads: Option<usize>, 
         let (mut markers, mut taken) = (0usize, 0u64);
         let t0 = Instant::now();
         while taken < steps {
-            let n = 64.min(steps - taken);
+            let n = (BATCH as u64).min(steps - taken);
             s.step(n).map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
             phyxel::Backend::finish(s.simulation());
             markers += s.markers().len();
@@ -260,7 +260,7 @@ pub fn bench_coated(names: &[String], grid: [usize; 2], threads: Option<usize>, 
         }
         let sps = steps as f64 / t0.elapsed().as_secs_f64();
         bar.finish_and_clear();
-        let mean = markers as f64 / steps.div_ceil(64) as f64;
+        let mean = markers as f64 / steps.div_ceil(BATCH as u64) as f64;
         // the same scene's markers, taken ahead and replayed into the simulation alone
         let coef = s.coefficients().clone();
         let mut src = run::Stepped::new(Engine::new(&scene)?);
@@ -291,9 +291,10 @@ fn replay_steps_per_s(
     threads: Option<usize>,
 ) -> f64 {
     use phyxel::Backend;
+    use phyxel_session::BATCH;
     let mut sim = phyxel::CpuSimulation::with_threads(coef.clone(), threads);
     let t0 = std::time::Instant::now();
-    for chunk in frames.chunks(64) {
+    for chunk in frames.chunks(BATCH) {
         let refs: Vec<&[phyxel::Marker]> = chunk.iter().map(|f| f.as_slice()).collect();
         let _ = sim.step_many(&refs);
     }

@@ -64,7 +64,13 @@ fn check_explains_stability() {
     let o = phyxel(&["check", "ripples"]);
     assert!(o.status.success(), "{}", text(&o));
     let t = text(&o);
-    assert!(t.contains("K0 =") && t.contains("margin =") && t.contains("stable"), "{t}");
+    // the numbers are the model's own, and the verdict is the one line that gives it
+    let (m, src) = phyxel::model::presets::resolve("ripples").unwrap();
+    let s = phyxel::Coefficients::new(&m, &src).unwrap().stability();
+    assert!(t.contains(&format!("margin = {:.6}", s.margin)), "{t}");
+    let verdict = t.lines().find(|l| l.starts_with("stable: ")).unwrap_or_else(|| panic!("no verdict line: {t}"));
+    assert_eq!(verdict, format!("stable: {:.1}% of the limit used", 100.0 * (4.0 - s.margin) / 4.0));
+    assert!(!t.contains("UNSTABLE"), "{t}");
 }
 
 #[test]

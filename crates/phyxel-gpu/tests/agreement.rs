@@ -1,4 +1,4 @@
-//! The GPU backend against the CPU backend (issue: GPU backend): every
+//! The GPU backend against the CPU backend: every
 //! built-in preset on a 128×128 grid with moving markers, 500 steps: the
 //! largest difference within 1e-4 of the field's amplitude; the rest state
 //! stays exactly at rest. Runs on any adapter, Mesa's software Vulkan

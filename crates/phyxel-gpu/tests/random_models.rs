@@ -10,7 +10,7 @@
 //!
 //! CI runs a bounded, seeded number of cases; a long sweep is
 //! `PROPTEST_CASES=10000 cargo test --release -p phyxel-gpu --test suite random_models::`
-//! (docs/gpu.md#testing). A failing case prints its model as TOML, with its
+//! (docs/gpu.md#tests-in-ci-on-mesas-llvmpipe). A failing case prints its model as TOML, with its
 //! maps written beside it, so `phyxel run FILE --backend cpu|gpu` replays it.
 
 use std::path::{Path, PathBuf};
@@ -393,7 +393,7 @@ proptest! {
 }
 
 /// The sizes that stress the edges of a workgroup and of a vector: one
-/// phyxel past a 16-wide tile, odd sizes, the 72×50.
+/// phyxel past a 16-wide tile, odd sizes, 72×50 (a size that once split a tile wrongly).
 #[test]
 fn every_backend_agrees_on_awkward_sizes() {
     for (k, (w, h)) in [(72, 50), (17, 3), (3, 17), (33, 31), (16, 16)].into_iter().enumerate() {

@@ -11,7 +11,7 @@ use phyxel::markers::MarkerSource;
 use phyxel::model::presets;
 use phyxel::Marker;
 use phyxel_io::frame::Invalid;
-use phyxel_io::source::{LiveSource, Mapping, Merge, Shared, SourceSpec, Transport, Tuning};
+use phyxel_io::source::{LiveSource, Mapping, Shared, SourceSpec, Transport, Tuning};
 use phyxel_io::wire::{osc, udp};
 
 fn start(t: Transport, shared: &Shared) -> LiveSource {
@@ -137,7 +137,9 @@ fn osc_parameters_are_checked_then_applied() {
     settle(&src, 4);
     let s = src.stats();
     assert_eq!((s.params_applied, s.params_refused), (1, 3));
-    let c = tuning.take().expect("the accepted change is pending");
+    let p = tuning.take().expect("the accepted change is pending");
+    let c = p.coefficients;
+    assert_eq!(p.model.ground.viscosity, 0.4, "the model with the change comes with it");
     assert!((c.ground.z0 as f64 - 0.4 * model.time.step / model.time.mass).abs() < 1e-9);
     assert!(tuning.take().is_none(), "taken once");
     assert_eq!(tuning.model().ground.stiffness, model.ground.stiffness, "refused changes left it alone");
@@ -148,7 +150,7 @@ fn osc_parameters_are_checked_then_applied() {
 }
 
 #[test]
-fn calibration_and_merged_ids_are_kept_apart() {
+fn calibration_is_each_sources_own() {
     let mut spec = SourceSpec::new(Transport::Udp, "127.0.0.1:0");
     spec.mapping = Mapping { scale: [2.0, 2.0, 1.0], offset: [1.0, 0.0, 0.0], height: Some(0.3), ..Mapping::default() };
     let a = LiveSource::start(&spec, &Shared::default()).unwrap();
@@ -158,14 +160,13 @@ fn calibration_and_merged_ids_are_kept_apart() {
     tx.send_to(&frame(0, &[Marker::new_2d(1, 5.0, 5.0)], false, false), b.local).unwrap();
     settle(&a, 1);
     settle(&b, 1);
-    let mut m = Merge::new(vec![Box::new(a), Box::new(b)]);
+    // (merging them under keys is the session's: phyxel-session's sources tests)
+    let (mut a, mut b) = (a, b);
     let mut out = Vec::new();
-    m.markers_at(0.0, &mut out);
-    assert_eq!(
-        out,
-        vec![Marker::new_3d(1, 3.0, 2.0, 0.3), Marker::new_2d(1 << 24 | 1, 5.0, 5.0)],
-        "source 0 calibrated, source 1's id moved to its own range"
-    );
+    a.markers_at(0.0, &mut out);
+    assert_eq!(out, vec![Marker::new_3d(1, 3.0, 2.0, 0.3)], "source a calibrated");
+    b.markers_at(0.0, &mut out);
+    assert_eq!(out, vec![Marker::new_2d(1, 5.0, 5.0)], "source b as sent, its id its own");
 }
 
 /// TUIO's `fseq` and `/phyxel/frame` on one OSC port are two numberings:

@@ -19,11 +19,9 @@ pub struct Model {
 impl Model {
     /// The model's coefficients, refused when unstable unless `force`.
     pub fn checked(&self, force: bool) -> PyResult<Coefficients> {
-        let coef = Coefficients::new(&self.model, &self.origin).map_err(value_error)?;
-        let s = coef.stability();
-        if !s.is_stable() && !force {
-            return Err(value_error(format!("{}: {} (pass force=True to run it anyway)", self.origin, s.refusal())));
-        }
+        let force = phyxel_session::open::Force::python(force);
+        let (coef, _) = phyxel_session::open::checked(&self.model, &self.origin, force)
+            .map_err(|e| value_error(format!("{e:#}")))?;
         Ok(coef)
     }
 

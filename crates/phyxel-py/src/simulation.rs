@@ -168,8 +168,15 @@ fn step_error(e: StepError) -> PyErr {
 #[pymethods]
 impl NativeSimulation {
     #[new]
-    #[pyo3(signature = (model, backend = "auto", threads = None, force = false))]
-    fn new(py: Python<'_>, model: &Model, backend: &str, threads: Option<usize>, force: bool) -> PyResult<Self> {
+    #[pyo3(signature = (model, backend = "auto", threads = None, force = false, own_source = true))]
+    fn new(
+        py: Python<'_>,
+        model: &Model,
+        backend: &str,
+        threads: Option<usize>,
+        force: bool,
+        own_source: bool,
+    ) -> PyResult<Self> {
         let choice: BackendChoice = backend.parse().map_err(value_error)?;
         if threads == Some(0) {
             return Err(value_error("threads must be at least 1"));
@@ -178,7 +185,11 @@ impl NativeSimulation {
         let grid = [coef.width(), coef.height()];
         let (m, origin) = (model.model.clone(), model.origin.clone());
         let placement = Placement::new(choice).with_threads(threads);
-        let session = py.detach(move || Session::new(m, origin, coef, placement)).map_err(anyhow_error)?;
+        let mut session = py.detach(move || Session::new(m, origin, coef, placement)).map_err(anyhow_error)?;
+        if own_source {
+            // the rule of every front end: the model's own markers, unless others come before the first step
+            session.start_own_source().map_err(anyhow_error)?;
+        }
         Ok(NativeSimulation { inner: Mutex::new(Inner { session, held: None, renderer: None }), grid })
     }
 
@@ -350,13 +361,17 @@ impl NativeSimulation {
 
     /// Change a live parameter (`phyxel.live_parameters()`), refused as the app refuses it.
     fn set(&self, name: &str, value: f64) -> PyResult<()> {
-        let mut g = self.lock();
-        let model = g.session.tuning().model();
-        let (m, c) = phyxel::model::params::with_param(&model, g.session.origin(), name, value).map_err(value_error)?;
-        if [c.width(), c.height()] != self.grid {
-            return Err(value_error(format!("{name}: a live change cannot resize the grid (make a new Simulation)")));
-        }
-        g.session.set_coefficients(c, Some(m)).map_err(anyhow_error)
+        // the session's one rule, as for a source's `/phyxel/param` (no live parameter resizes the grid)
+        self.lock().session.set_param(name, value).map_err(|e| value_error(format!("{e:#}")))
+    }
+
+    /// A live parameter's value in the running model (sources' changes included).
+    fn get(&self, name: &str) -> PyResult<f64> {
+        let g = self.lock();
+        g.session.param(name).ok_or_else(|| {
+            let e = phyxel::model::params::get(g.session.model(), name).expect_err("no value: an unknown name");
+            value_error(e)
+        })
     }
 
     /// Start from the heights `z` (H, W) at rest: no velocity; the rest
@@ -387,6 +402,13 @@ impl NativeSimulation {
         }
     }
 
+    /// The automatic range of pictures (docs/session.md#the-automatic-range):
+    /// the session's once it has looked at a moving field, else `None`.
+    #[getter]
+    fn auto_range(&self) -> Option<f32> {
+        self.lock().session.auto_range().range()
+    }
+
     #[getter]
     fn steps(&self) -> u64 {
         self.lock().session.steps_done()
@@ -410,7 +432,7 @@ impl NativeSimulation {
     #[getter]
     fn model(&self) -> Model {
         let g = self.lock();
-        Model { model: g.session.tuning().model(), origin: g.session.origin().clone() }
+        Model { model: g.session.model().clone(), origin: g.session.origin().clone() }
     }
 
     /// The markers of the last step, as (id, x, y, z) rows (z NaN for a 2D marker).

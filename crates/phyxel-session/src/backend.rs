@@ -76,6 +76,24 @@ impl Placement {
         Placement { choice, threads: None, gpu: None }
     }
 
+    /// A choice on a device already open (the app's window device, so that
+    /// its view reads the heights in place). Auto treats it as it treats
+    /// any device: it simulates there only if it is a hardware GPU.
+    pub fn on_device(choice: BackendChoice, gpu: Arc<Gpu>) -> Placement {
+        Placement { choice, threads: None, gpu: (choice != BackendChoice::Cpu).then_some(gpu) }
+    }
+
+    /// Where the simulation of a model runs here, in words: "cpu" or "gpu"
+    /// (what [`Placement::start`] will pick, the fallback for a model too
+    /// large for the device aside).
+    pub fn lands_on(&self) -> BackendChoice {
+        match (&self.gpu, self.choice) {
+            (_, BackendChoice::Cpu) | (None, BackendChoice::Auto) => BackendChoice::Cpu,
+            (Some(g), BackendChoice::Auto) if g.is_software() => BackendChoice::Cpu,
+            _ => BackendChoice::Gpu,
+        }
+    }
+
     pub fn with_threads(mut self, threads: Option<usize>) -> Placement {
         self.threads = threads;
         self
@@ -92,10 +110,14 @@ impl Placement {
         Ok(self)
     }
 
-    /// A simulation of `coef` here. Auto falls back to the CPU when the GPU
-    /// cannot hold the model (and says so in [`Simulation::note`]).
+    /// A simulation of `coef` here. Auto never simulates on a software GPU
+    /// (slower than the CPU kernel) and falls back to the CPU when the GPU
+    /// cannot hold the model (with a warning).
     pub fn start(&self, coef: Coefficients) -> Result<Simulation, GpuError> {
         let cpu = |coef| Simulation::Cpu(CpuSimulation::with_threads(coef, self.threads));
+        if self.lands_on() == BackendChoice::Cpu {
+            return Ok(cpu(coef));
+        }
         match (&self.gpu, self.choice) {
             (_, BackendChoice::Cpu) | (None, BackendChoice::Auto) => Ok(cpu(coef)),
             (Some(g), BackendChoice::Gpu) => Ok(Simulation::Gpu(GpuSimulation::new(g.clone(), coef)?)),

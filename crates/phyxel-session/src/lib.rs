@@ -36,7 +36,7 @@ use phyxel::markers::MarkerSource;
 use phyxel::model::{Coefficients, Model, Origin};
 use phyxel::pacing::{Pacer, Pacing};
 use phyxel::{Backend, Marker, SimulationError};
-use phyxel_io::source::{Shared, Tuning};
+use phyxel_io::source::Tuning;
 
 pub use backend::{BackendChoice, Placement, Simulation};
 pub use gesture::Stroke;
@@ -80,6 +80,10 @@ pub struct Session {
     frames: Vec<Vec<Marker>>,
     markers: Vec<Marker>,
     field: Vec<f32>,
+    /// Live parameters taken from sources, not yet handed to the front end.
+    live_changes: Vec<(String, f64)>,
+    /// The key of the model's own source while another one named before the first step would replace it.
+    provisional: Option<u32>,
 }
 
 impl Session {
@@ -108,6 +112,8 @@ impl Session {
             frames: vec![Vec::new(); BATCH],
             markers: Vec::new(),
             field: Vec::new(),
+            live_changes: Vec::new(),
+            provisional: None,
         })
     }
 
@@ -132,15 +138,58 @@ impl Session {
     }
 
     /// Where sources send `/phyxel/param/<name> f`; accepted changes apply
-    /// between two steps.
+    /// between two steps. The session keeps this one for its whole life, so
+    /// every source it opened takes part in the model it runs now.
     pub fn tuning(&self) -> &Arc<Tuning> {
         &self.tuning
     }
 
-    /// New coefficients: live when the grid keeps its size (the state
-    /// stays), else a new simulation at rest. The model is the one they
-    /// were made from (`None`: the same, edited live).
-    pub fn set_coefficients(&mut self, coef: Coefficients, model: Option<Model>) -> anyhow::Result<()> {
+    /// A model from the front end (an edit, another preset, a scene file)
+    /// with its coefficients: live when the grid keeps its size (the state
+    /// stays), else a new simulation at rest. Sources opened before take
+    /// part in it: their `/phyxel/param` changes are made to this model.
+    pub fn set_model(&mut self, model: Model, origin: Origin, coef: Coefficients) -> anyhow::Result<()> {
+        self.tuning.replace(model.clone(), origin.clone());
+        self.model = model;
+        self.origin = origin;
+        self.apply_coefficients(coef)
+    }
+
+    /// Set a live parameter (`phyxel::model::params::LIVE_PARAMS`) as a
+    /// source's `/phyxel/param` would: the same checks (range, stability),
+    /// the same refusal, applied now.
+    pub fn set_param(&mut self, name: &str, value: f64) -> anyhow::Result<()> {
+        self.tuning.apply(name, value)?;
+        self.take_tuning()?;
+        // the front end's own change is not a source's to report back
+        self.live_changes.retain(|(n, _)| *n != phyxel::model::params::canonical(name));
+        Ok(())
+    }
+
+    /// A live parameter's value in the running model.
+    pub fn param(&self, name: &str) -> Option<f64> {
+        phyxel::model::params::get(&self.model, name).ok()
+    }
+
+    /// The changes taken from sources' `/phyxel/param` since the last call,
+    /// oldest first: a front end that shows the model applies them to its own.
+    pub fn take_live_changes(&mut self) -> Vec<(String, f64)> {
+        std::mem::take(&mut self.live_changes)
+    }
+
+    /// Apply the newest change a source sent, if any (the model with it, its coefficients).
+    fn take_tuning(&mut self) -> anyhow::Result<()> {
+        if let Some(p) = self.tuning.take() {
+            for (name, v) in phyxel::model::params::differences(&self.model, &p.model) {
+                self.live_changes.push((name, v));
+            }
+            self.model = p.model;
+            self.apply_coefficients(p.coefficients)?;
+        }
+        Ok(())
+    }
+
+    fn apply_coefficients(&mut self, coef: Coefficients) -> anyhow::Result<()> {
         let same = coef.width() == self.coef.width() && coef.height() == self.coef.height();
         if !(same && self.sim.set_coefficients(coef.clone()).is_ok()) {
             self.sim =
@@ -154,10 +203,6 @@ impl Session {
             self.pacer.set(self.pacer.pacing(), coef.tech, self.sim.steps_done());
         }
         self.coef = coef;
-        if let Some(m) = model {
-            self.tuning = Arc::new(Tuning::new(m.clone(), self.origin.clone()));
-            self.model = m;
-        }
         Ok(())
     }
 
@@ -199,17 +244,51 @@ impl Session {
 
     // ── the sources ───────────────────────────────────────────────────
 
-    /// Start a source of `kind`; its handle (key, counters, controls).
+    /// Start a source of `kind` under the lowest free key; its handle
+    /// (key, counters, controls).
     pub fn add_source(&mut self, kind: &SourceKind) -> anyhow::Result<SourceHandle> {
-        let shared = Shared { tuio_area: None, tuning: Some(self.tuning.clone()), tap: None };
-        let (src, h) = sources::open(kind, &self.model, &shared)?;
-        let h = self.sources.insert(src, h, self.time())?;
-        self.sync_reactions();
-        Ok(h)
+        self.named_a_source();
+        let opener = self.opener();
+        let key = opener.reserve()?;
+        match opener.open(kind, key) {
+            Ok((src, h)) => self.adopt_source(src, h),
+            Err(e) => {
+                opener.release(key);
+                Err(e)
+            }
+        }
+    }
+
+    /// The model's own source (its upstream scene, or its scripted paths),
+    /// for a front end that starts with no source named and may name one
+    /// later (Python): it runs unless another source is added before the
+    /// first step, which then replaces it — the rule of every front end
+    /// ([`SourceKind::at_start`], docs/session.md#a-presets-own-markers).
+    pub fn start_own_source(&mut self) -> anyhow::Result<Option<SourceHandle>> {
+        let Some(kind) = SourceKind::of_model(&self.model) else { return Ok(None) };
+        let h = self.add_source(&kind)?;
+        self.provisional = Some(h.key);
+        Ok(Some(h))
+    }
+
+    /// Another source named before the first step replaces the model's own one.
+    fn named_a_source(&mut self) {
+        if let Some(k) = self.provisional.take() {
+            if self.sim.steps_done() == 0 {
+                self.sources.remove(k);
+            }
+        }
+    }
+
+    /// What opens sources for this session on another thread, wired as
+    /// [`Session::add_source`] wires them ([`sources::Opener`]).
+    pub fn opener(&self) -> sources::Opener {
+        sources::Opener { tuning: self.tuning.clone(), keys: self.sources.keys.clone() }
     }
 
     /// Add a source a program made (a threaded scene, a Python callback).
     pub fn add_marker_source(&mut self, source: Box<dyn MarkerSource + Send>) -> anyhow::Result<SourceHandle> {
+        self.named_a_source();
         let h = SourceHandle {
             key: 0,
             kind: None,
@@ -224,13 +303,14 @@ impl Session {
         Ok(h)
     }
 
-    /// Add a source opened elsewhere ([`sources::open`], on another thread)
+    /// Take a source an [`Session::opener`] opened (on another thread)
     /// under the key its handle names.
-    pub fn insert_source(
+    pub fn adopt_source(
         &mut self,
         source: Box<dyn MarkerSource + Send>,
         handle: SourceHandle,
     ) -> anyhow::Result<SourceHandle> {
+        self.named_a_source();
         let h = self.sources.insert_keyed(source, handle, self.time())?;
         self.sync_reactions();
         Ok(h)
@@ -248,7 +328,9 @@ impl Session {
 
     /// A pointer's or device's marker (`None`: lifted): it glides between
     /// the samples over the steps that separate them ([`Stroke`]).
+    /// Its id is always [`sources::GESTURE_ID`].
     pub fn set_gesture(&mut self, target: Option<Marker>) {
+        let target = target.map(|m| Marker { id: sources::GESTURE_ID, ..m });
         self.stroke.aim(target, self.sim.steps_done());
     }
 
@@ -291,12 +373,28 @@ impl Session {
         Ok(n)
     }
 
+    /// One turn of a real-time loop, the same for every front end that
+    /// drives a session live (`phyxel listen`, the app): take the steps due
+    /// now; if none is, sleep until the next one is due — at least 200 µs,
+    /// at most `longest`, so that the caller reads its commands and its stop
+    /// flag that often. How many steps were taken.
+    pub fn tick_or_wait(&mut self, longest: Duration) -> Result<u64, StepError> {
+        let n = self.tick()?;
+        if n == 0 {
+            let least = Duration::from_micros(200);
+            std::thread::sleep(self.wait().clamp(least, longest.max(least)));
+        }
+        Ok(n)
+    }
+
     /// Take `n` steps: live parameter changes first, then batches of markers
     /// read and simulated together; a batch ends at each heights frame.
     pub fn step(&mut self, n: u64) -> Result<(), StepError> {
-        if let Some(c) = self.tuning.take() {
-            self.set_coefficients(c, None).map_err(|e| StepError::Recording(e.to_string()))?;
+        if n > 0 {
+            // the first step: the model's own source, if it still runs, stays
+            self.provisional = None;
         }
+        self.take_tuning().map_err(|e| StepError::Recording(e.to_string()))?;
         let mut left = n;
         let mut recording_error = None;
         while left > 0 {
@@ -308,6 +406,9 @@ impl Session {
             if let Some(to_tick) = self.outputs.steps_to_tick(t0) {
                 k = k.min(to_tick);
             }
+            // the automatic range looks at the field at multiples of its interval
+            let every = AutoRange::every(self.coef.tech);
+            k = k.min(every - t0 % every);
             let coupled = self.sources.feel_the_coat();
             if coupled {
                 // what the markers feel goes back before the next step
@@ -332,8 +433,12 @@ impl Session {
             let done = self.sim.steps_done();
             let frame_due = self.recording.frame_due(done);
             let field_due = self.outputs.field_due(done);
-            if frame_due {
+            let range_due = done % every == 0;
+            if frame_due || range_due {
                 self.sim.read_deformation(&mut self.field);
+            }
+            if range_due {
+                self.auto_range.look(&self.field);
             }
             if frame_due {
                 if let Err(e) = self.recording.write_heights(&self.field, done, done as f64 * dt) {
@@ -375,6 +480,20 @@ impl Session {
     }
 
     // ── recording ─────────────────────────────────────────────────────
+
+    /// A heights recording of this session's grid and model into `dir`,
+    /// every `every` steps, at the preset's range (change it with
+    /// [`HeightsRecording::writer`]); start it with [`Session::record_heights`].
+    pub fn open_heights_recording(
+        &self,
+        dir: &std::path::Path,
+        format: phyxel::output::FrameFormat,
+        every: u64,
+    ) -> anyhow::Result<HeightsRecording> {
+        let grid = [self.coef.width(), self.coef.height()];
+        let range = self.model.preview.range;
+        Ok(HeightsRecording::open(dir, format, grid, &self.model.name, every)?.writer(|w| w.with_range(range)))
+    }
 
     /// Write deformation frames every `every` steps (exactly: a batch ends
     /// at each), the present state first; `None` stops.
@@ -486,13 +605,14 @@ impl Session {
         self.auto_range
     }
 
-    /// The look to draw now: the automatic range filled in from the field
-    /// (read back from the GPU too, until the range is found).
+    /// The look to draw now, the automatic range filled in
+    /// ([`Session::auto_range_now`]).
     pub fn look_now(&mut self) -> Look {
-        if AutoRange::is_asked_by(&self.look) {
-            self.find_auto_range();
+        let mut look = self.look.clone();
+        if AutoRange::is_asked_by(&look) {
+            look.range = self.auto_range_now(None).unwrap_or(1.0);
         }
-        self.auto_range.apply(&self.look)
+        look
     }
 
     /// Find the automatic range again (the user asked for it).
@@ -500,23 +620,21 @@ impl Session {
         self.auto_range.reset();
     }
 
-    /// Read the field back if the automatic range is still wanted, and look at it.
-    pub fn find_auto_range(&mut self) {
-        if self.auto_range.wants_field() {
-            self.sim.read_deformation(&mut self.field);
-            self.auto_range.observe(&self.field);
+    /// The automatic range to draw with now: the session's ([`AutoRange`],
+    /// kept as it steps), or — before its first look found one — the range
+    /// of the present field on its own, for this picture only (`field`: the
+    /// deformation the caller already read, else read back from the backend).
+    pub fn auto_range_now(&mut self, field: Option<&[f32]>) -> Option<f32> {
+        if let Some(r) = self.auto_range.range() {
+            return Some(r);
         }
-    }
-
-    /// Look at a field the caller already read (the CPU frame a display got).
-    pub fn observe_field(&mut self, u: &[f32]) {
-        self.auto_range.observe(u);
-    }
-
-    /// As [`Session::observe_field`], with a range that follows the field up
-    /// ([`AutoRange::follow`]): for a display that looks now and then.
-    pub fn follow_field(&mut self, u: &[f32]) {
-        self.auto_range.follow(u);
+        match field {
+            Some(u) => AutoRange::of_field(u),
+            None => {
+                self.sim.read_deformation(&mut self.field);
+                AutoRange::of_field(&self.field)
+            }
+        }
     }
 }
 

@@ -5,51 +5,50 @@
 use phyxel::output::robust_amplitude;
 pub use phyxel_gpu::render::{Look, Palette, RenderMode};
 
-/// The automatic range of the colour map and the relief: ±1.5 × the
-/// 99.5th percentile of |u| of the first field that moves, then held (a
-/// picture whose scale changed every frame could not be compared with the
-/// one before). Reset with the simulation.
+/// The automatic range of the colour map and the relief, one policy for
+/// every front end (docs/session.md#the-automatic-range): the session looks
+/// at the field every [`AutoRange::LOOK_EVERY`] seconds of model time, at
+/// the steps that are multiples of that interval (a batch ends at each);
+/// the first field that moves sets ±1.5 × the 99.5th percentile of |u|,
+/// and later ones grow it when they outgrow it by a quarter — never on
+/// small changes, never down (what was seen stays comparable). Model time,
+/// not wall time: a video, the app and Python have the same range at the
+/// same step. Reset with the simulation, or when the user asks.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct AutoRange {
     range: Option<f32>,
 }
 
 impl AutoRange {
-    /// Headroom over the first moving field's amplitude.
+    /// Headroom over the moving field's amplitude.
     pub const HEADROOM: f32 = 1.5;
+
+    /// How often the field is looked at, in seconds of model time.
+    pub const LOOK_EVERY: f64 = 0.5;
 
     /// A range already found (one published by a session on another thread).
     pub fn from_range(range: Option<f32>) -> AutoRange {
         AutoRange { range }
     }
 
-    /// Whether a field is still wanted (no range yet).
-    pub fn wants_field(&self) -> bool {
-        self.range.is_none()
+    /// The steps between two looks at a time step of `tech` seconds.
+    pub fn every(tech: f64) -> u64 {
+        (Self::LOOK_EVERY / tech).round().max(1.0) as u64
     }
 
-    /// Look at a deformation field `u`; the range once one moved.
-    pub fn observe(&mut self, u: &[f32]) -> Option<f32> {
-        if self.range.is_none() {
-            let a = robust_amplitude(u);
-            if a > 0.0 && a.is_finite() {
-                self.range = Some(Self::HEADROOM * a);
-            }
-        }
-        self.range
-    }
-
-    /// As [`AutoRange::observe`], and afterwards a range that follows the
-    /// field up: it grows when the field's amplitude outgrows it by a
-    /// quarter (tracks deepening after the first touch, smoke thickening),
-    /// never on small changes, and never shrinks (what was seen stays
-    /// comparable). For a display that looks now and then; a video keeps
-    /// the held one.
-    pub fn follow(&mut self, u: &[f32]) -> Option<f32> {
-        let Some(r) = self.range else { return self.observe(u) };
+    /// The range a field `u` asks for on its own: 1.5 × its 99.5th
+    /// percentile of |u|; `None` at rest.
+    pub fn of_field(u: &[f32]) -> Option<f32> {
         let a = Self::HEADROOM * robust_amplitude(u);
-        if a.is_finite() && a > 1.25 * r {
-            self.range = Some(a);
+        (a > 0.0 && a.is_finite()).then_some(a)
+    }
+
+    /// Look at the deformation `u`: the range found, or grown.
+    pub fn look(&mut self, u: &[f32]) -> Option<f32> {
+        match (self.range, Self::of_field(u)) {
+            (None, a) => self.range = a,
+            (Some(r), Some(a)) if a > 1.25 * r => self.range = Some(a),
+            _ => {}
         }
         self.range
     }
@@ -59,7 +58,7 @@ impl AutoRange {
     }
 
     pub fn reset(&mut self) {
-        self.range = None;
+        *self = AutoRange::default();
     }
 
     /// Whether `look` asks for the automatic range (no range > 0 of its own; NaN included).
@@ -83,29 +82,30 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_followed_range_grows_with_the_field_and_never_shrinks() {
+    fn the_range_is_found_then_grows_with_the_field_and_never_shrinks() {
         let mut a = AutoRange::default();
         let field = |v: f32| vec![v; 100];
         let near = |r: Option<f32>, v: f32| r.is_some_and(|r| (r - v).abs() < 1e-6);
-        assert_eq!(a.follow(&field(0.0)), None, "at rest: nothing yet");
-        assert!(near(a.follow(&field(0.01)), 0.015));
-        assert!(near(a.follow(&field(0.011)), 0.015), "a small change keeps the scale");
-        assert!(near(a.follow(&field(0.1)), 0.15), "tracks deepened: the scale follows");
-        assert!(near(a.follow(&field(0.001)), 0.15), "never back down");
+        assert_eq!(AutoRange::every(1e-3), 500, "half a second of a 1 kHz model");
+        assert_eq!(a.look(&field(0.0)), None, "at rest: nothing yet");
+        assert!(near(a.look(&field(0.01)), 0.015));
+        assert!(near(a.look(&field(0.011)), 0.015), "a small change keeps the scale");
+        assert!(near(a.look(&field(0.1)), 0.15), "tracks deepened: the scale follows");
+        assert!(near(a.look(&field(0.001)), 0.15), "never back down");
+        a.reset();
+        assert_eq!(a.range(), None);
     }
 
     #[test]
-    fn the_first_moving_field_sets_the_range_and_it_holds() {
+    fn the_first_moving_field_sets_the_range_from_its_percentile() {
         let mut a = AutoRange::default();
-        assert_eq!(a.observe(&[0.0; 16]), None, "a field at rest sets nothing");
         let mut u = vec![0.0f32; 1000];
         u[3] = -0.2;
         for v in &mut u[10..20] {
             *v = 0.1;
         }
-        let r = a.observe(&u).unwrap();
+        let r = a.look(&u).unwrap();
         assert!((r - 0.15).abs() < 1e-6, "1.5 × the 99.5th percentile, not the spike: {r}");
-        assert_eq!(a.observe(&vec![5.0; 1000]), Some(r), "held");
         let look = Look { range: 0.0, ..Look::default() };
         assert_eq!(a.apply(&look).range, r);
         assert_eq!(a.apply(&Look { range: 2.0, ..look }).range, 2.0, "a range given is kept");

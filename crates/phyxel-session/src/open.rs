@@ -28,17 +28,52 @@ pub fn load(preset: &str, grid: Option<[usize; 2]>, force: bool) -> Result<Loade
             bail!("{origin} with --grid {w}x{h}: each side must be {} to {} phyxels", sides.start(), sides.end());
         }
     }
-    let coef = Coefficients::new(&model, &origin)?;
-    let stab = coef.stability();
-    let mut warning = None;
-    if !stab.is_stable() {
-        if force {
-            warning = Some(format!("{} — running anyway (--force)", stab.refusal()));
-        } else {
-            bail!("{}: {} (pass --force to run it anyway)", origin, stab.refusal());
-        }
-    }
+    let (coef, warning) = checked(&model, &origin, Force::cli(force))?;
     Ok(Loaded { model, origin, coef, warning })
+}
+
+/// Whether a front end runs an unstable model anyway, and how its user says so.
+#[derive(Debug, Clone, Copy)]
+pub struct Force {
+    pub given: bool,
+    /// The option that forces it, as the refusal names it (`None`: this front end cannot).
+    pub how: Option<&'static str>,
+}
+
+impl Force {
+    /// The command line's `--force`.
+    pub fn cli(given: bool) -> Force {
+        Force { given, how: Some("--force") }
+    }
+
+    /// Python's `force=True`.
+    pub fn python(given: bool) -> Force {
+        Force { given, how: Some("force=True") }
+    }
+
+    /// Refused, with no way to force it here (the app's loading of a file).
+    pub fn never() -> Force {
+        Force { given: false, how: None }
+    }
+}
+
+/// The one stability rule of every front end: `model`'s coefficients,
+/// refused when unstable unless forced, then with the warning to show
+/// (docs/model.md#stability).
+pub fn checked(model: &Model, origin: &Origin, force: Force) -> Result<(Coefficients, Option<String>)> {
+    let coef = Coefficients::new(model, origin)?;
+    let stab = coef.stability();
+    if stab.is_stable() {
+        return Ok((coef, None));
+    }
+    match (force.given, force.how) {
+        (true, how) => {
+            let warning = format!("{} — running anyway ({})", stab.refusal(), how.unwrap_or("forced"));
+            Ok((coef, Some(warning)))
+        }
+        (false, Some(how)) => bail!("{origin}: {} (pass {how} to run it anyway)", stab.refusal()),
+        (false, None) => bail!("{origin}: {}", stab.refusal()),
+    }
 }
 
 /// The preset a command runs: the one asked for, else the upstream scene's
@@ -64,16 +99,14 @@ pub fn load_for(preset: Option<&str>, scene: Option<&str>, grid: Option<[usize; 
 /// the one the preset is made for, else the preset's own paths. A preset
 /// naming a scene that does not resolve is refused here, before a step.
 pub fn source_for(file: Option<SourceKind>, scene: Option<&str>, model: &Model) -> Result<SourceKind> {
-    if let Some(f) = file {
-        return Ok(f);
+    let named: Vec<SourceKind> =
+        file.or_else(|| scene.map(|name| SourceKind::Upstream { scene: name.into() })).into_iter().collect();
+    let from_model = named.is_empty();
+    // the rule every front end starts by (SourceKind::at_start); a model without paths still runs its (empty) script
+    let kind = SourceKind::at_start(model, named).pop().unwrap_or(SourceKind::Script);
+    if let (true, SourceKind::Upstream { scene: name }) = (from_model, &kind) {
+        phyxel_upstream::scenes::resolve(name)
+            .with_context(|| format!("preset {}: `upstream = \"{name}\"`", model.name))?;
     }
-    match (scene, &model.upstream) {
-        (Some(name), _) => Ok(SourceKind::Upstream { scene: name.into() }),
-        (None, Some(name)) => {
-            phyxel_upstream::scenes::resolve(name)
-                .with_context(|| format!("preset {}: `upstream = \"{name}\"`", model.name))?;
-            Ok(SourceKind::Upstream { scene: name.clone() })
-        }
-        (None, None) => Ok(SourceKind::Script),
-    }
+    Ok(kind)
 }

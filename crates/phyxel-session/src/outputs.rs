@@ -497,7 +497,7 @@ impl Drop for TcpSender {
     }
 }
 
-/// The shared-memory field (docs/output.md#shared-memory): a 64-byte
+/// The shared-memory field (docs/output.md#shared-memory---shm-name): a 64-byte
 /// header, then `width × height` little-endian f32, the deformation in
 /// metres, row-major.
 ///

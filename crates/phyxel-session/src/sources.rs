@@ -13,6 +13,7 @@
 //! started at t = 288 s starts where a scene starts, it is not
 //! fast-forwarded over 288 s of model time.
 
+use std::collections::BTreeSet;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -20,7 +21,9 @@ use std::sync::{Arc, Mutex};
 use phyxel::markers::MarkerSource;
 use phyxel::model::Model;
 use phyxel::Marker;
-use phyxel_io::source::{merged_id, Calibrator, Counters, LiveSource, Playback, Shared, SourceSpec, Timing, Transport};
+use phyxel_io::source::{
+    merged_id, Calibrator, Counters, LiveSource, Playback, Shared, SourceSpec, Timing, Transport, Tuning,
+};
 use serde::{Deserialize, Serialize};
 
 /// A source as a user asks for it (and as a scene file keeps it).
@@ -72,6 +75,17 @@ impl SourceKind {
         matches!(self, SourceKind::Script | SourceKind::Upstream { .. })
     }
 
+    /// The sources a front end starts with — the one rule of every front
+    /// end (docs/session.md#a-presets-own-markers): those named, else the
+    /// model's own (its upstream scene, or its scripted paths), else none.
+    pub fn at_start(model: &Model, named: Vec<SourceKind>) -> Vec<SourceKind> {
+        if named.is_empty() {
+            SourceKind::of_model(model).into_iter().collect()
+        } else {
+            named
+        }
+    }
+
     /// The source a model comes with: its upstream scene, or its scripted paths.
     pub fn of_model(model: &Model) -> Option<SourceKind> {
         match (&model.upstream, model.paths.is_empty()) {
@@ -117,6 +131,80 @@ impl SourceHandle {
 
     pub(crate) fn bare(key: u32, kind: Option<SourceKind>) -> SourceHandle {
         SourceHandle { key, kind, local: None, counters: None, calibrator: None, player: None, gesture: None }
+    }
+}
+
+/// What opening a source gives: the markers' source and the front end's handle.
+pub type Opened = (Box<dyn MarkerSource + Send>, SourceHandle);
+
+/// Opens sources for a session from any thread — a front end that must
+/// not wait for a port to bind or a scene to build opens them off its
+/// thread, then hands them to [`crate::Session::adopt_source`]. What it
+/// opens is wired as [`crate::Session::add_source`] wires it: live
+/// parameters go to the session's one [`Tuning`], paths and TUIO areas
+/// follow the session's model as it is now, and its key is one the
+/// session reserved ([`Opener::reserve`]).
+#[derive(Clone)]
+pub struct Opener {
+    pub(crate) tuning: Arc<Tuning>,
+    pub(crate) keys: Keys,
+}
+
+impl Opener {
+    /// The lowest key that no source holds or is about to: it stays the
+    /// source's until [`crate::Session::remove_source`] (which also frees a
+    /// key whose start was given up).
+    pub fn reserve(&self) -> anyhow::Result<u32> {
+        self.keys.reserve()
+    }
+
+    /// Give back a reserved key whose source will not come.
+    pub fn release(&self, key: u32) {
+        self.keys.release(key)
+    }
+
+    /// Open a source of `kind` under `key` (one [`Opener::reserve`] gave).
+    pub fn open(&self, kind: &SourceKind, key: u32) -> anyhow::Result<Opened> {
+        let shared = Shared { tuio_area: None, tuning: Some(self.tuning.clone()), tap: None };
+        let (src, mut h) = open(kind, &self.tuning.model(), &shared)?;
+        h.key = key;
+        Ok((src, h))
+    }
+}
+
+/// The keys held by a session's sources and by the starts under way, shared
+/// with its [`Opener`]s.
+#[derive(Clone, Default)]
+pub(crate) struct Keys(Arc<Mutex<BTreeSet<u32>>>);
+
+impl Keys {
+    fn lock(&self) -> std::sync::MutexGuard<'_, BTreeSet<u32>> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn reserve(&self) -> anyhow::Result<u32> {
+        let mut held = self.lock();
+        let key = (0..MAX_SOURCES)
+            .find(|k| !held.contains(k))
+            .ok_or_else(|| anyhow::anyhow!("a session holds at most {MAX_SOURCES} sources; remove one first"))?;
+        held.insert(key);
+        Ok(key)
+    }
+
+    /// Hold `key` if it is free or reserved (false: out of range).
+    fn hold(&self, key: u32) -> bool {
+        key < MAX_SOURCES && {
+            self.lock().insert(key);
+            true
+        }
+    }
+
+    fn release(&self, key: u32) {
+        self.lock().remove(&key);
+    }
+
+    fn clear(&self) {
+        self.lock().clear();
     }
 }
 
@@ -243,6 +331,10 @@ pub const MAX_SOURCES: u32 = 255;
 /// The id range of key 255: a pointer's or device's gesture marker.
 pub const GESTURE_KEY: u32 = 255;
 
+/// The id a gesture's marker takes ([`crate::Session::set_gesture`]), in
+/// [`GESTURE_KEY`]'s range, so no source's marker ever has it.
+pub const GESTURE_ID: u32 = GESTURE_KEY << 24 | 0x00FF_FF00;
+
 struct Entry {
     key: u32,
     kind: Option<SourceKind>,
@@ -256,6 +348,7 @@ struct Entry {
 #[derive(Default)]
 pub struct Sources {
     entries: Vec<Entry>,
+    pub(crate) keys: Keys,
     scratch: Vec<Marker>,
     felt: Vec<phyxel::simulation::Reaction>,
 }
@@ -269,29 +362,20 @@ impl Sources {
         self.entries.len()
     }
 
-    /// The lowest free key.
-    fn free_key(&self) -> Option<u32> {
-        (0..MAX_SOURCES).find(|k| self.entries.iter().all(|e| e.key != *k))
-    }
-
-    /// Add a source, its clock starting at session time `t`; its key.
+    /// Add a source, its clock starting at session time `t`, under the
+    /// lowest free key; its handle with that key.
     pub fn insert(
         &mut self,
         source: Box<dyn MarkerSource + Send>,
         mut handle: SourceHandle,
         t: f64,
     ) -> anyhow::Result<SourceHandle> {
-        let key = self
-            .free_key()
-            .ok_or_else(|| anyhow::anyhow!("a session holds at most {MAX_SOURCES} sources; remove one first"))?;
-        handle.key = key;
-        let kind = handle.kind.clone();
-        self.entries.push(Entry { key, kind, source, t0: t, handle: handle.clone() });
-        self.entries.sort_by_key(|e| e.key);
-        Ok(handle)
+        handle.key = self.keys.reserve()?;
+        self.insert_keyed(source, handle, t)
     }
 
-    /// Add a source under the key its handle names (a front end that numbers its own).
+    /// Add a source under the key its handle names: one reserved for it
+    /// ([`Opener::reserve`]), or a free one.
     pub fn insert_keyed(
         &mut self,
         source: Box<dyn MarkerSource + Send>,
@@ -299,28 +383,26 @@ impl Sources {
         t: f64,
     ) -> anyhow::Result<SourceHandle> {
         let key = handle.key;
-        anyhow::ensure!(key < MAX_SOURCES, "source key {key} is out of range (0 to {})", MAX_SOURCES - 1);
         anyhow::ensure!(self.entries.iter().all(|e| e.key != key), "source key {key} is taken");
+        anyhow::ensure!(self.keys.hold(key), "source key {key} is out of range (0 to {})", MAX_SOURCES - 1);
         let kind = handle.kind.clone();
         self.entries.push(Entry { key, kind, source, t0: t, handle: handle.clone() });
         self.entries.sort_by_key(|e| e.key);
         Ok(handle)
     }
 
-    /// The lowest key no source holds (a front end that numbers its own asks here).
-    pub fn next_key(&self) -> Option<u32> {
-        self.free_key()
-    }
-
-    /// Remove the source under `key`; false if there was none.
+    /// Remove the source under `key`, or give up its reservation; false if
+    /// there was neither.
     pub fn remove(&mut self, key: u32) -> bool {
         let n = self.entries.len();
         self.entries.retain(|e| e.key != key);
-        n != self.entries.len()
+        let reserved = self.keys.lock().remove(&key);
+        n != self.entries.len() || reserved
     }
 
     pub fn clear(&mut self) {
         self.entries.clear();
+        self.keys.clear();
     }
 
     pub fn handles(&self) -> impl Iterator<Item = &SourceHandle> {

@@ -1,7 +1,7 @@
 //! A session as a front end drives it: sources, batches, recordings.
 
 use phyxel::Backend;
-use phyxel_session::{BackendChoice, HeightsRecording, MarkerLog, Placement, Session, SourceKind};
+use phyxel_session::{BackendChoice, MarkerLog, Placement, Session, SourceKind};
 
 fn session(preset: &str) -> Session {
     Session::open(preset, Some([48, 40]), false, Placement::new(BackendChoice::Cpu)).unwrap()
@@ -21,7 +21,7 @@ fn heights_are_recorded_exactly_every_k_steps() {
     let mut s = session("ripples");
     s.add_source(&SourceKind::Script).unwrap();
     let dir = temp("heights");
-    let rec = HeightsRecording::open(&dir, phyxel::output::FrameFormat::Npy, [48, 40], &s.model().name, 10).unwrap();
+    let rec = s.open_heights_recording(&dir, phyxel::output::FrameFormat::Npy, 10).unwrap();
     s.record_heights(Some(rec)).unwrap();
     for n in [3, 7, 64, 1, 25, 13] {
         s.step(n).unwrap();
@@ -111,4 +111,128 @@ fn a_reset_lets_a_network_sources_last_markers_go() {
     assert!(s.markers().is_empty(), "the reset let the last frame's marker go: {:?}", s.markers());
     send(1);
     wait_for_markers(&mut s);
+}
+
+/// `/phyxel/param/<name> value` to `to`, as Pd or Max sends it.
+fn send_param(to: &str, name: &str, value: f32) {
+    let b = rosc::encoder::encode(&rosc::OscPacket::Message(rosc::OscMessage {
+        addr: format!("/phyxel/param/{name}"),
+        args: vec![rosc::OscType::Float(value)],
+    }))
+    .unwrap();
+    std::net::UdpSocket::bind("127.0.0.1:0").unwrap().send_to(&b, to).unwrap();
+}
+
+/// Step until the running model's `name` reads `want` (a change arrives between two steps).
+fn step_until_param(s: &mut Session, name: &str, want: f64) {
+    let t = std::time::Instant::now();
+    while s.param(name) != Some(want) && t.elapsed().as_secs() < 10 {
+        std::thread::sleep(std::time::Duration::from_millis(2));
+        s.step(1).unwrap();
+    }
+    assert_eq!(s.param(name), Some(want), "{name} over OSC was applied to the running model");
+}
+
+/// A source opened off the session's thread (the app's way) is wired to
+/// the session's live parameters as `add_source` wires it; its key is one
+/// the session reserved. (The app once opened its sources without the
+/// session's tuning: every `/phyxel/param` was refused.)
+#[test]
+fn a_source_opened_on_another_thread_takes_live_parameters() {
+    let mut s = session("ripples");
+    let opener = s.opener();
+    let (key, opened) = std::thread::spawn(move || {
+        let key = opener.reserve().unwrap();
+        (key, opener.open(&SourceKind::Network { spec: osc_spec() }, key))
+    })
+    .join()
+    .unwrap();
+    let (src, h) = opened.unwrap();
+    assert_eq!((key, h.key), (0, 0));
+    assert_eq!(s.opener().reserve().unwrap(), 1, "a reserved key is not handed out twice");
+    let h = s.adopt_source(src, h).unwrap();
+    send_param(h.local.as_deref().unwrap(), "ground/viscosity", 0.5);
+    step_until_param(&mut s, "ground.viscosity", 0.5);
+    assert_eq!(h.counters.as_ref().unwrap().params_applied.load(std::sync::atomic::Ordering::Relaxed), 1);
+    assert_eq!(s.take_live_changes(), vec![("ground.viscosity".to_string(), 0.5)], "handed to the front end");
+    assert!(s.take_live_changes().is_empty(), "once");
+}
+
+fn osc_spec() -> phyxel_io::source::SourceSpec {
+    phyxel_io::source::SourceSpec::new(phyxel_io::source::Transport::Osc, "127.0.0.1:0")
+}
+
+/// A local edit (Python's `set`, the app's edit, a new model) keeps the
+/// sources opened before taking part: their parameter changes are made to
+/// the new model and taken, not counted as applied and dropped.
+#[test]
+fn live_parameters_still_apply_after_a_local_edit() {
+    let mut s = session("ripples");
+    let h = s.add_source(&SourceKind::Network { spec: osc_spec() }).unwrap();
+    let to = h.local.clone().unwrap();
+    s.set_param("ground.stiffness", 0.002).unwrap();
+    send_param(&to, "ground/viscosity", 0.25);
+    step_until_param(&mut s, "ground.viscosity", 0.25);
+    assert_eq!(s.param("ground.stiffness"), Some(0.002), "the local edit stays");
+    // a whole new model from the front end, then the source again
+    let mut m = s.model().clone();
+    m.neighbours.viscosity = 0.001;
+    let c = phyxel::Coefficients::new(&m, s.origin()).unwrap();
+    s.set_model(m, s.origin().clone(), c).unwrap();
+    send_param(&to, "ground/viscosity", 0.125);
+    step_until_param(&mut s, "ground.viscosity", 0.125);
+    assert_eq!(s.model().neighbours.viscosity, 0.001, "made to the new model");
+    let z0 = s.coefficients().ground.z0 as f64;
+    let want = 0.125 * s.model().time.step / s.model().time.mass;
+    assert!((z0 - want).abs() < 1e-9, "the coefficients run are the model's: Z0 {z0} vs {want}");
+}
+
+/// A local edit is refused by the one rule a source's change meets, with its words.
+#[test]
+fn an_unstable_local_edit_is_refused_as_a_sources_is() {
+    let mut s = session("ripples");
+    let e = s.set_param("markers.stiffness", 1e12).unwrap_err().to_string();
+    assert!(e.contains("`markers.stiffness` = 1000000000000 would make the model unstable"), "{e}");
+    assert_eq!(
+        s.param("markers.stiffness"),
+        Some(phyxel::model::presets::built_in("ripples").unwrap().markers.stiffness)
+    );
+}
+
+/// Auto never simulates on a software GPU, whichever way the device came:
+/// opened by the session or handed in (the app's window device).
+#[test]
+fn auto_lands_on_the_cpu_beside_a_software_gpu() {
+    assert_eq!(Placement::new(BackendChoice::Cpu).lands_on(), BackendChoice::Cpu);
+    let Ok(gpu) = phyxel_gpu::Gpu::new(phyxel_gpu::AdapterChoice::Any) else {
+        eprintln!("no GPU adapter here: only the CPU choice was checked");
+        return;
+    };
+    let on_device = Placement::on_device(BackendChoice::Auto, gpu.clone());
+    let want = if gpu.is_software() { BackendChoice::Cpu } else { BackendChoice::Gpu };
+    assert_eq!(on_device.lands_on(), want, "{}", gpu.describe());
+    let c = phyxel::Coefficients::new(
+        &phyxel::model::presets::built_in("ripples").unwrap().resized(16, 16),
+        &phyxel::model::Origin::BuiltIn("ripples".into()),
+    )
+    .unwrap();
+    assert_eq!(on_device.start(c).unwrap().is_gpu(), want == BackendChoice::Gpu);
+    assert_eq!(Placement::on_device(BackendChoice::Gpu, gpu).lands_on(), BackendChoice::Gpu);
+}
+
+/// Keys are the session's: a removed source's key is free again, the
+/// others keep theirs, a reservation given up frees its key.
+#[test]
+fn keys_are_reserved_and_freed_by_the_session() {
+    let mut s = session("ripples");
+    let a = s.add_source(&SourceKind::Script).unwrap();
+    let b = s.add_source(&SourceKind::Script).unwrap();
+    let c = s.add_source(&SourceKind::Script).unwrap();
+    assert_eq!((a.key, b.key, c.key), (0, 1, 2));
+    assert!(s.remove_source(b.key));
+    let k = s.opener().reserve().unwrap();
+    assert_eq!(k, 1, "the lowest free key");
+    assert!(s.remove_source(k), "a start given up frees its reservation");
+    assert_eq!(s.add_source(&SourceKind::Script).unwrap().key, 1);
+    assert_eq!(s.sources().handles().map(|h| h.key).collect::<Vec<_>>(), [0, 1, 2]);
 }

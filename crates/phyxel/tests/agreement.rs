@@ -1,5 +1,4 @@
-//! The fast kernel against the naive reference kernel (issue: core engine,
-//! item 5): every built-in preset, small grid, moving markers, 1000 steps:
+//! The fast kernel against the naive reference kernel: every built-in preset, small grid, moving markers, 1000 steps:
 //! the largest difference stays within 1e-5 of the field's amplitude (for a
 //! preset that compares variants, each variant). Quantised storage turns
 //! the kernels' last-bit differences into whole levels at ties, and the

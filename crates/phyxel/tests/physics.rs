@@ -1,5 +1,5 @@
-//! The physical properties the paper claims, checked on small grids
-//! (issue: core engine, item 9). Each bound says where it comes from.
+//! The physical properties the paper claims, checked on small grids.
+//! Each bound says where it comes from.
 
 use crate::common;
 

@@ -111,8 +111,7 @@ impl SimulationPanel {
                         if ui.selectable_label(core.state.variant == k, label).clicked() && core.state.variant != k {
                             core.state.variant = k;
                             if let Ok(c) = core.state.coefficients() {
-                                core.sim
-                                    .send(Command::Coefficients(Box::new(c), Some(Box::new(core.state.model.clone()))));
+                                core.send_model(c);
                                 core.sim.send(Command::Reset);
                             }
                         }

@@ -151,7 +151,7 @@ impl TopBar {
                 core.state.look = scene.look;
                 core.state.speed = scene.speed;
                 core.state.gesture = scene.gesture;
-                core.sim.send(Command::Coefficients(Box::new(c), Some(Box::new(core.state.model.clone()))));
+                core.send_model(c);
                 core.sim.send(Command::Reset);
                 core.sim.send(Command::Speed(core.state.speed));
                 let keys = core.sources.iter().map(|s| s.key).chain(core.starting.iter().map(|s| s.key));

@@ -151,7 +151,7 @@ pub struct Renderer {
     target_view: wgpu::TextureView,
     /// The bind group of the last draw and the heights buffer it binds:
     /// reused while nothing it binds changes, so that a render of any
-    /// length runs in constant memory (docs/gpu.md#rendering).
+    /// length runs in constant memory (docs/gpu.md#the-renderer).
     group: Option<(wgpu::Buffer, wgpu::BindGroup)>,
     /// What the view, camera and colour-table buffers hold now.
     written: [Vec<u8>; 3],

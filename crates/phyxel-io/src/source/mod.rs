@@ -9,7 +9,6 @@ pub mod playback;
 pub mod sequence;
 pub mod tuning;
 
-use phyxel::markers::MarkerSource;
 use phyxel::Marker;
 use serde::{Deserialize, Serialize};
 
@@ -59,31 +58,6 @@ pub const IDS_PER_SOURCE: u32 = 1 << 24;
 /// Marker `id` of the k-th source, as a merge numbers it.
 pub fn merged_id(k: usize, id: u32) -> u32 {
     (k as u32) << 24 | (id % IDS_PER_SOURCE)
-}
-
-/// Several sources as one.
-pub struct Merge {
-    sources: Vec<Box<dyn MarkerSource + Send>>,
-    scratch: Vec<Marker>,
-}
-
-impl Merge {
-    pub fn new(sources: Vec<Box<dyn MarkerSource + Send>>) -> Merge {
-        Merge { sources, scratch: Vec::new() }
-    }
-}
-
-impl MarkerSource for Merge {
-    fn markers_at(&mut self, t: f64, out: &mut Vec<Marker>) {
-        out.clear();
-        if self.sources.len() == 1 {
-            return self.sources[0].markers_at(t, out);
-        }
-        for (k, s) in self.sources.iter_mut().enumerate() {
-            s.markers_at(t, &mut self.scratch);
-            out.extend(self.scratch.iter().map(|m| Marker { id: merged_id(k, m.id), ..*m }));
-        }
-    }
 }
 
 #[cfg(test)]

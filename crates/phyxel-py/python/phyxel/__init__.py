@@ -125,12 +125,25 @@ class Simulation:
     ``threads`` the CPU backend's worker threads (default: all cores). An
     unstable model is refused (``ValueError`` naming the parameter to lower)
     unless ``force=True``.
+
+    A preset moves by itself, as in ``phyxel run`` and the app: its own
+    markers (its upstream scene, or its scripted paths) run unless other
+    markers come before the first step — ``markers=`` given to the first
+    :meth:`step`, or an :meth:`add_source` — which then replace them.
+    ``own_source=False`` starts with none.
     """
 
-    def __init__(self, model: Model, backend: str = "auto", threads: Optional[int] = None, force: bool = False):
+    def __init__(
+        self,
+        model: Model,
+        backend: str = "auto",
+        threads: Optional[int] = None,
+        force: bool = False,
+        own_source: bool = True,
+    ):
         if not isinstance(model, Model):
             raise TypeError(f"Simulation takes a phyxel.Model, got {type(model).__name__}")
-        self._native = _phyxel.NativeSimulation(model, backend, threads, force)
+        self._native = _phyxel.NativeSimulation(model, backend, threads, force, own_source)
 
     # -- stepping ---------------------------------------------------------
 
@@ -237,6 +250,11 @@ class Simulation:
         would make the model unstable — the simulation keeps the old value."""
         self._native.set(name, float(value))
 
+    def get(self, name: str) -> float:
+        """A live parameter's value in the running model, with the changes of
+        :meth:`set` and of the sources' ``/phyxel/param`` messages."""
+        return self._native.get(name)
+
     def reset(self) -> None:
         """Back to the rest state (``z = L = L0``, no velocity), time 0."""
         self._native.reset()
@@ -281,6 +299,14 @@ class Simulation:
     @property
     def steps(self) -> int:
         return self._native.steps
+
+    @property
+    def auto_range(self) -> Optional[float]:
+        """The automatic range of pictures, as every front end has it: ±1.5 ×
+        the 99.5th percentile of |u| of the first moving field the session
+        looked at (every 0.5 s of model time), grown when the field outgrows
+        it by a quarter; ``None`` before. For ``imshow(vmin=-r, vmax=r)``."""
+        return self._native.auto_range
 
     @property
     def time(self) -> float:

@@ -104,6 +104,18 @@ impl ParamError {
     }
 }
 
+/// The live parameters whose values differ from `a` to `b`, with their
+/// values in `b` (in the order of [`LIVE_PARAMS`]).
+pub fn differences(a: &Model, b: &Model) -> Vec<(String, f64)> {
+    LIVE_PARAMS
+        .iter()
+        .filter_map(|p| match (get(a, p.name), get(b, p.name)) {
+            (Ok(x), Ok(y)) if x.to_bits() != y.to_bits() => Some((p.name.to_string(), y)),
+            _ => None,
+        })
+        .collect()
+}
+
 /// The canonical name of a parameter: `ground/stiffness` (an OSC address's
 /// tail) and `ground.stiffness` are the same.
 pub fn canonical(name: &str) -> String {

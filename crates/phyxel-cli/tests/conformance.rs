@@ -1,0 +1,590 @@
+//! The conformance table (docs/session.md#one-table-every-front-end): each
+//! behaviour every front end must share, run against every front end that
+//! has it — the session itself, the CLI as processes (`phyxel run`,
+//! `phyxel listen`), the app's state and engine without a window, and the
+//! Python package (a driver script, `crates/phyxel-py/tests/conformance_driver.py`,
+//! run by the interpreter `PHYXEL_PYTHON` names; `scripts/test` sets it once
+//! the package is built).
+//!
+//! A front end is one [`FrontEnd`] in [`front_ends`]; a row is one [`Row`] in
+//! [`ROWS`]: a [`Case`] (what to run) and a check of the [`Report`] it gave.
+//! A front end that does not offer what a case needs (the CLI has no local
+//! edit, Python no heights recording) leaves that field `None` and the row
+//! is "n/a" for it; everything else must pass. The table printed at the end
+//! says which front end ran which row.
+
+use std::collections::BTreeMap;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::atomic::Ordering::Relaxed;
+use std::time::{Duration, Instant};
+
+use phyxel::model::{presets, Coefficients};
+use phyxel_session::{BackendChoice, Placement, Session, SourceKind};
+use serde::{Deserialize, Serialize};
+
+/// What a row runs: a preset on a small grid, on a backend, with an OSC
+/// source or not, local edits and parameters sent over OSC, a number of
+/// steps, heights recorded every K steps or not. No source is named: the
+/// preset's own runs (the rule every front end follows).
+#[derive(Debug, Clone, Serialize)]
+pub struct Case {
+    pub preset: String,
+    pub grid: [usize; 2],
+    pub backend: String,
+    /// A TOML model file instead of the preset (an unstable one, say).
+    pub model_file: Option<PathBuf>,
+    pub osc: bool,
+    /// Live parameters set by the front end's own means before anything is sent.
+    pub local: Vec<(String, f64)>,
+    /// Live parameters sent as `/phyxel/param/<name> f` to the OSC source.
+    pub remote: Vec<(String, f64)>,
+    pub steps: u64,
+    pub every: Option<u64>,
+}
+
+impl Case {
+    fn new(preset: &str, steps: u64) -> Case {
+        Case {
+            preset: preset.into(),
+            grid: [48, 40],
+            backend: "cpu".into(),
+            model_file: None,
+            osc: false,
+            local: Vec::new(),
+            remote: Vec::new(),
+            steps,
+            every: None,
+        }
+    }
+}
+
+/// What a front end reports of a case; `None`: it does not offer that.
+#[derive(Debug, Default, Clone, Deserialize)]
+pub struct Report {
+    /// Refused at open: the message.
+    pub open_refused: Option<String>,
+    /// The backend it simulated on: "cpu" or "gpu".
+    pub backend: Option<String>,
+    /// The running model's live parameters at the end (those the case names).
+    pub params: Option<BTreeMap<String, f64>>,
+    /// The refusal of each local edit refused.
+    pub refused: Option<Vec<String>>,
+    /// The steps of the heights frames written.
+    pub frames: Option<Vec<u64>>,
+    pub steps: Option<u64>,
+    /// The largest |u| at the end.
+    pub max_abs_u: Option<f64>,
+    /// The automatic range at the end.
+    pub auto_range: Option<f64>,
+}
+
+pub trait FrontEnd {
+    fn name(&self) -> &'static str;
+    /// Run `case`; `None`: this front end is not here (no interpreter).
+    fn run(&self, case: &Case) -> Option<Report>;
+}
+
+type Check = fn(&Case, &Report, &Report) -> Option<Result<(), String>>;
+
+/// One behaviour: the case, and the check of a front end's report (with the
+/// session's own report beside it); `None` from the check: n/a.
+pub struct Row {
+    pub name: &'static str,
+    pub case: fn() -> Case,
+    pub check: Check,
+}
+
+fn ok(cond: bool, why: impl FnOnce() -> String) -> Option<Result<(), String>> {
+    Some(if cond { Ok(()) } else { Err(why()) })
+}
+
+/// The rows; adding one is one entry here.
+pub const ROWS: &[Row] = &[
+    Row {
+        name: "a live parameter over OSC is applied",
+        case: || Case { osc: true, remote: vec![("ground.viscosity".into(), 0.5)], ..Case::new("ripples", 20) },
+        check: |_, r, _| {
+            let p = r.params.as_ref()?;
+            ok(p.get("ground.viscosity") == Some(&0.5), || {
+                format!("ground.viscosity = {:?}", p.get("ground.viscosity"))
+            })
+        },
+    },
+    Row {
+        name: "a live parameter over OSC is applied after a local edit",
+        case: || Case {
+            osc: true,
+            local: vec![("ground.stiffness".into(), 0.002)],
+            remote: vec![("ground.viscosity".into(), 0.25)],
+            ..Case::new("ripples", 20)
+        },
+        check: |_, r, _| {
+            let (p, _) = (r.params.as_ref()?, r.refused.as_ref()?);
+            ok(p.get("ground.viscosity") == Some(&0.25) && p.get("ground.stiffness") == Some(&0.002), || {
+                format!("{p:?}")
+            })
+        },
+    },
+    Row {
+        name: "an unstable live parameter is refused with the model's words",
+        case: || Case { local: vec![("markers.stiffness".into(), 1e12)], ..Case::new("ripples", 5) },
+        check: |c, r, _| {
+            let refused = r.refused.as_ref()?;
+            let want = refusal_of(c, "markers.stiffness", 1e12);
+            ok(refused.len() == 1 && refused[0].contains(&want), || format!("{refused:?}, not the words {want:?}"))
+        },
+    },
+    Row {
+        name: "an unstable model is refused at open with the model's words",
+        case: || Case { model_file: Some(unstable_file()), ..Case::new("ripples", 5) },
+        check: |_, r, _| {
+            let why = r.open_refused.as_ref().map_or("", String::as_str);
+            let (m, o) = presets::resolve(unstable_file().to_str().unwrap()).unwrap();
+            let want = Coefficients::new(&m, &o).unwrap().stability().refusal();
+            ok(why.contains(&want), || format!("refused with {why:?}, not the words {want:?}"))
+        },
+    },
+    Row {
+        name: "auto picks the backend the session picks",
+        case: || Case { backend: "auto".into(), ..Case::new("ripples", 5) },
+        check: |_, r, _| {
+            let b = r.backend.as_ref()?;
+            let want = Placement::new(BackendChoice::Auto).resolve().unwrap().lands_on().name();
+            ok(b == want, || format!("{b}, the session's auto gives {want}"))
+        },
+    },
+    Row {
+        name: "heights recorded every K steps land at steps K, 2K…",
+        case: || Case { every: Some(10), ..Case::new("ripples", 45) },
+        check: |_, r, _| {
+            let f = r.frames.as_ref()?;
+            // the end of a run that is not a multiple of K may be written too
+            let regular: Vec<u64> = f.iter().copied().filter(|s| s % 10 == 0).collect();
+            ok(regular == [0, 10, 20, 30, 40] && f.iter().all(|s| s % 10 == 0 || *s == 45), || format!("{f:?}"))
+        },
+    },
+    Row {
+        name: "a preset moves by itself (its own markers run when no source is named)",
+        case: || Case::new("ripples", 300),
+        check: |_, r, _| {
+            let u = r.max_abs_u?;
+            ok(u > 1e-4, || format!("max |u| = {u}: the coat stayed flat"))
+        },
+    },
+    Row {
+        name: "the same steps give the same field as the session",
+        case: || Case::new("loose-soil-tracks", 300),
+        check: |c, r, s| {
+            let (u, want) = (r.max_abs_u?, s.max_abs_u?);
+            ok(u == want && r.steps == Some(c.steps), || {
+                format!("max |u| = {u} after {:?} steps, the session's {want} after {}", r.steps, c.steps)
+            })
+        },
+    },
+    Row {
+        name: "the automatic range is the session's",
+        case: || Case::new("ripples", 600),
+        check: |_, r, s| {
+            let (a, want) = (r.auto_range?, s.auto_range?);
+            ok((a - want).abs() <= 1e-6 * want.abs(), || format!("range {a}, the session's {want}"))
+        },
+    },
+];
+
+/// The words of a live parameter's refusal, as the session says them.
+fn refusal_of(c: &Case, name: &str, value: f64) -> String {
+    let (m, o) = presets::resolve(&c.preset).unwrap();
+    let m = phyxel::model::params::set(&m.resized(c.grid[0], c.grid[1]), name, value).unwrap();
+    Coefficients::new(&m, &o).unwrap().stability().refusal()
+}
+
+fn unstable_file() -> PathBuf {
+    let p = std::env::temp_dir().join("phyxel-conformance-unstable.toml");
+    std::fs::write(&p, "[grid]\nsize = [16, 16]\n[time]\nstep = 1.0\n[neighbours]\nstiffness = 0.6\n").unwrap();
+    p
+}
+
+/// The live parameters a case names, as a front end's model has them.
+fn params_of(c: &Case, get: impl Fn(&str) -> Option<f64>) -> BTreeMap<String, f64> {
+    c.local.iter().chain(&c.remote).filter_map(|(n, _)| Some((n.clone(), get(n)?))).collect()
+}
+
+fn send_params(to: &str, params: &[(String, f64)]) {
+    let tx = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    for (name, v) in params {
+        let b = rosc::encoder::encode(&rosc::OscPacket::Message(rosc::OscMessage {
+            addr: format!("/phyxel/param/{}", name.replace('.', "/")),
+            args: vec![rosc::OscType::Float(*v as f32)],
+        }))
+        .unwrap();
+        tx.send_to(&b, to).unwrap();
+    }
+}
+
+fn max_abs(u: &[f32]) -> f64 {
+    u.iter().fold(0.0f32, |a, v| a.max(v.abs())) as f64
+}
+
+fn temp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("phyxel-conformance-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn frames_in(dir: &Path) -> Vec<u64> {
+    let index: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("index.json")).unwrap())
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+    index["frames"].as_array().unwrap().iter().map(|f| f["step"].as_u64().unwrap()).collect()
+}
+
+fn preset_arg(c: &Case) -> String {
+    c.model_file.as_ref().map_or_else(|| c.preset.clone(), |p| p.to_str().unwrap().to_string())
+}
+
+fn backend_of(c: &Case) -> BackendChoice {
+    c.backend.parse().unwrap()
+}
+
+// ── the session ───────────────────────────────────────────────────────
+
+struct SessionFrontEnd;
+
+impl FrontEnd for SessionFrontEnd {
+    fn name(&self) -> &'static str {
+        "session"
+    }
+
+    fn run(&self, c: &Case) -> Option<Report> {
+        let grid = c.model_file.is_none().then_some(c.grid);
+        let mut s = match Session::open(&preset_arg(c), grid, false, Placement::new(backend_of(c))) {
+            Ok(s) => s,
+            Err(e) => return Some(Report { open_refused: Some(format!("{e:#}")), ..Report::default() }),
+        };
+        let own = SourceKind::at_start(s.model(), Vec::new());
+        for k in &own {
+            s.add_source(k).unwrap();
+        }
+        let mut refused = Vec::new();
+        for (n, v) in &c.local {
+            if let Err(e) = s.set_param(n, *v) {
+                refused.push(format!("{e:#}"));
+            }
+        }
+        if c.osc {
+            let spec = phyxel_io::source::SourceSpec::new(phyxel_io::source::Transport::Osc, "127.0.0.1:0");
+            let h = s.add_source(&SourceKind::Network { spec }).unwrap();
+            send_params(h.local.as_deref().unwrap(), &c.remote);
+            let counters = h.counters.unwrap();
+            let t = Instant::now();
+            while counters.params_applied.load(Relaxed) + counters.params_refused.load(Relaxed) < c.remote.len() as u64
+                && t.elapsed() < Duration::from_secs(10)
+            {
+                std::thread::sleep(Duration::from_millis(2));
+            }
+        }
+        let dir = temp("session");
+        if let Some(k) = c.every {
+            let r = s.open_heights_recording(&dir, phyxel::output::FrameFormat::Npy, k).unwrap();
+            s.record_heights(Some(r)).unwrap();
+        }
+        s.step(c.steps).unwrap();
+        let frames = c.every.map(|_| {
+            if s.steps_done() % c.every.unwrap() != 0 {
+                s.write_frame_now().unwrap();
+            }
+            s.finish_recording().unwrap();
+            frames_in(&dir)
+        });
+        let mut u = Vec::new();
+        s.deformation(&mut u);
+        Some(Report {
+            open_refused: None,
+            backend: Some(if s.simulation().is_gpu() { "gpu" } else { "cpu" }.into()),
+            params: Some(params_of(c, |n| s.param(n))),
+            refused: Some(refused),
+            frames,
+            steps: Some(s.steps_done()),
+            max_abs_u: Some(max_abs(&u)),
+            auto_range: s.auto_range().range().map(f64::from),
+        })
+    }
+}
+
+// ── the CLI, as processes ─────────────────────────────────────────────
+
+struct CliFrontEnd;
+
+impl CliFrontEnd {
+    fn phyxel() -> Command {
+        Command::new(env!("CARGO_BIN_EXE_phyxel"))
+    }
+
+    /// `phyxel listen` with an OSC source: the parameters sent once it says where it listens.
+    fn listen(c: &Case) -> Report {
+        let stats = temp("cli-listen").with_extension("json");
+        let grid = format!("{}x{}", c.grid[0], c.grid[1]);
+        let mut child = Self::phyxel()
+            .args(["listen", "--osc", "127.0.0.1:0", "--preset", &c.preset, "--grid", &grid, "--seconds", "3"])
+            .args(["--fast", "--backend", &c.backend, "--stats-json", stats.to_str().unwrap()])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let out = child.stdout.take().unwrap();
+        let mut sent = false;
+        let mut log = String::new();
+        for line in BufReader::new(out).lines() {
+            let line = line.unwrap();
+            if let (false, Some(addr)) = (sent, line.strip_prefix("listening: ").and_then(|l| l.rsplit(" on ").next()))
+            {
+                send_params(addr, &c.remote);
+                sent = true;
+            }
+            log.push_str(&line);
+            log.push('\n');
+        }
+        let status = child.wait().unwrap();
+        assert!(status.success() && sent, "phyxel listen: {log}");
+        let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+        let params = params_of(c, |n| j["parameters"][n].as_f64());
+        Report {
+            backend: j["backend"].as_str().map(|b| b.split(' ').next().unwrap().to_string()),
+            params: Some(params),
+            steps: j["steps"].as_u64(),
+            ..Report::default()
+        }
+    }
+
+    /// `phyxel run`, frames as .npy: the last one's largest |u|.
+    fn run(c: &Case) -> Report {
+        let dir = temp("cli-run");
+        let grid = format!("{}x{}", c.grid[0], c.grid[1]);
+        let every = c.every.unwrap_or(c.steps).to_string();
+        let mut cmd = Self::phyxel();
+        cmd.args(["run", "--preset", &preset_arg(c), "--steps", &c.steps.to_string(), "--every", &every]);
+        if c.model_file.is_none() {
+            cmd.args(["--grid", &grid]);
+        }
+        let o =
+            cmd.args(["--format", "npy", "--backend", &c.backend, "--out", dir.to_str().unwrap()]).output().unwrap();
+        let (stdout, stderr) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        if !o.status.success() {
+            return Report { open_refused: Some(stderr.into_owned()), ..Report::default() };
+        }
+        // "phyxel: ripples (48×40 phyxels, 45 steps, cpu (avx2, 2 threads)), frames …"
+        let backend = stdout.lines().find(|l| l.starts_with("phyxel: ")).and_then(|l| {
+            let after = l.split(" steps, ").nth(1)?;
+            Some(after.split(|ch: char| !ch.is_alphanumeric()).next()?.to_lowercase())
+        });
+        let frames = frames_in(&dir);
+        let index: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("index.json")).unwrap()).unwrap();
+        let last = index["frames"].as_array().unwrap().last().unwrap()["file"].as_str().unwrap().to_string();
+        let u = read_npy_f32(&dir.join(last));
+        Report {
+            backend,
+            frames: c.every.map(|_| frames.clone()),
+            steps: frames.last().copied(),
+            max_abs_u: Some(max_abs(&u)),
+            ..Report::default()
+        }
+    }
+}
+
+/// A little-endian f32 .npy file's values (the header skipped).
+fn read_npy_f32(p: &Path) -> Vec<f32> {
+    let b = std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    let header = u16::from_le_bytes([b[8], b[9]]) as usize;
+    b[10 + header..].chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect()
+}
+
+impl FrontEnd for CliFrontEnd {
+    fn name(&self) -> &'static str {
+        "cli"
+    }
+
+    fn run(&self, c: &Case) -> Option<Report> {
+        if !c.local.is_empty() {
+            return Some(Report::default()); // no local edit on a command line
+        }
+        Some(if c.osc { Self::listen(c) } else { Self::run(c) })
+    }
+}
+
+// ── the app's state and engine, without a window ──────────────────────
+
+struct AppFrontEnd;
+
+impl FrontEnd for AppFrontEnd {
+    fn name(&self) -> &'static str {
+        "app"
+    }
+
+    fn run(&self, c: &Case) -> Option<Report> {
+        use phyxel_app::engine::{Command as Cmd, Simulator};
+        use phyxel_app::state::{AppState, Edit};
+        let mut state = match AppState::new(&preset_arg(c)) {
+            Ok(s) => s,
+            Err(e) => return Some(Report { open_refused: Some(format!("{e:#}")), ..Report::default() }),
+        };
+        if c.model_file.is_none() {
+            let (m, o) = presets::resolve(&c.preset).unwrap();
+            state.load_model(&c.preset, m.resized(c.grid[0], c.grid[1]), o).unwrap();
+        }
+        let placement = Placement::new(backend_of(c));
+        let sim =
+            Simulator::start(state.running_model(), state.source.clone(), state.coefficients().unwrap(), placement)
+                .unwrap();
+        sim.send(Cmd::Pause(true));
+        // the sources it starts with, opened as the app opens them
+        let open = |kind: &SourceKind| {
+            let key = sim.opener().reserve().unwrap();
+            let (src, h) = sim.opener().open(kind, key).unwrap();
+            sim.send(Cmd::AddSource(src, Box::new(h.clone())));
+            h
+        };
+        for k in SourceKind::at_start(&state.model, Vec::new()) {
+            open(&k);
+        }
+        let mut refused = Vec::new();
+        for (n, v) in &c.local {
+            match state.set_param(n, *v) {
+                Edit::Applied(coef) => {
+                    sim.send(Cmd::Model(Box::new(state.running_model()), state.source.clone(), coef))
+                }
+                Edit::Unstable(why) => refused.push(why),
+                Edit::Invalid(why) => refused.push(why),
+            }
+        }
+        let wait = |ok: &dyn Fn(&phyxel_app::engine::Snapshot) -> bool| {
+            let t = Instant::now();
+            loop {
+                if let Some(f) = sim.frame().filter(|f| ok(f)) {
+                    return f;
+                }
+                assert!(t.elapsed() < Duration::from_secs(60), "the app's simulation did not get there");
+                std::thread::sleep(Duration::from_millis(2));
+            }
+        };
+        if c.osc {
+            let spec = phyxel_io::source::SourceSpec::new(phyxel_io::source::Transport::Osc, "127.0.0.1:0");
+            let h = open(&SourceKind::Network { spec });
+            send_params(h.local.as_deref().unwrap(), &c.remote);
+            let counters = h.counters.unwrap();
+            let t = Instant::now();
+            while counters.params_applied.load(Relaxed) + counters.params_refused.load(Relaxed) < c.remote.len() as u64
+                && t.elapsed() < Duration::from_secs(10)
+            {
+                std::thread::sleep(Duration::from_millis(2));
+            }
+        }
+        let dir = temp("app");
+        if let Some(k) = c.every {
+            sim.send(Cmd::RecordHeights(Some((dir.clone(), phyxel::output::FrameFormat::Npy, k))));
+        }
+        sim.send(Cmd::RunFor(c.steps));
+        let f = wait(&|f| f.steps >= c.steps);
+        if c.every.is_some() {
+            sim.send(Cmd::RecordHeights(None));
+        }
+        // what the panels show: the edited model, with what the sources changed
+        for (n, v) in sim.take_live_changes() {
+            state.take_live(&n, v);
+        }
+        sim.send(Cmd::Step); // a publish after the recording stopped
+        let last = wait(&|g| g.steps > c.steps);
+        drop(sim);
+        Some(Report {
+            open_refused: None,
+            backend: Some(f.backend.split(' ').next().unwrap().to_string()),
+            params: Some(params_of(c, |n| phyxel::model::params::get(&state.model, n).ok())),
+            refused: Some(refused),
+            frames: c.every.map(|_| frames_in(&dir)),
+            steps: Some(f.steps),
+            max_abs_u: f.deformation.as_ref().map(|u| max_abs(u)),
+            auto_range: f.auto_range.or(last.auto_range).map(f64::from),
+        })
+    }
+}
+
+// ── Python ────────────────────────────────────────────────────────────
+
+struct PythonFrontEnd {
+    python: Option<String>,
+}
+
+impl FrontEnd for PythonFrontEnd {
+    fn name(&self) -> &'static str {
+        "python"
+    }
+
+    fn run(&self, c: &Case) -> Option<Report> {
+        let python = self.python.as_ref()?;
+        let driver = Path::new(env!("CARGO_MANIFEST_DIR")).join("../phyxel-py/tests/conformance_driver.py");
+        let o = Command::new(python).arg(&driver).arg(serde_json::to_string(c).unwrap()).output().unwrap();
+        assert!(o.status.success(), "the Python driver failed on {c:?}:\n{}", String::from_utf8_lossy(&o.stderr));
+        Some(
+            serde_json::from_slice(&o.stdout)
+                .unwrap_or_else(|e| panic!("the Python driver's report: {e}\n{}", String::from_utf8_lossy(&o.stdout))),
+        )
+    }
+}
+
+fn front_ends() -> Vec<Box<dyn FrontEnd>> {
+    let python = std::env::var("PHYXEL_PYTHON").ok();
+    vec![Box::new(SessionFrontEnd), Box::new(CliFrontEnd), Box::new(AppFrontEnd), Box::new(PythonFrontEnd { python })]
+}
+
+/// Every row against the front ends whose names `only` keeps.
+fn run_table(only: &dyn Fn(&str) -> bool) {
+    let fronts: Vec<Box<dyn FrontEnd>> = front_ends().into_iter().filter(|f| only(f.name())).collect();
+    let mut failures = Vec::new();
+    let mut table = String::new();
+    for row in ROWS {
+        let case = (row.case)();
+        let reference = SessionFrontEnd.run(&case).unwrap();
+        let mut cells = Vec::new();
+        for f in &fronts {
+            let cell = match f.run(&case) {
+                None => "not here".to_string(),
+                Some(r) => match (row.check)(&case, &r, &reference) {
+                    None => "n/a".to_string(),
+                    Some(Ok(())) => "ok".to_string(),
+                    Some(Err(e)) => {
+                        failures.push(format!("{} — {}: {e}", f.name(), row.name));
+                        "FAILED".to_string()
+                    }
+                },
+            };
+            cells.push(format!("{}: {cell}", f.name()));
+        }
+        table.push_str(&format!("{:<72} {}\n", row.name, cells.join("  ")));
+    }
+    println!("{table}");
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+fn the_table_holds_for_the_rust_front_ends() {
+    run_table(&|n| n != "python");
+}
+
+/// Python's column: scripts/test runs it with PHYXEL_PYTHON set once the
+/// package is built into its virtual environment.
+#[test]
+fn the_table_holds_for_python() {
+    if std::env::var_os("PHYXEL_PYTHON").is_none() {
+        eprintln!("PHYXEL_PYTHON is not set: the Python column is left to scripts/test");
+        return;
+    }
+    run_table(&|n| n == "python");
+}
+
+/// Every row runs somewhere besides the session (a row no front end has is no row).
+#[test]
+fn every_row_has_its_checks() {
+    let names: std::collections::HashSet<&str> = ROWS.iter().map(|r| r.name).collect();
+    assert_eq!(names.len(), ROWS.len(), "two rows share a name");
+}

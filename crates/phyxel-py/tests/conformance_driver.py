@@ -1,0 +1,70 @@
+"""Python's column of the conformance table (crates/phyxel-cli/tests/conformance.rs,
+docs/session.md#one-table-every-front-end): run one case as a Python user
+would, print what happened as JSON. The case comes as JSON in argv[1]; the
+report's fields are the table's (null where Python offers nothing)."""
+import json
+import socket
+import struct
+import sys
+import time
+
+import phyxel
+
+
+def osc_message(address: str, value: float) -> bytes:
+    """An OSC message with one float, as Pd or Max sends it (written here, not phyxel's encoder)."""
+
+    def pad(b: bytes) -> bytes:
+        return b + b"\0" * (4 - len(b) % 4)
+
+    return pad(address.encode()) + pad(b",f") + struct.pack(">f", value)
+
+
+def main() -> None:
+    case = json.loads(sys.argv[1])
+    report = {k: None for k in ("open_refused", "backend", "params", "refused", "frames", "steps", "max_abs_u", "auto_range")}
+    try:
+        if case["model_file"]:
+            model = phyxel.Model.from_toml(case["model_file"])
+        else:
+            model = phyxel.Model.preset(case["preset"]).resized(*case["grid"])
+    except ValueError as e:
+        report["open_refused"] = str(e)
+        print(json.dumps(report))
+        return
+    s = phyxel.Simulation(model, backend=case["backend"])
+    refused = []
+    for name, value in case["local"]:
+        try:
+            s.set(name, value)
+        except ValueError as e:
+            refused.append(str(e))
+    if case["osc"]:
+        s.add_source("osc", "127.0.0.1:0")
+        host, port = s.last_source_address.rsplit(":", 1)
+        tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        for name, value in case["remote"]:
+            tx.sendto(osc_message("/phyxel/param/" + name.replace(".", "/"), value), (host, int(port)))
+        # a change is taken between two steps: step until it shows (at most the case's steps), or 10 s
+        t = time.monotonic()
+        while any(s.get(n) != v for n, v in case["remote"]) and time.monotonic() - t < 10:
+            if s.steps < case["steps"]:
+                s.step(1)
+            time.sleep(0.002)
+    s.step(case["steps"] - s.steps)
+    names = [n for n, _ in case["local"]] + [n for n, _ in case["remote"]]
+    u = s.deformation
+    backend = s.backend.split(" ")[0]
+    report.update(
+        backend=backend,
+        params={n: s.get(n) for n in names},
+        refused=refused,
+        steps=s.steps,
+        max_abs_u=float(abs(u).max()),
+        auto_range=s.auto_range,
+    )
+    print(json.dumps(report))
+
+
+if __name__ == "__main__":
+    main()
