@@ -139,7 +139,7 @@ fn osc_parameters_are_checked_then_applied() {
     assert_eq!((s.params_applied, s.params_refused), (1, 3));
     let p = tuning.take().expect("the accepted change is pending");
     let c = p.coefficients;
-    assert_eq!(p.model.ground.viscosity, 0.4, "the model with the change comes with it");
+    assert_eq!(p.model.ground.viscosity, 0.4f32 as f64, "the model with the change comes with it (an OSC float)");
     assert!((c.ground.z0 as f64 - 0.4 * model.time.step / model.time.mass).abs() < 1e-9);
     assert!(tuning.take().is_none(), "taken once");
     assert_eq!(tuning.model().ground.stiffness, model.ground.stiffness, "refused changes left it alone");
