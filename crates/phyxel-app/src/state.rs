@@ -4,7 +4,8 @@
 //! app without a window; the UI only reads this and calls its methods.
 
 use crate::history::{Change, History};
-use phyxel::model::{params, presets, Coefficients, GroundLaw, Model, Origin, Stability, TopologyKind};
+use phyxel::coefficients::{Coefficients, Stability};
+use phyxel::model::{params, presets, GroundLaw, Model, Origin, TopologyKind};
 use phyxel::output::ColorMap;
 use phyxel::Marker;
 use phyxel_gpu::render::{Look, Palette, RenderMode};

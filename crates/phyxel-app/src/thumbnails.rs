@@ -6,8 +6,9 @@
 
 use std::sync::mpsc::{self, Receiver};
 
+use phyxel::coefficients::Coefficients;
 use phyxel::markers::MarkerSource;
-use phyxel::model::{presets, Coefficients, Origin};
+use phyxel::model::{presets, Origin};
 use phyxel::output::robust_amplitude;
 use phyxel::{Backend, CpuSimulation, Marker};
 

@@ -8,7 +8,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use phyxel::bench::{self, BenchConfig};
-use phyxel::model::Coefficients;
+use phyxel::coefficients::Coefficients;
 use phyxel::{Backend, CpuSimulation};
 
 use phyxel_session::BackendChoice;

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 
-use phyxel::model::Coefficients;
+use phyxel::coefficients::Coefficients;
 use phyxel::pacing::Pacing;
 use phyxel::Backend;
 use phyxel_io::source::{LiveSource, Shared, SourceSpec, SourceStats, Transport};

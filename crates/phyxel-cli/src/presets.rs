@@ -2,7 +2,8 @@
 //! page, and a model's per-step coefficients with its stability margin.
 
 use anyhow::{bail, Result};
-use phyxel::model::{presets, Coefficients};
+use phyxel::coefficients::Coefficients;
+use phyxel::model::presets;
 
 pub fn list_presets(long: bool, markdown: Option<&str>) -> Result<()> {
     if let Some(dir) = markdown {

@@ -286,7 +286,7 @@ pub fn bench_coated(names: &[String], grid: [usize; 2], threads: Option<usize>, 
 /// `coef`'s model, batched as a session batches them: what remains of a
 /// chain's cost once its source is taken away.
 fn replay_steps_per_s(
-    coef: &phyxel::model::Coefficients,
+    coef: &phyxel::coefficients::Coefficients,
     frames: &[Vec<phyxel::Marker>],
     threads: Option<usize>,
 ) -> f64 {

@@ -20,7 +20,8 @@ use std::process::{Command, Stdio};
 use std::sync::atomic::Ordering::Relaxed;
 use std::time::{Duration, Instant};
 
-use phyxel::model::{presets, Coefficients};
+use phyxel::coefficients::Coefficients;
+use phyxel::model::presets;
 use phyxel_session::{BackendChoice, Placement, Session, SourceKind};
 use serde::{Deserialize, Serialize};
 

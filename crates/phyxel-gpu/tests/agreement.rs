@@ -7,7 +7,8 @@
 
 use std::sync::Arc;
 
-use phyxel::model::{presets, Coefficients, Model, Origin};
+use phyxel::coefficients::Coefficients;
+use phyxel::model::{presets, Model, Origin};
 use phyxel::{Backend, CpuSimulation, Marker};
 use phyxel_gpu::{AdapterChoice, Gpu, GpuSimulation};
 

@@ -4,7 +4,8 @@
 
 use std::sync::Mutex;
 
-use phyxel::model::{presets, Coefficients, Origin};
+use phyxel::coefficients::Coefficients;
+use phyxel::model::{presets, Origin};
 use phyxel::{Backend, Marker};
 use phyxel_gpu::render::{Look, RenderMode, Renderer};
 use phyxel_gpu::{AdapterChoice, Gpu, GpuSimulation};

@@ -16,7 +16,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
-use phyxel::model::{Coefficients, Model, Origin};
+use phyxel::coefficients::Coefficients;
+use phyxel::model::{Model, Origin};
 use phyxel::{Backend, CpuSimulation, Marker, ReferenceSimulation};
 use phyxel_gpu::{AdapterChoice, Gpu, GpuSimulation};
 use proptest::prelude::*;

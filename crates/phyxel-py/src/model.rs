@@ -1,6 +1,7 @@
 //! `phyxel.Model`: a model description, loaded and checked as the CLI does.
 
-use phyxel::model::{presets, Coefficients, Model as Description, Origin};
+use phyxel::coefficients::Coefficients;
+use phyxel::model::{presets, Model as Description, Origin};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 

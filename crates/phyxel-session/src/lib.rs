@@ -32,8 +32,9 @@ pub mod sources;
 use std::sync::Arc;
 use std::time::Duration;
 
+use phyxel::coefficients::Coefficients;
 use phyxel::markers::MarkerSource;
-use phyxel::model::{Coefficients, Model, Origin};
+use phyxel::model::{Model, Origin};
 use phyxel::pacing::{Pacer, Pacing};
 use phyxel::{Backend, Marker, SimulationError};
 use phyxel_io::source::Tuning;

@@ -2,7 +2,8 @@
 //! the size asked, checked for stability; the scene that drives it.
 
 use anyhow::{bail, Context, Result};
-use phyxel::model::{presets, Coefficients, Model, Origin};
+use phyxel::coefficients::Coefficients;
+use phyxel::model::{presets, Model, Origin};
 
 use crate::sources::SourceKind;
 

@@ -5,9 +5,10 @@ use std::time::Instant;
 
 use serde::Serialize;
 
+use crate::coefficients::Coefficients;
 use crate::markers::script::{PathSpec, Script};
 use crate::markers::MarkerSource;
-use crate::model::{presets, Coefficients, GroundLaw, Model, Origin};
+use crate::model::{presets, GroundLaw, Model, Origin};
 use crate::simulation::{Backend, Isa};
 
 /// Table 1 of the paper: markers → Hz on a GeForce 8800 GTX, 1100×1100.

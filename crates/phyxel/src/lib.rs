@@ -5,24 +5,32 @@
 //! *neighbour topology*, engraved by moving *markers* (Sillam, Evrard,
 //! Luciani 2007; docs/model.md).
 //!
-//! The crate follows the data, one module per stage:
+//! The crate follows the data, one module per stage, each using only those
+//! listed before it:
 //!
-//! * [`model`] — the model description (TOML presets, validation) and its
-//!   conversion to per-step [`model::Coefficients`] with the stability margin;
+//! * [`model`] — the model description: TOML presets, validation, maps, live
+//!   parameter names (plain data, in physical units);
 //! * [`geometry`] — grid placement (calibration), topologies and boundaries;
-//! * [`markers`] — marker sets, scripted paths and CSV motion files (the
-//!   reading pass);
-//! * [`simulation`] — the simulation pass: the fast CPU kernel and the naive
-//!   reference kernel behind one [`simulation::Backend`] trait;
+//! * [`markers`] — markers as sources give them and as kernels take them,
+//!   scripted paths and CSV motion files;
+//! * [`coefficients`] — the model converted once to the per-step
+//!   coefficients every kernel runs, with the stability margin;
+//! * [`simulation`] — the reading pass ([`simulation::reading`]: a step's
+//!   marker set) and the simulation pass: the fast CPU kernel and the naive
+//!   reference kernel behind one [`simulation::Backend`] trait, and what
+//!   each marker feels;
 //! * [`output`] — deformation frames to PNG / PNG16 / EXR / NPY, colour maps
 //!   and rendering methods;
-//! * [`pipeline`] and [`pacing`] — a backend driven by a marker source, and
-//!   when a live loop's steps are due.
+//! * [`pipeline`] — a model's own marker source (its paths, or a CSV file)
+//!   and the frames of its first steps that the agreement tests share;
+//!   [`pacing`] — when a live loop's steps are due. A running model (its
+//!   sources, batching, recording) is a session, in `phyxel-session`.
 
 // `!(a < b)` is how this crate says "not less, or NaN": the NaN cases matter.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod bench;
+pub mod coefficients;
 pub mod geometry;
 pub mod markers;
 pub mod model;
@@ -30,7 +38,8 @@ pub mod output;
 pub mod pacing;
 pub mod simulation;
 
-pub use markers::{Marker, MarkerSet};
-pub use model::{Coefficients, Model};
-pub use simulation::{Backend, CpuSimulation, GridMismatch, Isa, ReferenceSimulation, SimulationError};
+pub use coefficients::Coefficients;
+pub use markers::Marker;
+pub use model::Model;
+pub use simulation::{Backend, CpuSimulation, GridMismatch, Isa, MarkerSet, ReferenceSimulation, SimulationError};
 pub mod pipeline;

@@ -3,7 +3,8 @@
 
 use crate::common;
 
-use phyxel::model::{presets, Coefficients, Model, ModelError, Origin};
+use phyxel::coefficients::Coefficients;
+use phyxel::model::{presets, Model, ModelError, Origin};
 use phyxel::{Backend, CpuSimulation};
 
 #[test]

@@ -338,7 +338,7 @@ pub fn pending_box(ui: &mut egui::Ui, core: &mut Core) {
     egui::Frame::group(ui.style()).fill(Color32::from_rgb(60, 40, 20)).show(ui, |ui| {
         ui.colored_label(Color32::from_rgb(240, 170, 70), format!("{} would make the model unstable", p.what));
         ui.small(&p.why);
-        let culprit = phyxel::model::Coefficients::new(&p.model, &core.state.source)
+        let culprit = phyxel::coefficients::Coefficients::new(&p.model, &core.state.source)
             .map(|c| c.stability().culprit())
             .unwrap_or("time.step");
         for name in [culprit, "time.step"] {

@@ -7,8 +7,9 @@
 
 use std::sync::Arc;
 
-use phyxel::markers::MarkerSet;
-use phyxel::model::{Coefficients, GroundLaw};
+use phyxel::coefficients::Coefficients;
+use phyxel::model::GroundLaw;
+use phyxel::simulation::MarkerSet;
 use phyxel::simulation::{GridMismatch, Reaction};
 use phyxel::{Backend, Marker, SimulationError};
 use wgpu::util::DeviceExt;
@@ -227,8 +228,8 @@ impl GpuSimulation {
         layout: &wgpu::PipelineLayout,
         params: &Params,
     ) -> wgpu::ComputePipeline {
-        const NAMES: [&str; 8] = ["FLAGS", "EDGE", "GROUPED", "GROUPED_MIN_WIDTH", "WIDTH", "HEIGHT", "LINKS", "Q_MAX"];
-        let constants: Vec<(&str, f64)> = NAMES.iter().zip(params.branches()).map(|(n, v)| (*n, v as f64)).collect();
+        let names = params::BRANCH_NAMES;
+        let constants: Vec<(&str, f64)> = names.iter().zip(params.branches()).map(|(n, v)| (*n, v as f64)).collect();
         d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("phyxel step"),
             layout: Some(layout),
@@ -606,6 +607,38 @@ impl Backend for GpuSimulation {
 mod tests {
     use super::*;
     use crate::layout::{assert_same, rust_layout, wgsl};
+
+    /// The flag bits, edge codes and pipeline-constant names are written in
+    /// Rust and again in step.wgsl: the shader's own values (naga's reading)
+    /// are Rust's, and every upper-case constant of the shader is in the table.
+    #[test]
+    fn the_shader_constants_are_the_rust_ones() {
+        let src = concat!(include_str!("common.wgsl"), "\n", include_str!("step.wgsl"));
+        let module = naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(src)));
+        let mut in_shader = std::collections::BTreeMap::new();
+        for (_, c) in module.constants.iter() {
+            if let (Some(name), naga::Expression::Literal(naga::Literal::U32(v))) =
+                (&c.name, &module.global_expressions[c.init])
+            {
+                in_shader.insert(name.clone(), *v);
+            }
+        }
+        for (name, v) in super::params::SHADER_CONSTANTS {
+            assert_eq!(in_shader.get(*name), Some(v), "{name}: the shader's value (left) against Rust's");
+        }
+        let shared: Vec<&str> = super::params::SHADER_CONSTANTS.iter().map(|c| c.0).collect();
+        // common.wgsl's own (shared by the reaction pass) are not the step's
+        let common = include_str!("common.wgsl");
+        let in_common = |n: &str| common.contains(&format!("const {n}:"));
+        for name in in_shader.keys().filter(|n| !in_common(n)) {
+            assert!(
+                shared.contains(&name.as_str()),
+                "step.wgsl's `{name}` has no Rust counterpart in SHADER_CONSTANTS"
+            );
+        }
+        let overrides: Vec<String> = module.overrides.iter().filter_map(|(_, o)| o.name.clone()).collect();
+        assert_eq!(overrides, super::params::BRANCH_NAMES, "the pipeline constants, in Params::branches' order");
+    }
 
     #[test]
     fn the_uniforms_have_one_layout_in_rust_and_wgsl() {

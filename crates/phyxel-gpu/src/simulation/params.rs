@@ -3,7 +3,8 @@
 //! from the coefficients once; and the check that a model fits the adapter.
 
 use bytemuck::{Pod, Zeroable};
-use phyxel::model::{Coefficients, Edge, GroundLaw};
+use phyxel::coefficients::Coefficients;
+use phyxel::model::{Edge, GroundLaw};
 use phyxel::simulation::GroupedLinks;
 
 use crate::device::GpuError;
@@ -88,6 +89,9 @@ pub(super) struct StepInfo {
     pub(super) step: u32,
 }
 
+// `Params::flags` bits and `Params::edge` codes. step.wgsl spells them
+// again; `SHADER_CONSTANTS` holds the two together (a test reads the
+// shader's own with naga).
 const PLASTIC: u32 = 1;
 const SLOPE: u32 = 2;
 const PER_LINK: u32 = 4;
@@ -95,6 +99,31 @@ const MAP_K0: u32 = 8;
 const MAP_Z0: u32 = 16;
 const MAP_THRESHOLD: u32 = 32;
 const MAP_MOBILE: u32 = 64;
+const EDGE_FIXED: u32 = 0;
+const EDGE_FREE: u32 = 1;
+const EDGE_PERIODIC: u32 = 2;
+/// Absorbing edges are fixed ones with a damping map: the shader has no branch of its own.
+const EDGE_ABSORBING: u32 = 3;
+
+/// Every constant the step shader shares with this file, by its name there.
+#[cfg(test)]
+pub(super) const SHADER_CONSTANTS: &[(&str, u32)] = &[
+    ("PLASTIC", PLASTIC),
+    ("SLOPE", SLOPE),
+    ("PER_LINK", PER_LINK),
+    ("MAP_K0", MAP_K0),
+    ("MAP_Z0", MAP_Z0),
+    ("MAP_THRESHOLD", MAP_THRESHOLD),
+    ("MAP_MOBILE", MAP_MOBILE),
+    ("GROUPED_EVERYWHERE", GROUPED_EVERYWHERE),
+    ("EDGE_FIXED", EDGE_FIXED),
+    ("EDGE_FREE", EDGE_FREE),
+    ("EDGE_PERIODIC", EDGE_PERIODIC),
+];
+
+/// The step shader's pipeline constants, in the order of [`Params::branches`].
+pub(super) const BRANCH_NAMES: [&str; 8] =
+    ["FLAGS", "EDGE", "GROUPED", "GROUPED_MIN_WIDTH", "WIDTH", "HEIGHT", "LINKS", "Q_MAX"];
 
 impl Params {
     /// What the step shader's branches depend on: its pipeline constants.
@@ -151,10 +180,10 @@ pub(super) fn model_data(c: &Coefficients) -> (Params, Vec<f32>) {
         links: c.links.stencil.links.len() as u32,
         flags,
         edge: match c.edge {
-            Edge::Fixed => 0,
-            Edge::Free => 1,
-            Edge::Periodic => 2,
-            Edge::Absorbing => 3,
+            Edge::Fixed => EDGE_FIXED,
+            Edge::Free => EDGE_FREE,
+            Edge::Periodic => EDGE_PERIODIC,
+            Edge::Absorbing => EDGE_ABSORBING,
         },
         tiles_x: (c.width() as u32).div_ceil(TILE),
         n: n as u32,

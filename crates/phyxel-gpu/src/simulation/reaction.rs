@@ -4,8 +4,8 @@
 //! in the same wait (16 bytes a marker).
 
 use bytemuck::{Pod, Zeroable};
+use phyxel::coefficients::Coefficients;
 use phyxel::markers::ActiveMarker;
-use phyxel::model::Coefficients;
 use phyxel::simulation::reaction::newtons_per_step_force;
 use phyxel::simulation::Reaction;
 

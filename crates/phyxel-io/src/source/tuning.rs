@@ -10,8 +10,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 use arc_swap::ArcSwapOption;
+use phyxel::coefficients::Coefficients;
 use phyxel::model::params::{self, ParamError};
-use phyxel::model::{Coefficients, Model, Origin};
+use phyxel::model::{Model, Origin};
 
 /// A change accepted and not yet applied: the model with it, and its coefficients.
 pub struct Pending {

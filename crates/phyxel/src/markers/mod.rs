@@ -1,11 +1,11 @@
-//! The reading pass: markers, the set the engine keeps (positions at n and
-//! n−1, stable ids), and the sources that produce them without outside
-//! input (scripted paths, CSV motion files).
+//! Markers: as a source gives them ([`Marker`]) and as the kernels take
+//! them ([`ActiveMarker`], the model's defaults filled in), and the sources
+//! that produce them without outside input (scripted paths, CSV motion
+//! files). The set the engine keeps each step is the reading pass's
+//! (`crate::simulation::reading`).
 
 pub mod csv;
 pub mod script;
-
-use crate::model::Coefficients;
 
 /// A marker as a source gives it, in world units. Per-marker parameters
 /// override the model's marker defaults (physical units).
@@ -149,202 +149,6 @@ impl ActiveMarker {
     }
 }
 
-/// The markers of the current step, sorted by id (the order in which every
-/// kernel sums their forces, so results do not depend on the source's order).
-#[derive(Debug, Clone, Default)]
-pub struct MarkerSet {
-    markers: Vec<ActiveMarker>,
-    /// The previous step's markers, kept to reuse its allocation.
-    spare: Vec<ActiveMarker>,
-    audit: Audit,
-}
-
-/// What the stability margin assumes of the markers, checked now and then
-/// and said once: one marker per phyxel, and no marker stiffer than the
-/// model's (docs/model.md#stability).
-#[derive(Debug, Clone, Default)]
-struct Audit {
-    updates: u64,
-}
-
-/// Each warning is said once a process, whichever set saw it first (a
-/// backend cycles through several sets in a batch).
-static WARNED_OVERLAP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-static WARNED_STIFFNESS: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-
-/// Updates between two audits (the first update with markers is audited).
-const AUDIT_EVERY: u64 = 256;
-
-impl Audit {
-    fn check(&mut self, markers: &[ActiveMarker], coef: &Coefficients) {
-        use std::sync::atomic::Ordering::Relaxed;
-        if markers.is_empty() {
-            return;
-        }
-        self.updates += 1;
-        if self.updates % AUDIT_EVERY != 1 || (WARNED_OVERLAP.load(Relaxed) && WARNED_STIFFNESS.load(Relaxed)) {
-            return;
-        }
-        if !WARNED_STIFFNESS.load(Relaxed) {
-            let stiffest = markers.iter().fold((0.0f32, 0.0f32), |a, m| (a.0.max(m.km / m.flattening), a.1.max(m.zm)));
-            let s = coef.stability_with_markers(stiffest);
-            if !s.is_stable() && !WARNED_STIFFNESS.swap(true, Relaxed) {
-                tracing::warn!(
-                    "a marker's own stiffness or viscosity makes the model unstable (margin {:.3}): its Km/f is {:.3} and Zm {:.3} per step; lower them at the source",
-                    s.margin,
-                    stiffest.0,
-                    stiffest.1
-                );
-            }
-        }
-        if !WARNED_OVERLAP.load(Relaxed) {
-            // overlaps matter where their summed stiffness leaves the stable region
-            let (n, stiffest) = overlapping_pairs(markers);
-            if n > 0 && !coef.stability_with_markers(stiffest).is_stable() && !WARNED_OVERLAP.swap(true, Relaxed) {
-                tracing::warn!(
-                    "{n} pairs of markers are closer than their radii: where they overlap their stiffnesses add (Km/f up to {:.3} per step), past what the stability margin allows for one marker per phyxel",
-                    stiffest.0
-                );
-            }
-        }
-    }
-}
-
-/// Pairs of markers whose spheres (ellipsoids) may share a phyxel: centres
-/// closer horizontally than the sum of their radii and vertically than the
-/// sum of their half-heights R·f; and the largest summed `(Km/f, Zm)` of
-/// such a pair. A sweep along x, not every pair.
-fn overlapping_pairs(markers: &[ActiveMarker]) -> (usize, (f32, f32)) {
-    let mut stiffest = (0.0f32, 0.0f32);
-    let mut by_x: Vec<&ActiveMarker> = markers.iter().collect();
-    by_x.sort_by(|a, b| a.p[0].total_cmp(&b.p[0]));
-    let widest = markers.iter().fold(0.0f32, |r, m| r.max(m.radius));
-    let mut count = 0;
-    for (k, a) in by_x.iter().enumerate() {
-        for b in &by_x[k + 1..] {
-            if b.p[0] - a.p[0] >= a.radius + widest {
-                break;
-            }
-            let r = a.radius + b.radius;
-            let (dx, dy, dz) = (b.p[0] - a.p[0], b.p[1] - a.p[1], b.p[2] - a.p[2]);
-            if dx * dx + dy * dy < r * r && dz.abs() < a.radius * a.flattening + b.radius * b.flattening {
-                count += 1;
-                stiffest.0 = stiffest.0.max(a.km / a.flattening + b.km / b.flattening);
-                stiffest.1 = stiffest.1.max(a.zm + b.zm);
-            }
-        }
-    }
-    (count, stiffest)
-}
-
-impl MarkerSet {
-    pub fn new() -> MarkerSet {
-        MarkerSet::default()
-    }
-
-    pub fn as_slice(&self) -> &[ActiveMarker] {
-        &self.markers
-    }
-
-    pub fn len(&self) -> usize {
-        self.markers.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.markers.is_empty()
-    }
-
-    /// Take the markers of a new step. A marker seen at the previous step
-    /// keeps its position there as n−1; a new one starts at rest (n−1 = n);
-    /// one no longer given vanishes. Of repeated ids the first is kept.
-    pub fn update(&mut self, input: &[Marker], coef: &Coefficients) {
-        let mut next = std::mem::take(&mut self.spare);
-        resolve_after(&self.markers, input, coef, &mut next);
-        self.spare = std::mem::replace(&mut self.markers, next);
-        self.audit.check(&self.markers, coef);
-    }
-
-    /// Become the set that follows `prev` when the source gives `input`
-    /// (what [`MarkerSet::update`] makes of `prev`), reusing this set's buffer.
-    pub fn follow(&mut self, prev: &MarkerSet, input: &[Marker], coef: &Coefficients) {
-        resolve_after(&prev.markers, input, coef, &mut self.markers);
-        self.audit.updates = prev.audit.updates;
-        self.audit.check(&self.markers, coef);
-    }
-
-    /// The order every kernel sums the markers' forces on a phyxel in: by
-    /// the first grid row a marker reaches, then by id (the order the fast
-    /// kernel's row walk keeps); indices into [`MarkerSet::as_slice`].
-    pub fn summation_order(&self, placement: &crate::geometry::Placement, out: &mut Vec<u32>) {
-        // a counting sort by first row (stable: id order within a row), in
-        // O(markers + rows): the GPU backend orders every step's markers
-        let h = placement.height;
-        let first = |m: &ActiveMarker| placement.rows_within(m.p[1], m.radius).start.min(h);
-        let mut count = vec![0u32; h + 2];
-        for m in &self.markers {
-            count[first(m) + 1] += 1;
-        }
-        for r in 0..=h {
-            count[r + 1] += count[r];
-        }
-        out.clear();
-        out.resize(self.markers.len(), 0);
-        for (k, m) in self.markers.iter().enumerate() {
-            let r = first(m);
-            out[count[r] as usize] = k as u32;
-            count[r] += 1;
-        }
-    }
-
-    /// Remove every marker (the next update starts them at rest).
-    pub fn clear(&mut self) {
-        self.markers.clear();
-    }
-}
-
-/// The active markers of `input`, sorted by id, each keeping its position
-/// in `prev` (sorted by id) as n−1, into `next`. Thousands of markers are
-/// resolved in groups on the rayon threads.
-fn resolve_after(prev: &[ActiveMarker], input: &[Marker], coef: &Coefficients, next: &mut Vec<ActiveMarker>) {
-    use rayon::prelude::*;
-    let parallel = input.len() >= PARALLEL_MARKERS;
-    next.clear();
-    if parallel {
-        // into the buffer's own room (a parallel extend would collect into lists first)
-        next.resize(input.len(), coef.markers.resolve(&input[0]));
-        next.par_iter_mut().zip(input.par_iter()).for_each(|(a, m)| *a = coef.markers.resolve(m));
-    } else {
-        next.extend(input.iter().map(|m| coef.markers.resolve(m)));
-    }
-    // sources usually send markers in id order already: then this is one pass
-    if !next.windows(2).all(|p| p[0].id < p[1].id) {
-        next.sort_by_key(|m| m.id);
-        next.dedup_by_key(|m| m.id);
-    }
-    // both lists are sorted by id: carry n−1 over in one merge per group,
-    // each group starting where its first id falls in `prev`
-    let carry = |group: &mut [ActiveMarker]| {
-        let Some(first) = group.first() else { return };
-        let mut k = prev.partition_point(|p| p.id < first.id);
-        for m in group.iter_mut() {
-            while k < prev.len() && prev[k].id < m.id {
-                k += 1;
-            }
-            if k < prev.len() && prev[k].id == m.id {
-                m.prev = prev[k].p;
-            }
-        }
-    };
-    if parallel {
-        next.par_chunks_mut(1024).for_each(carry);
-    } else {
-        carry(next);
-    }
-}
-
-/// Markers from which [`resolve_after`] works in parallel.
-const PARALLEL_MARKERS: usize = 4096;
-
 /// What a marker feels (docs/model.md#what-a-marker-feels), computed by the
 /// backends (`crate::simulation::reaction`).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -361,13 +165,6 @@ pub struct Reaction {
     pub depth: f32,
     /// How many phyxel tips are within R (`d < R`).
     pub contacts: u32,
-}
-
-impl Reaction {
-    /// The contact area: contacts × one phyxel's area (m²).
-    pub fn area(&self, coef: &crate::model::Coefficients) -> f32 {
-        self.contacts as f32 * coef.placement.pitch[0] * coef.placement.pitch[1]
-    }
 }
 
 /// Anything that says where the markers are at a time: a script, a motion
@@ -387,26 +184,4 @@ pub trait MarkerSource {
     /// network source's last frame), so that they stop pressing until
     /// the sender speaks again.
     fn forget(&mut self) {}
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn at(id: u32, x: f32, y: f32, z: f32, r: f32) -> ActiveMarker {
-        ActiveMarker { id, p: [x, y, z], prev: [x, y, z], radius: r, km: 0.1, zm: 0.0, flattening: 1.0 }
-    }
-
-    #[test]
-    fn overlapping_pairs_are_counted_in_three_dimensions() {
-        let ms = [
-            at(0, 0.0, 0.0, 0.0, 1.0),
-            at(1, 1.5, 0.0, 0.0, 1.0),
-            at(2, 10.0, 0.0, 0.0, 1.0),
-            at(3, 0.5, 0.0, 5.0, 1.0),
-        ];
-        // 0–1 overlap; 2 is far; 3 is above them
-        assert_eq!(overlapping_pairs(&ms), (1, (0.2, 0.0)));
-        assert_eq!(overlapping_pairs(&ms[2..]).0, 0);
-    }
 }

@@ -1,19 +1,16 @@
 //! The model description: what a preset file says, in physical units.
 //!
 //! Everything here is plain data (serde). [`load`] parses and validates it
-//! with errors that name the file, the key and the line; [`Coefficients`]
-//! converts it once to the dimensionless per-step coefficients of the
-//! CORDIS-ANIMA scheme that both backends run.
+//! with errors that name the file, the key and the line;
+//! [`crate::coefficients::Coefficients`] converts it once to the
+//! dimensionless per-step coefficients of the CORDIS-ANIMA scheme that every
+//! kernel runs.
 
-mod coefficients;
 mod load;
 pub mod maps;
 pub mod params;
 pub mod presets;
 
-pub use coefficients::{
-    Coefficients, Fields, GroundCoefficients, LinkCoefficients, MarkerCoefficients, Quantiser, Stability,
-};
 pub use load::{available_memory, human_bytes, ModelError, Origin};
 
 use serde::{Deserialize, Serialize};
@@ -107,6 +104,33 @@ pub struct Time {
     /// Mass of one phyxel in kg.
     #[serde(default = "one")]
     pub mass: f64,
+}
+
+/// How a parameter in physical units becomes the value a step uses
+/// (docs/model.md#time): stiffnesses times T²/m, viscosities times T/m.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PerStep {
+    Stiffness,
+    Viscosity,
+    /// Used as it is.
+    Same,
+}
+
+impl PerStep {
+    /// The per-step value of `v` in a model of step `t` (s) and phyxel mass `m` (kg).
+    pub fn of(self, v: f64, t: f64, m: f64) -> f64 {
+        v * self.scale(t, m)
+    }
+
+    /// What a value is multiplied by: T²/m, T/m or 1 — computed here alone,
+    /// for the coefficients every kernel runs and for the live parameters.
+    pub fn scale(self, t: f64, m: f64) -> f64 {
+        match self {
+            PerStep::Stiffness => t * t / m,
+            PerStep::Viscosity => t / m,
+            PerStep::Same => 1.0,
+        }
+    }
 }
 
 impl Default for Time {

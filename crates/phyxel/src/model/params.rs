@@ -4,7 +4,8 @@
 //! range or a change that would make the model unstable is refused, and the
 //! running model is left as it was.
 
-use super::{Coefficients, Model, Origin};
+use super::{Model, Origin};
+use crate::coefficients::Coefficients;
 
 /// One tunable value: its dotted name (the TOML key) and what it is — in
 /// words with its unit, and the paper's symbol — for front ends' labels.
@@ -23,26 +24,7 @@ pub struct LiveParam {
     pub per_step: PerStep,
 }
 
-/// How a parameter in physical units becomes the value a step uses
-/// (docs/model.md#time): stiffnesses times T²/m, viscosities times T/m.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum PerStep {
-    Stiffness,
-    Viscosity,
-    /// Used as it is.
-    Same,
-}
-
-impl PerStep {
-    /// The per-step value of `v` in a model of step `t` (s) and phyxel mass `m` (kg).
-    pub fn of(self, v: f64, t: f64, m: f64) -> f64 {
-        match self {
-            PerStep::Stiffness => v * t * t / m,
-            PerStep::Viscosity => v * t / m,
-            PerStep::Same => v,
-        }
-    }
-}
+pub use super::PerStep;
 
 const fn param(
     name: &'static str,

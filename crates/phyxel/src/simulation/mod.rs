@@ -8,15 +8,17 @@
 mod cpu;
 pub mod law;
 pub mod reaction;
+pub mod reading;
 mod reference;
 
 pub use cpu::form::{group_mask, GroupedLinks};
 pub use cpu::{CpuSimulation, Isa};
 pub use reaction::Reaction;
+pub use reading::MarkerSet;
 pub use reference::ReferenceSimulation;
 
-use crate::markers::{Marker, MarkerSet};
-use crate::model::Coefficients;
+use crate::coefficients::Coefficients;
+use crate::markers::Marker;
 
 /// A run stopped because a height stopped being finite. The backend keeps
 /// the last finite state (step `step − 1`).

@@ -11,10 +11,18 @@
 //! computes the same sums in `phyxel-gpu/src/simulation/reaction.wgsl`.
 
 use super::law;
+use crate::coefficients::Coefficients;
 use crate::markers::ActiveMarker;
-use crate::model::Coefficients;
 
 pub use crate::markers::Reaction;
+
+/// What a marker feels, in the model's terms.
+impl Reaction {
+    /// The contact area: contacts × one phyxel's area (m²).
+    pub fn area(&self, coef: &Coefficients) -> f32 {
+        self.contacts as f32 * coef.placement.pitch[0] * coef.placement.pitch[1]
+    }
+}
 
 /// The factor from a per-step force to newtons, `m / Tech²`.
 pub fn newtons_per_step_force(coef: &Coefficients) -> f32 {

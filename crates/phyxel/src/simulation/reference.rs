@@ -8,9 +8,10 @@
 
 use super::law::{self, GroundAt};
 use super::{Backend, GridMismatch, GroupedLinks, SimulationError, State};
+use crate::coefficients::Coefficients;
 use crate::geometry::{neighbour, Neighbour};
 use crate::markers::Marker;
-use crate::model::{Coefficients, GroundLaw};
+use crate::model::GroundLaw;
 
 pub struct ReferenceSimulation {
     coef: Coefficients,

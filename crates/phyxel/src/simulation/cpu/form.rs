@@ -13,8 +13,9 @@
 //! kernel computes each phyxel in the form the fast kernel uses for it.
 
 use super::LANES;
+use crate::coefficients::Coefficients;
 use crate::geometry::Stencil;
-use crate::model::{Coefficients, Edge};
+use crate::model::Edge;
 use crate::simulation::law;
 
 /// The grouped form of a model's links, where it applies.

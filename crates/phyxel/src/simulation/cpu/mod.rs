@@ -29,8 +29,9 @@ use std::cell::RefCell;
 use std::sync::Arc;
 
 use super::{Backend, GridMismatch, SimulationError, State};
-use crate::markers::{ActiveMarker, Marker, MarkerSet};
-use crate::model::Coefficients;
+use crate::coefficients::Coefficients;
+use crate::markers::{ActiveMarker, Marker};
+use crate::simulation::reading::MarkerSet;
 
 /// The instruction set the kernels run with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -174,7 +175,7 @@ impl CpuSimulation {
         &self.state.l
     }
     /// The markers of the current step, as the kernel sees them.
-    pub fn markers(&self) -> &crate::markers::MarkerSet {
+    pub fn markers(&self) -> &MarkerSet {
         &self.state.markers
     }
 

@@ -22,7 +22,7 @@ pub(super) struct Ctx<'a> {
     pub l: &'a [f32],
     pub placement: &'a Placement,
     pub p: &'a Params,
-    pub fields: &'a crate::model::Fields,
+    pub fields: &'a crate::coefficients::Fields,
 }
 
 /// Per-step scalars and the shape of the kernel to run.
@@ -59,7 +59,7 @@ impl Params {
         law::potential(self.kn, self.zn, self.l0, 0.0)
     }
 
-    pub fn new(c: &crate::model::Coefficients) -> Params {
+    pub fn new(c: &crate::coefficients::Coefficients) -> Params {
         let st: &Stencil = &c.links.stencil;
         let mask = super::form::group_mask(st);
         let g = GroundAt { k0: c.ground.k0, z0: c.ground.z0, threshold: c.ground.threshold, mobile: 1.0 };

@@ -20,9 +20,10 @@
 use super::rows::{potentials, virtual_columns, GroundRow, MappedGround, Params, UniformGround};
 use super::splat;
 use super::LANES;
+use crate::coefficients::Coefficients;
 use crate::geometry::Placement;
 use crate::markers::ActiveMarker;
-use crate::model::{Coefficients, Edge};
+use crate::model::Edge;
 use crate::simulation::law;
 
 /// Whether a model runs on this kernel: the grouped link form, and an edge

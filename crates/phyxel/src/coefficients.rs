@@ -4,10 +4,10 @@
 
 use std::path::Path;
 
-use super::{maps, Edge, GroundLaw, Model, ModelError, Origin, TopologyKind};
 use crate::geometry::topology::stochastic_keep;
 use crate::geometry::{Placement, Stencil};
 use crate::markers::{ActiveMarker, Marker};
+use crate::model::{maps, Edge, GroundLaw, Model, ModelError, Origin, PerStep, TopologyKind};
 
 /// Per-step ground coefficients (uniform part; maps live in [`Fields`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,7 +76,7 @@ pub struct Quantiser {
 }
 
 impl Quantiser {
-    fn new(s: &super::Storage, rest_length: f32) -> Option<Quantiser> {
+    fn new(s: &crate::model::Storage, rest_length: f32) -> Option<Quantiser> {
         if s.bits >= 32 {
             return None;
         }
@@ -177,7 +177,7 @@ impl Coefficients {
         // refuse a grid that cannot fit before allocating any of it (every
         // path — CLI flags, TOML, the app — comes through here)
         let need = model.memory_estimate();
-        if let Some(available) = super::available_memory() {
+        if let Some(available) = crate::model::available_memory() {
             if need > available {
                 return Err(ModelError::TooLarge {
                     source_name: source.to_string(),
@@ -188,10 +188,9 @@ impl Coefficients {
                 });
             }
         }
-        let t = model.time.step;
-        let m = model.time.mass;
-        let k_scale = t * t / m;
-        let z_scale = t / m;
+        let (t, m) = (model.time.step, model.time.mass);
+        // K = k·T²/m, Z = b·T/m: the one conversion (the live parameters' too)
+        let (k_scale, z_scale) = (PerStep::Stiffness.scale(t, m), PerStep::Viscosity.scale(t, m));
         let kk = |k: f64| (k * k_scale) as f32;
         let zz = |b: f64| (b * z_scale) as f32;
         let g = &model.ground;
@@ -245,21 +244,22 @@ impl Coefficients {
                 None => Path::new(rel).to_path_buf(),
             };
             // a built-in preset's map, also when a scene saved from it names it
-            let grey = match (source, super::presets::built_in_map(rel)) {
+            let grey = match (source, crate::model::presets::built_in_map(rel)) {
                 (Origin::BuiltIn(_), Some(bytes)) => maps::load_grey_bytes(bytes, rel, w, h),
                 (_, Some(bytes)) if !path.exists() => maps::load_grey_bytes(bytes, rel, w, h),
                 _ => maps::load_grey(&path, w, h),
             };
             grey.map_err(|message| ModelError::Map { source_name: src.clone(), key: key.into(), message })
         };
-        let scaled = |key: &str, spec: &Option<super::MapSpec>, base: f32| -> Result<Option<Vec<f32>>, ModelError> {
-            match spec {
-                None => Ok(None),
-                Some(s) => {
-                    Ok(Some(load(key, &s.image)?.into_iter().map(|g| base * (s.low + g * (s.high - s.low))).collect()))
+        let scaled =
+            |key: &str, spec: &Option<crate::model::MapSpec>, base: f32| -> Result<Option<Vec<f32>>, ModelError> {
+                match spec {
+                    None => Ok(None),
+                    Some(s) => Ok(Some(
+                        load(key, &s.image)?.into_iter().map(|g| base * (s.low + g * (s.high - s.low))).collect(),
+                    )),
                 }
-            }
-        };
+            };
         let mut fields = Fields {
             k0: scaled("maps.ground_stiffness", &model.maps.ground_stiffness, ground.k0)?,
             z0: scaled("maps.ground_viscosity", &model.maps.ground_viscosity, ground.z0)?,
@@ -471,11 +471,12 @@ impl super::Model {
         let m = &self.maps;
         let ground_maps =
             [m.mask.is_some(), m.ground_stiffness.is_some(), m.ground_viscosity.is_some(), m.threshold.is_some()];
-        if ground_maps.iter().any(|&b| b) || self.boundary.edge == super::Edge::Absorbing {
+        if ground_maps.iter().any(|&b| b) || self.boundary.edge == crate::model::Edge::Absorbing {
             // the coefficients' fields, and the kernel's four full ones
             per_phyxel += ground_maps.iter().filter(|&&b| b).count() as u64 * 4 + 16;
         }
-        let per_link = self.neighbours.topology == super::TopologyKind::Stochastic || m.neighbour_stiffness.is_some();
+        let per_link =
+            self.neighbours.topology == crate::model::TopologyKind::Stochastic || m.neighbour_stiffness.is_some();
         if per_link {
             let links = Stencil::from_neighbours(&self.neighbours).links.len() as u64;
             per_phyxel += 2 * 4 * links + 4;
