@@ -21,6 +21,7 @@ pub mod flood;
 pub mod frame;
 pub mod record;
 pub mod send;
+pub mod sink;
 pub mod source;
 
 pub mod wire {
