@@ -4,29 +4,6 @@
 use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
 use std::sync::Arc;
 
-use clap::ValueEnum;
-use phyxel::output::FrameFormat;
-use phyxel_io::wire::udp::ByteOrder;
-
-#[derive(Clone, Copy, ValueEnum)]
-pub enum Format {
-    Png,
-    Png16,
-    Exr,
-    Npy,
-}
-
-impl From<Format> for FrameFormat {
-    fn from(f: Format) -> FrameFormat {
-        match f {
-            Format::Png => FrameFormat::Png,
-            Format::Png16 => FrameFormat::Png16,
-            Format::Exr => FrameFormat::Exr,
-            Format::Npy => FrameFormat::Npy,
-        }
-    }
-}
-
 pub fn parse_grid(s: &str) -> Result<[usize; 2], String> {
     let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("expected WxH, like 1100x1100, got `{s}`"))?;
     let p = |v: &str| v.trim().parse::<usize>().map_err(|_| format!("`{v}` is not a whole number of phyxels"));
@@ -74,22 +51,4 @@ pub fn stop_flag() -> Arc<AtomicBool> {
         f
     })
     .clone()
-}
-
-/// Byte order of UDP/TCP frames.
-#[derive(Clone, Copy, ValueEnum)]
-pub enum Order {
-    Auto,
-    Little,
-    Big,
-}
-
-impl From<Order> for ByteOrder {
-    fn from(o: Order) -> ByteOrder {
-        match o {
-            Order::Auto => ByteOrder::Auto,
-            Order::Little => ByteOrder::Little,
-            Order::Big => ByteOrder::Big,
-        }
-    }
 }

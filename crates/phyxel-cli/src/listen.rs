@@ -46,8 +46,8 @@ pub struct ListenArgs {
     #[arg(long, value_name = "K", default_value_t = 100)]
     every: u64,
     /// With --out: the frame format.
-    #[arg(long, value_enum, default_value_t = crate::args::Format::Png)]
-    format: crate::args::Format,
+    #[arg(long, value_enum, default_value_t = phyxel::output::FrameFormat::Png)]
+    format: phyxel::output::FrameFormat,
     /// Write the final stats (and the stats of every second) as JSON.
     #[arg(long, value_name = "FILE")]
     stats_json: Option<PathBuf>,
@@ -112,7 +112,7 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
     }
     a.outputs.start(&mut session)?;
     if let Some(dir) = &a.out {
-        let rec = session.open_heights_recording(dir, a.format.into(), a.every)?;
+        let rec = session.open_heights_recording(dir, a.format, a.every)?;
         session.record_heights(Some(rec))?;
     }
     if let Some(p) = &a.used_markers {

@@ -13,7 +13,8 @@ use phyxel::Backend;
 use phyxel_io::source::Timing;
 use phyxel_session::{BackendChoice, Placement, Session, SourceKind, StepError};
 
-use crate::args::{parse_grid, Format};
+use crate::args::parse_grid;
+use phyxel::output::FrameFormat;
 
 #[derive(Args)]
 pub struct RunArgs {
@@ -41,8 +42,8 @@ pub struct RunArgs {
     #[arg(long, value_name = "K")]
     pub every: Option<u64>,
     /// Frame format: png (colour-mapped preview) or the raw deformation as png16, exr or npy.
-    #[arg(long, value_enum, default_value_t = Format::Png)]
-    pub format: Format,
+    #[arg(long, value_enum, default_value_t = FrameFormat::Png)]
+    pub format: FrameFormat,
     /// Colour map of previews (default: the preset's, else pinscreen).
     #[arg(long, value_enum)]
     pub colormap: Option<ColorMap>,
@@ -77,7 +78,7 @@ pub fn default_run() -> RunArgs {
         upstream: None,
         out: None,
         every: Some(60),
-        format: Format::Png,
+        format: FrameFormat::Png,
         colormap: None,
         range: None,
         gif: true,
@@ -116,7 +117,7 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
     a.outputs.start(&mut session)?;
     let (w, h) = (model.grid.width(), model.grid.height());
     let rec = session
-        .open_heights_recording(&out, a.format.into(), every)?
+        .open_heights_recording(&out, a.format, every)?
         .writer(|wr| wr.with_colormap(colormap).with_range(a.range.or(model.preview.range)).keep_previews(a.gif));
     println!(
         "phyxel: {} ({w}×{h} phyxels, {} steps, {}), frames every {every} steps into {}",

@@ -10,7 +10,7 @@ use clap::Args;
 
 use phyxel_io::source::{Counters, LiveSource, Mapping, Shared, SourceSpec, SourceStats, Timing, Transport};
 
-use crate::args::Order;
+use phyxel_io::wire::udp::ByteOrder;
 
 /// The listening side's shared options: where, how, with what calibration.
 #[derive(Args)]
@@ -28,8 +28,8 @@ pub struct SourceArgs {
     #[arg(long, value_name = "FILE.toml")]
     sources: Option<PathBuf>,
     /// Byte order of UDP/TCP frames.
-    #[arg(long, value_enum, default_value_t = Order::Auto)]
-    order: Order,
+    #[arg(long, value_enum, default_value_t = ByteOrder::Auto)]
+    order: ByteOrder,
     /// Interpolate positions between frames instead of holding the newest.
     #[arg(long)]
     interpolate: bool,
@@ -95,7 +95,7 @@ impl SourceArgs {
         for (t, list) in [(Transport::Udp, &self.udp), (Transport::Osc, &self.osc), (Transport::Tcp, &self.tcp)] {
             for a in list {
                 let mut s = SourceSpec::new(t, a);
-                s.order = self.order.into();
+                s.order = self.order;
                 s.timing = if self.interpolate { Timing::Interpolate } else { Timing::Hold };
                 s.mapping = mapping.clone();
                 s.silence = self.silence;

@@ -27,6 +27,7 @@ pub const fn max_markers_per_datagram(three_d: bool) -> usize {
 
 /// The byte order of a source.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum ByteOrder {
     /// Little-endian unless the length only fits big-endian.

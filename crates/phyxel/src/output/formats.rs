@@ -15,6 +15,7 @@ use serde::Serialize;
 use super::colormap::{robust_amplitude, ColorMap};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum FrameFormat {
     /// Colour-mapped 8-bit RGB preview.
     Png,
