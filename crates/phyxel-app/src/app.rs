@@ -102,7 +102,7 @@ impl PhyxelApp {
             state.load_model(&scene.preset, scene.model, source)?;
             state.look = scene.look;
             state.speed = scene.speed;
-            state.gesture = scene.gesture;
+            state.stroke = scene.stroke;
             start_sources.extend(scene.sources);
             start_outputs = scene.outputs;
         }
@@ -110,7 +110,7 @@ impl PhyxelApp {
             state.set_mode(AppMode::Calibration);
         }
         let sim = Simulator::start(state.running_model(), state.source.clone(), state.coefficients()?, placement)?;
-        sim.send(Command::Speed(state.speed));
+        sim.send(Command::Pacing(state.speed));
         for o in start_outputs {
             sim.send(Command::AddOutput(Box::new(o)));
         }
@@ -352,10 +352,10 @@ impl PhyxelApp {
     }
 }
 
-// ——— the simulation's view: the picture, the gesture on it, the HUD ———
+// ——— the simulation's view: the picture, the stroke on it, the HUD ———
 impl PhyxelApp {
     /// The simulation's picture (the grid fitted, or zoomed and panned),
-    /// the gesture on it, and the HUD.
+    /// the stroke on it, and the HUD.
     fn simulation_view(&mut self, ui: &mut egui::Ui, eframe_frame: &eframe::Frame) {
         let rect = ui.available_rect_before_wrap();
         let response = ui.allocate_rect(rect, Sense::click_and_drag());
@@ -386,7 +386,7 @@ impl PhyxelApp {
         look.window = map.window.map(|w| phyxel_gpu::render::Window { scale: w.scale * ppp / red, ..w });
         if let Some(tex) = self.core.view.draw(rs, &f, &coef, px, &look) {
             ui.painter().image(tex, shown, Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)), Color32::WHITE);
-            self.gesture(ui, &response, shown, &map, &coef, look.mode);
+            self.stroke(ui, &response, shown, &map, &coef, look.mode);
         }
         self.recording.record_video_frame(&f, &mut self.core);
         self.history.ui(ui, rect, &f, &self.core);
@@ -403,14 +403,14 @@ impl PhyxelApp {
         self.probe_wanted = under;
         if let (Some(p), Some(at)) = (f.probe.as_ref(), under) {
             if p.at == at {
-                let world = [coef.placement.x(at[0]), coef.placement.y(at[1])];
+                let world = [coef.calibration.x(at[0]), coef.calibration.y(at[1])];
                 crate::legend::readout(ui, rect, 18.0 * hints as f32, p, world, f.rest_length);
             }
         }
     }
 
     /// Zoom, pan and fit in the 2D modes, orbit in the 3D one: the wheel
-    /// zooms about the pointer (shift + wheel sizes the gesture, alt + wheel
+    /// zooms about the pointer (shift + wheel sizes the stroke, alt + wheel
     /// its depth), a middle or right drag pans, Home or F fits; in the
     /// displacement mode a drag orbits the camera and the wheel moves it.
     fn navigate(&mut self, ui: &egui::Ui, response: &egui::Response, shown: Rect, grid: [usize; 2], mode: RenderMode) {
@@ -439,7 +439,7 @@ impl PhyxelApp {
         }
         if response.hovered() {
             if scroll != 0.0 && (shift || alt) {
-                self.core.state.scale_gesture(scroll / 40.0, alt);
+                self.core.state.scale_stroke(scroll / 40.0, alt);
             } else if scroll != 0.0 || pinch != 1.0 {
                 if let Some(p) = response.hover_pos() {
                     let at = [p.x - shown.left(), p.y - shown.top()];
@@ -457,7 +457,7 @@ impl PhyxelApp {
     /// once; the overlay's colours when it is on. How many lines it took.
     fn view_hints(&mut self, ui: &egui::Ui, rect: Rect, mode: RenderMode) -> usize {
         let mut lines = Vec::new();
-        if !self.engraved && mode != RenderMode::Displacement && self.core.state.gesture.enabled {
+        if !self.engraved && mode != RenderMode::Displacement && self.core.state.stroke.enabled {
             lines.push("drag in the view to engrave · wheel: zoom · middle or right drag: pan · F: fit".to_string());
         }
         if mode == RenderMode::Displacement {
@@ -482,7 +482,7 @@ impl PhyxelApp {
     }
 
     /// Drag to engrave: the pointer's grid position, the pen's pressure.
-    fn gesture(
+    fn stroke(
         &mut self,
         ui: &egui::Ui,
         response: &egui::Response,
@@ -491,7 +491,7 @@ impl PhyxelApp {
         coef: &phyxel::Coefficients,
         mode: RenderMode,
     ) {
-        let usable = self.core.state.gesture.enabled && mode != RenderMode::Displacement;
+        let usable = self.core.state.stroke.enabled && mode != RenderMode::Displacement;
         let pressed = usable
             && (response.dragged_by(egui::PointerButton::Primary)
                 || response.is_pointer_button_down_on() && ui.input(|i| i.pointer.primary_down()));
@@ -510,7 +510,7 @@ impl PhyxelApp {
                 let (gw, gh) = (coef.width() as f32, coef.height() as f32);
                 // as fractions of the extent (phyxel i covers [i, i + 1) of W)
                 let (gx, gy) = (gi + 0.5, gj + 0.5);
-                let m = self.core.state.gesture_marker(gx / gw, gy / gh, pressure.unwrap_or(1.0));
+                let m = self.core.state.stroke_marker(gx / gw, gy / gh, pressure.unwrap_or(1.0));
                 // the pointer also leads the upstream scenes' gesture (the digger's handle)
                 for s in &self.core.sources {
                     if let Some(g) = &s.gesture {
@@ -522,13 +522,13 @@ impl PhyxelApp {
             _ => None,
         };
         if marker.is_some() != self.pointer_down || marker.is_some() {
-            self.core.sim.set_gesture(marker);
+            self.core.sim.set_stroke(marker);
         }
         self.pointer_down = marker.is_some();
         if let (Some(p), true) = (pos, usable && response.hovered()) {
-            // the gesture's reach, as a ring under the pointer
-            let s = map.scale() / coef.placement.pitch[0];
-            let r = (self.core.state.gesture.radius * s).max(2.0);
+            // the stroke's reach, as a ring under the pointer
+            let s = map.scale() / coef.calibration.pitch[0];
+            let r = (self.core.state.stroke.radius * s).max(2.0);
             ui.painter().circle_stroke(p, r, Stroke::new(1.0, Color32::from_white_alpha(140)));
         }
     }

@@ -22,8 +22,6 @@ use phyxel_session::outputs::OutputCounters;
 use phyxel_session::sources::Opener;
 use phyxel_session::{OutputSpec, Placement, Session, SourceHandle, StepError, BATCH};
 
-use crate::state::Speed;
-
 /// The newest state of the simulation, as published after a batch of steps.
 pub struct Snapshot {
     pub steps: u64,
@@ -73,7 +71,8 @@ pub enum Command {
     Step,
     /// Pause, then run exactly this many steps as fast as possible.
     RunFor(u64),
-    Speed(Speed),
+    /// How fast the simulation runs against the wall clock.
+    Pacing(Pacing),
     /// A source the UI opened with [`Simulator::opener`], under the key it reserved.
     AddSource(Box<dyn MarkerSource + Send>, Box<SourceHandle>),
     RemoveSource(u32),
@@ -90,8 +89,8 @@ struct Mailbox {
     frame: ArcSwapOption<Snapshot>,
     /// The UI wants a fresh CPU frame (it sets this every repaint).
     wanted: AtomicBool,
-    /// The gesture's marker, while the pointer presses.
-    gesture: Mutex<Option<Marker>>,
+    /// The stroke's marker (engraving by hand), while the pointer presses.
+    stroke: Mutex<Option<Marker>>,
     /// The phyxel under the pointer, whose height and rest length the view reads out.
     probe: Mutex<Option<[usize; 2]>>,
     /// Live parameters a source changed, for the UI's model ([`Session::take_live_changes`]).
@@ -124,7 +123,7 @@ impl Simulator {
         let shared = Arc::new(Mailbox {
             frame: ArcSwapOption::empty(),
             wanted: AtomicBool::new(true),
-            gesture: Mutex::new(None),
+            stroke: Mutex::new(None),
             probe: Mutex::new(None),
             live_changes: Mutex::new(Vec::new()),
             stop: AtomicBool::new(false),
@@ -163,9 +162,9 @@ impl Simulator {
         *self.shared.probe.lock().unwrap_or_else(|e| e.into_inner()) = at;
     }
 
-    /// The gesture's marker (None when the pointer is up).
-    pub fn set_gesture(&self, m: Option<Marker>) {
-        *self.shared.gesture.lock().unwrap_or_else(|e| e.into_inner()) = m;
+    /// The stroke's marker (None when the pointer is up).
+    pub fn set_stroke(&self, m: Option<Marker>) {
+        *self.shared.stroke.lock().unwrap_or_else(|e| e.into_inner()) = m;
     }
 }
 
@@ -180,15 +179,6 @@ impl Drop for Simulator {
 
 /// The longest the thread sleeps between two looks at its commands.
 const WAKE: Duration = Duration::from_millis(2);
-
-/// The pacing of a speed the UI offers.
-fn pacing(s: Speed) -> Pacing {
-    match s {
-        Speed::RealTime => Pacing::RealTime { speed: 1.0 },
-        Speed::Times(k) => Pacing::RealTime { speed: k as f64 },
-        Speed::AsFastAsPossible => Pacing::AsFastAsPossible,
-    }
-}
 
 struct Worker {
     session: Session,
@@ -246,8 +236,8 @@ impl Worker {
             if self.failure.is_some() {
                 continue;
             }
-            let target = *self.shared.gesture.lock().unwrap_or_else(|e| e.into_inner());
-            self.session.set_gesture(target);
+            let target = *self.shared.stroke.lock().unwrap_or_else(|e| e.into_inner());
+            self.session.set_stroke(target);
             let started = Instant::now();
             let taken = if self.paused {
                 // single steps while paused: exactly as many as asked, as fast as possible
@@ -307,7 +297,7 @@ impl Worker {
                 self.paused = true;
                 self.single = n;
             }
-            Command::Speed(speed) => s.set_pacing(pacing(speed)),
+            Command::Pacing(p) => s.set_pacing(p),
             Command::AddSource(src, h) => {
                 if let Err(e) = s.adopt_source(src, *h) {
                     self.notice = Some(format!("{e:#}"));
@@ -445,7 +435,7 @@ mod tests {
         let (sim, _) = start("ripples");
         // as fast as possible: a thread that did not stop would be thousands
         // of steps on by the time the next command is read
-        sim.send(Command::Speed(Speed::AsFastAsPossible));
+        sim.send(Command::Pacing(Pacing::AsFastAsPossible));
         sim.send(Command::RunFor(300));
         let f = wait_for(&sim, |f| f.steps >= 300);
         assert_eq!(f.steps, 300, "exactly the steps asked");
@@ -457,16 +447,16 @@ mod tests {
     }
 
     #[test]
-    fn the_gesture_engraves_and_sources_come_and_go() {
+    fn the_stroke_engraves_and_sources_come_and_go() {
         let (sim, c) = start("loose-soil-tracks");
         sim.send(Command::Pause(true));
-        let e = c.placement.pitch[0] * 48.0;
-        sim.set_gesture(Some(Marker::new_3d(crate::state::GESTURE_ID, 0.5 * e, 0.5 * e, 0.1).with_radius(0.15)));
+        let e = c.calibration.pitch[0] * 48.0;
+        sim.set_stroke(Some(Marker::new_3d(crate::state::STROKE_ID, 0.5 * e, 0.5 * e, 0.1).with_radius(0.15)));
         sim.send(Command::RunFor(200));
         let f = wait_for(&sim, |f| f.steps >= 200);
         assert_eq!(f.markers.len(), 1);
         let u = f.deformation.as_ref().unwrap();
-        assert!(u.iter().fold(0.0f32, |a, &x| a.min(x)) < -0.01, "the gesture pressed the soil");
+        assert!(u.iter().fold(0.0f32, |a, &x| a.min(x)) < -0.01, "the stroke pressed the soil");
         // a scene's markers join, in their own id range; removed, they go
         let kind = phyxel_session::SourceKind::Upstream { scene: "vehicles".into() };
         let m = presets::built_in("loose-soil-tracks").unwrap();

@@ -6,7 +6,8 @@ use std::path::Path;
 use phyxel::model::{Model, Origin};
 use serde::{Deserialize, Serialize};
 
-use crate::state::{GestureSettings, LookSettings, Speed};
+use crate::state::{LookSettings, StrokeSettings};
+use phyxel::pacing::Pacing;
 use phyxel_session::{OutputSpec, SourceKind};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -14,9 +15,13 @@ use phyxel_session::{OutputSpec, SourceKind};
 pub struct SceneFile {
     /// The preset the model started from (shown in the library).
     pub preset: String,
-    pub speed: Speed,
+    /// The session's pacing; files written before it was one read as well
+    /// (`"real-time"`, `{ times = k }`, `"as-fast-as-possible"`).
+    #[serde(deserialize_with = "pacing_or_speed")]
+    pub speed: Pacing,
     #[serde(default)]
-    pub gesture: GestureSettings,
+    #[serde(alias = "gesture")]
+    pub stroke: StrokeSettings,
     #[serde(default)]
     pub look: LookSettings,
     /// Sources started when the scene opens.
@@ -26,6 +31,29 @@ pub struct SceneFile {
     #[serde(default, rename = "output", skip_serializing_if = "Vec::is_empty")]
     pub outputs: Vec<OutputSpec>,
     pub model: Model,
+}
+
+/// The pacing as the session writes it, or the app's former speed.
+fn pacing_or_speed<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Pacing, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Either {
+        Pacing(Pacing),
+        Former(Former),
+    }
+    #[derive(Deserialize)]
+    #[serde(rename_all = "kebab-case")]
+    enum Former {
+        RealTime,
+        Times(f64),
+        AsFastAsPossible,
+    }
+    Ok(match Either::deserialize(d)? {
+        Either::Pacing(p) => p,
+        Either::Former(Former::RealTime) => Pacing::RealTime { speed: 1.0 },
+        Either::Former(Former::Times(k)) => Pacing::RealTime { speed: k },
+        Either::Former(Former::AsFastAsPossible) => Pacing::AsFastAsPossible,
+    })
 }
 
 impl SceneFile {
@@ -62,8 +90,8 @@ mod tests {
         s.look.colormap = crate::state::Colouring::Map(phyxel::output::ColorMap::Viridis);
         let scene = SceneFile {
             preset: s.preset.clone(),
-            speed: Speed::Times(2.0),
-            gesture: s.gesture,
+            speed: Pacing::RealTime { speed: 2.0 },
+            stroke: s.stroke,
             look: s.look.clone(),
             sources: vec![SourceKind::Upstream { scene: "boats".into() }, SourceKind::udp(":9000"), SourceKind::Script],
             outputs: vec![
@@ -83,5 +111,42 @@ mod tests {
         // a broken one says where
         std::fs::write(&path, "preset = 3\n").unwrap();
         assert!(SceneFile::open(&path).unwrap_err().to_string().contains("scene.toml"));
+    }
+
+    /// A scene saved before the app's speed was the session's pacing (and the
+    /// stroke was called the gesture) opens with the same pace and stroke.
+    #[test]
+    fn a_scene_with_the_former_speed_opens() {
+        let s = AppState::new("ripples").unwrap();
+        let now = SceneFile {
+            preset: s.preset.clone(),
+            speed: Pacing::default(),
+            stroke: StrokeSettings { enabled: false, radius: 0.25, depth: 0.1 },
+            look: s.look.clone(),
+            sources: Vec::new(),
+            outputs: Vec::new(),
+            model: s.model.clone(),
+        };
+        // the file as it was written then: `speed` the app's own, the stroke as `[gesture]`
+        let text = |speed: &str| {
+            let mut t = toml::Table::try_from(&now).unwrap();
+            t.insert("speed".into(), toml::from_str::<toml::Table>(&format!("v = {speed}")).unwrap()["v"].clone());
+            let stroke = t.remove("stroke").unwrap();
+            t.insert("gesture".into(), stroke);
+            toml::to_string(&t).unwrap()
+        };
+        let dir = std::env::temp_dir().join(format!("phyxel-scene-former-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("old.toml");
+        for (speed, want) in [
+            ("\"real-time\"", Pacing::RealTime { speed: 1.0 }),
+            ("{ times = 4.0 }", Pacing::RealTime { speed: 4.0 }),
+            ("\"as-fast-as-possible\"", Pacing::AsFastAsPossible),
+        ] {
+            std::fs::write(&path, text(speed)).unwrap();
+            let (scene, _) = SceneFile::open(&path).unwrap_or_else(|e| panic!("{speed}: {e:#}"));
+            assert_eq!(scene.speed, want, "{speed}");
+            assert_eq!(scene.stroke, now.stroke, "the former [gesture] table");
+        }
     }
 }

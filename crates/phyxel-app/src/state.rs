@@ -1,5 +1,5 @@
 //! What the application shows and edits, apart from any drawing: the mode,
-//! the model and its stability, the look, the transport, the gesture, the
+//! the model and its stability, the look, the transport, the stroke (engraving by hand), the
 //! calibration. Every edit goes through here, so the tests can drive the
 //! app without a window; the UI only reads this and calls its methods.
 
@@ -7,6 +7,7 @@ use crate::history::{Change, History};
 use phyxel::coefficients::{Coefficients, Stability};
 use phyxel::model::{params, presets, GroundLaw, Model, Origin, TopologyKind};
 use phyxel::output::ColorMap;
+use phyxel::pacing::Pacing;
 use phyxel::Marker;
 use phyxel_gpu::render::{Look, Palette, RenderMode};
 use serde::{Deserialize, Serialize};
@@ -20,18 +21,6 @@ pub enum AppMode {
     Simulation,
     /// The grid placed against the markers in 3D (§7.1).
     Calibration,
-}
-
-/// How fast the simulation runs against the wall clock.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Speed {
-    /// One second of model time per second (the model's time step).
-    RealTime,
-    /// N seconds of model time per second.
-    Times(f32),
-    /// As many steps as the machine does.
-    AsFastAsPossible,
 }
 
 /// The colouring of the colour-map mode: a named map, or a two-colour
@@ -132,10 +121,10 @@ impl LookSettings {
     }
 }
 
-/// The mouse or pen as a gesture captor: drag to engrave.
+/// The mouse or pen as a stroke: drag to engrave by hand.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
-pub struct GestureSettings {
+pub struct StrokeSettings {
     pub enabled: bool,
     /// The marker's radius R (world units); the wheel changes it.
     pub radius: f32,
@@ -143,14 +132,14 @@ pub struct GestureSettings {
     pub depth: f32,
 }
 
-impl Default for GestureSettings {
+impl Default for StrokeSettings {
     fn default() -> Self {
-        GestureSettings { enabled: true, radius: 0.0, depth: 0.0 }
+        StrokeSettings { enabled: true, radius: 0.0, depth: 0.0 }
     }
 }
 
-/// The id the gesture's marker takes: the session's.
-pub use phyxel_session::sources::GESTURE_ID;
+/// The id a stroke's marker takes: the session's.
+pub use phyxel_session::sources::STROKE_ID;
 
 /// What an edit of the model came to.
 #[derive(Debug, Clone, PartialEq)]
@@ -183,8 +172,9 @@ pub struct AppState {
     pub stability: Stability,
     pub look: LookSettings,
     pub paused: bool,
-    pub speed: Speed,
-    pub gesture: GestureSettings,
+    /// How fast the simulation runs against the wall clock (the session's pacing).
+    pub speed: Pacing,
+    pub stroke: StrokeSettings,
     /// An unstable edit awaiting "apply anyway".
     pub pending: Option<Pending>,
     /// Which variant of a `[compare]` preset the view shows.
@@ -210,13 +200,13 @@ impl AppState {
             model,
             source,
             paused: false,
-            speed: Speed::RealTime,
-            gesture: GestureSettings::default(),
+            speed: Pacing::default(),
+            stroke: StrokeSettings::default(),
             pending: None,
             variant: 0,
             history: History::default(),
         };
-        s.fit_gesture();
+        s.fit_stroke();
         Ok(s)
     }
 
@@ -238,7 +228,7 @@ impl AppState {
         self.pending = None;
         self.variant = 0;
         self.history.clear();
-        self.fit_gesture();
+        self.fit_stroke();
         self.coefficients()
     }
 
@@ -437,34 +427,34 @@ impl AppState {
         })
     }
 
-    /// The gesture's marker under a grid position given as fractions (0–1,
+    /// The stroke's marker under a grid position given as fractions (0–1,
     /// y up), pressed with `pressure` (0–1).
-    pub fn gesture_marker(&self, fx: f32, fy: f32, pressure: f32) -> Marker {
+    pub fn stroke_marker(&self, fx: f32, fy: f32, pressure: f32) -> Marker {
         let g = &self.model.grid;
         let e = g.extent();
         let (x, y) = (g.origin[0] + fx * e[0], g.origin[1] + fy * e[1]);
         let surface = g.plane + self.model.ground.rest_length;
-        let z = surface + self.gesture.radius - self.gesture.depth * pressure.clamp(0.0, 1.0);
-        Marker::new_3d(GESTURE_ID, x, y, z).with_radius(self.gesture.radius)
+        let z = surface + self.stroke.radius - self.stroke.depth * pressure.clamp(0.0, 1.0);
+        Marker::new_3d(STROKE_ID, x, y, z).with_radius(self.stroke.radius)
     }
 
-    /// Grow or shrink the gesture's radius (the wheel), or its depth (shift).
-    pub fn scale_gesture(&mut self, steps: f32, depth: bool) {
+    /// Grow or shrink the stroke's radius (the wheel), or its depth (shift).
+    pub fn scale_stroke(&mut self, steps: f32, depth: bool) {
         let k = 1.1f32.powf(steps);
         let pitch = self.model.grid.pitch()[0];
         if depth {
-            self.gesture.depth = (self.gesture.depth * k).clamp(0.1 * pitch, self.gesture.radius * 2.0);
+            self.stroke.depth = (self.stroke.depth * k).clamp(0.1 * pitch, self.stroke.radius * 2.0);
         } else {
-            self.gesture.radius = (self.gesture.radius * k).clamp(pitch, 0.5 * self.model.grid.extent()[0]);
+            self.stroke.radius = (self.stroke.radius * k).clamp(pitch, 0.5 * self.model.grid.extent()[0]);
         }
     }
 
     /// Pressing one step further into the surface each way is enough for a
     /// marker of R: start at the model's radius, half of it deep.
-    fn fit_gesture(&mut self) {
+    fn fit_stroke(&mut self) {
         let r = self.model.markers.radius.max(2.0 * self.model.grid.pitch()[0]);
-        self.gesture.radius = r;
-        self.gesture.depth = 0.5 * r;
+        self.stroke.radius = r;
+        self.stroke.depth = 0.5 * r;
     }
 
     /// Take an edited model, remembering the one before for undo.
@@ -487,7 +477,7 @@ impl AppState {
                 self.model = m;
                 self.pending = None;
                 if !grid_kept {
-                    self.fit_gesture();
+                    self.fit_stroke();
                 }
                 match self.coefficients() {
                     Ok(c) => Edit::Applied(Box::new(c)),
@@ -518,7 +508,7 @@ mod tests {
         assert_eq!(s.mode, AppMode::Simulation);
         assert_eq!(s.look.mode, RenderMode::Water);
         assert!(s.stability.is_stable());
-        assert!(s.gesture.radius > 0.0 && s.gesture.depth > 0.0);
+        assert!(s.stroke.radius > 0.0 && s.stroke.depth > 0.0);
     }
 
     #[test]
@@ -618,17 +608,17 @@ mod tests {
     }
 
     #[test]
-    fn the_gesture_presses_at_the_pointer() {
+    fn the_stroke_presses_at_the_pointer() {
         let mut s = state();
-        let m = s.gesture_marker(0.5, 0.25, 1.0);
+        let m = s.stroke_marker(0.5, 0.25, 1.0);
         let e = s.model.grid.extent();
-        assert_eq!((m.id, m.x, m.y), (GESTURE_ID, 0.5 * e[0], 0.25 * e[1]));
+        assert_eq!((m.id, m.x, m.y), (STROKE_ID, 0.5 * e[0], 0.25 * e[1]));
         let surface = s.model.grid.plane + s.model.ground.rest_length;
-        assert!((m.z.unwrap() - (surface + s.gesture.radius - s.gesture.depth)).abs() < 1e-6);
-        let r = s.gesture.radius;
-        s.scale_gesture(2.0, false);
-        assert!(s.gesture.radius > r);
-        let light = s.gesture_marker(0.5, 0.5, 0.0);
-        assert!((light.z.unwrap() - (surface + s.gesture.radius)).abs() < 1e-6, "no pressure: it only touches");
+        assert!((m.z.unwrap() - (surface + s.stroke.radius - s.stroke.depth)).abs() < 1e-6);
+        let r = s.stroke.radius;
+        s.scale_stroke(2.0, false);
+        assert!(s.stroke.radius > r);
+        let light = s.stroke_marker(0.5, 0.5, 0.0);
+        assert!((light.z.unwrap() - (surface + s.stroke.radius)).abs() < 1e-6, "no pressure: it only touches");
     }
 }

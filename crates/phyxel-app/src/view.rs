@@ -82,8 +82,7 @@ impl View {
             return self.texture; // a frame of the previous grid, until the new one arrives
         }
         if self.renderer.is_none() || self.grid != grid || self.size != size {
-            let mut r = Renderer::new(self.gpu.clone(), grid, size);
-            r.set_solid(coef.fields.mobile.as_deref());
+            let r = Renderer::for_model(self.gpu.clone(), coef, size);
             self.mask.clone_from(&coef.fields.mobile);
             let view = r.picture_view();
             let mut egui_r = rs.renderer.write();

@@ -229,8 +229,8 @@ pub fn flood_bench(grid: [usize; 2], threads: Option<usize>, datagrams: u64, mar
     let coef = Coefficients::new(&model, &phyxel::model::Origin::BuiltIn("bench".into()))?;
     let src = LiveSource::start(&SourceSpec::new(Transport::Udp, "127.0.0.1:0"), &Shared::default())?;
     let (local, counters) = (src.local, src.counters().clone());
-    let o = coef.placement.origin;
-    let e = coef.placement.extent();
+    let o = coef.calibration.origin;
+    let e = coef.calibration.extent();
     let area = [o, [o[0] + e[0], o[1] + e[1]]];
     let origin = phyxel::model::Origin::BuiltIn("bench".into());
     let mut run = Session::new(model, origin, coef, Placement::new(BackendChoice::Cpu).with_threads(threads))?;

@@ -88,9 +88,9 @@ pub fn check(preset: &str, force: bool) -> Result<()> {
         "grid        {}×{} phyxels, pitch {:?}, origin {:?}, plane {}",
         c.width(),
         c.height(),
-        c.placement.pitch,
-        c.placement.origin,
-        c.placement.plane
+        c.calibration.pitch,
+        c.calibration.origin,
+        c.calibration.plane
     );
     println!("time step   {} s, mass {} kg", model.time.step, model.time.mass);
     println!("per-step coefficients (K = k·Tech²/m, Z = b·Tech/m):");
@@ -155,6 +155,6 @@ pub fn check(preset: &str, force: bool) -> Result<()> {
 fn coupling_check(model: &phyxel::Model, c: &Coefficients) -> Result<Option<phyxel_upstream::CouplingStability>> {
     let Some(scene) = &model.upstream else { return Ok(None) };
     let engine = phyxel_upstream::Engine::new(&phyxel_upstream::scenes::resolve(scene)?)?;
-    let pitch = [c.placement.pitch[0] as f64, c.placement.pitch[1] as f64];
+    let pitch = [c.calibration.pitch[0] as f64, c.calibration.pitch[1] as f64];
     Ok(engine.coupling_stability(model.markers.stiffness, c.markers.radius as f64, pitch))
 }

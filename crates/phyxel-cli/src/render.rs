@@ -53,13 +53,13 @@ pub struct RenderArgs {
     #[arg(long, value_name = "A")]
     range: Option<f32>,
     /// Bump: direction towards the light X,Y,Z.
-    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3)]
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     light: Option<[f32; 3]>,
     /// Displacement: the orbit camera YAW,PITCH,DISTANCE (degrees, degrees, half-diagonals).
-    #[arg(long, value_name = "YAW,PITCH,D", value_parser = parse_vec3)]
+    #[arg(long, value_name = "YAW,PITCH,D", value_parser = parse_vec3, allow_hyphen_values = true)]
     camera: Option<[f32; 3]>,
     /// Displacement: pan the camera to look at X,Y (fractions of the half-size from the centre).
-    #[arg(long, value_name = "X,Y", value_parser = crate::source_args::parse_pair)]
+    #[arg(long, value_name = "X,Y", value_parser = crate::source_args::parse_pair, allow_hyphen_values = true)]
     pan: Option<[f32; 2]>,
     /// Displacement: the height of ±range as a fraction of the surface's half-width.
     #[arg(long, value_name = "H")]
@@ -180,8 +180,7 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
         if let Some(w) = warning {
             tracing::warn!("{caption}: {w}");
         }
-        let mut renderer = Renderer::new(draw_gpu.clone(), [coef.width(), coef.height()], [panel_w, size[1]]);
-        renderer.set_solid(coef.fields.mobile.as_deref());
+        let renderer = Renderer::for_model(draw_gpu.clone(), &coef, [panel_w, size[1]]);
         let mut session = Session::new(vm.clone(), origin.clone(), coef, placement.clone())?;
         session.add_source(&source)?;
         panels.push(Panel { caption: caption.clone(), session, renderer });

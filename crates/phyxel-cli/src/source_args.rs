@@ -37,7 +37,7 @@ pub struct SourceArgs {
     #[arg(long, value_parser = crate::args::scale_factor, value_name = "S", default_value_t = 1.0)]
     scale: f32,
     /// Add X,Y to incoming positions (after scaling).
-    #[arg(long, value_name = "X,Y", value_parser = parse_pair)]
+    #[arg(long, value_name = "X,Y", value_parser = parse_pair, allow_hyphen_values = true)]
     offset: Option<[f32; 2]>,
     /// Exchange incoming x and y.
     #[arg(long)]

@@ -43,6 +43,18 @@ pub struct Case {
     pub remote: Vec<(String, f64)>,
     pub steps: u64,
     pub every: Option<u64>,
+    /// A marker frame of one marker (id 7) at this point, sent over OSC as
+    /// a bundle (`/phyxel/frame`, `/phyxel/marker`) once the source listens;
+    /// the front end steps until it is taken (the `held` ids).
+    pub marker: Option<[f32; 3]>,
+    /// The OSC source's `silence` (seconds; 0: hold the last frame).
+    pub silence: f64,
+    /// After the frame is taken: step for this many seconds of wall time.
+    pub quiet: f64,
+    /// After the frame is taken: reset, then step `steps`.
+    pub reset: bool,
+    /// Two OSC sources; the frame goes to the second, then the first is removed.
+    pub remove_first: bool,
 }
 
 impl Case {
@@ -57,7 +69,21 @@ impl Case {
             remote: Vec::new(),
             steps,
             every: None,
+            marker: None,
+            silence: phyxel_io::source::DEFAULT_SILENCE,
+            quiet: 0.0,
+            reset: false,
+            remove_first: false,
         }
+    }
+
+    /// An OSC source sent one marker at the grid's centre.
+    fn with_marker(preset: &str, steps: u64) -> Case {
+        let (m, o) = presets::resolve(preset).unwrap();
+        let c = Coefficients::new(&m.resized(48, 40), &o).unwrap();
+        let (org, e) = (c.calibration.origin, c.calibration.extent());
+        let at = [org[0] + 0.5 * e[0], org[1] + 0.5 * e[1], c.calibration.plane + 1.0];
+        Case { osc: true, marker: Some(at), ..Case::new(preset, steps) }
     }
 }
 
@@ -79,6 +105,12 @@ pub struct Report {
     pub max_abs_u: Option<f64>,
     /// The automatic range at the end.
     pub auto_range: Option<f64>,
+    /// The marker ids of the step that took the frame sent.
+    pub held: Option<Vec<u32>>,
+    /// The marker ids at the end.
+    pub after: Option<Vec<u32>>,
+    /// The key the frame's source was given when it was added.
+    pub key: Option<u32>,
 }
 
 pub trait FrontEnd {
@@ -192,6 +224,32 @@ pub const ROWS: &[Row] = &[
             ok((a - want).abs() <= 1e-6 * want.abs(), || format!("range {a}, the session's {want}"))
         },
     },
+    Row {
+        name: "a silent network sender's markers are let go after `silence`",
+        case: || Case { silence: 0.3, quiet: 1.0, ..Case::with_marker("ripples", 0) },
+        check: |_, r, _| {
+            let (held, after) = (r.held.as_ref()?, r.after.as_ref()?);
+            ok(held.len() == 1 && after.is_empty(), || format!("{held:?} held, then {after:?} after 1 s of silence"))
+        },
+    },
+    Row {
+        name: "a reset forgets a network source's held frame",
+        case: || Case { silence: 0.0, reset: true, ..Case::with_marker("ripples", 20) },
+        check: |_, r, _| {
+            let (held, after) = (r.held.as_ref()?, r.after.as_ref()?);
+            ok(held.len() == 1 && after.is_empty(), || format!("{held:?} held, then {after:?} after the reset"))
+        },
+    },
+    Row {
+        name: "source keys stay when another source is removed",
+        case: || Case { silence: 0.0, remove_first: true, ..Case::with_marker("ripples", 20) },
+        check: |_, r, _| {
+            let (held, after, key) = (r.held.as_ref()?, r.after.as_ref()?, r.key?);
+            ok(held.len() == 1 && held[0] >> 24 == key && after == held, || {
+                format!("the second source's key {key}: ids {held:?}, then {after:?} once the first was removed")
+            })
+        },
+    },
 ];
 
 /// The words of a live parameter's refusal, as the session says them.
@@ -210,6 +268,42 @@ fn unstable_file() -> PathBuf {
 /// The live parameters a case names, as a front end's model has them.
 fn params_of(c: &Case, get: impl Fn(&str) -> Option<f64>) -> BTreeMap<String, f64> {
     c.local.iter().chain(&c.remote).filter_map(|(n, _)| Some((n.clone(), get(n)?))).collect()
+}
+
+/// One marker (id 7) as an OSC bundle, as a client sends a frame.
+fn send_marker(to: &str, at: [f32; 3]) {
+    use rosc::{OscBundle, OscMessage, OscPacket, OscTime, OscType};
+    let msg = |addr: &str, args| OscPacket::Message(OscMessage { addr: addr.into(), args });
+    let bundle = OscPacket::Bundle(OscBundle {
+        timetag: OscTime { seconds: 0, fractional: 1 },
+        content: vec![
+            msg("/phyxel/frame", vec![OscType::Int(1)]),
+            msg(
+                "/phyxel/marker",
+                vec![OscType::Int(7), OscType::Float(at[0]), OscType::Float(at[1]), OscType::Float(at[2])],
+            ),
+        ],
+    });
+    let tx = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    tx.send_to(&rosc::encoder::encode(&bundle).unwrap(), to).unwrap();
+}
+
+fn osc_kind(silence: f64) -> SourceKind {
+    let mut spec = phyxel_io::source::SourceSpec::new(phyxel_io::source::Transport::Osc, "127.0.0.1:0");
+    spec.silence = silence;
+    SourceKind::Network { spec }
+}
+
+fn ids(markers: &[phyxel::Marker]) -> Vec<u32> {
+    markers.iter().map(|m| m.id).collect()
+}
+
+/// Call `step_and_look` until it says done, at most 10 s.
+fn until(mut step_and_look: impl FnMut() -> bool) {
+    let t = Instant::now();
+    while !step_and_look() && t.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(1));
+    }
 }
 
 fn send_params(to: &str, params: &[(String, f64)]) {
@@ -263,26 +357,48 @@ impl FrontEnd for SessionFrontEnd {
             Ok(s) => s,
             Err(e) => return Some(Report { open_refused: Some(format!("{e:#}")), ..Report::default() }),
         };
-        let own = SourceKind::at_start(s.model(), Vec::new());
-        for k in &own {
-            s.add_source(k).unwrap();
-        }
+        // the sources first (the preset's own unless the case names OSC
+        // ones), so that a local edit comes after they were opened
+        let named = if c.osc { vec![osc_kind(c.silence); 1 + c.remove_first as usize] } else { Vec::new() };
+        let handles: Vec<_> = SourceKind::at_start(s.model(), named).iter().map(|k| s.add_source(k).unwrap()).collect();
         let mut refused = Vec::new();
         for (n, v) in &c.local {
             if let Err(e) = s.set_param(n, *v) {
                 refused.push(format!("{e:#}"));
             }
         }
+        let (mut held, mut after, mut key) = (None, None, None);
         if c.osc {
-            let spec = phyxel_io::source::SourceSpec::new(phyxel_io::source::Transport::Osc, "127.0.0.1:0");
-            let h = s.add_source(&SourceKind::Network { spec }).unwrap();
+            let h = handles.last().unwrap();
             send_params(h.local.as_deref().unwrap(), &c.remote);
-            let counters = h.counters.unwrap();
+            let counters = h.counters.clone().unwrap();
             let t = Instant::now();
             while counters.params_applied.load(Relaxed) + counters.params_refused.load(Relaxed) < c.remote.len() as u64
                 && t.elapsed() < Duration::from_secs(10)
             {
                 std::thread::sleep(Duration::from_millis(2));
+            }
+            if let Some(at) = c.marker {
+                send_marker(h.local.as_deref().unwrap(), at);
+                until(|| {
+                    s.step(1).unwrap();
+                    !s.markers().is_empty()
+                });
+                held = Some(ids(s.markers()));
+                key = Some(h.key);
+                if c.quiet > 0.0 {
+                    let t = Instant::now();
+                    while t.elapsed().as_secs_f64() < c.quiet {
+                        s.step(1).unwrap();
+                        std::thread::sleep(Duration::from_millis(1));
+                    }
+                }
+                if c.reset {
+                    s.reset();
+                }
+                if c.remove_first {
+                    assert!(s.remove_source(handles[0].key));
+                }
             }
         }
         let dir = temp("session");
@@ -291,6 +407,9 @@ impl FrontEnd for SessionFrontEnd {
             s.record_heights(Some(r)).unwrap();
         }
         s.step(c.steps).unwrap();
+        if c.marker.is_some() {
+            after = Some(ids(s.markers()));
+        }
         let frames = c.every.map(|_| {
             if s.steps_done() % c.every.unwrap() != 0 {
                 s.write_frame_now().unwrap();
@@ -309,6 +428,9 @@ impl FrontEnd for SessionFrontEnd {
             steps: Some(s.steps_done()),
             max_abs_u: Some(max_abs(&u)),
             auto_range: s.auto_range().range().map(f64::from),
+            held,
+            after,
+            key,
         })
     }
 }
@@ -325,10 +447,12 @@ impl CliFrontEnd {
     /// `phyxel listen` with an OSC source: the parameters sent once it says where it listens.
     fn listen(c: &Case) -> Report {
         let stats = temp("cli-listen").with_extension("json");
+        let used = temp("cli-listen").with_extension("csv");
         let grid = format!("{}x{}", c.grid[0], c.grid[1]);
         let mut child = Self::phyxel()
             .args(["listen", "--osc", "127.0.0.1:0", "--preset", &c.preset, "--grid", &grid, "--seconds", "3"])
             .args(["--fast", "--backend", &c.backend, "--stats-json", stats.to_str().unwrap()])
+            .args(["--silence", &c.silence.to_string(), "--used-markers", used.to_str().unwrap()])
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
@@ -341,6 +465,9 @@ impl CliFrontEnd {
             if let (false, Some(addr)) = (sent, line.strip_prefix("listening: ").and_then(|l| l.rsplit(" on ").next()))
             {
                 send_params(addr, &c.remote);
+                if let Some(at) = c.marker {
+                    send_marker(addr, at);
+                }
                 sent = true;
             }
             log.push_str(&line);
@@ -350,10 +477,15 @@ impl CliFrontEnd {
         assert!(status.success() && sent, "phyxel listen: {log}");
         let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
         let params = params_of(c, |n| j["parameters"][n].as_f64());
+        // the marker sets the run took, in order: the first with markers, and the last
+        let sets = marker_sets(&std::fs::read_to_string(&used).unwrap());
+        let marked = c.marker.is_some();
         Report {
             backend: j["backend"].as_str().map(|b| b.split(' ').next().unwrap().to_string()),
             params: Some(params),
             steps: j["steps"].as_u64(),
+            held: marked.then(|| sets.iter().find(|s| !s.is_empty()).cloned().unwrap_or_default()),
+            after: marked.then(|| sets.last().cloned().unwrap_or_default()),
             ..Report::default()
         }
     }
@@ -394,6 +526,23 @@ impl CliFrontEnd {
     }
 }
 
+/// The marker sets of a `--used-markers` log (`t,id,…` rows, a set per t;
+/// `t,,,…` an emptied set), as ids.
+fn marker_sets(csv: &str) -> Vec<Vec<u32>> {
+    let mut sets: Vec<(String, Vec<u32>)> = Vec::new();
+    for line in csv.lines().skip(1) {
+        let mut f = line.split(',');
+        let (t, id) = (f.next().unwrap().to_string(), f.next().unwrap_or(""));
+        if sets.last().is_none_or(|(u, _)| *u != t) {
+            sets.push((t, Vec::new()));
+        }
+        if !id.is_empty() {
+            sets.last_mut().unwrap().1.push(id.parse().unwrap());
+        }
+    }
+    sets.into_iter().map(|(_, s)| s).collect()
+}
+
 /// A little-endian f32 .npy file's values (the header skipped).
 fn read_npy_f32(p: &Path) -> Vec<f32> {
     let b = std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
@@ -407,8 +556,8 @@ impl FrontEnd for CliFrontEnd {
     }
 
     fn run(&self, c: &Case) -> Option<Report> {
-        if !c.local.is_empty() {
-            return Some(Report::default()); // no local edit on a command line
+        if !c.local.is_empty() || c.reset || c.remove_first {
+            return Some(Report::default()); // no local edit, reset or removal on a command line
         }
         Some(if c.osc { Self::listen(c) } else { Self::run(c) })
     }
@@ -446,9 +595,8 @@ impl FrontEnd for AppFrontEnd {
             sim.send(Cmd::AddSource(src, Box::new(h.clone())));
             h
         };
-        for k in SourceKind::at_start(&state.model, Vec::new()) {
-            open(&k);
-        }
+        let named = if c.osc { vec![osc_kind(c.silence); 1 + c.remove_first as usize] } else { Vec::new() };
+        let handles: Vec<_> = SourceKind::at_start(&state.model, named).iter().map(open).collect();
         let mut refused = Vec::new();
         for (n, v) in &c.local {
             match state.set_param(n, *v) {
@@ -469,24 +617,55 @@ impl FrontEnd for AppFrontEnd {
                 std::thread::sleep(Duration::from_millis(2));
             }
         };
+        let (mut held, mut key) = (None, None);
         if c.osc {
-            let spec = phyxel_io::source::SourceSpec::new(phyxel_io::source::Transport::Osc, "127.0.0.1:0");
-            let h = open(&SourceKind::Network { spec });
+            let h = handles.last().unwrap();
             send_params(h.local.as_deref().unwrap(), &c.remote);
-            let counters = h.counters.unwrap();
+            let counters = h.counters.clone().unwrap();
             let t = Instant::now();
             while counters.params_applied.load(Relaxed) + counters.params_refused.load(Relaxed) < c.remote.len() as u64
                 && t.elapsed() < Duration::from_secs(10)
             {
                 std::thread::sleep(Duration::from_millis(2));
             }
+            if let Some(at) = c.marker {
+                send_marker(h.local.as_deref().unwrap(), at);
+                // step by step, as the paused app's "step" button does, until it shows
+                let mut taken = Vec::new();
+                until(|| {
+                    let before = sim.frame().map_or(0, |f| f.steps);
+                    sim.send(Cmd::Step);
+                    let f = wait(&|f| f.steps > before);
+                    taken = ids(&f.markers);
+                    !taken.is_empty()
+                });
+                held = Some(taken);
+                key = Some(h.key);
+                if c.quiet > 0.0 {
+                    sim.send(Cmd::Pause(false));
+                    std::thread::sleep(Duration::from_secs_f64(c.quiet));
+                    sim.send(Cmd::Pause(true));
+                    // a frame published after the quiet, not one from before it
+                    let before = sim.frame().map_or(0, |f| f.steps);
+                    sim.send(Cmd::Step);
+                    wait(&|f| f.steps > before);
+                }
+                if c.reset {
+                    sim.send(Cmd::Reset);
+                    wait(&|f| f.steps == 0);
+                }
+                if c.remove_first {
+                    sim.send(Cmd::RemoveSource(handles[0].key));
+                }
+            }
         }
         let dir = temp("app");
         if let Some(k) = c.every {
             sim.send(Cmd::RecordHeights(Some((dir.clone(), phyxel::output::FrameFormat::Npy, k))));
         }
+        let from = sim.frame().map_or(0, |f| f.steps);
         sim.send(Cmd::RunFor(c.steps));
-        let f = wait(&|f| f.steps >= c.steps);
+        let f = wait(&|f| f.steps >= from + c.steps);
         if c.every.is_some() {
             sim.send(Cmd::RecordHeights(None));
         }
@@ -495,7 +674,7 @@ impl FrontEnd for AppFrontEnd {
             state.take_live(&n, v);
         }
         sim.send(Cmd::Step); // a publish after the recording stopped
-        let last = wait(&|g| g.steps > c.steps);
+        let last = wait(&|g| g.steps > f.steps);
         drop(sim);
         Some(Report {
             open_refused: None,
@@ -506,6 +685,9 @@ impl FrontEnd for AppFrontEnd {
             steps: Some(f.steps),
             max_abs_u: f.deformation.as_ref().map(|u| max_abs(u)),
             auto_range: f.auto_range.or(last.auto_range).map(f64::from),
+            held,
+            after: c.marker.map(|_| ids(&f.markers)),
+            key,
         })
     }
 }

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use phyxel::markers::csv::CsvMotion;
 use phyxel::Marker;
-use phyxel_io::wire::gms::{GmsReader, GmsWriter, Scene};
+use phyxel_io::wire::gms::{GmsReader, GmsWriter, Header};
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("phyxel-sources-{name}-{}", std::process::id()));
@@ -33,7 +33,7 @@ fn motion(n: usize) -> Vec<Vec<Marker>> {
 
 fn write_gms(path: &Path, frames: &[Vec<Marker>]) {
     let names: Vec<String> = (0..3).map(|k| format!("marker {k}")).collect();
-    let mut w = GmsWriter::new(Cursor::new(Vec::new()), &Scene::for_markers("circles", 100.0, &names, false)).unwrap();
+    let mut w = GmsWriter::new(Cursor::new(Vec::new()), &Header::for_markers("circles", 100.0, &names, false)).unwrap();
     for f in frames {
         let v: Vec<f32> = f.iter().flat_map(|m| [m.x, m.y]).collect();
         w.write_tracks(&v).unwrap();
@@ -157,7 +157,7 @@ fn a_recording_killed_midway_is_a_valid_file() {
         if signal == "-TERM" {
             assert!(log.contains("recorded 60 frames"), "{log}");
             assert!(r.warnings().is_empty(), "{:?}", r.warnings());
-            assert!((r.scene().freq - 100.0).abs() < 20.0, "measured rate {}", r.scene().freq);
+            assert!((r.header().freq - 100.0).abs() < 20.0, "measured rate {}", r.header().freq);
         }
         let mut m = Vec::new();
         for (k, e) in frames.iter().enumerate() {

@@ -24,7 +24,7 @@ use std::time::{Duration, Instant};
 
 use phyxel::Marker;
 
-use crate::wire::gms::{GmsWriter, Scene};
+use crate::wire::gms::{GmsWriter, Header};
 
 /// How often the header is brought up to date.
 pub const SYNC_EVERY: Duration = Duration::from_millis(250);
@@ -92,7 +92,7 @@ impl Recorder {
     fn open(&mut self, three_d: bool, params: bool, markers: usize, at: Instant) -> io::Result<()> {
         let n = self.min_slots.max(markers).max(1);
         let names: Vec<String> = (0..n).map(|k| format!("slot {k}")).collect();
-        let mut scene = Scene::for_markers("phyxel recording", self.rate.unwrap_or(1000.0), &names, three_d);
+        let mut scene = Header::for_markers("phyxel recording", self.rate.unwrap_or(1000.0), &names, three_d);
         let params = params || self.always_params;
         if params {
             scene = scene.with_parameters();

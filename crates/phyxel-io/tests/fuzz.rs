@@ -9,7 +9,7 @@ use std::io::Cursor;
 
 use phyxel::Marker;
 use phyxel_io::frame::Invalid;
-use phyxel_io::wire::gms::{GmsReader, GmsWriter, Scene};
+use phyxel_io::wire::gms::{GmsReader, GmsWriter, Header};
 use phyxel_io::wire::osc::{encode_frame, OscReader};
 use phyxel_io::wire::stream::{StreamItem, StreamReader};
 use phyxel_io::wire::udp::{decode, encode, ByteOrder};
@@ -25,7 +25,7 @@ fn markers(three_d: bool) -> impl Strategy<Value = Vec<Marker>> {
 
 fn gms_file() -> Vec<u8> {
     let names: Vec<String> = (0..3).map(|k| format!("m{k}")).collect();
-    let mut w = GmsWriter::new(Cursor::new(Vec::new()), &Scene::for_markers("f", 60.0, &names, true)).unwrap();
+    let mut w = GmsWriter::new(Cursor::new(Vec::new()), &Header::for_markers("f", 60.0, &names, true)).unwrap();
     for f in 0..4 {
         w.write_tracks(&[f as f32; 9]).unwrap();
     }

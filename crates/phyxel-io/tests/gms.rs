@@ -4,7 +4,7 @@
 use std::io::Cursor;
 
 use phyxel::Marker;
-use phyxel_io::wire::gms::{ChannelKind, DataType, Dimension, GmsError, GmsReader, GmsWriter, Scene};
+use phyxel_io::wire::gms::{ChannelKind, DataType, Dimension, GmsError, GmsReader, GmsWriter, Header};
 
 /// A whole file, one marker "m1" (xy, position), two frames, float32, written
 /// by hand so that every byte is accounted for.
@@ -58,7 +58,7 @@ fn the_documented_file_reads_as_documented() {
     assert_eq!(bytes.len(), 12 + 12 + 40 + 14 + 16 + 24);
     let mut r = GmsReader::new(Cursor::new(bytes)).unwrap();
     assert!(r.warnings().is_empty(), "{:?}", r.warnings());
-    let s = r.scene().clone();
+    let s = r.header().clone();
     assert_eq!((s.version, s.name.as_str(), s.frames, s.freq), ((1, 0), "lab", 2, 100.0));
     assert_eq!((s.data_type, s.scale, s.block_size), (DataType::Float32, 1.0, 0));
     assert_eq!(s.units.len(), 1);
@@ -75,7 +75,7 @@ fn the_documented_file_reads_as_documented() {
 
 #[test]
 fn the_writer_writes_the_documented_bytes() {
-    let mut scene = Scene::for_markers("lab", 100.0, &["m1".to_string()], false);
+    let mut scene = Header::for_markers("lab", 100.0, &["m1".to_string()], false);
     scene.units[0].name = "body".into();
     let mut w = GmsWriter::new(Cursor::new(Vec::new()), &scene).unwrap();
     w.write_tracks(&[1.0, 2.0]).unwrap();
@@ -87,7 +87,7 @@ fn the_writer_writes_the_documented_bytes() {
 #[test]
 fn round_trip_3d_with_absent_markers() {
     let names: Vec<String> = (0..3).map(|k| format!("marker {k}")).collect();
-    let scene = Scene::for_markers("round trip", 250.0, &names, true);
+    let scene = Header::for_markers("round trip", 250.0, &names, true);
     let mut w = GmsWriter::new(Cursor::new(Vec::new()), &scene).unwrap();
     let mut expect = Vec::new();
     for f in 0..50 {
@@ -109,7 +109,7 @@ fn round_trip_3d_with_absent_markers() {
     let bytes = w.finish().unwrap().into_inner();
     let mut r = GmsReader::new(Cursor::new(bytes)).unwrap();
     assert_eq!(r.frame_count(), 50);
-    assert_eq!(r.scene().freq, 250.0);
+    assert_eq!(r.header().freq, 250.0);
     let mut m = Vec::new();
     for (f, e) in expect.iter().enumerate() {
         r.read_markers(f as u64, &mut m).unwrap();
@@ -150,7 +150,7 @@ fn tolerant_reading() {
 #[test]
 fn a_killed_recording_reads_to_its_last_complete_frame() {
     // the header was synced after 1 frame, then 2 more and half a frame were written
-    let scene = Scene::for_markers("rec", 100.0, &["a".to_string()], false);
+    let scene = Header::for_markers("rec", 100.0, &["a".to_string()], false);
     let mut w = GmsWriter::new(Cursor::new(Vec::new()), &scene).unwrap();
     w.write_tracks(&[1.0, 1.0]).unwrap();
     w.sync().unwrap();
@@ -190,7 +190,7 @@ fn errors_name_the_offset_and_what_was_expected() {
 #[test]
 fn marker_parameters_are_tracks_named_after_their_marker() {
     let names = vec!["a".to_string(), "b".to_string()];
-    let scene = Scene::for_markers("params", 100.0, &names, false).with_parameters();
+    let scene = Header::for_markers("params", 100.0, &names, false).with_parameters();
     let c: Vec<(&str, Dimension)> = scene.units[0].channels.iter().map(|c| (c.name.as_str(), c.dimension)).collect();
     assert_eq!(
         c[..5],

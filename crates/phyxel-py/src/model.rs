@@ -92,7 +92,7 @@ impl Model {
         }
         d.set_item("time_step", c.tech)?;
         d.set_item("grid", (c.width(), c.height()))?;
-        d.set_item("pitch", (c.placement.pitch[0], c.placement.pitch[1]))?;
+        d.set_item("pitch", (c.calibration.pitch[0], c.calibration.pitch[1]))?;
         d.set_item("k0", c.ground.k0)?;
         d.set_item("z0", c.ground.z0)?;
         d.set_item("rest_length", c.ground.rest_length)?;

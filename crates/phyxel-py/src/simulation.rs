@@ -252,13 +252,16 @@ impl NativeSimulation {
     /// (`name` a scene), "file" (`name` a .gms or .csv path), or "udp",
     /// "osc", "tcp" (`name` an address). Its key, and the address it
     /// listens on for a network source.
-    #[pyo3(signature = (kind, name = None, looped = false, interpolate = true))]
+    /// A network source lets a silent sender's markers go after `silence`
+    /// seconds (`None`: the default, 0: hold them).
+    #[pyo3(signature = (kind, name = None, looped = false, interpolate = true, silence = None))]
     fn add_source(
         &self,
         kind: &str,
         name: Option<String>,
         looped: bool,
         interpolate: bool,
+        silence: Option<f64>,
     ) -> PyResult<(u32, Option<String>)> {
         let need = |what: &str| name.clone().ok_or_else(|| value_error(format!("a {kind} source needs {what}")));
         let k = match kind {
@@ -277,6 +280,12 @@ impl NativeSimulation {
                 };
                 let mut spec = SourceSpec::new(t, &need("an address")?);
                 spec.timing = if interpolate { Timing::Interpolate } else { Timing::Hold };
+                if let Some(q) = silence {
+                    if !(q >= 0.0 && q.is_finite()) {
+                        return Err(value_error(format!("silence = {q}: seconds, 0 or more")));
+                    }
+                    spec.silence = q;
+                }
                 SourceKind::Network { spec }
             }
             _ => {
@@ -506,7 +515,6 @@ impl NativeSimulation {
         let mut u = Vec::new();
         g.session.deformation(&mut u);
         let coef = g.session.coefficients().clone();
-        let grid = self.grid;
         let renderer = g.renderer.take();
         let (img, renderer) = py
             .detach(move || -> anyhow::Result<(image::RgbaImage, Renderer)> {
@@ -514,9 +522,7 @@ impl NativeSimulation {
                     Some(r) if r.size() == [size.0, size.1] => r,
                     _ => {
                         let gpu = phyxel_gpu::Gpu::new(phyxel_gpu::AdapterChoice::Any)?;
-                        let mut r = Renderer::new(gpu, grid, [size.0, size.1]);
-                        r.set_solid(coef.fields.mobile.as_deref());
-                        r
+                        Renderer::for_model(gpu, &coef, [size.0, size.1])
                     }
                 };
                 let img = r.render_field(&u, &look);

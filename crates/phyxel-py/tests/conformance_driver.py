@@ -20,9 +20,26 @@ def osc_message(address: str, value: float) -> bytes:
     return pad(address.encode()) + pad(b",f") + struct.pack(">f", value)
 
 
+def osc_marker_bundle(at) -> bytes:
+    """One marker (id 7) as an OSC bundle: /phyxel/frame 1, /phyxel/marker 7 x y z."""
+
+    def pad(b: bytes) -> bytes:
+        return b + b"\0" * (4 - len(b) % 4)
+
+    frame = pad(b"/phyxel/frame") + pad(b",i") + struct.pack(">i", 1)
+    marker = pad(b"/phyxel/marker") + pad(b",ifff") + struct.pack(">ifff", 7, *at)
+    elements = b"".join(struct.pack(">i", len(m)) + m for m in (frame, marker))
+    return pad(b"#bundle") + struct.pack(">II", 0, 1) + elements
+
+
+def ids(s) -> list:
+    return [int(row[0]) for row in s.markers]
+
+
 def main() -> None:
     case = json.loads(sys.argv[1])
-    report = {k: None for k in ("open_refused", "backend", "params", "refused", "frames", "steps", "max_abs_u", "auto_range")}
+    fields = ("open_refused", "backend", "params", "refused", "frames", "steps", "max_abs_u", "auto_range", "held", "after", "key")
+    report = {k: None for k in fields}
     try:
         if case["model_file"]:
             model = phyxel.Model.from_toml(case["model_file"])
@@ -33,6 +50,11 @@ def main() -> None:
         print(json.dumps(report))
         return
     s = phyxel.Simulation(model, backend=case["backend"])
+    # the sources first (they replace the preset's own before the first step), then the local edits
+    keys = []
+    if case["osc"]:
+        for _ in range(1 + case["remove_first"]):
+            keys.append(s.add_source("osc", "127.0.0.1:0", silence=case["silence"]))
     refused = []
     for name, value in case["local"]:
         try:
@@ -40,7 +62,6 @@ def main() -> None:
         except ValueError as e:
             refused.append(str(e))
     if case["osc"]:
-        s.add_source("osc", "127.0.0.1:0")
         host, port = s.last_source_address.rsplit(":", 1)
         tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         for name, value in case["remote"]:
@@ -51,7 +72,24 @@ def main() -> None:
             if s.steps < case["steps"]:
                 s.step(1)
             time.sleep(0.002)
-    s.step(case["steps"] - s.steps)
+        if case["marker"]:
+            tx.sendto(osc_marker_bundle(case["marker"]), (host, int(port)))
+            t = time.monotonic()
+            while not ids(s) and time.monotonic() - t < 10:
+                s.step(1)
+                time.sleep(0.001)
+            report.update(held=ids(s), key=keys[-1])
+            t = time.monotonic()
+            while time.monotonic() - t < case["quiet"]:
+                s.step(1)
+                time.sleep(0.001)
+            if case["reset"]:
+                s.reset()
+            if case["remove_first"]:
+                s.remove_source(keys[0])
+    s.step(max(case["steps"] - s.steps, 0) if not case["marker"] else case["steps"])
+    if case["marker"]:
+        report["after"] = ids(s)
     names = [n for n, _ in case["local"]] + [n for n, _ in case["remote"]]
     u = s.deformation
     backend = s.backend.split(" ")[0]

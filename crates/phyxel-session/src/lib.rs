@@ -22,12 +22,12 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod backend;
-pub mod gesture;
 pub mod look;
 pub mod open;
 pub mod outputs;
 pub mod record;
 pub mod sources;
+pub mod stroke;
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -40,12 +40,12 @@ use phyxel::{Backend, Marker, SimulationError};
 use phyxel_io::source::Tuning;
 
 pub use backend::{BackendChoice, Placement, Simulation};
-pub use gesture::Stroke;
 pub use look::{AutoRange, Look, Palette, RenderMode};
 pub use open::{load, load_for, preset_for, source_for, Loaded};
 pub use outputs::{Output, OutputKind, OutputSpec, Outputs};
 pub use record::{HeightsRecording, MarkerLog, Recording, VideoClock, Written};
 pub use sources::{SourceHandle, SourceKind, Sources};
+pub use stroke::Stroke;
 
 pub use phyxel::pipeline::BATCH;
 
@@ -329,9 +329,9 @@ impl Session {
 
     /// A pointer's or device's marker (`None`: lifted): it glides between
     /// the samples over the steps that separate them ([`Stroke`]).
-    /// Its id is always [`sources::GESTURE_ID`].
-    pub fn set_gesture(&mut self, target: Option<Marker>) {
-        let target = target.map(|m| Marker { id: sources::GESTURE_ID, ..m });
+    /// Its id is always [`sources::STROKE_ID`].
+    pub fn set_stroke(&mut self, target: Option<Marker>) {
+        let target = target.map(|m| Marker { id: sources::STROKE_ID, ..m });
         self.stroke.aim(target, self.sim.steps_done());
     }
 

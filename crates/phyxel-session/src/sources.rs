@@ -325,15 +325,15 @@ impl MarkerSource for FilePlayer {
     }
 }
 
-/// The most sources a session holds at once (keys 0–254; 255 is the gesture's).
+/// The most sources a session holds at once (keys 0–254; 255 is the stroke's).
 pub const MAX_SOURCES: u32 = 255;
 
-/// The id range of key 255: a pointer's or device's gesture marker.
-pub const GESTURE_KEY: u32 = 255;
+/// The id range of key 255: a pointer's or device's stroke marker (engraving by hand).
+pub const STROKE_KEY: u32 = 255;
 
-/// The id a gesture's marker takes ([`crate::Session::set_gesture`]), in
-/// [`GESTURE_KEY`]'s range, so no source's marker ever has it.
-pub const GESTURE_ID: u32 = GESTURE_KEY << 24 | 0x00FF_FF00;
+/// The id a stroke's marker takes ([`crate::Session::set_stroke`]), in
+/// [`STROKE_KEY`]'s range, so no source's marker ever has it.
+pub const STROKE_ID: u32 = STROKE_KEY << 24 | 0x00FF_FF00;
 
 struct Entry {
     key: u32,

@@ -62,7 +62,7 @@ fn corr(a: &[f64], b: &[f64]) -> f64 {
 /// The deformation under world point (x, y) (the nearest phyxel).
 fn u_at(s: &Session, u: &[f32], x: f64, y: f64) -> f64 {
     let c = s.coefficients();
-    let pl = &c.placement;
+    let pl = &c.calibration;
     let i = (((x as f32 - pl.origin[0]) / pl.pitch[0]) as usize).min(c.width() - 1);
     let j = (((y as f32 - pl.origin[1]) / pl.pitch[1]) as usize).min(c.height() - 1);
     u[j * c.width() + i] as f64

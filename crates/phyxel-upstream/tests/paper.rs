@@ -33,7 +33,7 @@ fn hold(sim: &mut impl Backend, markers: &[Marker], n: usize) {
 
 /// The phyxel (i, j) nearest a world point.
 fn cell(c: &Coefficients, x: f32, y: f32) -> (usize, usize) {
-    let p = &c.placement;
+    let p = &c.calibration;
     (((x - p.origin[0]) / p.pitch[0]) as usize, ((y - p.origin[1]) / p.pitch[1]) as usize)
 }
 
@@ -65,14 +65,14 @@ fn smoke_coating_spreads_beyond_the_masses() {
         for mk in &f {
             let r = mk.radius.unwrap_or(c.markers.radius);
             let (ci, cj) = cell(&c, mk.x, mk.y);
-            let reach = (r / c.placement.pitch[0]).ceil() as i64 + 1;
+            let reach = (r / c.calibration.pitch[0]).ceil() as i64 + 1;
             for dj in -reach..=reach {
                 for di in -reach..=reach {
                     let (i, j) = (ci as i64 + di, cj as i64 + dj);
                     if i < 0 || j < 0 || i >= w as i64 || j >= h as i64 {
                         continue;
                     }
-                    let (dx, dy) = (c.placement.x(i as usize) - mk.x, c.placement.y(j as usize) - mk.y);
+                    let (dx, dy) = (c.calibration.x(i as usize) - mk.x, c.calibration.y(j as usize) - mk.y);
                     if dx * dx + dy * dy <= r * r {
                         touched[j as usize * w + i as usize] = true;
                     }
@@ -113,7 +113,7 @@ fn lake_waves_reach_the_coast_and_come_back() {
     let kn = c.links.kn as f64;
     // c = √(Kn·(1 + 2w)) phyxels per step (axis links weigh 1, diagonal 0.5)
     let speed = (kn * (1.0 + 2.0 * 0.5)).sqrt();
-    let back = (2.0 * d as f64 / c.placement.pitch[0] as f64 / speed).round() as usize;
+    let back = (2.0 * d as f64 / c.calibration.pitch[0] as f64 / speed).round() as usize;
     let probe = |m: &Model| {
         let c = coef(m);
         let mut sim = CpuSimulation::new(c.clone());
@@ -192,7 +192,7 @@ fn oil_painting_is_anisotropic_where_the_regular_topology_is_round() {
         // the poke on the centre phyxel of an odd grid: the regular model is
         // then symmetric under the square's 8 rotations and mirrors
         let (ci, cj) = (c.width() / 2, c.height() / 2);
-        let (x, y) = (c.placement.x(ci), c.placement.y(cj));
+        let (x, y) = (c.calibration.x(ci), c.calibration.y(cj));
         hold(&mut sim, &[Marker::new_2d(0, x, y)], 20);
         hold(&mut sim, &[], 80);
         let u = deformation(&sim);
@@ -332,7 +332,7 @@ fn terrain_waves_leave_permanent_marks() {
         let u2 = deformation(&sim);
         // phyxels beyond R + 5 phyxels from the poke: touched only by the waves
         let w = c.width();
-        let far = (c.markers.radius / c.placement.pitch[0]) as f64 + 5.0;
+        let far = (c.markers.radius / c.calibration.pitch[0]) as f64 + 5.0;
         let (ci, cj) = cell(&c, x, y);
         let ring: Vec<usize> = (0..u1.len())
             .filter(|&p| (((p % w) as f64 - ci as f64).powi(2) + ((p / w) as f64 - cj as f64).powi(2)).sqrt() > far)

@@ -14,7 +14,7 @@ fn step(c: &mut Criterion) {
     let coef = Coefficients::new(&model, &Origin::BuiltIn("bench".into())).unwrap();
     for markers in [0usize, 100] {
         let mut sim = CpuSimulation::new(coef.clone());
-        let e = coef.placement.extent();
+        let e = coef.calibration.extent();
         let paths: Vec<_> = (0..markers).map(|k| PathSpec::random_walk(k as u64, [[0.0, 0.0], e], 0.3, 0.01)).collect();
         let mut script = Script::new(&paths, [[0.0, 0.0], e]);
         let mut buf = Vec::new();

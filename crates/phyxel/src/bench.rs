@@ -66,10 +66,10 @@ pub type MakeBackend<'a> = dyn FnMut(Coefficients) -> Box<dyn Backend> + 'a;
 /// The bench's markers: `markers` seeded random walks of radius 10
 /// phyxels over the grid, crossing it in about 2 s of simulated time.
 pub fn random_walks(coef: &Coefficients, markers: usize) -> Script {
-    let e = coef.placement.extent();
-    let o = coef.placement.origin;
+    let e = coef.calibration.extent();
+    let o = coef.calibration.origin;
     let area = [o, [o[0] + e[0], o[1] + e[1]]];
-    let r = 10.0 * coef.placement.pitch[0];
+    let r = 10.0 * coef.calibration.pitch[0];
     let speed = 0.5 * e[0].max(e[1]);
     let paths: Vec<PathSpec> = (0..markers).map(|k| PathSpec::random_walk(1 + k as u64, area, speed, r)).collect();
     Script::new(&paths, area)
@@ -132,7 +132,7 @@ pub fn time_steps(
 pub fn pairs_per_step(coef: &Coefficients, markers: usize) -> f64 {
     let mut script = random_walks(coef, markers);
     let (w, h) = (coef.width() as i64, coef.height() as i64);
-    let (o, p) = (coef.placement.origin, coef.placement.pitch);
+    let (o, p) = (coef.calibration.origin, coef.calibration.pitch);
     let mut f = Vec::new();
     let mut total = 0u64;
     for k in 0..8 {

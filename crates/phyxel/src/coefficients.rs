@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use crate::geometry::topology::stochastic_keep;
-use crate::geometry::{Placement, Stencil};
+use crate::geometry::{Calibration, Stencil};
 use crate::markers::{ActiveMarker, Marker};
 use crate::model::{maps, Edge, GroundLaw, Model, ModelError, Origin, PerStep, TopologyKind};
 
@@ -120,7 +120,7 @@ impl Fields {
 /// Everything a kernel needs, per step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Coefficients {
-    pub placement: Placement,
+    pub calibration: Calibration,
     /// Time step Tech in seconds.
     pub tech: f64,
     /// A phyxel's mass m in kg (forces in newtons are per-step forces × m/Tech²).
@@ -219,7 +219,8 @@ impl Coefficients {
         };
         let mk = &model.markers;
         let pitch = model.grid.pitch();
-        let placement = Placement { width: w, height: h, origin: model.grid.origin, pitch, plane: model.grid.plane };
+        let calibration =
+            Calibration { width: w, height: h, origin: model.grid.origin, pitch, plane: model.grid.plane };
         let markers = MarkerCoefficients {
             radius: mk.radius,
             km: kk(mk.stiffness),
@@ -290,7 +291,7 @@ impl Coefficients {
             }
         }
         let mut c = Coefficients {
-            placement,
+            calibration,
             tech: t,
             mass: m,
             ground,
@@ -322,10 +323,10 @@ impl Coefficients {
     }
 
     pub fn width(&self) -> usize {
-        self.placement.width
+        self.calibration.width
     }
     pub fn height(&self) -> usize {
-        self.placement.height
+        self.calibration.height
     }
 
     /// Elastic and viscous weight of directed link `l` of the stencil at

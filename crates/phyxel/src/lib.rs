@@ -10,7 +10,7 @@
 //!
 //! * [`model`] — the model description: TOML presets, validation, maps, live
 //!   parameter names (plain data, in physical units);
-//! * [`geometry`] — grid placement (calibration), topologies and boundaries;
+//! * [`geometry`] — grid calibration ([`geometry::Calibration`]), topologies and boundaries;
 //! * [`markers`] — markers as sources give them and as kernels take them,
 //!   scripted paths and CSV motion files;
 //! * [`coefficients`] — the model converted once to the per-step

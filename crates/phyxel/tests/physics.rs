@@ -417,7 +417,7 @@ fn a_marker_held_still_feels_what_the_ground_springs_hold() {
     slow.set_reactions(true);
     let [x, y] = [0.024, 0.024];
     // the sphere's centre a little above the plane: its lower cap presses the bed
-    let marker = [Marker::new_3d(7, x, y, c.placement.plane + c.ground.rest_length + 0.0025)];
+    let marker = [Marker::new_3d(7, x, y, c.calibration.plane + c.ground.rest_length + 0.0025)];
     let frames: Vec<&[Marker]> = vec![&marker; 3000];
     fast.step_many(&frames).unwrap();
     for f in &frames {
@@ -437,7 +437,7 @@ fn a_marker_held_still_feels_what_the_ground_springs_hold() {
     assert!(((r.force as f64) - held).abs() <= 2e-3 * held, "reaction {} against {held}", r.force);
     assert!(r.contacts > 4 && r.depth > 0.0 && r.depth < 0.004, "{r:?}");
     // a marker that reaches no phyxel feels nothing
-    let far = [Marker::new_3d(8, x, y, c.placement.plane + 1.0)];
+    let far = [Marker::new_3d(8, x, y, c.calibration.plane + 1.0)];
     fast.set_markers(&far);
     fast.step().unwrap();
     assert_eq!(fast.reactions()[0], phyxel::simulation::Reaction { id: 8, force: 0.0, depth: 0.0, contacts: 0 });

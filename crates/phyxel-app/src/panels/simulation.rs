@@ -1,5 +1,5 @@
 //! The simulation mode's panel (paper §7.2): the stability line, the preset
-//! library, the interaction laws, the live parameters, the look, the gesture.
+//! library, the interaction laws, the live parameters, the look, the stroke (engraving by hand).
 
 use egui::{Color32, Vec2};
 use phyxel::model::params::LIVE_PARAMS;
@@ -52,16 +52,16 @@ impl SimulationPanel {
         egui::CollapsingHeader::new("Interaction laws").default_open(true).show(ui, |ui| self.laws(ui, core));
         egui::CollapsingHeader::new("Parameters (live)").default_open(true).show(ui, |ui| self.parameters(ui, core));
         egui::CollapsingHeader::new("Rendering").default_open(true).show(ui, |ui| self.rendering(ui, core));
-        egui::CollapsingHeader::new("Gesture (mouse, pen)").default_open(false).show(ui, |ui| {
-            ui.checkbox(&mut core.state.gesture.enabled, "drag in the view to engrave");
+        egui::CollapsingHeader::new("Stroke: engrave by hand (mouse, pen)").default_open(false).show(ui, |ui| {
+            ui.checkbox(&mut core.state.stroke.enabled, "drag in the view to engrave");
             let pitch = core.state.model.grid.pitch()[0];
             ui.add(
-                egui::Slider::new(&mut core.state.gesture.radius, pitch..=0.25 * core.state.model.grid.extent()[0])
+                egui::Slider::new(&mut core.state.stroke.radius, pitch..=0.25 * core.state.model.grid.extent()[0])
                     .logarithmic(true)
                     .text("radius R (wheel)"),
             );
-            let r = core.state.gesture.radius;
-            ui.add(egui::Slider::new(&mut core.state.gesture.depth, 0.0..=2.0 * r).text("depth (shift + wheel)"));
+            let r = core.state.stroke.radius;
+            ui.add(egui::Slider::new(&mut core.state.stroke.depth, 0.0..=2.0 * r).text("depth (shift + wheel)"));
             ui.small("A pen's pressure scales the depth.");
         });
     }

@@ -6,7 +6,8 @@ use crate::core::Core;
 use crate::engine::Command;
 use crate::file_dialog::{Purpose, Recent};
 use crate::scene_file::SceneFile;
-use crate::state::{AppMode, Speed};
+use crate::state::AppMode;
+use phyxel::pacing::Pacing;
 
 pub struct TopBar {
     /// Where Save writes (and Open… starts).
@@ -51,19 +52,19 @@ impl TopBar {
                 core.redo();
             }
             let speeds = [
-                (Speed::RealTime, "real time"),
-                (Speed::Times(0.25), "×0.25"),
-                (Speed::Times(0.5), "×0.5"),
-                (Speed::Times(2.0), "×2"),
-                (Speed::Times(4.0), "×4"),
-                (Speed::Times(10.0), "×10"),
-                (Speed::AsFastAsPossible, "as fast as possible"),
+                (Pacing::RealTime { speed: 1.0 }, "real time"),
+                (Pacing::RealTime { speed: 0.25 }, "×0.25"),
+                (Pacing::RealTime { speed: 0.5 }, "×0.5"),
+                (Pacing::RealTime { speed: 2.0 }, "×2"),
+                (Pacing::RealTime { speed: 4.0 }, "×4"),
+                (Pacing::RealTime { speed: 10.0 }, "×10"),
+                (Pacing::AsFastAsPossible, "as fast as possible"),
             ];
             let current = speeds.iter().find(|s| s.0 == core.state.speed).map_or("?", |s| s.1);
             egui::ComboBox::from_id_salt("speed").selected_text(current).show_ui(ui, |ui| {
                 for (s, name) in speeds {
                     if ui.selectable_value(&mut core.state.speed, s, name).clicked() {
-                        core.sim.send(Command::Speed(s));
+                        core.sim.send(Command::Pacing(s));
                     }
                 }
             });
@@ -124,7 +125,7 @@ impl TopBar {
         let scene = SceneFile {
             preset: core.state.preset.clone(),
             speed: core.state.speed,
-            gesture: core.state.gesture,
+            stroke: core.state.stroke,
             look: core.state.look.clone(),
             sources: core.sources.iter().filter_map(|s| s.kind.clone()).collect(),
             outputs: core.frame.as_ref().map(|f| f.outputs.iter().map(|o| o.0.clone()).collect()).unwrap_or_default(),
@@ -150,10 +151,10 @@ impl TopBar {
             Ok(c) => {
                 core.state.look = scene.look;
                 core.state.speed = scene.speed;
-                core.state.gesture = scene.gesture;
+                core.state.stroke = scene.stroke;
                 core.send_model(c);
                 core.sim.send(Command::Reset);
-                core.sim.send(Command::Speed(core.state.speed));
+                core.sim.send(Command::Pacing(core.state.speed));
                 let keys = core.sources.iter().map(|s| s.key).chain(core.starting.iter().map(|s| s.key));
                 for k in keys.collect::<Vec<_>>() {
                     core.remove_source(k);

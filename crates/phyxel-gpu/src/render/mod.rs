@@ -89,6 +89,15 @@ pub struct Renderer {
 }
 
 impl Renderer {
+    /// The renderer of a model's pictures: its grid, its solid mask, a
+    /// picture of `size` — what every front end (the CLI's `render`,
+    /// Python's `render`, the app's view) starts from.
+    pub fn for_model(gpu: Arc<Gpu>, coef: &phyxel::Coefficients, size: [u32; 2]) -> Renderer {
+        let mut r = Renderer::new(gpu, [coef.width(), coef.height()], size);
+        r.set_solid(coef.fields.mobile.as_deref());
+        r
+    }
+
     pub fn new(gpu: Arc<Gpu>, grid: [usize; 2], size: [u32; 2]) -> Renderer {
         let d = &gpu.device;
         let inputs = inputs::Inputs::new(gpu.clone(), [grid[0] as u32, grid[1] as u32]);
@@ -122,7 +131,7 @@ impl Renderer {
     /// The overlay's spheres from a step's markers, placed by the model's
     /// calibration (each marker's radius, or the model's R).
     pub fn set_overlay_markers(&mut self, markers: &[phyxel::Marker], coef: &phyxel::Coefficients) {
-        let p = &coef.placement;
+        let p = &coef.calibration;
         let marks: Vec<[f32; 3]> = markers
             .iter()
             .map(|m| {
@@ -134,7 +143,7 @@ impl Renderer {
     }
 
     /// The markers the overlay draws: `(i, j, R)` in phyxels (fractional
-    /// grid position, radius), as `Placement` gives them.
+    /// grid position, radius), as `Calibration` gives them.
     pub fn set_overlay(&mut self, markers: &[[f32; 3]]) {
         self.inputs.set_overlay(markers)
     }

@@ -292,8 +292,8 @@ impl GpuSimulation {
         // the tiles a marker's footprint overlaps
         let tiles_of = |k: usize| {
             let m = &ms[k];
-            let cols = c.placement.columns_within(m.p[0], m.radius);
-            let rows = c.placement.rows_within(m.p[1], m.radius);
+            let cols = c.calibration.columns_within(m.p[0], m.radius);
+            let rows = c.calibration.rows_within(m.p[1], m.radius);
             let (ti, tj) = if cols.is_empty() || rows.is_empty() {
                 (0..0, 0..0)
             } else {
@@ -306,7 +306,7 @@ impl GpuSimulation {
         };
         // every tile's list in the order all kernels sum the markers in
         let mut order = std::mem::take(&mut self.order);
-        self.markers.summation_order(&c.placement, &mut order);
+        self.markers.summation_order(&c.calibration, &mut order);
         for k in 0..ms.len() {
             for t in tiles_of(k) {
                 count[t + 1] += 1;

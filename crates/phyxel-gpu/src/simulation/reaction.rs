@@ -136,7 +136,7 @@ impl ReactionPass {
         markers: &wgpu::Buffer,
         rebind: bool,
     ) {
-        let pl = &coef.placement;
+        let pl = &coef.calibration;
         self.reaches.clear();
         self.ids.clear();
         for m in ms {

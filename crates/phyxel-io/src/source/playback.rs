@@ -53,17 +53,17 @@ impl<R: std::io::Read + std::io::Seek + Send> FrameStore for GmsReader<R> {
         GmsReader::frame_count(self)
     }
     fn frame_time(&self, i: u64) -> f64 {
-        i as f64 / self.scene().freq
+        i as f64 / self.header().freq
     }
     fn frame_at(&self, t: f64) -> Option<u64> {
         (t >= 0.0 && self.frame_count() > 0)
-            .then(|| ((t * self.scene().freq + 1e-9).floor() as u64).min(self.frame_count() - 1))
+            .then(|| ((t * self.header().freq + 1e-9).floor() as u64).min(self.frame_count() - 1))
     }
     fn read(&mut self, i: u64, out: &mut Vec<Marker>) -> Result<(), String> {
         self.read_markers(i, out).map_err(|e| e.to_string())
     }
     fn rate(&self) -> Option<f64> {
-        Some(self.scene().freq)
+        Some(self.header().freq)
     }
     fn is_3d(&self) -> bool {
         self.marker_channels().iter().any(|m| m.three_d)
@@ -184,12 +184,12 @@ impl MarkerSource for Playback {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::wire::gms::{GmsWriter, Scene};
+    use crate::wire::gms::{GmsWriter, Header};
     use std::io::Cursor;
 
     fn file() -> Box<dyn FrameStore> {
         let names = vec!["a".to_string()];
-        let mut w = GmsWriter::new(Cursor::new(Vec::new()), &Scene::for_markers("t", 10.0, &names, false)).unwrap();
+        let mut w = GmsWriter::new(Cursor::new(Vec::new()), &Header::for_markers("t", 10.0, &names, false)).unwrap();
         w.write_tracks(&[0.0, 0.0]).unwrap();
         w.write_tracks(&[1.0, 2.0]).unwrap();
         Box::new(GmsReader::new(Cursor::new(w.finish().unwrap().into_inner())).unwrap())

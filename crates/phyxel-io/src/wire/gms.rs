@@ -79,9 +79,9 @@ pub struct Unit {
     pub channels: Vec<Channel>,
 }
 
-/// Everything before the frames.
+/// The scene header: everything before the frames (the VERS and SCEN chunks).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Scene {
+pub struct Header {
     pub version: (u16, u16),
     pub name: String,
     /// `nbFrame` as the file says it (the reader trusts the FRAM chunk).
@@ -109,12 +109,12 @@ pub struct MarkerChannel {
     pub params: [Option<usize>; 4],
 }
 
-impl Scene {
-    /// A scene of `names.len()` marker channels (xy, or xyz if `three_d`)
+impl Header {
+    /// A header of `names.len()` marker channels (xy, or xyz if `three_d`)
     /// in one unit, float32 values — what phyxel writes.
-    pub fn for_markers(name: &str, freq: f64, names: &[String], three_d: bool) -> Scene {
+    pub fn for_markers(name: &str, freq: f64, names: &[String], three_d: bool) -> Header {
         let dimension = if three_d { Dimension::XYZ } else { Dimension::XY };
-        Scene {
+        Header {
             version: (1, 0),
             name: name.to_string(),
             frames: 0,
@@ -132,10 +132,10 @@ impl Scene {
         }
     }
 
-    /// The same scene with, after every marker channel, one track per
+    /// The same header with, after every marker channel, one track per
     /// marker parameter (`<marker>/radius`, …), as `phyxel record` writes
     /// them when its source sends parameters.
-    pub fn with_parameters(mut self) -> Scene {
+    pub fn with_parameters(mut self) -> Header {
         for u in &mut self.units {
             let mut channels = Vec::new();
             for c in u.channels.drain(..) {
@@ -262,7 +262,7 @@ impl Body<'_> {
 /// A GMS file open for reading, frame by frame.
 pub struct GmsReader<R> {
     r: R,
-    scene: Scene,
+    header: Header,
     markers: Vec<MarkerChannel>,
     data_start: u64,
     frames: u64,
@@ -396,8 +396,8 @@ impl<R: Read + Seek> GmsReader<R> {
         }
         let (name, nb, freq, data_type, scale, block_size) = scen
             .ok_or_else(|| GmsError::at(pos.min(len), "a SCEN chunk (the scene header)", "none before the frames"))?;
-        let scene = Scene { version, name, frames: nb, freq, data_type, scale, block_size, units };
-        let frame_bytes = scene.frame_bytes() as u64;
+        let header = Header { version, name, frames: nb, freq, data_type, scale, block_size, units };
+        let frame_bytes = header.frame_bytes() as u64;
         let frames = match fram {
             None => {
                 warnings.push("no FRAM chunk: the file holds no frames".into());
@@ -432,7 +432,7 @@ impl<R: Read + Seek> GmsReader<R> {
         if frames != nb as u64 && warnings.is_empty() {
             warnings.push(format!("SCEN says {nb} frames, the FRAM chunk holds {frames}: using {frames}"));
         }
-        let markers = scene.markers();
+        let markers = header.markers();
         Ok(GmsReader {
             r,
             data_start: fram.map_or(len, |f| f.0),
@@ -441,14 +441,14 @@ impl<R: Read + Seek> GmsReader<R> {
             buf: vec![0; frame_bytes as usize],
             values: Vec::new(),
             markers,
-            scene,
+            header,
             warnings,
             refused_params: 0,
         })
     }
 
-    pub fn scene(&self) -> &Scene {
-        &self.scene
+    pub fn header(&self) -> &Header {
+        &self.header
     }
     pub fn marker_channels(&self) -> &[MarkerChannel] {
         &self.markers
@@ -479,9 +479,9 @@ impl<R: Read + Seek> GmsReader<R> {
         }
         self.r.read_exact(&mut self.buf)?;
         self.next = i + 1;
-        let s = self.scene.scale;
+        let s = self.header.scale;
         self.values.clear();
-        match self.scene.data_type {
+        match self.header.data_type {
             DataType::Float32 => self
                 .values
                 .extend(self.buf.chunks_exact(4).map(|c| f32::from_be_bytes(c.try_into().unwrap()) as f64 * s)),
@@ -579,26 +579,26 @@ fn name_bytes(out: &mut Vec<u8>, name: &str) {
 impl<W: Write + Seek> GmsWriter<W> {
     /// Start a file: its header, then an empty FRAM chunk. Values are written
     /// as float32 with scale 1.
-    pub fn new(mut w: W, scene: &Scene) -> io::Result<GmsWriter<W>> {
+    pub fn new(mut w: W, header: &Header) -> io::Result<GmsWriter<W>> {
         let mut h = Vec::new();
         h.extend_from_slice(b"FORM");
         h.extend_from_slice(&0u32.to_be_bytes());
         h.extend_from_slice(b"GMS ");
         let mut vers = Vec::new();
-        vers.extend(scene.version.0.to_be_bytes());
-        vers.extend(scene.version.1.to_be_bytes());
+        vers.extend(header.version.0.to_be_bytes());
+        vers.extend(header.version.1.to_be_bytes());
         chunk(&mut h, b"VERS", &vers);
         let mut scen = Vec::new();
-        name_bytes(&mut scen, &scene.name);
+        name_bytes(&mut scen, &header.name);
         let nb_frame_at = (h.len() + 8 + scen.len()) as u64;
         scen.extend(0u32.to_be_bytes());
         let freq_at = (h.len() + 8 + scen.len()) as u64;
-        scen.extend(scene.freq.to_be_bytes());
+        scen.extend(header.freq.to_be_bytes());
         scen.extend((DataType::Float32 as u16).to_be_bytes());
         scen.extend(1.0f64.to_be_bytes());
         scen.extend(0u32.to_be_bytes());
         chunk(&mut h, b"SCEN", &scen);
-        for u in &scene.units {
+        for u in &header.units {
             let mut b = Vec::new();
             name_bytes(&mut b, &u.name);
             chunk(&mut h, b"UNIT", &b);
@@ -615,12 +615,12 @@ impl<W: Write + Seek> GmsWriter<W> {
         w.write_all(&h)?;
         let mut g = GmsWriter {
             w,
-            tracks: scene.tracks(),
+            tracks: header.tracks(),
             frames: 0,
             nb_frame_at,
             freq_at,
             fram_at,
-            freq: scene.freq,
+            freq: header.freq,
             buf: Vec::new(),
         };
         g.sync()?;

@@ -184,7 +184,14 @@ class Simulation:
             if progress is True and cb is not None:
                 cb.close()
 
-    def add_source(self, kind: str, name: Optional[str] = None, looped: bool = False, interpolate: bool = True) -> int:
+    def add_source(
+        self,
+        kind: str,
+        name: Optional[str] = None,
+        looped: bool = False,
+        interpolate: bool = True,
+        silence: Optional[float] = None,
+    ) -> int:
         """Start a marker source; its key (for :meth:`remove_source`).
 
         ``"paths"``: the preset's own scripted paths; ``"upstream"``: a scene
@@ -192,9 +199,11 @@ class Simulation:
         the simulation; ``"file"``: a ``.gms`` or ``.csv`` motion file
         (``name``: its path); ``"udp"``, ``"osc"``, ``"tcp"``: a live network
         source (``name``: the address, ``":9000"``, ``"127.0.0.1:0"``). Each
-        source starts on its own clock, at its beginning.
+        source starts on its own clock, at its beginning. A network source
+        lets a silent sender's markers go after ``silence`` seconds (``None``:
+        the default, 1 s; 0: hold the last frame through any silence).
         """
-        key, local = self._native.add_source(kind, name, looped, interpolate)
+        key, local = self._native.add_source(kind, name, looped, interpolate, silence)
         if local is not None:
             self.last_source_address = local
         return key

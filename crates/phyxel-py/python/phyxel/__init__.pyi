@@ -61,7 +61,14 @@ class Simulation:
         markers: Any = None,
         progress: Union[bool, Callable[[int, int], None], None] = None,
     ) -> int: ...
-    def add_source(self, kind: str, name: Optional[str] = None, looped: bool = False, interpolate: bool = True) -> int: ...
+    def add_source(
+        self,
+        kind: str,
+        name: Optional[str] = None,
+        looped: bool = False,
+        interpolate: bool = True,
+        silence: Optional[float] = None,
+    ) -> int: ...
     def remove_source(self, key: int) -> bool: ...
     def add_output(
         self,

@@ -8,7 +8,7 @@ pub use topology::{Link, Stencil};
 /// The calibration of a grid: phyxel (i, j) sits at
 /// `(x0 + (i + 0.5)·dx, y0 + (j + 0.5)·dy, zp)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Placement {
+pub struct Calibration {
     pub width: usize,
     pub height: usize,
     pub origin: [f32; 2],
@@ -16,7 +16,7 @@ pub struct Placement {
     pub plane: f32,
 }
 
-impl Placement {
+impl Calibration {
     /// World x of column i. Both kernels use this one formula so that they
     /// see the same positions to the bit.
     #[inline(always)]
@@ -126,7 +126,7 @@ mod tests {
         let mut rng = crate::markers::script::SplitMix(99);
         let mut next = || rng.unit();
         for origin in [0.0f32, -0.37, 1234.5] {
-            let pl = Placement { width: 64, height: 48, origin: [origin, -origin], pitch: [0.05, 0.07], plane: 0.0 };
+            let pl = Calibration { width: 64, height: 48, origin: [origin, -origin], pitch: [0.05, 0.07], plane: 0.0 };
             for _ in 0..2000 {
                 let (cx, cy) = (origin - 0.5 + 4.2 * next(), -origin - 0.5 + 4.4 * next());
                 let half = 0.4 * next();
@@ -145,7 +145,7 @@ mod tests {
                 assert!(cols.len() <= (2.0 * (half / pl.pitch[0] + 0.05)) as usize + 2);
             }
         }
-        let pl = Placement { width: 10, height: 10, origin: [0.0, 0.0], pitch: [1.0, 1.0], plane: 0.0 };
+        let pl = Calibration { width: 10, height: 10, origin: [0.0, 0.0], pitch: [1.0, 1.0], plane: 0.0 };
         assert_eq!(pl.columns_within(4.3, 2.0), 2..6);
         assert_eq!(pl.rows_within(4.5, 2.0), 2..7, "centres exactly at R are within the margin");
         assert_eq!(pl.columns_within(-30.0, 2.0), 0..0);

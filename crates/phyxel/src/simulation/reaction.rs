@@ -20,7 +20,7 @@ pub use crate::markers::Reaction;
 impl Reaction {
     /// The contact area: contacts × one phyxel's area (m²).
     pub fn area(&self, coef: &Coefficients) -> f32 {
-        self.contacts as f32 * coef.placement.pitch[0] * coef.placement.pitch[1]
+        self.contacts as f32 * coef.calibration.pitch[0] * coef.calibration.pitch[1]
     }
 }
 
@@ -35,7 +35,7 @@ pub fn newtons_per_step_force(coef: &Coefficients) -> f32 {
 /// keep: the two agree to rounding, not to the bit).
 pub fn reactions(coef: &Coefficients, z: &[f32], zp: &[f32], markers: &[ActiveMarker], out: &mut Vec<Reaction>) {
     let to_newtons = newtons_per_step_force(coef);
-    let pl = &coef.placement;
+    let pl = &coef.calibration;
     let w = coef.width();
     out.clear();
     out.extend(markers.iter().map(|m| {

@@ -133,11 +133,11 @@ impl MarkerSet {
     /// The order every kernel sums the markers' forces on a phyxel in: by
     /// the first grid row a marker reaches, then by id (the order the fast
     /// kernel's row walk keeps); indices into [`MarkerSet::as_slice`].
-    pub fn summation_order(&self, placement: &crate::geometry::Placement, out: &mut Vec<u32>) {
+    pub fn summation_order(&self, calibration: &crate::geometry::Calibration, out: &mut Vec<u32>) {
         // a counting sort by first row (stable: id order within a row), in
         // O(markers + rows): the GPU backend orders every step's markers
-        let h = placement.height;
-        let first = |m: &ActiveMarker| placement.rows_within(m.p[1], m.radius).start.min(h);
+        let h = calibration.height;
+        let first = |m: &ActiveMarker| calibration.rows_within(m.p[1], m.radius).start.min(h);
         let mut count = vec![0u32; h + 2];
         for m in &self.markers {
             count[first(m) + 1] += 1;

@@ -39,7 +39,7 @@ impl ReferenceSimulation {
         let mut z_next = vec![0.0f32; w * h];
         let mut l_next = s.l.clone();
         let mut order = Vec::new();
-        s.markers.summation_order(&c.placement, &mut order);
+        s.markers.summation_order(&c.calibration, &mut order);
         let grouped = GroupedLinks::of(c);
         let (kn, zn) = (c.links.kn, c.links.zn);
         // a phyxel's link potential, and what stands beyond a fixed edge
@@ -55,9 +55,9 @@ impl ReferenceSimulation {
                 let mut marker_force = 0.0f32;
                 for &k in &order {
                     let m = &s.markers.as_slice()[k as usize];
-                    let dx = c.placement.x(i) - m.p[0];
-                    let dy = c.placement.y(j) - m.p[1];
-                    let dzm = c.placement.plane + z - m.p[2];
+                    let dx = c.calibration.x(i) - m.p[0];
+                    let dy = c.calibration.y(j) - m.p[1];
+                    let dzm = c.calibration.plane + z - m.p[2];
                     marker_force += law::marker(dx, dy, dzm, 1.0 / m.flattening, m.radius, m.km, m.zm, dz, m.dz());
                 }
 

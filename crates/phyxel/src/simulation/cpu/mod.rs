@@ -220,14 +220,14 @@ impl CpuSimulation {
         let w = self.coef.width();
         let rpb = self.rows_per_band;
         let sets = [self.state.markers.as_slice()];
-        splat::place_steps(&sets, &self.coef.placement, &mut self.steps);
+        splat::place_steps(&sets, &self.coef.calibration, &mut self.steps);
         let ctx = rows::Ctx {
             w,
             h: self.coef.height(),
             z: &self.state.z,
             zp: &self.state.zp,
             l: &self.state.l,
-            placement: &self.coef.placement,
+            calibration: &self.coef.calibration,
             p: &self.params,
             fields: &self.coef.fields,
         };
@@ -258,7 +258,7 @@ impl CpuSimulation {
         // its neighbours; a single step recomputes none, so smaller bands balance better
         let band_rows =
             if t == 1 { self.rows_per_band } else { h.div_ceil(self.threads() * self.bands_per_thread).max(1) };
-        splat::place_steps(sets, &self.coef.placement, &mut self.steps);
+        splat::place_steps(sets, &self.coef.calibration, &mut self.steps);
         let nb = h.div_ceil(band_rows);
         let chunk = w * band_rows;
         let mut l_chunks: Vec<&mut [f32]> =
@@ -278,7 +278,7 @@ impl CpuSimulation {
             z: &self.state.z,
             zp: &self.state.zp,
             l: &self.state.l,
-            placement: &self.coef.placement,
+            calibration: &self.coef.calibration,
             p: &self.params,
             sets,
             splat: splat::row_forces_for(self.isa),

@@ -9,7 +9,7 @@
 
 use super::splat;
 use super::LANES;
-use crate::geometry::{neighbour, Link, Neighbour, Placement, Stencil};
+use crate::geometry::{neighbour, Calibration, Link, Neighbour, Stencil};
 use crate::model::Edge;
 use crate::simulation::law::{self, GroundAt};
 
@@ -20,7 +20,7 @@ pub(super) struct Ctx<'a> {
     pub z: &'a [f32],
     pub zp: &'a [f32],
     pub l: &'a [f32],
-    pub placement: &'a Placement,
+    pub calibration: &'a Calibration,
     pub p: &'a Params,
     pub fields: &'a crate::coefficients::Fields,
 }
@@ -284,7 +284,7 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
     let Scratch { force, xs, lists, acc, ring } = scratch;
     force.clear();
     force.resize(w, 0.0);
-    splat::column_xs(ctx.placement, xs, w);
+    splat::column_xs(ctx.calibration, xs, w);
     let mut dirty = 0..0;
     lists.start(j0);
     if M == 0 {
@@ -308,7 +308,7 @@ fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, 
         let ol: &mut [f32] = if plastic { &mut out_l[jr * w..(jr + 1) * w] } else { &mut [] };
         force[dirty].fill(0.0);
         dirty =
-            splat::row_forces(force, xs, &ctx.z[so..so + w], &ctx.zp[so..so + w], j, ctx.placement, step, lists, jr);
+            splat::row_forces(force, xs, &ctx.z[so..so + w], &ctx.zp[so..so + w], j, ctx.calibration, step, lists, jr);
         if grouped && exists(j as isize + 1) {
             ring.fill(ctx, j + 1);
         }

@@ -6,20 +6,20 @@ use std::ops::Range;
 
 use rayon::prelude::*;
 
-use crate::geometry::Placement;
+use crate::geometry::Calibration;
 use crate::markers::ActiveMarker;
 use crate::simulation::law;
 
 /// Each step's markers as the splat reads them ([`StepMarkers`]), for the
 /// steps of a block; many markers are placed a step per thread.
-pub fn place_steps(sets: &[&[ActiveMarker]], placement: &Placement, steps: &mut Vec<StepMarkers>) {
+pub fn place_steps(sets: &[&[ActiveMarker]], calibration: &Calibration, steps: &mut Vec<StepMarkers>) {
     steps.resize_with(steps.len().max(sets.len()), Default::default);
     let steps = &mut steps[..sets.len()];
     // below some thousands of markers a step is placed faster than threads wake
     if sets.iter().map(|s| s.len()).sum::<usize>() >= PARALLEL_PLACING {
-        steps.par_iter_mut().zip(sets.par_iter()).for_each(|(st, m)| st.place(m, placement));
+        steps.par_iter_mut().zip(sets.par_iter()).for_each(|(st, m)| st.place(m, calibration));
     } else {
-        steps.iter_mut().zip(sets.iter()).for_each(|(st, m)| st.place(m, placement));
+        steps.iter_mut().zip(sets.iter()).for_each(|(st, m)| st.place(m, calibration));
     }
 }
 
@@ -118,8 +118,8 @@ pub struct StepMarkers {
 
 impl StepMarkers {
     /// Place one step's markers on the grid.
-    pub fn place(&mut self, markers: &[ActiveMarker], placement: &Placement) {
-        let h = placement.height;
+    pub fn place(&mut self, markers: &[ActiveMarker], calibration: &Calibration) {
+        let h = calibration.height;
         self.found.clear();
         self.starts.clear();
         self.starts.resize(h + 1, 0);
@@ -127,11 +127,11 @@ impl StepMarkers {
         self.ending.resize(h + 1, 0);
         self.tallest = 0;
         for (k, m) in markers.iter().enumerate() {
-            let rows = placement.rows_within(m.p[1], m.radius);
+            let rows = calibration.rows_within(m.p[1], m.radius);
             if rows.is_empty() {
                 continue;
             }
-            let (first, chunks) = window(m, placement, placement.width);
+            let (first, chunks) = window(m, calibration, calibration.width);
             if chunks > 0 {
                 self.found.push((k as u32, Reach { top: rows.start as u32, end: rows.end as u32, first, chunks }));
                 self.starts[rows.start + 1] += 1;
@@ -228,20 +228,20 @@ impl RowLists {
 
 /// A marker's window on a row `w` columns wide: its first column and its
 /// number of chunks. The columns the marker can reach
-/// ([`Placement::columns_within`]: `|i − cx| < R` and a twentieth of a
+/// ([`Calibration::columns_within`]: `|i − cx| < R` and a twentieth of a
 /// column) are at most `⌊2·(R + 0.05)⌋ + 1`; the window is that many
 /// columns rounded up to whole chunks (any wider window gives the same
 /// bits: the law is exactly 0 beyond R), moved inside the row where it
 /// would stick out (and cut to the row when the row is narrower).
-fn window(m: &ActiveMarker, placement: &Placement, w: usize) -> (u16, u16) {
-    let reached = placement.columns_within(m.p[0], m.radius);
+fn window(m: &ActiveMarker, calibration: &Calibration, w: usize) -> (u16, u16) {
+    let reached = calibration.columns_within(m.p[0], m.radius);
     if reached.is_empty() {
         return (0, 0);
     }
     // the same count for every marker of one radius (what the branch
     // predictor learns), unless rounding gave this one a column more
     // (saturating: a marker wider than the grid gets the whole row)
-    let widest = ((2.0 * (m.radius / placement.pitch[0] + 0.05)) as usize).saturating_add(1);
+    let widest = ((2.0 * (m.radius / calibration.pitch[0] + 0.05)) as usize).saturating_add(1);
     let cols = widest.max(reached.len());
     let chunks = cols.min(w.div_ceil(SPAN) * SPAN).div_ceil(SPAN);
     // inside the row: the reached columns ⊂ [first, first + chunks·SPAN) whenever it fits
@@ -263,14 +263,14 @@ pub fn row_forces(
     z: &[f32],
     zp: &[f32],
     j: usize,
-    placement: &Placement,
+    calibration: &Calibration,
     step: &StepMarkers,
     lists: &mut RowLists,
     r: usize,
 ) -> Range<usize> {
     let n = force.len();
     assert!(xs.len() == n && z.len() == n && zp.len() == n);
-    let (y, plane) = (placement.y(j), placement.plane);
+    let (y, plane) = (calibration.y(j), calibration.plane);
     lists.advance(step, r);
     let (mut first, mut end) = (usize::MAX, 0);
     for &(a, _) in &lists.active {
@@ -355,7 +355,7 @@ pub type RowForces = unsafe fn(
     &[f32],
     &[f32],
     usize,
-    &Placement,
+    &Calibration,
     &StepMarkers,
     &mut RowLists,
     usize,
@@ -382,12 +382,12 @@ macro_rules! row_forces_with {
             z: &[f32],
             zp: &[f32],
             j: usize,
-            placement: &Placement,
+            calibration: &Calibration,
             step: &StepMarkers,
             lists: &mut RowLists,
             r: usize,
         ) -> Range<usize> {
-            row_forces(force, xs, z, zp, j, placement, step, lists, r)
+            row_forces(force, xs, z, zp, j, calibration, step, lists, r)
         }
     };
 }
@@ -396,9 +396,9 @@ row_forces_with!(row_forces_avx2, "avx2,fma");
 row_forces_with!(row_forces_baseline);
 
 /// The world x of each column of a row `n` long (columns past W included, for padding).
-pub fn column_xs(placement: &Placement, xs: &mut Vec<f32>, n: usize) {
+pub fn column_xs(calibration: &Calibration, xs: &mut Vec<f32>, n: usize) {
     xs.clear();
-    xs.extend((0..n).map(|i| placement.x(i)));
+    xs.extend((0..n).map(|i| calibration.x(i)));
 }
 
 #[cfg(test)]
@@ -419,7 +419,7 @@ mod tests {
     /// phyxel, with no overflow in sizing its window.
     #[test]
     fn a_marker_wider_than_the_grid_reaches_every_phyxel() {
-        let pl = Placement { width: 21, height: 6, origin: [0.0, 0.0], pitch: [0.1, 0.1], plane: 0.0 };
+        let pl = Calibration { width: 21, height: 6, origin: [0.0, 0.0], pitch: [0.1, 0.1], plane: 0.0 };
         let p = [1.0, 0.3, 0.5];
         let m = ActiveMarker { id: 0, p, prev: p, radius: 1e30, km: 0.2, zm: 0.1, flattening: 1.0 };
         let mut step = StepMarkers::default();
@@ -440,7 +440,7 @@ mod tests {
     }
 
     fn row_forces_match_one_by_one(w: usize) {
-        let pl = Placement { width: w, height: 40, origin: [-0.3, 0.1], pitch: [0.05, 0.05], plane: 0.2 };
+        let pl = Calibration { width: w, height: 40, origin: [-0.3, 0.1], pitch: [0.05, 0.05], plane: 0.2 };
         let mut rng = 12345u64;
         let mut next = || {
             rng ^= rng << 13;

@@ -21,7 +21,7 @@ use super::rows::{potentials, virtual_columns, GroundRow, MappedGround, Params, 
 use super::splat;
 use super::LANES;
 use crate::coefficients::Coefficients;
-use crate::geometry::Placement;
+use crate::geometry::Calibration;
 use crate::markers::ActiveMarker;
 use crate::model::Edge;
 use crate::simulation::law;
@@ -48,7 +48,7 @@ pub(super) struct Pass<'a> {
     pub z: &'a [f32],
     pub zp: &'a [f32],
     pub l: &'a [f32],
-    pub placement: &'a Placement,
+    pub calibration: &'a Calibration,
     pub p: &'a Params,
     /// The markers of steps n, n+1, …, n+T−1.
     pub sets: &'a [&'a [ActiveMarker]],
@@ -208,7 +208,7 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
     force.row_mut(0).fill(0.0);
     xs.resize(1, w, 0);
     for (i, x) in xs.row_mut(0).iter_mut().enumerate() {
-        *x = pass.placement.x(i);
+        *x = pass.calibration.x(i);
     }
     let xs = xs.row(0);
     rest.y.row_mut(0).fill(p.rest_potential());
@@ -264,7 +264,7 @@ fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
             let force = &mut force.row_mut(0)[..w];
             // SAFETY: `pass.splat` was chosen for an instruction set this CPU has
             let touched = unsafe {
-                (pass.splat)(force, &xs[..w], zr, zpr, j, pass.placement, &steps[k - 1], &mut lists[k - 1], j - lo)
+                (pass.splat)(force, &xs[..w], zr, zpr, j, pass.calibration, &steps[k - 1], &mut lists[k - 1], j - lo)
             };
             let g = G::new(p, w, j * w);
             let inputs = (zr, zpr, lr);

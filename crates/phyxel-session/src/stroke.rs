@@ -2,7 +2,7 @@
 
 use phyxel::Marker;
 
-/// The gesture's marker between two pointer positions: a display samples
+/// The stroke's marker between two pointer positions: a display samples
 /// the pointer a few tens of times a second, the simulation steps a
 /// thousand, so the marker glides from one sample to the next over about
 /// the steps that separated them, and a drag engraves a line, not dots.
