@@ -72,6 +72,9 @@ pub struct PhyxelApp {
     /// The 2D view's zoom and pan, for the grid of this size.
     viewport: Viewport,
     viewport_grid: [usize; 2],
+    /// The grid the displacement mode's camera was last fitted to (`None`:
+    /// fit it when that mode shows next — on entering it, on a new grid).
+    camera_fitted: Option<[usize; 2]>,
     /// The user has engraved once: the view's hint has done its job.
     engraved: bool,
     /// `--steps N`: run N steps once the sources have started.
@@ -133,6 +136,8 @@ impl PhyxelApp {
                 ask_file: None,
                 applied: Default::default(),
                 coef_cache: None,
+                file_view: None,
+                refusals_told: Default::default(),
             },
             // a narrow window starts with the right panel folded, so the view keeps room
             top_bar: TopBar {
@@ -140,8 +145,9 @@ impl PhyxelApp {
                 recent: Recent::load(),
                 left_open: true,
                 right_open: opts.size[0] >= 1200.0,
+                help_open: false,
             },
-            simulation: SimulationPanel { thumbs: Thumbnails::start() },
+            simulation: SimulationPanel { thumbs: Thumbnails::start(), fold_library: false },
             calibration: CalibrationPanel::default(),
             sources: SourcesPanel {
                 new_source: NewSource {
@@ -175,6 +181,7 @@ impl PhyxelApp {
             pointer_down: false,
             viewport: Viewport::default(),
             viewport_grid: [0, 0],
+            camera_fitted: None,
             engraved: false,
             run_for: None,
             dialog: None,
@@ -209,6 +216,7 @@ impl eframe::App for PhyxelApp {
         let core = &mut self.core;
         core.poll_starting();
         core.take_live_changes();
+        core.tell_refusals();
         if core.starting.is_empty() {
             if let Some(n) = self.run_for.take() {
                 core.sim.send(Command::RunFor(n));
@@ -376,7 +384,6 @@ impl PhyxelApp {
         }
         let ppp = ui.ctx().pixels_per_point();
         // the picture fills the panel (in steps of 16 pixels, centred); the grid is placed in it
-        self.core.view.full = self.recording.video.is_some();
         let px = self.core.view.picture_size([(rect.width() * ppp) as u32, (rect.height() * ppp) as u32]);
         let red = self.core.view.reduction() as f32;
         let shown = Rect::from_center_size(rect.center(), Vec2::new(px[0] as f32, px[1] as f32) * red / ppp);
@@ -384,6 +391,10 @@ impl PhyxelApp {
         let map = self.viewport.map([shown.width(), shown.height()], grid);
         // the window in the picture's own pixels (fewer than the screen's on a software renderer)
         look.window = map.window.map(|w| phyxel_gpu::render::Window { scale: w.scale * ppp / red, ..w });
+        // a file (a screenshot, a video) gets every pixel of the panel, whatever the screen's picture is reduced to
+        let file_px = View::file_size([(px[0] as f32 * red) as u32, (px[1] as f32 * red) as u32]);
+        let file_window = self.viewport.map([file_px[0] as f32, file_px[1] as f32], grid).window;
+        self.core.file_view = Some((file_px, phyxel_gpu::render::Look { window: file_window, ..look.clone() }));
         if let Some(tex) = self.core.view.draw(rs, &f, &coef, px, &look) {
             ui.painter().image(tex, shown, Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)), Color32::WHITE);
             self.stroke(ui, &response, shown, &map, &coef, look.mode);
@@ -391,7 +402,12 @@ impl PhyxelApp {
         self.recording.record_video_frame(&f, &mut self.core);
         self.history.ui(ui, rect, &f, &self.core);
         let hints = self.view_hints(ui, rect, look.mode);
-        crate::legend::colour_bar(ui, rect, &phyxel_session::AutoRange::from_range(f.auto_range).apply(&look));
+        let automatic = look.range <= 0.0;
+        let drawn = phyxel_session::AutoRange::from_range(f.auto_range).apply(&look);
+        if crate::legend::colour_bar(ui, rect, &drawn, automatic) {
+            self.core.sim.send(Command::ResetRange);
+            self.core.say("the automatic range is found again from the field", false);
+        }
         // the phyxel under the pointer, read out at the view's corner
         let under = response.hover_pos().filter(|_| look.mode != RenderMode::Displacement).and_then(|p| {
             let g = map.grid_at([p.x - shown.left(), p.y - shown.top()]);
@@ -425,8 +441,18 @@ impl PhyxelApp {
         }
         let panning =
             response.dragged_by(egui::PointerButton::Middle) || response.dragged_by(egui::PointerButton::Secondary);
+        if mode != RenderMode::Displacement {
+            self.camera_fitted = None;
+        }
         if mode == RenderMode::Displacement {
             let cam = &mut self.core.state.look.camera;
+            // the whole surface in view at the start, and on F or Home
+            let refit = fit && !ui.ctx().egui_wants_keyboard_input();
+            if refit || self.camera_fitted != Some(grid) {
+                let height = phyxel_gpu::render::Look::default().height;
+                *cam = phyxel_gpu::render::fit_camera(*cam, height, grid, [pic[0] as u32, pic[1] as u32]);
+                self.camera_fitted = Some(grid);
+            }
             if response.dragged_by(egui::PointerButton::Primary) || panning {
                 let d = response.drag_delta();
                 cam[0] = (cam[0] + 0.4 * d.x + 180.0).rem_euclid(360.0) - 180.0;
@@ -461,7 +487,7 @@ impl PhyxelApp {
             lines.push("drag in the view to engrave · wheel: zoom · middle or right drag: pan · F: fit".to_string());
         }
         if mode == RenderMode::Displacement {
-            lines.push("drag: orbit · wheel: closer or farther".to_string());
+            lines.push("drag: orbit · wheel: closer or farther · F or Home: the whole surface".to_string());
         }
         if self.core.state.look.overlay && mode != RenderMode::Displacement {
             lines.push("markers as spheres of radius R · white: the grid's edge · x axis red, y axis green".into());

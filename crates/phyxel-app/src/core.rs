@@ -29,9 +29,48 @@ pub struct Core {
     /// Each network source's mapping as last applied (what an undo goes back from).
     pub applied: std::collections::HashMap<u32, phyxel_io::source::SourceSpec>,
     pub(crate) coef_cache: Option<(phyxel::model::Model, phyxel::Coefficients)>,
+    /// What a file picture of the view is (set by the view each frame): its
+    /// size in full-resolution pixels and the look at that size.
+    pub file_view: Option<([u32; 2], phyxel_gpu::render::Look)>,
+    /// The sources whose first refusal was shown in a toast.
+    pub(crate) refusals_told: std::collections::HashSet<u32>,
 }
 
 impl Core {
+    /// A network source's first refusal (a parameter, a bad frame) in a
+    /// toast; the rest show in its row with the counters.
+    pub fn tell_refusals(&mut self) {
+        let mut told = Vec::new();
+        for s in &self.sources {
+            if self.refusals_told.contains(&s.key) {
+                continue;
+            }
+            if let Some(w) = s.counters.as_ref().and_then(|c| c.snapshot("", "").last_warning) {
+                told.push((s.key, format!("{}: {w} (its row in Sources counts the rest)", s.describe())));
+            }
+        }
+        for (k, text) in told {
+            self.refusals_told.insert(k);
+            self.say(text, true);
+        }
+    }
+
+    /// The newest frame as the view shows it, drawn for a file at `size`
+    /// (the view's own file size if `None`): every pixel, whatever the
+    /// screen's picture is reduced to.
+    pub fn file_picture(&mut self, size: Option<[u32; 2]>) -> Option<image::RgbaImage> {
+        let (shown, mut look) = self.file_view.clone()?;
+        let size = size.unwrap_or(shown);
+        if size != shown {
+            // another size than the panel's (a video begun before a resize): the same part of the grid
+            let k = (size[0] as f32 / shown[0] as f32).min(size[1] as f32 / shown[1] as f32);
+            look.window = look.window.map(|w| phyxel_gpu::render::Window { scale: w.scale * k, ..w });
+        }
+        let frame = self.frame.clone()?;
+        let coef = self.coefficients().ok()?;
+        self.view.picture_for_file(&frame, &coef, size, &look)
+    }
+
     /// The running model's coefficients, rebuilt only when the model changed
     /// (maps are read from their images: not once a frame).
     pub fn coefficients(&mut self) -> anyhow::Result<phyxel::Coefficients> {

@@ -446,6 +446,36 @@ mod tests {
         assert_eq!(wait_for(&sim, |f| f.steps == 0).time, 0.0);
     }
 
+    /// The automatic range is found again when another preset or scene
+    /// opens (the app sends its model, then a reset): a shallow dent after
+    /// a deep one is drawn in its own range, not the deep one's.
+    #[test]
+    fn a_new_model_finds_the_automatic_range_again() {
+        let (sim, c) = start("loose-soil-tracks");
+        sim.send(Command::Pause(true));
+        let e = c.calibration.pitch[0] * 48.0;
+        let range_of = |z: f32, until: u64| {
+            sim.set_stroke(Some(Marker::new_3d(crate::state::STROKE_ID, 0.5 * e, 0.5 * e, z).with_radius(0.15)));
+            sim.send(Command::RunFor(until));
+            let f = wait_for(&sim, |f| f.steps >= until && f.auto_range.is_some());
+            let deepest = f.deformation.as_ref().unwrap().iter().fold(0.0f32, |a, &x| a.min(x));
+            (f.auto_range.unwrap(), deepest)
+        };
+        let (deep, depth) = range_of(0.1, 1000);
+        assert!(depth < -0.01, "the stroke pressed the soil: {depth}");
+        sim.set_stroke(None);
+        // another preset opened: its model, then the reset the app sends with it
+        let (m, o) =
+            (presets::built_in("sandy-terrain").unwrap().resized(48, 48), Origin::BuiltIn("sandy-terrain".into()));
+        let c2 = Coefficients::new(&m, &o).unwrap();
+        sim.send(Command::Model(Box::new(m), o, Box::new(c2)));
+        sim.send(Command::Reset);
+        wait_for(&sim, |f| f.steps == 0);
+        let (shallow, d2) = range_of(0.1 - 0.6 * depth, 1000);
+        assert!(d2 > 0.6 * depth, "a shallower dent: {d2} against {depth}");
+        assert!(shallow < 0.75 * deep, "the range {shallow} kept the former field's {deep}");
+    }
+
     #[test]
     fn the_stroke_engraves_and_sources_come_and_go() {
         let (sim, c) = start("loose-soil-tracks");

@@ -165,7 +165,8 @@ impl FileDialog {
                 ui.separator();
                 egui::ScrollArea::vertical().max_height(220.0).auto_shrink([false, true]).show(ui, |ui| {
                     for e in &self.entries {
-                        let label = if e.folder { format!("📁 {}", e.name) } else { e.name.clone() };
+                        // a trailing slash, not an icon glyph the bundled fonts may lack (an empty box)
+                        let label = if e.folder { format!("{}/", e.name) } else { e.name.clone() };
                         let r = ui.selectable_label(!e.folder && e.name == self.name, label);
                         if r.clicked() {
                             if e.folder {

@@ -21,15 +21,26 @@ pub fn length(v: f32) -> String {
 
 /// The colour bar at the right of the view: u from −range (bottom) to
 /// +range (top), through the look's palette; `look.range` is the one drawn.
-pub fn colour_bar(ui: &egui::Ui, rect: Rect, look: &Look) {
+/// With the automatic range (`automatic`) a click on it finds the range
+/// again: true then.
+pub fn colour_bar(ui: &egui::Ui, rect: Rect, look: &Look, automatic: bool) -> bool {
     if look.mode != RenderMode::Colormap || look.range <= 0.0 || rect.height() < 200.0 {
-        return;
+        return false;
     }
     let painter = ui.painter_at(rect);
+    let title = painter.layout_no_wrap(
+        "deformation u = z − L0".into(),
+        egui::FontId::proportional(11.0),
+        Color32::from_gray(200),
+    );
     let h = (0.4 * rect.height()).clamp(120.0, 260.0);
     let bar = Rect::from_min_size(rect.right_bottom() + Vec2::new(-26.0, -h - 70.0), Vec2::new(14.0, h));
-    let back = Rect::from_min_max(bar.min - Vec2::new(78.0, 18.0), bar.max + Vec2::new(6.0, 18.0));
-    painter.rect_filled(back, 4.0, Color32::from_black_alpha(150));
+    // wide enough for the labels and the title, which sits inside it above the bar
+    let width = (title.size().x + 12.0).max(98.0);
+    let back = Rect::from_min_max(Pos2::new(bar.max.x + 6.0 - width, bar.min.y - 22.0), bar.max + Vec2::new(6.0, 18.0));
+    let response = ui.interact(back, ui.scope_id().with("colour bar"), egui::Sense::click());
+    let lit = automatic && response.hovered();
+    painter.rect_filled(back, 4.0, Color32::from_black_alpha(if lit { 190 } else { 150 }));
     let n = 64;
     for k in 0..n {
         let x = (k as f32 + 0.5) / n as f32;
@@ -52,13 +63,17 @@ pub fn colour_bar(ui: &egui::Ui, rect: Rect, look: &Look) {
     label(bar.top(), format!("+{}", length(look.range)));
     label(bar.center().y, "u = 0".into());
     label(bar.bottom(), format!("−{}", length(look.range)));
-    painter.text(
-        Pos2::new(bar.center().x, bar.top() - 10.0),
-        egui::Align2::RIGHT_BOTTOM,
-        "deformation u = z − L0",
-        egui::FontId::proportional(11.0),
-        Color32::from_gray(200),
-    );
+    painter.galley(Pos2::new(back.center().x - 0.5 * title.size().x, back.top() + 3.0), title, Color32::WHITE);
+    if !automatic {
+        return false;
+    }
+    response
+        .on_hover_text(
+            "The automatic range follows the field: it grows when the field outgrows it by a quarter, \
+             and never shrinks by itself, so what you see stays comparable. Click to find it again \
+             from the field as it is now; a new preset or scene, and a reset, find it again too.",
+        )
+        .clicked()
 }
 
 /// The readout under the pointer, at the view's bottom left, `up` points

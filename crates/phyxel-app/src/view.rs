@@ -21,10 +21,11 @@ pub struct View {
     /// The solid mask the renderer has (a new preset may bring another on the same grid).
     mask: Option<Vec<f32>>,
     /// On a software renderer the picture is drawn at half the panel's
-    /// resolution (a quarter of the pixels) and shown scaled, unless a
-    /// video wants every pixel (`full`).
+    /// resolution (a quarter of the pixels) and shown scaled; what goes to a
+    /// file (a screenshot, a video frame) is drawn apart, at full resolution.
     software: bool,
-    pub full: bool,
+    /// The renderer of file pictures, when the view's own is not full size.
+    file: Option<Renderer>,
     /// What the picture last drawn showed: a frame not newer, in the same
     /// look at the same size, is not drawn again.
     drawn: Option<Drawn>,
@@ -44,7 +45,7 @@ impl View {
             size: [0, 0],
             mask: None,
             software,
-            full: false,
+            file: None,
             drawn: None,
         }
     }
@@ -57,13 +58,19 @@ impl View {
         [(px[0] / k).clamp(16, 8192) / 16 * 16, (px[1] / k).clamp(16, 8192) / 16 * 16]
     }
 
-    /// Screen pixels per picture pixel: 2 on a software renderer (unless a video records), else 1.
+    /// Screen pixels per picture pixel: 2 on a software renderer, else 1.
     pub fn reduction(&self) -> u32 {
-        if self.software && !self.full {
+        if self.software {
             2
         } else {
             1
         }
+    }
+
+    /// The size of a file picture (a screenshot, a video) for a panel of
+    /// `px` pixels: every pixel, in steps of 16, whatever the view draws.
+    pub fn file_size(px: [u32; 2]) -> [u32; 2] {
+        [px[0].clamp(16, 8192) / 16 * 16, px[1].clamp(16, 8192) / 16 * 16]
     }
 
     /// Draw `frame` at `size` pixels ([`View::picture_size`]) and return the texture to show.
@@ -113,23 +120,122 @@ impl View {
             return self.texture;
         }
         self.drawn = Some(what);
-        if look.overlay {
-            r.set_overlay_markers(&frame.markers, coef);
-        }
-        match (&frame.heights, &frame.deformation) {
-            (Some((buf, off)), _) => r.draw_buffer(buf, *off, frame.rest_length, &look),
-            (None, Some(u)) => r.draw_field(u, &look),
-            (None, None) => {}
-        }
+        paint(r, frame, coef, &look);
         self.texture
     }
 
-    /// The picture last drawn, read back (a screenshot, a video frame).
-    pub fn picture(&mut self) -> Option<image::RgbaImage> {
-        self.renderer.as_mut().map(|r| r.read_picture())
+    /// `frame` drawn at `size` pixels ([`View::file_size`]) in `look` (its
+    /// window for that size) and read back, for a file: always full
+    /// resolution, the view's own picture when that is what it drew.
+    pub fn picture_for_file(
+        &mut self,
+        frame: &Snapshot,
+        coef: &Coefficients,
+        size: [u32; 2],
+        look: &Look,
+    ) -> Option<image::RgbaImage> {
+        let look = phyxel_session::AutoRange::from_range(frame.auto_range).apply(look);
+        let grid = [coef.width(), coef.height()];
+        if frame.deformation.as_ref().is_some_and(|u| u.len() != grid[0] * grid[1]) {
+            return None; // a frame of the previous grid
+        }
+        if !self.software && self.size == size && self.grid == grid {
+            if let (Some(r), Some((steps, ..))) = (self.renderer.as_mut(), &self.drawn) {
+                if *steps == frame.steps {
+                    return Some(r.read_picture());
+                }
+            }
+        }
+        let fresh = self.file.as_ref().is_none_or(|r| r.size() != size || r.grid() != grid);
+        if fresh {
+            self.file = Some(Renderer::for_model(self.gpu.clone(), coef, size));
+        }
+        let r = self.file.as_mut()?;
+        if !fresh {
+            r.set_solid(coef.fields.mobile.as_deref());
+        }
+        paint(r, frame, coef, &look);
+        Some(r.read_picture())
+    }
+
+    /// Let the file renderer go (the recording ended).
+    pub fn drop_file_renderer(&mut self) {
+        self.file = None;
     }
 
     pub fn size(&self) -> [u32; 2] {
         self.size
+    }
+}
+
+/// Draw `frame` with `r`: the overlay's markers, then the field from the
+/// GPU's heights buffer or the CPU's deformation.
+fn paint(r: &mut Renderer, frame: &Snapshot, coef: &Coefficients, look: &Look) {
+    if look.overlay {
+        r.set_overlay_markers(&frame.markers, coef);
+    }
+    match (&frame.heights, &frame.deformation) {
+        (Some((buf, off)), _) => r.draw_buffer(buf, *off, frame.rest_length, look),
+        (None, Some(u)) => r.draw_field(u, look),
+        (None, None) => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gpu() -> Option<Arc<Gpu>> {
+        match Gpu::new(phyxel_gpu::AdapterChoice::Any) {
+            Ok(g) => Some(g),
+            Err(e) if std::env::var("PHYXEL_REQUIRE_GPU").is_ok_and(|v| v == "1") => {
+                panic!("PHYXEL_REQUIRE_GPU=1 but {e}")
+            }
+            Err(e) => {
+                eprintln!("NOTICE: skipped: {e}");
+                None
+            }
+        }
+    }
+
+    /// A screenshot or a video frame has every pixel of the panel, even where
+    /// the screen's picture is drawn at half resolution (a software renderer).
+    #[test]
+    fn a_file_picture_is_full_resolution() {
+        let Some(gpu) = gpu() else { return };
+        let software = gpu.is_software();
+        let mut view = View::new(gpu);
+        let panel = [640, 480];
+        let shown = view.picture_size(panel);
+        assert_eq!(shown, if software { [320, 240] } else { [640, 480] });
+        let (m, o) = phyxel::model::presets::resolve("ripples").unwrap();
+        let coef = Coefficients::new(&m.resized(32, 24), &o).unwrap();
+        let mut u = vec![0.0f32; 32 * 24];
+        u[12 * 32 + 16] = -0.01;
+        let frame = Snapshot {
+            steps: 1,
+            time: 0.001,
+            deformation: Some(Arc::new(u)),
+            heights: None,
+            rest_length: coef.ground.rest_length,
+            markers: Vec::new(),
+            auto_range: Some(0.01),
+            steps_per_s: 0.0,
+            step_ms: 0.0,
+            backend: "cpu".into(),
+            failure: None,
+            notice: None,
+            heights_written: 0,
+            markers_written: 0,
+            outputs: Vec::new(),
+            probe: None,
+        };
+        let size = View::file_size(panel);
+        let look = Look { range: 0.01, ..Look::default() };
+        let img = view.picture_for_file(&frame, &coef, size, &look).unwrap();
+        assert_eq!(img.dimensions(), (640, 480), "the file has the panel's every pixel");
+        // the dent is in it, not a blank picture
+        let (lo, hi) = img.pixels().fold((255u8, 0u8), |(lo, hi), p| (lo.min(p[0]), hi.max(p[0])));
+        assert!(hi > lo + 40, "a flat picture: red in {lo}..{hi}");
     }
 }

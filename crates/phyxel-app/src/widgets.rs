@@ -66,3 +66,22 @@ pub fn marker_params(ui: &mut egui::Ui, p: &mut MarkerParams, model: &MarkerDefa
         });
     }
 }
+
+/// `n` things in words, the plural when it is one: "1 source", "3 sources", "no source".
+pub fn count(n: impl Into<u64>, one: &str, many: &str) -> String {
+    match n.into() {
+        0 => format!("no {one}"),
+        1 => format!("1 {one}"),
+        n => format!("{n} {many}"),
+    }
+}
+
+#[cfg(test)]
+mod count_tests {
+    #[test]
+    fn one_is_singular() {
+        assert_eq!(super::count(1u32, "source", "sources"), "1 source");
+        assert_eq!(super::count(3u64, "source", "sources"), "3 sources");
+        assert_eq!(super::count(0u32, "frame", "frames"), "no frame");
+    }
+}

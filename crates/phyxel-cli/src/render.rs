@@ -227,7 +227,7 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
             p.renderer.set_water_images(&bg, &sky);
         }
     }
-    let mut sink = if still { VideoSink::Still(a.out.clone(), None) } else { VideoSink::open(&a.out, size, a.fps)? };
+    let mut sink = if still { VideoSink::still(&a.out, size) } else { VideoSink::open(&a.out, size, a.fps)? };
     let backend_name = panels[0].session.simulation().describe();
     let (gw, gh) = (model.grid.width(), model.grid.height());
     println!(

@@ -137,6 +137,9 @@ fn osc_parameters_are_checked_then_applied() {
     settle(&src, 4);
     let s = src.stats();
     assert_eq!((s.params_applied, s.params_refused), (1, 3));
+    // the newest refusal, in words, for the source's row in a front end
+    let w = s.last_warning.as_deref().unwrap_or_default();
+    assert!(w.contains("parameter refused") && w.contains("recovery"), "{w:?}");
     let p = tuning.take().expect("the accepted change is pending");
     let c = p.coefficients;
     assert_eq!(p.model.ground.viscosity, 0.4f32 as f64, "the model with the change comes with it (an OSC float)");

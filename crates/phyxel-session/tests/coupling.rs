@@ -126,7 +126,7 @@ fn boats_float_and_heave_with_the_water_under_them() {
 #[test]
 fn wheels_sink_deeper_in_loose_soil_than_on_hard_ground() {
     let depth = |hard: bool| {
-        let (mut s, sh) = coupled("vehicles-sinking", "vehicles-sinking", 128, true, |m| {
+        let (mut s, sh) = coupled("vehicles-sinking", "vehicles-sinking", 256, true, |m| {
             if hard {
                 m.ground.stiffness *= 10.0;
                 m.ground.threshold *= 10.0;
@@ -152,6 +152,73 @@ fn wheels_sink_deeper_in_loose_soil_than_on_hard_ground() {
         loose_track < hard_track - 0.005,
         "the loose soil's track should be deeper: {loose_track} against {hard_track}"
     );
+}
+
+/// `vehicles-sinking` as its description promises, at the preset's own
+/// grid (256², 1 cm phyxels: a phyxel's stiffness is its own, so the soil
+/// under a wheel is as stiff as the phyxels it presses): over its 12 s the
+/// vehicles are pulled metres along their roads, the wheels sink until the
+/// soil holds them, and leave tracks along the whole way — under the
+/// points each wheel passed, the soil stays pressed millimetres deep.
+#[test]
+fn vehicles_sinking_leaves_deep_tracks_along_the_wheels_paths() {
+    let (mut s, sh) = coupled("vehicles-sinking", "vehicles-sinking", 256, true, |_| {});
+    let wheels: Vec<usize> = sh.0.lock().unwrap().engine.felt().map(|(i, _)| i).collect();
+    assert_eq!(wheels.len(), 8, "two vehicles of four wheels");
+    // where each wheel was, every 0.1 s
+    let mut paths: Vec<Vec<[f64; 3]>> = vec![Vec::new(); wheels.len()];
+    let mut t_next = 0.0;
+    run_bounded(&mut s, &sh, 12.0, |s, e, _| {
+        if s.time() >= t_next {
+            for (k, &i) in wheels.iter().enumerate() {
+                paths[k].push(e.positions()[i]);
+            }
+            t_next += 0.1;
+        }
+    });
+    let mut u = Vec::new();
+    s.deformation(&mut u);
+    let c = s.coefficients().clone();
+    let (w, h) = (c.width(), c.height());
+    // the deepest the soil is within 2 cm of a point (a wheel's footprint's middle)
+    let pressed = |x: f64, y: f64| {
+        let (ci, cj) = (
+            ((x - c.calibration.origin[0] as f64) / 0.01) as i64,
+            ((y - c.calibration.origin[1] as f64) / 0.01) as i64,
+        );
+        let mut d = 0.0f32;
+        for j in (cj - 2).max(0)..(cj + 3).min(h as i64) {
+            for i in (ci - 2).max(0)..(ci + 3).min(w as i64) {
+                d = d.min(u[j as usize * w + i as usize]);
+            }
+        }
+        d
+    };
+    for (k, p) in paths.iter().enumerate() {
+        let travelled: f64 = p.windows(2).map(|q| (q[1][0] - q[0][0]).hypot(q[1][1] - q[0][1])).sum();
+        // the way behind the wheel: from 1 s in to half a second before the end, on the grid
+        let behind: Vec<f32> = p[10..p.len() - 5]
+            .iter()
+            .filter(|q| q[0] > 0.05 && q[1] > 0.05 && q[0] < 2.51 && q[1] < 2.51)
+            .map(|q| pressed(q[0], q[1]))
+            .collect();
+        let tracked = behind.iter().filter(|&&d| d < -0.003).count();
+        let mean_depth = behind.iter().map(|&d| d as f64).sum::<f64>() / behind.len().max(1) as f64;
+        eprintln!(
+            "wheel {k}: travelled {travelled:.2} m; {tracked} of {} points behind it pressed deeper than 3 mm, {:.1} mm on average",
+            behind.len(),
+            -1e3 * mean_depth
+        );
+        // pulled at 0.4 m/s for 12 s: metres, not a few centimetres of settling
+        assert!(travelled > 2.5, "wheel {k} was pulled only {travelled:.2} m");
+        assert!(behind.len() > 40, "wheel {k} left the grid");
+        assert!(
+            tracked as f64 >= 0.9 * behind.len() as f64,
+            "wheel {k}: a track along {tracked} of {} points",
+            behind.len()
+        );
+        assert!(mean_depth < -0.004, "wheel {k}: its track is {:.1} mm deep", -1e3 * mean_depth);
+    }
 }
 
 /// `digger-felt`: the sand pushes the teeth back. Against the same scene

@@ -243,14 +243,8 @@ impl CalibrationPanel {
         }
         // what a drag starting here would do, and the handles, lit under the pointer
         let hover = response.hover_pos().map(|p| Grab::at(p, &corners));
-        let grab_id = response.id.with("grab");
-        if response.drag_started() {
-            let at = response.interact_pointer_pos().unwrap_or_default();
-            let grab =
-                if response.dragged_by(egui::PointerButton::Primary) { Grab::at(at, &corners) } else { Grab::Pan };
-            ui.data_mut(|d| d.insert_temp(grab_id, grab));
-        }
-        let grab: Option<Grab> = response.dragged().then(|| ui.data(|d| d.get_temp(grab_id))).flatten();
+        let grabbed = grab_of(ui, &response, &corners);
+        let grab = grabbed.map(|(g, _)| g);
         let lit = grab.or(hover);
         let centre = project(g.origin[0] + 0.5 * e[0], g.origin[1] + 0.5 * e[1], g.plane);
         let lit_colour = Color32::from_rgb(255, 210, 90);
@@ -268,8 +262,8 @@ impl CalibrationPanel {
             rect.left_bottom() + Vec2::new(10.0, -10.0),
             egui::Align2::LEFT_BOTTOM,
             format!(
-                "{} markers · grid {:.3} × {:.3} at ({:.3}, {:.3}), plane {:.3} · x red, y green\n{hint}",
-                markers.len(),
+                "{} · grid {:.3} × {:.3} at ({:.3}, {:.3}), plane {:.3} · x red, y green\n{hint}",
+                crate::widgets::count(markers.len() as u64, "marker", "markers"),
                 e[0],
                 e[1],
                 g.origin[0],
@@ -279,8 +273,7 @@ impl CalibrationPanel {
             egui::FontId::proportional(13.0),
             Color32::from_gray(220),
         );
-        if let (Some(grab), Some(at)) = (grab, response.interact_pointer_pos()) {
-            let d = response.drag_delta();
+        if let (Some((grab, d)), Some(at)) = (grabbed, response.interact_pointer_pos()) {
             match grab {
                 Grab::Corner(k) => {
                     let e = core.state.resize_grid_from(k, cam.on_plane(at));
@@ -299,6 +292,24 @@ impl CalibrationPanel {
             }
         }
     }
+}
+
+/// What the drag under way holds, and how far the pointer went this frame.
+/// The handle is picked where the button went down, not where the pointer
+/// is when egui recognises the drag (a brisk drag is a dozen pixels on by
+/// then, off a corner); the first frame's motion is counted from the press.
+fn grab_of(ui: &egui::Ui, response: &egui::Response, corners: &[Pos2; 4]) -> Option<(Grab, Vec2)> {
+    let id = response.id.with("grab");
+    let pressed_at = ui.input(|i| i.pointer.press_origin());
+    if response.drag_started() {
+        let at = pressed_at.or(response.interact_pointer_pos()).unwrap_or_default();
+        let grab = if response.dragged_by(egui::PointerButton::Primary) { Grab::at(at, corners) } else { Grab::Pan };
+        ui.data_mut(|d| d.insert_temp(id, grab));
+        let now = response.interact_pointer_pos().unwrap_or(at);
+        return Some((grab, now - at));
+    }
+    let grab: Grab = response.dragged().then(|| ui.data(|d| d.get_temp(id))).flatten()?;
+    Some((grab, response.drag_delta()))
 }
 
 /// What a drag in the calibration view takes hold of.
@@ -402,6 +413,50 @@ mod tests {
             let back = cam.on_plane(cam.project([p[0], p[1], 0.5]));
             assert!((back[0] - p[0]).abs() < 1e-4 && (back[1] - p[1]).abs() < 1e-4, "{p:?} -> {back:?}");
         }
+    }
+
+    /// A brisk drag — 14 px between the press and the next frame — takes
+    /// the corner the button went down on, and moves the whole way.
+    #[test]
+    fn a_brisk_drag_takes_the_handle_under_the_press() {
+        let ctx = egui::Context::default();
+        let corners =
+            [Pos2::new(100.0, 300.0), Pos2::new(300.0, 300.0), Pos2::new(320.0, 150.0), Pos2::new(80.0, 150.0)];
+        let press = corners[1];
+        let button = |pos, pressed| egui::Event::PointerButton {
+            pos,
+            button: egui::PointerButton::Primary,
+            pressed,
+            modifiers: Default::default(),
+        };
+        let frames = [
+            vec![egui::Event::PointerMoved(press)],
+            vec![button(press, true)],
+            vec![egui::Event::PointerMoved(press + Vec2::new(14.0, -2.0))],
+            vec![egui::Event::PointerMoved(press + Vec2::new(20.0, -4.0))],
+            vec![button(press + Vec2::new(20.0, -4.0), false)],
+        ];
+        let mut seen = Vec::new();
+        for (k, events) in frames.into_iter().enumerate() {
+            let input = egui::RawInput {
+                screen_rect: Some(Rect::from_min_size(Pos2::ZERO, Vec2::new(640.0, 480.0))),
+                time: Some(k as f64 * 0.5),
+                events,
+                ..Default::default()
+            };
+            let mut out = ctx.run_ui(input, |ui| {
+                let rect = ui.max_rect();
+                let response = ui.allocate_rect(rect, egui::Sense::click_and_drag());
+                if let Some(g) = grab_of(ui, &response, &corners) {
+                    seen.push(g);
+                }
+            });
+            out.textures_delta.clear(); // no painter here
+        }
+        assert!(!seen.is_empty(), "the drag was never seen");
+        assert!(seen.iter().all(|(g, _)| *g == Grab::Corner(1)), "{seen:?}");
+        let moved = seen.iter().fold(Vec2::ZERO, |a, (_, d)| a + *d);
+        assert!((moved - Vec2::new(20.0, -4.0)).length() < 0.5, "moved {moved:?} of (20, -4)");
     }
 
     #[test]

@@ -17,6 +17,8 @@ use crate::file_dialog::Purpose;
 /// of `phyxel render`, shown as it goes).
 pub struct Video {
     pub sink: VideoSink,
+    /// Its frames' size: the panel's full-resolution size when it began.
+    pub size: [u32; 2],
     pub path: PathBuf,
     pub fps: f64,
     /// Which step each frame shows.
@@ -49,7 +51,7 @@ impl RecordingPanel {
         if ui.button("Screenshot").clicked() {
             self.shots += 1;
             let p = PathBuf::from(format!("out/screenshot-{:03}.png", self.shots));
-            match core.view.picture() {
+            match core.file_picture(None) {
                 Some(img) => {
                     let r = std::fs::create_dir_all("out").map_err(anyhow::Error::from).and_then(|_| Ok(img.save(&p)?));
                     match r {
@@ -90,13 +92,14 @@ impl RecordingPanel {
             if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
                 let _ = std::fs::create_dir_all(dir);
             }
-            let size = core.view.size();
+            let size = core.file_view.as_ref().map_or([640, 480], |v| v.0);
             match VideoSink::open(&path, size, rec.video_fps) {
                 Ok(sink) => {
                     let now = f.as_ref().map_or(0, |f| f.steps);
                     let clock = VideoClock::new(now, rec.video_fps, rec.video_seconds, core.state.model.time.step);
                     rec.video = Some(Video {
                         sink,
+                        size,
                         path,
                         fps: rec.video_fps,
                         clock,
@@ -135,7 +138,7 @@ impl RecordingPanel {
             core.sim.send(Command::RecordHeights(c));
         }
         if let (true, Some(f)) = (self.heights_on, &f) {
-            ui.small(format!("{} frames written", f.heights_written));
+            ui.small(format!("{} written", crate::widgets::count(f.heights_written, "frame", "frames")));
         }
         let rec = &mut *self;
         ui.label("Incoming markers (GMS)");
@@ -155,7 +158,7 @@ impl RecordingPanel {
             core.sim.send(Command::RecordMarkers(c));
         }
         if let (true, Some(f)) = (self.markers_on, &f) {
-            ui.small(format!("{} frames written", f.markers_written));
+            ui.small(format!("{} written", crate::widgets::count(f.markers_written, "frame", "frames")));
         }
     }
 
@@ -166,7 +169,7 @@ impl RecordingPanel {
         if f.steps < v.clock.step_of(v.frames) {
             return;
         }
-        let Some(img) = core.view.picture() else { return };
+        let Some(img) = core.file_picture(Some(v.size)) else { return };
         let v = self.video.as_mut().unwrap();
         if let Err(e) = v.sink.push(v.frames, img, v.fps) {
             self.video = None;
@@ -182,13 +185,15 @@ impl RecordingPanel {
 
     fn finish_video(&mut self, core: &mut Core) {
         if let Some(v) = self.video.take() {
+            core.view.drop_file_renderer();
             let (path, n) = (v.path.clone(), v.frames);
             if v.was_running {
                 core.state.paused = false;
                 core.sim.send(Command::Pause(false));
             }
             match v.sink.finish() {
-                Ok(()) => core.say(format!("wrote {} ({n} frames)", path.display()), false),
+                Ok(()) => core
+                    .say(format!("wrote {} ({})", path.display(), crate::widgets::count(n, "frame", "frames")), false),
                 Err(e) => core.say(format!("{e:#}"), true),
             }
         }

@@ -42,13 +42,21 @@ impl Thumbnails {
 
 pub struct SimulationPanel {
     pub thumbs: Thumbnails,
+    /// Fold the library on the next frame (a preset was chosen from it), so
+    /// that the parameters below come into view; the picker stays.
+    pub fold_library: bool,
 }
 
 impl SimulationPanel {
     pub fn ui(&mut self, ui: &mut egui::Ui, core: &mut Core) {
         self.stability_line(ui, core);
         ui.separator();
-        egui::CollapsingHeader::new("Preset library").default_open(true).show(ui, |ui| self.preset_library(ui, core));
+        self.preset_picker(ui, core);
+        let mut library = egui::CollapsingHeader::new("Preset library").default_open(true);
+        if std::mem::take(&mut self.fold_library) {
+            library = library.open(Some(false));
+        }
+        library.show(ui, |ui| self.preset_library(ui, core));
         egui::CollapsingHeader::new("Interaction laws").default_open(true).show(ui, |ui| self.laws(ui, core));
         egui::CollapsingHeader::new("Parameters (live)").default_open(true).show(ui, |ui| self.parameters(ui, core));
         egui::CollapsingHeader::new("Rendering").default_open(true).show(ui, |ui| self.rendering(ui, core));
@@ -80,6 +88,25 @@ impl SimulationPanel {
         ui.add(egui::Label::new(egui::RichText::new(text + &held.unwrap_or_default()).color(c)).truncate());
     }
 
+    /// The preset in one line: a picker of every built-in one, their titles on hover.
+    fn preset_picker(&mut self, ui: &mut egui::Ui, core: &mut Core) {
+        let mut load = None;
+        ui.horizontal(|ui| {
+            ui.label("Preset");
+            egui::ComboBox::from_id_salt("preset picker").selected_text(core.state.preset.clone()).show_ui(ui, |ui| {
+                for (name, _) in presets::BUILT_IN {
+                    let title = presets::built_in(name).map(|m| m.title().to_string()).unwrap_or_default();
+                    if ui.selectable_label(core.state.preset == *name, *name).on_hover_text(title).clicked() {
+                        load = Some(name.to_string());
+                    }
+                }
+            });
+        });
+        if let Some(n) = load {
+            core.load_preset(&n);
+        }
+    }
+
     fn preset_library(&mut self, ui: &mut egui::Ui, core: &mut Core) {
         let mut load = None;
         for (name, _) in presets::BUILT_IN {
@@ -102,6 +129,7 @@ impl SimulationPanel {
         }
         if let Some(n) = load {
             core.load_preset(&n);
+            self.fold_library = true;
         }
         if let Ok(v) = core.state.model.variants() {
             if v.len() > 1 {

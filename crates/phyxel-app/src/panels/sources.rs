@@ -81,12 +81,27 @@ impl SourcesPanel {
                 }
                 if let Some(c) = &s.counters {
                     let st = c.snapshot("", "");
+                    // the markers it presses now (none once a silent sender's are let go), as the HUD counts them
+                    let pressing =
+                        core.frame.as_ref().map_or(0, |f| f.markers.iter().filter(|m| m.id >> 24 == s.key).count());
                     ui.small(format!(
-                        "received {} · taken {} · lost {} · invalid {} · out of order {} · markers {}",
-                        st.received, st.taken, st.lost, st.invalid, st.out_of_order, st.markers
+                        "received {} · taken {} · lost {} · invalid {} · out of order {} · pressing {}",
+                        st.received,
+                        st.taken,
+                        st.lost,
+                        st.invalid,
+                        st.out_of_order,
+                        crate::widgets::count(pressing as u64, "marker", "markers")
                     ));
+                    if st.params_applied + st.params_refused > 0 {
+                        ui.small(format!("parameters: {} applied · {} refused", st.params_applied, st.params_refused));
+                    }
                     if let Some(age) = st.last_frame_age_s {
                         ui.small(format!("last frame {age:.2} s ago"));
+                    }
+                    if let Some(w) = &st.last_warning {
+                        ui.colored_label(egui::Color32::from_rgb(240, 170, 80), format!("refused: {w}"))
+                            .on_hover_text("the newest input this source refused (the counters above sum them all)");
                     }
                 }
                 if let Some(p) = &s.player {

@@ -17,7 +17,30 @@ pub struct TopBar {
     /// sources, outputs and recording on the right).
     pub left_open: bool,
     pub right_open: bool,
+    /// The *Help → Keyboard and mouse* window is open.
+    pub help_open: bool,
 }
+
+/// Every shortcut and drag of the app, as *Help → Keyboard and mouse* lists them.
+pub const SHORTCUTS: &[(&str, &str)] = &[
+    ("Space", "play or pause"),
+    ("Ctrl+Z", "undo the last edit"),
+    ("Ctrl+Shift+Z, Ctrl+Y", "redo"),
+    ("Ctrl+O", "open a scene file"),
+    ("Ctrl+S", "save the scene"),
+    ("Ctrl+Q", "quit"),
+    ("F, Home", "fit: the whole grid (2D modes), the whole surface (displacement)"),
+    ("drag in the view", "engrave by hand (a stroke); in the displacement mode, orbit"),
+    ("shift + wheel", "the stroke's radius"),
+    ("alt + wheel", "the stroke's depth (a pen's pressure scales it)"),
+    ("wheel", "zoom about the pointer; in the displacement mode, closer or farther"),
+    ("middle or right drag", "pan"),
+    ("click the colour bar", "find the automatic range again"),
+    ("calibration: drag a corner", "resize the grid, the opposite corner fixed"),
+    ("calibration: drag the plane", "move the grid"),
+    ("calibration: drag the background", "orbit the view (F frames it again)"),
+    ("a typed field", "Enter or leaving it applies, Esc puts the old value back, a drag changes it"),
+];
 
 impl TopBar {
     pub fn ui(&mut self, ui: &mut egui::Ui, core: &mut Core) {
@@ -94,6 +117,16 @@ impl TopBar {
                     core.ask_file = Some((Purpose::SaveScene, self.scene_path.clone()));
                     ui.close();
                 }
+                ui.separator();
+                if ui.button("Quit  (Ctrl+Q)").clicked() {
+                    ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+                }
+            });
+            ui.menu_button("Help", |ui| {
+                if ui.button("Keyboard and mouse").clicked() {
+                    self.help_open = true;
+                    ui.close();
+                }
             });
             if let Some(p) = reopen {
                 self.scene_path = p;
@@ -107,6 +140,20 @@ impl TopBar {
         if ui.input(|i| i.key_pressed(egui::Key::Space)) && !ui.ctx().egui_wants_keyboard_input() {
             core.toggle_pause();
         }
+        if ui.input_mut(|i| i.consume_shortcut(&egui::KeyboardShortcut::new(egui::Modifiers::COMMAND, egui::Key::Q))) {
+            ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+        }
+        let mut open = self.help_open;
+        egui::Window::new("Keyboard and mouse").open(&mut open).resizable(false).show(ui.ctx(), |ui| {
+            egui::Grid::new("shortcuts").num_columns(2).striped(true).show(ui, |ui| {
+                for (keys, what) in SHORTCUTS {
+                    ui.strong(*keys);
+                    ui.label(*what);
+                    ui.end_row();
+                }
+            });
+        });
+        self.help_open = open;
         let (open, save) = ui.input_mut(|i| {
             (
                 i.consume_shortcut(&egui::KeyboardShortcut::new(egui::Modifiers::COMMAND, egui::Key::O)),
@@ -173,7 +220,14 @@ impl TopBar {
                 core.sim.send(Command::ResetRange);
                 // a source that cannot start (a port in use) says so in its own
                 // toast, which stays; the rest of the scene is kept
-                core.say(format!("opened {} ({asked} sources starting)", p.display()), false);
+                core.say(
+                    format!(
+                        "opened {} ({} starting)",
+                        p.display(),
+                        crate::widgets::count(asked as u64, "source", "sources")
+                    ),
+                    false,
+                );
                 self.recent.add(&p);
             }
             Err(e) => core.say(format!("{e:#}"), true),

@@ -37,7 +37,7 @@ pub(super) struct ViewUniform {
 
 pub(super) struct Inputs {
     gpu: Arc<Gpu>,
-    grid: [u32; 2],
+    pub(super) grid: [u32; 2],
     pub(super) layout: wgpu::BindGroupLayout,
     view: wgpu::Buffer,
     lut: wgpu::Buffer,

@@ -71,6 +71,43 @@ pub(super) fn orbit(camera: [f32; 3], target: [f32; 2], extent: [f32; 2], aspect
     (mul(&proj, &view), eye)
 }
 
+/// The orbit camera's distance at which the whole surface, its relief of
+/// ±`height` included, fits a picture of `size` (with a margin), seen from
+/// `camera`'s yaw and pitch about the surface's centre: what F and Home fit
+/// to in the displacement mode, and where it starts.
+pub fn fit_camera(camera: [f32; 3], height: f32, grid: [usize; 2], size: [u32; 2]) -> [f32; 3] {
+    let g = grid[0].max(grid[1]).max(1) as f32;
+    let extent = [grid[0] as f32 / g, grid[1] as f32 / g];
+    let aspect = size[0].max(1) as f32 / size[1].max(1) as f32;
+    let z = height * extent[0];
+    let fits = |d: f32| {
+        let (m, _) = orbit([camera[0], camera[1], d], [0.0, 0.0], extent, aspect);
+        [-1.0f32, 1.0].iter().all(|&sx| {
+            [-1.0f32, 1.0].iter().all(|&sy| {
+                [-z, z].iter().all(|&pz| {
+                    let p = [sx * extent[0], sy * extent[1], pz, 1.0];
+                    let clip: Vec<f32> = (0..4).map(|r| (0..4).map(|c| m[c][r] * p[c]).sum()).collect();
+                    clip[3] > 0.0 && (clip[0] / clip[3]).abs() <= 0.92 && (clip[1] / clip[3]).abs() <= 0.92
+                })
+            })
+        })
+    };
+    // the nearest distance that fits, to a thousandth (fitting is monotonic in the distance)
+    let (mut near, mut far) = (0.1f32, 0.6f32);
+    while !fits(far) && far < 100.0 {
+        far *= 2.0;
+    }
+    for _ in 0..30 {
+        let mid = 0.5 * (near + far);
+        if fits(mid) {
+            far = mid;
+        } else {
+            near = mid;
+        }
+    }
+    [camera[0], camera[1], far]
+}
+
 pub(super) struct Mesh {
     pipeline: wgpu::RenderPipeline,
     indices: wgpu::Buffer,
@@ -153,6 +190,34 @@ impl Mesh {
 mod tests {
     use super::*;
     use crate::layout::{assert_same, rust_layout, wgsl};
+
+    /// The fitted camera sees the whole surface, and no nearer one does.
+    #[test]
+    fn the_fitted_camera_sees_the_whole_surface() {
+        for (grid, size, cam) in [
+            ([256, 256], [1500, 900], [-30.0, 35.0, 2.4]),
+            ([400, 100], [600, 800], [0.0, 60.0, 1.0]),
+            ([64, 128], [1000, 700], [45.0, 20.0, 5.0]),
+        ] {
+            let fitted = fit_camera(cam, 0.0, grid, size);
+            assert_eq!((fitted[0], fitted[1]), (cam[0], cam[1]), "the angle is kept");
+            let g = grid[0].max(grid[1]) as f32;
+            let extent = [grid[0] as f32 / g, grid[1] as f32 / g];
+            let aspect = size[0] as f32 / size[1] as f32;
+            let widest = |d: f32| {
+                let (m, _) = orbit([cam[0], cam[1], d], [0.0, 0.0], extent, aspect);
+                let mut w = 0.0f32;
+                for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+                    let p = [sx * extent[0], sy * extent[1], 0.0, 1.0];
+                    let c: Vec<f32> = (0..4).map(|r| (0..4).map(|k| m[k][r] * p[k]).sum()).collect();
+                    w = w.max((c[0] / c[3]).abs()).max((c[1] / c[3]).abs());
+                }
+                w
+            };
+            assert!(widest(fitted[2]) <= 0.921, "{grid:?} in {size:?}: a corner at {}", widest(fitted[2]));
+            assert!(widest(0.9 * fitted[2]) > 0.92, "{grid:?} in {size:?}: fitted too far");
+        }
+    }
 
     #[test]
     fn the_camera_uniform_has_one_layout_in_rust_and_wgsl() {

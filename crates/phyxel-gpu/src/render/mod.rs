@@ -25,7 +25,7 @@ mod target;
 
 pub use images::{default_background, default_sky};
 pub use look::{Look, Palette, PictureMap, Window};
-pub use mesh::MESH_MAX;
+pub use mesh::{fit_camera, MESH_MAX};
 
 use crate::device::Gpu;
 
@@ -119,6 +119,11 @@ impl Renderer {
 
     pub fn size(&self) -> [u32; 2] {
         self.target.size
+    }
+
+    /// The grid (phyxels across and up) it draws.
+    pub fn grid(&self) -> [usize; 2] {
+        [self.inputs.grid[0] as usize, self.inputs.grid[1] as usize]
     }
 
     /// The model's solid mask (`Fields::mobile`: 1 mobile, 0 solid, one per

@@ -31,6 +31,9 @@ pub struct Counters {
     pub params_applied: AtomicU64,
     pub params_refused: AtomicU64,
     warnings: Mutex<WarnState>,
+    /// The newest warning (a refusal, a receive error), logged or not: what
+    /// a front end shows in the source's row.
+    last_warning: Mutex<Option<String>>,
 }
 
 #[derive(Debug, Default)]
@@ -54,6 +57,7 @@ impl Default for Counters {
             params_applied: AtomicU64::new(0),
             params_refused: AtomicU64::new(0),
             warnings: Mutex::default(),
+            last_warning: Mutex::default(),
         }
     }
 }
@@ -92,6 +96,7 @@ impl Counters {
 
     /// Log a warning unless one was logged less than [`WARN_INTERVAL`] ago.
     pub fn warn(&self, source: &str, what: std::fmt::Arguments) {
+        *self.last_warning.lock().unwrap_or_else(|e| e.into_inner()) = Some(what.to_string());
         let mut w = self.warnings.lock().unwrap_or_else(|e| e.into_inner());
         let now = Instant::now();
         if w.last.is_some_and(|t| now - t < WARN_INTERVAL) {
@@ -126,6 +131,7 @@ impl Counters {
             last_frame_age_s: self.last_frame_age(),
             params_applied: self.params_applied.load(Relaxed),
             params_refused: self.params_refused.load(Relaxed),
+            last_warning: self.last_warning.lock().unwrap_or_else(|e| e.into_inner()).clone(),
         }
     }
 }
@@ -147,4 +153,6 @@ pub struct SourceStats {
     pub last_frame_age_s: Option<f64>,
     pub params_applied: u64,
     pub params_refused: u64,
+    /// The newest warning: a refused parameter or frame, a receive error.
+    pub last_warning: Option<String>,
 }

@@ -8,8 +8,13 @@ use std::process::{Command, Stdio};
 
 use anyhow::{bail, Context, Result};
 
-/// Where rendered pictures go.
-pub enum VideoSink {
+/// Where rendered pictures go, every one of the size it was opened with.
+pub struct VideoSink {
+    kind: Sink,
+    size: [u32; 2],
+}
+
+enum Sink {
     /// One picture, the last frame (`--out FILE.png`).
     Still(PathBuf, Option<image::RgbaImage>),
     Frames(PathBuf),
@@ -18,8 +23,22 @@ pub enum VideoSink {
 }
 
 impl VideoSink {
+    /// One picture of `size`, the last frame pushed, written at the end (`--out FILE.png`).
+    pub fn still(out: &Path, size: [u32; 2]) -> VideoSink {
+        VideoSink { kind: Sink::Still(out.to_path_buf(), None), size }
+    }
+
+    /// The size every frame has.
+    pub fn size(&self) -> [u32; 2] {
+        self.size
+    }
+
     /// Open by the path's kind: `.mp4`/`.mov`/`.mkv`/`.webm` (through ffmpeg), `.gif`, or a folder.
     pub fn open(out: &Path, size: [u32; 2], fps: f64) -> Result<VideoSink> {
+        Ok(VideoSink { kind: Self::open_kind(out, size, fps)?, size })
+    }
+
+    fn open_kind(out: &Path, size: [u32; 2], fps: f64) -> Result<Sink> {
         // an existing folder or a trailing slash is a folder, whatever dots its name has
         let folder = out.is_dir() || out.as_os_str().to_string_lossy().ends_with(std::path::MAIN_SEPARATOR);
         let ext = if folder { None } else { out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase) };
@@ -42,37 +61,47 @@ impl VideoSink {
                     .stdin(Stdio::piped())
                     .spawn()
                     .context("cannot start ffmpeg")?;
-                Ok(VideoSink::Mp4(child))
+                Ok(Sink::Mp4(child))
             }
             Some("gif") => {
                 let f = std::fs::File::create(out).with_context(|| format!("cannot create {}", out.display()))?;
                 let mut g = image::codecs::gif::GifEncoder::new_with_speed(std::io::BufWriter::new(f), 10);
                 g.set_repeat(image::codecs::gif::Repeat::Infinite)?;
-                Ok(VideoSink::Gif(g))
+                Ok(Sink::Gif(g))
             }
             None => {
                 std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
                 // frames of an earlier render would mix with this one's
                 super::frames::remove_own_frames(out, |name| super::frames::is_frame_name(name, 5, &["png"]))?;
-                Ok(VideoSink::Frames(out.to_path_buf()))
+                Ok(Sink::Frames(out.to_path_buf()))
             }
             Some(e) => bail!("{}: unknown output kind `.{e}`: use .mp4, .gif or a folder", out.display()),
         }
     }
 
-    /// Add frame `k`.
+    /// Add frame `k`; a picture of another size than the video's is refused
+    /// (raw frames of another size would garble every frame after it).
     pub fn push(&mut self, k: u64, img: image::RgbaImage, fps: f64) -> Result<()> {
-        match self {
-            VideoSink::Still(_, last) => *last = Some(img),
-            VideoSink::Frames(dir) => {
+        if img.dimensions() != (self.size[0], self.size[1]) {
+            bail!(
+                "frame {k} is {}×{} pixels, the video {}×{}: every frame must have the video's size",
+                img.width(),
+                img.height(),
+                self.size[0],
+                self.size[1]
+            );
+        }
+        match &mut self.kind {
+            Sink::Still(_, last) => *last = Some(img),
+            Sink::Frames(dir) => {
                 let p = dir.join(format!("frame_{k:05}.png"));
                 img.save(&p).with_context(|| format!("cannot write {}", p.display()))?;
             }
-            VideoSink::Gif(g) => {
+            Sink::Gif(g) => {
                 let delay = image::Delay::from_numer_denom_ms(1000, fps.round().max(1.0) as u32);
                 g.encode_frame(image::Frame::from_parts(img, 0, 0, delay))?;
             }
-            VideoSink::Mp4(child) => {
+            Sink::Mp4(child) => {
                 child
                     .stdin
                     .as_mut()
@@ -86,10 +115,10 @@ impl VideoSink {
 
     /// Close the file (a still is written now).
     pub fn finish(self) -> Result<()> {
-        if let VideoSink::Still(p, Some(img)) = &self {
+        if let Sink::Still(p, Some(img)) = &self.kind {
             img.save(p).with_context(|| format!("cannot write {}", p.display()))?;
         }
-        if let VideoSink::Mp4(mut child) = self {
+        if let Sink::Mp4(mut child) = self.kind {
             drop(child.stdin.take());
             let s = child.wait()?;
             if !s.success() {
@@ -97,5 +126,23 @@ impl VideoSink {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A frame of another size is refused, not written as garbled raw video.
+    #[test]
+    fn every_frame_has_the_videos_size() {
+        let dir = std::env::temp_dir().join(format!("phyxel-video-size-{}/", std::process::id()));
+        let mut v = VideoSink::open(&dir, [32, 16], 30.0).unwrap();
+        v.push(0, image::RgbaImage::new(32, 16), 30.0).unwrap();
+        let e = v.push(1, image::RgbaImage::new(16, 8), 30.0).unwrap_err().to_string();
+        assert!(e.contains("16×8") && e.contains("32×16"), "{e}");
+        v.finish().unwrap();
+        assert!(dir.join("frame_00000.png").exists() && !dir.join("frame_00001.png").exists());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
