@@ -488,7 +488,7 @@ mod tests {
         let u = f.deformation.as_ref().unwrap();
         assert!(u.iter().fold(0.0f32, |a, &x| a.min(x)) < -0.01, "the stroke pressed the soil");
         // a scene's markers join, in their own id range; removed, they go
-        let kind = phyxel_session::SourceKind::Upstream { scene: "vehicles".into() };
+        let kind = phyxel_session::SourceKind::upstream("vehicles");
         let m = presets::built_in("loose-soil-tracks").unwrap();
         let (src, mut h) = phyxel_session::sources::open(&kind, &m, &Default::default()).unwrap();
         h.key = 7;

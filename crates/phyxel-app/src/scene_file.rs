@@ -93,7 +93,7 @@ mod tests {
             speed: Pacing::RealTime { speed: 2.0 },
             stroke: s.stroke,
             look: s.look.clone(),
-            sources: vec![SourceKind::Upstream { scene: "boats".into() }, SourceKind::udp(":9000"), SourceKind::Script],
+            sources: vec![SourceKind::upstream("boats"), SourceKind::udp(":9000"), SourceKind::Script],
             outputs: vec![
                 OutputSpec { heights: Some([64, 64]), ..OutputSpec::new(OutputKind::Osc("127.0.0.1:9100".into())) },
                 OutputSpec { rate: 30.0, ..OutputSpec::new(OutputKind::Shm("phyxel-field".into())) },

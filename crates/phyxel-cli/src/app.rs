@@ -87,7 +87,7 @@ pub fn app_cmd(a: AppArgs) -> Result<()> {
     }
     let mut sources = Vec::new();
     if let Some(s) = a.upstream {
-        sources.push(SourceKind::Upstream { scene: s });
+        sources.push(SourceKind::upstream(s));
     }
     if let Some(u) = a.udp {
         sources.push(SourceKind::Network { spec: SourceSpec::new(Transport::Udp, &u) });

@@ -14,7 +14,7 @@ use phyxel::coefficients::Coefficients;
 use phyxel::pacing::Pacing;
 use phyxel::Backend;
 use phyxel_io::source::{LiveSource, Shared, SourceSpec, SourceStats, Transport};
-use phyxel_session::{BackendChoice, MarkerLog, Placement, Session, SourceKind, StepError};
+use phyxel_session::{BackendChoice, MarkerLog, Placement, SceneClock, Session, SourceKind, StepError};
 
 use crate::args::stop_flag;
 use crate::source_args::{print_source_summary, SourceArgs, Watched};
@@ -104,11 +104,22 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
         watched.push(Watched { name: spec.display_name(), address, counters });
     }
     std::io::stdout().flush().ok();
-    if let Some(sc) = &scene {
-        let gesture = crate::upstream::gesture_input(a.gesture_osc.as_deref(), None)?;
-        let engine = phyxel_upstream::Engine::new(sc)?;
-        println!("upstream: {} on its own thread at {:.0} steps/s", sc.name, 1.0 / engine.time_step());
-        session.add_marker_source(Box::new(phyxel_upstream::run::Threaded::start(engine, gesture)?))?;
+    if let (Some(sc), Some(name)) = (&scene, &a.upstream) {
+        // the session's scene source: on its own thread in real time, or, when it
+        // feels the coat, stepped with the paced simulation (one step at a
+        // time, what its markers felt handed back); its gesture from OSC if asked
+        let gesture = a.gesture_osc.as_deref().map(|addr| SourceSpec::new(Transport::Osc, addr));
+        let clock = if sc.coupling.is_some() { SceneClock::Stepped } else { SceneClock::RealTime };
+        let kind = SourceKind::Upstream { scene: name.clone(), clock, gesture };
+        let h = session.add_source(&kind).with_context(|| format!("scene `{name}`"))?;
+        let rate = 1.0 / phyxel_upstream::Engine::new(sc)?.time_step();
+        match clock {
+            SceneClock::RealTime => println!("upstream: {} on its own thread at {rate:.0} steps/s", sc.name),
+            SceneClock::Stepped => println!("upstream: {} (coupled) stepped with the simulation", sc.name),
+        }
+        if let Some(l) = &h.local {
+            println!("gesture: osc on {l}");
+        }
     }
     a.outputs.start(&mut session)?;
     if let Some(dir) = &a.out {

@@ -54,7 +54,7 @@ pub fn gesture_input(osc: Option<&str>, udp: Option<&str>) -> Result<Option<Gest
     };
     let source = LiveSource::start(&spec, &Shared::default()).context("gesture input")?;
     println!("gesture: {} on {}", source.name, source.local);
-    Ok(Some(GestureInput { source }))
+    Ok(Some(GestureInput::Device(source)))
 }
 
 /// Up to the first ". " followed by a capital (so "Fig. 10" does not end it).
@@ -237,7 +237,7 @@ pub fn bench_coated(names: &[String], grid: [usize; 2], threads: Option<usize>, 
         let placement = Placement { threads, ..Placement::new(BackendChoice::Cpu) };
         let mut s = Session::open(&preset, Some(grid), true, placement)?;
         s.set_pacing(phyxel::pacing::Pacing::AsFastAsPossible);
-        s.add_source(&SourceKind::Upstream { scene: name.clone() })?;
+        s.add_source(&SourceKind::upstream(name))?;
         let warm = (4.0 / s.coefficients().tech).round() as u64;
         let bar = indicatif::ProgressBar::new(warm + steps);
         bar.set_message(name.clone());

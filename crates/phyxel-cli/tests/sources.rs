@@ -245,6 +245,39 @@ fn an_upstream_scene_streams_into_listen() {
     assert_eq!(src["invalid"], 0, "{s}");
 }
 
+/// `listen --upstream`: the session's scene source on its real-time clock
+/// (its own thread), its gesture port opened; a coupled scene is stepped
+/// with the paced simulation instead, so that it feels the coat.
+#[test]
+fn listen_runs_an_upstream_scene_on_its_clock() {
+    let d = tmp("listen-upstream");
+    for (scene, said) in [("smoke", "on its own thread"), ("boats-afloat", "(coupled) stepped with the simulation")] {
+        let stats = d.join(format!("{scene}.json"));
+        let o = phyxel(&[
+            "listen",
+            "--upstream",
+            scene,
+            "--gesture-osc",
+            "127.0.0.1:0",
+            "--grid",
+            "64x64",
+            "--seconds",
+            "1.5",
+            "--backend",
+            "cpu",
+            "--stats-json",
+            stats.to_str().unwrap(),
+        ]);
+        let t = String::from_utf8_lossy(&o.stdout);
+        assert!(o.status.success(), "{t}{}", String::from_utf8_lossy(&o.stderr));
+        assert!(t.contains(said), "{scene}: {t}");
+        assert!(t.contains("gesture: osc on 127.0.0.1:"), "{scene}: the gesture's port: {t}");
+        let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+        let markers = s["ticks"].as_array().unwrap().last().unwrap()["markers"].as_u64().unwrap();
+        assert!(markers > 0, "{scene}: the scene's markers reached the coat: {s}");
+    }
+}
+
 #[test]
 fn run_coats_an_upstream_scene_in_process() {
     let d = tmp("run-upstream");

@@ -266,7 +266,7 @@ impl NativeSimulation {
         let need = |what: &str| name.clone().ok_or_else(|| value_error(format!("a {kind} source needs {what}")));
         let k = match kind {
             "paths" | "script" => SourceKind::Script,
-            "upstream" => SourceKind::Upstream { scene: need("a scene name")? },
+            "upstream" => SourceKind::upstream(need("a scene name")?),
             "file" => SourceKind::File {
                 path: need("a path")?.into(),
                 looped,

@@ -44,7 +44,7 @@ pub use look::{AutoRange, Look, Palette, RenderMode};
 pub use open::{load, load_for, preset_for, source_for, Loaded};
 pub use outputs::{Output, OutputKind, OutputSpec, Outputs};
 pub use record::{HeightsRecording, MarkerLog, Recording, VideoClock, Written};
-pub use sources::{SourceHandle, SourceKind, Sources};
+pub use sources::{SceneClock, SourceHandle, SourceKind, Sources};
 pub use stroke::Stroke;
 
 pub use phyxel::pipeline::BATCH;

@@ -100,12 +100,11 @@ pub fn load_for(preset: Option<&str>, scene: Option<&str>, grid: Option<[usize; 
 /// the one the preset is made for, else the preset's own paths. A preset
 /// naming a scene that does not resolve is refused here, before a step.
 pub fn source_for(file: Option<SourceKind>, scene: Option<&str>, model: &Model) -> Result<SourceKind> {
-    let named: Vec<SourceKind> =
-        file.or_else(|| scene.map(|name| SourceKind::Upstream { scene: name.into() })).into_iter().collect();
+    let named: Vec<SourceKind> = file.or_else(|| scene.map(SourceKind::upstream)).into_iter().collect();
     let from_model = named.is_empty();
     // the rule every front end starts by (SourceKind::at_start); a model without paths still runs its (empty) script
     let kind = SourceKind::at_start(model, named).pop().unwrap_or(SourceKind::Script);
-    if let (true, SourceKind::Upstream { scene: name }) = (from_model, &kind) {
+    if let (true, SourceKind::Upstream { scene: name, .. }) = (from_model, &kind) {
         phyxel_upstream::scenes::resolve(name)
             .with_context(|| format!("preset {}: `upstream = \"{name}\"`", model.name))?;
     }

@@ -33,8 +33,15 @@ pub enum SourceKind {
     /// The model's own scripted paths (`[[path]]`).
     Script,
     /// A built-in upstream scene (smoke, boats, …) or a scene file, by name,
-    /// stepped at the simulation's time (deterministic).
-    Upstream { scene: String },
+    /// on a clock ([`SceneClock`]), its gesture led by a pointer (the
+    /// handle's `gesture`) or by a device listened to at `gesture`.
+    Upstream {
+        scene: String,
+        #[serde(default, skip_serializing_if = "SceneClock::is_stepped")]
+        clock: SceneClock,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        gesture: Option<SourceSpec>,
+    },
     /// A network port: UDP or TCP frames, OSC.
     Network { spec: SourceSpec },
     /// A motion file (.gms, .csv) played on a timeline.
@@ -51,9 +58,33 @@ fn interpolate() -> Timing {
     Timing::Interpolate
 }
 
+/// How an upstream scene keeps time: one implementation, two clocks.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SceneClock {
+    /// Stepped with the simulation, at its times: deterministic (`run`,
+    /// `render`, the app, Python), and what a coupled scene needs.
+    #[default]
+    Stepped,
+    /// On its own thread at its own rate, in real time (`listen --upstream`):
+    /// the simulation takes its newest markers.
+    RealTime,
+}
+
+impl SceneClock {
+    fn is_stepped(&self) -> bool {
+        *self == SceneClock::Stepped
+    }
+}
+
 impl SourceKind {
     pub fn udp(address: &str) -> SourceKind {
         SourceKind::Network { spec: SourceSpec::new(Transport::Udp, address) }
+    }
+
+    /// A scene stepped with the simulation, led by a pointer.
+    pub fn upstream(scene: impl Into<String>) -> SourceKind {
+        SourceKind::Upstream { scene: scene.into(), clock: SceneClock::Stepped, gesture: None }
     }
 
     pub fn file(path: impl Into<PathBuf>) -> SourceKind {
@@ -63,7 +94,8 @@ impl SourceKind {
     pub fn describe(&self) -> String {
         match self {
             SourceKind::Script => "the preset's paths".into(),
-            SourceKind::Upstream { scene } => format!("scene {scene}"),
+            SourceKind::Upstream { scene, clock: SceneClock::Stepped, .. } => format!("scene {scene}"),
+            SourceKind::Upstream { scene, clock: SceneClock::RealTime, .. } => format!("scene {scene} (real time)"),
             SourceKind::Network { spec } => spec.display_name(),
             SourceKind::File { path, .. } => format!("file {}", path.display()),
         }
@@ -89,7 +121,7 @@ impl SourceKind {
     /// The source a model comes with: its upstream scene, or its scripted paths.
     pub fn of_model(model: &Model) -> Option<SourceKind> {
         match (&model.upstream, model.paths.is_empty()) {
-            (Some(scene), _) => Some(SourceKind::Upstream { scene: scene.clone() }),
+            (Some(scene), _) => Some(SourceKind::upstream(scene.clone())),
             (None, false) => Some(SourceKind::Script),
             (None, true) => None,
         }
@@ -219,12 +251,30 @@ pub fn open(
     let mut h = SourceHandle::bare(0, Some(kind.clone()));
     let src: Box<dyn MarkerSource + Send> = match kind {
         SourceKind::Script => phyxel::pipeline::marker_source(model, None)?,
-        SourceKind::Upstream { scene } => {
+        SourceKind::Upstream { scene, clock, gesture } => {
+            use phyxel_upstream::run::{GestureInput, Stepped, Threaded};
             let s = phyxel_upstream::scenes::resolve(scene)?;
             let engine = phyxel_upstream::Engine::new(&s)?;
             let g = Arc::new(Mutex::new(None));
             h.gesture = Some(g.clone());
-            Box::new(SceneSource { stepped: phyxel_upstream::run::Stepped::new(engine), gesture: g })
+            let input = match gesture {
+                Some(spec) => {
+                    let d = LiveSource::start(spec, &Shared::default())
+                        .map_err(|e| anyhow::anyhow!("the gesture input {}: {e}", spec.display_name()))?;
+                    h.local = Some(d.local.to_string());
+                    h.counters = Some(d.counters().clone());
+                    GestureInput::Device(d)
+                }
+                None => GestureInput::Point(g),
+            };
+            match clock {
+                SceneClock::Stepped => {
+                    let mut stepped = Stepped::new(engine);
+                    stepped.gesture = Some(input);
+                    Box::new(stepped)
+                }
+                SceneClock::RealTime => Box::new(Threaded::start(engine, Some(input))?),
+            }
         }
         SourceKind::Network { spec } => {
             let mut shared = shared.clone();
@@ -252,29 +302,6 @@ pub fn open(
         }
     };
     Ok((src, h))
-}
-
-/// An upstream scene stepped with the simulation; a pointer or device drives its gesture.
-struct SceneSource {
-    stepped: phyxel_upstream::run::Stepped,
-    gesture: Arc<Mutex<Option<[f64; 3]>>>,
-}
-
-impl MarkerSource for SceneSource {
-    fn markers_at(&mut self, t: f64, out: &mut Vec<Marker>) {
-        if let Some(g) = *self.gesture.lock().unwrap_or_else(|e| e.into_inner()) {
-            self.stepped.engine.set_gesture(Some(g));
-        }
-        self.stepped.markers_at(t, out);
-    }
-
-    fn feels(&self) -> bool {
-        self.stepped.feels()
-    }
-
-    fn feel(&mut self, felt: &[phyxel::simulation::Reaction]) {
-        self.stepped.feel(felt)
-    }
 }
 
 /// A motion file on a timeline: the simulation's time advances the file's
@@ -419,7 +446,10 @@ impl Sources {
             e.source.forget();
             let fresh = match &e.kind {
                 Some(k @ SourceKind::Script) => open(k, model, &Shared::default()).ok(),
-                Some(k @ SourceKind::Upstream { .. }) => open(k, model, &Shared::default()).ok(),
+                // a stepped scene starts over; one in real time, or led by a device's port, goes on
+                Some(k @ SourceKind::Upstream { clock: SceneClock::Stepped, gesture: None, .. }) => {
+                    open(k, model, &Shared::default()).ok()
+                }
                 _ => None,
             };
             if let Some((src, h)) = fresh {
@@ -481,11 +511,11 @@ mod tests {
     #[test]
     fn a_new_preset_replaces_its_own_sources_only() {
         assert!(SourceKind::Script.belongs_to_model());
-        assert!(SourceKind::Upstream { scene: "smoke".into() }.belongs_to_model());
+        assert!(SourceKind::upstream("smoke").belongs_to_model());
         assert!(!SourceKind::udp(":9000").belongs_to_model());
         assert!(!SourceKind::file("take.gms").belongs_to_model());
         let lake = phyxel::model::presets::built_in("lake-boats").unwrap();
-        assert_eq!(SourceKind::of_model(&lake), Some(SourceKind::Upstream { scene: "boats".into() }));
+        assert_eq!(SourceKind::of_model(&lake), Some(SourceKind::upstream("boats")));
         let ripples = phyxel::model::presets::built_in("ripples").unwrap();
         assert_eq!(SourceKind::of_model(&ripples), Some(SourceKind::Script));
     }
@@ -524,7 +554,7 @@ mod tests {
     #[test]
     fn an_upstream_scene_added_late_starts_at_its_beginning() {
         let m = phyxel::model::presets::built_in("ripples").unwrap();
-        let kind = SourceKind::Upstream { scene: "smoke".into() };
+        let kind = SourceKind::upstream("smoke");
         let (mut fresh, _) = open(&kind, &m, &Shared::default()).unwrap();
         let mut want = Vec::new();
         fresh.markers_at(0.05, &mut want);

@@ -68,7 +68,7 @@ fn batches_do_not_change_the_result_and_the_log_replays() {
 #[test]
 fn a_reset_replays_the_same_run() {
     let mut s = session("smoke-coating");
-    s.add_source(&SourceKind::Upstream { scene: "smoke".into() }).unwrap();
+    s.add_source(&SourceKind::upstream("smoke")).unwrap();
     s.step(200).unwrap();
     let mut first = Vec::new();
     s.deformation(&mut first);

@@ -19,17 +19,30 @@ use phyxel_io::wire::{osc, udp};
 
 use crate::engine::Engine;
 
-/// Where a device's gesture comes from: the first marker of the newest
-/// frame of a live source (`/phyxel/gesture x y [z]` over OSC, or any frame).
-pub struct GestureInput {
-    pub source: LiveSource,
+/// Where a scene's gesture comes from.
+pub enum GestureInput {
+    /// A device: the first marker of the newest frame of a live source
+    /// (`/phyxel/gesture x y [z]` over OSC, or any frame).
+    Device(LiveSource),
+    /// A point a front end moves (the app's pointer); `None` leaves the
+    /// gesture where it is.
+    Point(std::sync::Arc<std::sync::Mutex<Option<V3>>>),
 }
+
+type V3 = [f64; 3];
 
 impl GestureInput {
     pub fn apply(&self, engine: &mut Engine) {
-        if let Some(p) = self.source.peek() {
-            if let Some(m) = p.markers.first() {
-                engine.set_gesture(Some([m.x as f64, m.y as f64, m.z.unwrap_or(0.0) as f64]));
+        match self {
+            GestureInput::Device(source) => {
+                if let Some(m) = source.peek().and_then(|p| p.markers.first().copied()) {
+                    engine.set_gesture(Some([m.x as f64, m.y as f64, m.z.unwrap_or(0.0) as f64]));
+                }
+            }
+            GestureInput::Point(p) => {
+                if let Some(g) = *p.lock().unwrap_or_else(|e| e.into_inner()) {
+                    engine.set_gesture(Some(g));
+                }
             }
         }
     }

@@ -281,7 +281,7 @@ fn a_device_drives_the_gesture_over_osc() {
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
     let mut s = Stepped::new(Engine::new(&scenes::resolve("digger").unwrap()).unwrap());
-    s.gesture = Some(GestureInput { source });
+    s.gesture = Some(GestureInput::Device(source));
     let mut m = Vec::new();
     s.markers_at(3.0, &mut m);
     assert_eq!(s.engine.steps_done(), 3000, "stepped to simulation time");

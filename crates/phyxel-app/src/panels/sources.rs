@@ -149,7 +149,7 @@ impl SourcesPanel {
                 }
             });
             if ui.button("upstream scene").clicked() {
-                start = Some(SourceKind::Upstream { scene: self.new_source.scene.clone() });
+                start = Some(SourceKind::upstream(self.new_source.scene.clone()));
             }
         });
         ui.horizontal(|ui| {
