@@ -96,6 +96,7 @@ fn run_bounded(s: &mut Session, sh: &Shared, seconds: f64, mut each: impl FnMut(
     late
 }
 
+// promise: boats-afloat
 /// `boats-afloat`: the hulls float, held up by the lake alone, for 60 s of
 /// model time; each heaves with the water under it (their heights
 /// correlate), and the energy stays bounded.
@@ -154,6 +155,7 @@ fn wheels_sink_deeper_in_loose_soil_than_on_hard_ground() {
     );
 }
 
+// promise: vehicles-sinking
 /// `vehicles-sinking` as its description promises, at the preset's own
 /// grid (256², 1 cm phyxels: a phyxel's stiffness is its own, so the soil
 /// under a wheel is as stiff as the phyxels it presses): over its 12 s the
@@ -221,6 +223,7 @@ fn vehicles_sinking_leaves_deep_tracks_along_the_wheels_paths() {
     }
 }
 
+// promise: digging-resisted
 /// `digger-felt`: the sand pushes the teeth back. Against the same scene
 /// uncoupled (the teeth go where the gesture takes them), they dip less
 /// deep and the gesture's link pulls harder — what a haptic device renders.

@@ -4,6 +4,11 @@
 //!
 //! The checks run the presets' own models at their own 1 cm pitch (small
 //! grids where the behaviour allows), with the markers the figure needs.
+//!
+//! A preset's description is a promise: each check names the presets it
+//! holds to theirs in a `// promise:` line, and the last test here fails
+//! when a built-in preset has no such check (here or in the session's
+//! coupling tests).
 
 use phyxel::markers::MarkerSource;
 use phyxel::model::{presets, Model, Origin};
@@ -47,6 +52,7 @@ fn std_dev(u: &[f32]) -> f64 {
     mean(u.iter().map(|&x| (x as f64 - m).powi(2))).sqrt()
 }
 
+// promise: smoke-coating
 // §8.1, Fig. 10 — smoke coated: propagation spreads the imprint of the masses
 // beyond where any of them ever touched.
 #[test]
@@ -99,6 +105,7 @@ fn smoke_coating_spreads_beyond_the_masses() {
     assert!(ring > 0.10 * inside, "the coating spreads around the masses: ring {ring:.2e} vs inside {inside:.2e}");
 }
 
+// promise: lake-boats
 // §8.2, Fig. 11 — the lake: the coast reflects the waves back to where they
 // started, where open water (absorbing edges) would not.
 #[test]
@@ -145,6 +152,7 @@ fn lake_waves_reach_the_coast_and_come_back() {
     assert!(echo > 1e-5, "an echo there is ({echo:.2e})");
 }
 
+// promise: axis-vs-diagonal
 // Fig. 12 — the diagonal topology's front outruns the axis topology's.
 #[test]
 fn diagonal_front_outruns_the_axis_front() {
@@ -179,6 +187,7 @@ fn diagonal_front_outruns_the_axis_front() {
     assert!((1.2..1.6).contains(&ratio), "diagonal / axis front = {ratio:.3}, expected √2 ≈ 1.41");
 }
 
+// promise: oil-painting
 // Fig. 13 — the stochastic topology scatters a ring into an anisotropic,
 // rough texture where the regular topology keeps it round and smooth.
 #[test]
@@ -235,6 +244,51 @@ fn oil_painting_is_anisotropic_where_the_regular_topology_is_round() {
     assert!(a > 0.2, "the stochastic topology gives an anisotropic texture ({a:.3})");
 }
 
+// promise: oil-painting
+// Its description: the marker sinks in, so the canvas starts calm — no
+// plunge's waves scattered over the whole field in the first seconds.
+#[test]
+fn oil_painting_starts_calm() {
+    let m = preset("oil-painting").resized(128, 128);
+    let c = coef(&m);
+    let mut sim = CpuSimulation::new(c.clone());
+    let mut src = phyxel::pipeline::marker_source(&m, None).unwrap();
+    let (w, h) = (c.width(), c.height());
+    // the slope away from the marker's circle (radius 30 phyxels here), as the bump mode shades it
+    let far_slope = |u: &[f32]| {
+        let mut s = Vec::new();
+        for j in 1..h - 1 {
+            for i in 1..w - 1 {
+                let r = ((i as f32 - 64.0).powi(2) + (j as f32 - 64.0).powi(2)).sqrt();
+                if !(15.0..=45.0).contains(&r) {
+                    let (gx, gy) = (u[j * w + i + 1] - u[j * w + i - 1], u[(j + 1) * w + i] - u[(j - 1) * w + i]);
+                    s.push(0.25 * (gx * gx + gy * gy) as f64);
+                }
+            }
+        }
+        mean(s.into_iter()).sqrt()
+    };
+    let (mut early, mut late) = (0.0f64, 0.0f64);
+    let mut f = Vec::new();
+    for n in 1..=6000 {
+        src.markers_at((n - 1) as f64 * c.tech, &mut f);
+        sim.set_markers(&f);
+        sim.step().unwrap();
+        if n % 250 == 0 {
+            let s = far_slope(&deformation(&sim));
+            if n <= 2000 {
+                early = early.max(s);
+            } else if n > 4000 {
+                late = late.max(s);
+            }
+        }
+    }
+    eprintln!("oil painting: far slope {early:.2e} in the first 2 s, {late:.2e} at 4–6 s");
+    assert!(late > 0.0, "the marker paints");
+    assert!(early < 2.0 * late, "the first seconds are rougher ({early:.2e}) than the settled canvas ({late:.2e})");
+}
+
+// promise: loose-soil-tracks
 // §8.3, Fig. 14 — loose soil keeps the vehicles' tracks.
 #[test]
 fn loose_soil_keeps_the_vehicles_tracks() {
@@ -292,6 +346,7 @@ fn dig(m: &Model) -> (f32, f32) {
     (steep, -deformation(&sim)[cj * w + ci])
 }
 
+// promise: sandy-terrain
 // §8.3 — dug sand: the walls slump to the slope threshold, the furrow stays.
 #[test]
 fn sand_walls_slump_to_the_slope_threshold() {
@@ -314,6 +369,7 @@ fn sand_walls_slump_to_the_slope_threshold() {
     assert!(depth > 0.25 * rigid_depth, "the furrow stays dug: {depth:.4} of {rigid_depth:.4}");
 }
 
+// promise: terrain-generation
 // §8.4 — terrain generation: the waves a marker raises leave permanent
 // marks far from where it touched.
 #[test]
@@ -372,6 +428,7 @@ fn fossil(m: &Model, zc: f32) -> f32 {
     -deformation(&sim)[j * c.width() + i]
 }
 
+// promise: fossil-soft, fossil-hard
 // §8.4, Figs. 15–16 — the same creature prints shallower in hard sediment.
 #[test]
 fn hard_fossil_is_shallower_than_soft() {
@@ -398,6 +455,7 @@ fn hard_fossil_is_shallower_than_soft() {
     assert!((dh / ds - factor).abs() < 0.15 * factor, "hard/soft = {:.3}, expected {factor:.3}", dh / ds);
 }
 
+// promise: quantisation
 // §4.2.5, Fig. 6 — 8-bit storage leaves a noisy balance state; float32 none.
 #[test]
 fn eight_bit_storage_is_noisy_at_rest_and_float32_is_not() {
@@ -430,4 +488,157 @@ fn eight_bit_storage_is_noisy_at_rest_and_float32_is_not() {
     // levels of rest, as the waves left it. The waves were several levels
     // high: the balance state keeps at least a level of noise.
     assert!(noise[0] > 1.0, "8-bit storage leaves noise at rest: {:.3} levels", noise[0]);
+}
+
+// promise: pinscreen
+// Alexeïeff's pinscreen — each pin is pushed to the tool's sphere and springs back.
+#[test]
+fn pins_follow_the_tools_sphere_and_spring_back() {
+    let m = preset("pinscreen").resized(64, 64);
+    let c = coef(&m);
+    let mut sim = CpuSimulation::new(c.clone());
+    let (x, y) = (c.calibration.x(32), c.calibration.y(32));
+    let (r, zc) = (c.markers.radius, c.markers.height_2d);
+    hold(&mut sim, &[Marker::new_2d(0, x, y)], 400);
+    let u = deformation(&sim);
+    let w = c.width();
+    // under the tool a pin's tip is where the sphere's lower surface is,
+    // short of it by what its ground spring asks of the marker's: the
+    // force balance K0·|z| = Km·(R − d) leaves R − d = K0·|z| / Km
+    let (k0, km) = (c.ground.k0, c.markers.km);
+    let (mut pressed, mut worst) = (0, 0.0f32);
+    for j in 0..c.height() {
+        for i in 0..w {
+            let (dx, dy) = (c.calibration.x(i) - x, c.calibration.y(j) - y);
+            let h2 = r * r - dx * dx - dy * dy;
+            let sphere = zc - h2.max(0.0).sqrt();
+            if h2 > 0.0 && sphere < -0.005 {
+                pressed += 1;
+                let z = u[j * w + i];
+                let allowed = 1.5 * k0 / km * sphere.abs() + 5e-4;
+                worst = worst.max((z - sphere).abs() - allowed);
+                assert!(
+                    (z - sphere).abs() <= allowed,
+                    "pin ({i}, {j}) at {z}, the sphere at {sphere} (allowed {allowed})"
+                );
+            }
+        }
+    }
+    eprintln!("pinscreen: {pressed} pins on the sphere, the worst {worst:.2e} inside its allowance");
+    assert!(pressed > 100, "the tool presses {pressed} pins");
+    // the tool leaves: every pin is back within 0.1% of the deepest press
+    hold(&mut sim, &[], 600);
+    let deepest = (zc - r).abs();
+    let back = deformation(&sim).iter().fold(0.0f32, |a, &v| a.max(v.abs()));
+    assert!(back < 1e-3 * deepest, "the pins kept {back} of a {deepest} press");
+}
+
+/// The root mean square of a field over the phyxels `keep` selects.
+fn rms(c: &Coefficients, u: &[f32], keep: impl Fn(usize, usize) -> bool) -> f64 {
+    let w = c.width();
+    mean((0..u.len()).filter(|&p| keep(p % w, p / w)).map(|p| (u[p] as f64).powi(2))).sqrt()
+}
+
+// promise: ripples
+// Ripples on open water — both hulls ring the surface, their rings reach
+// the edges and leave through the absorbing band instead of coming back.
+#[test]
+fn ripples_ring_from_both_hulls_and_leave_through_the_absorbing_edges() {
+    let m = preset("ripples").resized(128, 128);
+    let run = |m: &Model, paths: std::ops::Range<usize>| -> (Coefficients, Vec<f32>, Vec<f32>) {
+        let mut m = m.clone();
+        m.paths = m.paths[paths].to_vec();
+        let c = coef(&m);
+        let mut sim = CpuSimulation::new(c.clone());
+        let mut src = phyxel::pipeline::marker_source(&m, None).unwrap();
+        let mut f = Vec::new();
+        for n in 0..2000 {
+            src.markers_at(n as f64 * c.tech, &mut f);
+            sim.set_markers(&f);
+            sim.step().unwrap();
+        }
+        let ringing = deformation(&sim);
+        hold(&mut sim, &[], 1500);
+        (c, ringing, deformation(&sim))
+    };
+    let band = m.boundary.band;
+    let (c, ringing, after) = run(&m, 0..2);
+    let w = c.width();
+    let in_band = |i: usize, j: usize| i.min(j).min(w - 1 - i).min(w - 1 - j) < band;
+    let (edge, all) = (rms(&c, &ringing, in_band), rms(&c, &ringing, |_, _| true));
+    eprintln!("ripples: rms {all:.2e} over the surface, {edge:.2e} in the band");
+    assert!(edge > 0.02 * all, "the rings reach the edges ({edge:.2e} of {all:.2e})");
+    // each hull rings on its own
+    for (k, name) in [(0..1, "the circling hull"), (1..2, "the Lissajous hull")] {
+        let (c1, u1, _) = run(&m, k);
+        let ring = rms(&c1, &u1, |_, _| true);
+        assert!(ring > 0.2 * all, "{name} rings the surface ({ring:.2e} of {all:.2e})");
+    }
+    // once the hulls are gone, the absorbing edges keep a fraction of what
+    // fixed edges (which reflect every wave) keep
+    let mut fixed = m.clone();
+    fixed.boundary.edge = phyxel::model::Edge::Fixed;
+    let (_, _, kept_fixed) = run(&fixed, 0..2);
+    let (a, f) = (rms(&c, &after, |_, _| true), rms(&c, &kept_fixed, |_, _| true));
+    eprintln!("ripples: 1.5 s after the hulls left: rms {a:.2e} absorbing, {f:.2e} fixed");
+    assert!(a < 0.5 * f, "the waves leave through the absorbing edges ({a:.2e} against {f:.2e} with fixed edges)");
+}
+
+// promise: wide-waves
+// Waves on a torus — the wave leaving one side comes back on the other.
+#[test]
+fn wide_waves_leave_one_side_and_come_back_on_the_other() {
+    let m = preset("wide-waves").resized(96, 96);
+    let poke = |m: &Model| -> (Coefficients, Vec<f32>) {
+        let c = coef(m);
+        let mut sim = CpuSimulation::new(c.clone());
+        let (x, y) = (c.calibration.x(8), c.calibration.y(48));
+        hold(&mut sim, &[Marker::new_2d(0, x, y)], 10);
+        hold(&mut sim, &[], 20);
+        (c, deformation(&sim))
+    };
+    let (c, torus) = poke(&m);
+    let mut fixed = m.clone();
+    fixed.boundary.edge = phyxel::model::Edge::Fixed;
+    let (_, walled) = poke(&fixed);
+    let w = c.width();
+    let peak = torus.iter().fold(0.0f32, |a, &v| a.max(v.abs()));
+    // 12 phyxels beyond the west edge is 20 from the poke through the wrap,
+    // 76 across the grid; the fastest long waves run at √(Kn·Σ w·di²/2) =
+    // √(0.08·34/2) ≈ 1.2 phyxels per step, so after 30 steps only the
+    // torus has a wave there
+    let across = |u: &[f32]| (40..56).map(|j| u[j * w + (w - 12)].abs()).fold(0.0f32, f32::max);
+    let (t, f) = (across(&torus), across(&walled));
+    eprintln!("wide waves: beyond the west edge {t:.2e} on the torus, {f:.2e} walled (peak {peak:.2e})");
+    assert!(t > 1e-3 * peak, "the wave comes back on the east side ({t:.2e}, peak {peak:.2e})");
+    assert!(f < 1e-3 * t, "without the wrap nothing is there yet ({f:.2e})");
+}
+
+// promise: bench
+// The paper's benchmark configuration (Table 1), as its description lists it.
+#[test]
+fn bench_is_the_papers_table_1_configuration() {
+    let m = preset("bench");
+    let c = coef(&m);
+    assert_eq!(m.grid.size, [1100, 1100]);
+    assert_eq!(m.neighbours.topology, phyxel::model::TopologyKind::Moore);
+    assert!(c.links.kn > 0.0 && c.links.zn > 0.0, "visco-elastic links");
+    assert_eq!(m.ground.law, phyxel::model::GroundLaw::Plastic);
+    assert!((c.markers.radius / c.calibration.pitch[0] - 10.0).abs() < 1e-3, "markers of radius 10 phyxels");
+    assert!(c.stability().is_stable());
+}
+
+/// Every built-in preset's description is held to by a check that names
+/// it in a `// promise:` line, here or in the session's coupling tests.
+#[test]
+fn every_preset_has_a_check_of_its_promise() {
+    let sources = [include_str!("paper.rs"), include_str!("../../phyxel-session/tests/coupling.rs")];
+    let promised: Vec<&str> = sources
+        .iter()
+        .flat_map(|s| s.lines())
+        .filter_map(|l| l.trim().strip_prefix("// promise: "))
+        .flat_map(|l| l.split(',').map(str::trim))
+        .collect();
+    let missing: Vec<&str> = presets::BUILT_IN.iter().map(|(n, _)| *n).filter(|n| !promised.contains(n)).collect();
+    assert!(missing.is_empty(), "presets whose description no check holds them to: {missing:?}");
 }

@@ -80,6 +80,12 @@ pub struct PathSpec {
     /// needs): a floating or dipping marker that rings the surface.
     #[serde(default)]
     pub bob: Option<[f32; 2]>,
+    /// `[height, seconds]`: the marker starts `height` above `z` (which it
+    /// needs) and lowers to it over `seconds` along a half cosine, so that
+    /// it sinks in gently instead of plunging (a plunge rings the whole
+    /// surface for seconds).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub descend: Option<[f32; 2]>,
     /// Per-marker overrides of the model's marker defaults.
     #[serde(default)]
     pub radius: Option<f32>,
@@ -116,6 +122,7 @@ impl PathSpec {
             id: None,
             z: None,
             bob: None,
+            descend: None,
             radius: Some(radius),
             stiffness: None,
             viscosity: None,
@@ -155,6 +162,14 @@ impl PathSpec {
             }
             if !(a.is_finite() && f.is_finite() && f >= 0.0) {
                 return Err(("bob", format!("must be [amplitude, frequency ≥ 0], got [{a}, {f}]")));
+            }
+        }
+        if let Some([h, secs]) = self.descend {
+            if self.z.is_none() {
+                return Err(("descend", "needs the marker's height `z` to descend to".into()));
+            }
+            if !(h >= 0.0 && h.is_finite() && secs > 0.0 && secs.is_finite()) {
+                return Err(("descend", format!("must be [height ≥ 0, seconds > 0], got [{h}, {secs}]")));
             }
         }
         if self.count == 0 || self.count > 100_000 {
@@ -296,6 +311,12 @@ impl Track {
             };
             let z = match (s.z, s.bob) {
                 (Some(z), Some([a, f])) => Some(z + a * (std::f32::consts::TAU * f * tk).sin()),
+                (z, _) => z,
+            };
+            let z = match (z, s.descend) {
+                (Some(z), Some([h, secs])) if tk < secs => {
+                    Some(z + h * 0.5 * (1.0 + (std::f32::consts::PI * tk / secs).cos()))
+                }
                 (z, _) => z,
             };
             out.push(Marker {
