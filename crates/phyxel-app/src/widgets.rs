@@ -85,3 +85,47 @@ mod count_tests {
         assert_eq!(super::count(0u32, "frame", "frames"), "no frame");
     }
 }
+
+/// On a software renderer the app draws 1 to 5 frames a second; a pointer
+/// that reaches a control and clicks it between two frames (one frame's
+/// input holds the move, the press and the release) must still click it,
+/// with no frame for the pointer to rest on it first.
+#[cfg(test)]
+mod slow_frames {
+    #[test]
+    fn a_click_that_arrives_with_its_move_in_one_frame_is_taken() {
+        let ctx = egui::Context::default();
+        let button = |pos, pressed| egui::Event::PointerButton {
+            pos,
+            button: egui::PointerButton::Primary,
+            pressed,
+            modifiers: Default::default(),
+        };
+        let mut clicks = 0;
+        let mut at = egui::Pos2::ZERO;
+        for k in 0..3 {
+            // the first frame places the button; the second brings the
+            // pointer to it, presses and releases, all in one frame's input
+            let events = match k {
+                0 => vec![egui::Event::PointerMoved(egui::Pos2::new(400.0, 300.0))],
+                1 => vec![egui::Event::PointerMoved(at), button(at, true), button(at, false)],
+                _ => vec![],
+            };
+            let input = egui::RawInput {
+                screen_rect: Some(egui::Rect::from_min_size(egui::Pos2::ZERO, egui::Vec2::new(640.0, 480.0))),
+                time: Some(k as f64 * 0.5),
+                events,
+                ..Default::default()
+            };
+            let mut out = ctx.run_ui(input, |ui| {
+                let r = ui.button("Pause");
+                at = r.rect.center();
+                if r.clicked() {
+                    clicks += 1;
+                }
+            });
+            out.textures_delta.clear();
+        }
+        assert_eq!(clicks, 1, "the click that came with its move was lost");
+    }
+}
