@@ -78,6 +78,16 @@ pub struct BenchArgs {
     /// live output cost a step (the first of --markers, 300 by default).
     #[arg(long)]
     outputs: bool,
+    /// Instead of the table: the volume's table (the 3D DPCM), cubes of --cubes phyxels a side
+    /// × --markers (1, 300, 1000 by default), on the CPU.
+    #[arg(long = "3d")]
+    volume: bool,
+    /// With --3d: the cubes' sides, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "64,128,256")]
+    cubes: Vec<usize>,
+    /// With --3d: seconds of timing per row at the most.
+    #[arg(long, default_value_t = 4.0)]
+    seconds: f64,
 }
 
 pub fn bench_cmd(a: BenchArgs) -> Result<()> {
@@ -96,6 +106,11 @@ pub fn bench_cmd(a: BenchArgs) -> Result<()> {
         return bench_outputs(a.grid, a.threads, m, a.steps.max(1000));
     }
     anyhow::ensure!(a.steps > 0, "--steps must be at least 1");
+    if a.volume {
+        let markers =
+            if a.markers == [1, 20, 50, 100, 300, 1000, 10000] { vec![1, 300, 1000] } else { a.markers.clone() };
+        return bench_volume(&a.cubes, &markers, a.steps, a.seconds, a.threads, a.json.as_deref());
+    }
     let cfg = BenchConfig {
         grid: a.grid,
         markers: a.markers.clone(),
@@ -322,3 +337,55 @@ fn bench_outputs(grid: [usize; 2], threads: Option<usize>, markers: usize, steps
 
 /// Rounds of `bench --outputs`.
 const ROUNDS: usize = 5;
+
+/// `phyxel bench --3d`: steps per second of the volume benchmark
+/// (`phyxel::bench::volume_model`) per cube and marker count.
+fn bench_volume(
+    cubes: &[usize],
+    markers: &[usize],
+    steps: usize,
+    seconds: f64,
+    threads: Option<usize>,
+    json: Option<&std::path::Path>,
+) -> Result<()> {
+    for &n in cubes {
+        anyhow::ensure!((3..=1024).contains(&n), "--cubes: a side of {n} phyxels (3 to 1024)");
+        let m = bench::volume_model(n);
+        phyxel::volume::VolumeCoefficients::new(&m, &phyxel::model::Origin::BuiltIn("bench-3d".into()))?;
+    }
+    let bar = ProgressBar::new((cubes.len() * markers.len()) as u64);
+    bar.set_style(ProgressStyle::with_template("bench --3d {bar:40.cyan/blue} {pos}/{len} rows  {msg}").unwrap());
+    let mut rows = Vec::new();
+    let mut describe = String::new();
+    for &n in cubes {
+        for &k in markers {
+            bar.set_message(format!("{n}³, {k} markers"));
+            let (row, d) = bench::time_volume(n, k, steps, seconds, threads);
+            describe = d;
+            rows.push(row);
+            bar.inc(1);
+        }
+    }
+    bar.finish_and_clear();
+    println!(
+        "phyxel bench --3d — {describe}; free phyxels, face links (visco-elastic), plastic ground, \
+         markers R = 3 phyxels on random walks over the top"
+    );
+    println!("{:>10} {:>8} {:>12} {:>22}", "cube", "markers", "steps/s", "ns per phyxel-step");
+    for r in &rows {
+        println!(
+            "{:>10} {:>8} {:>12.1} {:>22.2}",
+            format!("{}³", r.size[0]),
+            r.markers,
+            r.steps_per_s,
+            r.ns_per_phyxel_step
+        );
+    }
+    if let Some(path) = json {
+        let v = serde_json::json!({ "describe": describe, "results": rows });
+        std::fs::write(path, serde_json::to_string_pretty(&v)?)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        println!("results written to {}", path.display());
+    }
+    Ok(())
+}

@@ -41,6 +41,15 @@ pub struct OutputArgs {
 }
 
 impl OutputArgs {
+    /// Whether no live output is asked for.
+    pub fn is_empty(&self) -> bool {
+        self.osc_out.is_empty()
+            && self.udp_out.is_empty()
+            && self.tcp_out.is_empty()
+            && self.shm.is_empty()
+            && self.feedback.is_none()
+    }
+
     /// The outputs asked for, each checked and opened in `session`.
     pub fn start(&self, session: &mut Session) -> anyhow::Result<()> {
         let mut specs = Vec::new();

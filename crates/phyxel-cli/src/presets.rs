@@ -81,8 +81,13 @@ fn textwrap(text: &str, width: usize, indent: &str) -> String {
 
 pub fn check(preset: &str, force: bool) -> Result<()> {
     let (model, source) = presets::resolve(preset)?;
-    let c = Coefficients::new(&model, &source)?;
-    let s = c.stability();
+    let volume =
+        if model.grid.is_volume() { Some(phyxel::volume::VolumeCoefficients::new(&model, &source)?) } else { None };
+    let c = match &volume {
+        Some(v) => v.layer.clone(),
+        None => Coefficients::new(&model, &source)?,
+    };
+    let s = volume.as_ref().map_or_else(|| c.stability(), |v| v.stability());
     println!("{} — {}", model.name, source);
     println!(
         "grid        {}×{} phyxels, pitch {:?}, origin {:?}, plane {}",
@@ -92,6 +97,17 @@ pub fn check(preset: &str, force: bool) -> Result<()> {
         c.calibration.origin,
         c.calibration.plane
     );
+    if let Some(v) = &volume {
+        println!(
+            "volume      {} layers, pitch {} (top layer at the plane), {:?} motion, faces W/E/S/N/bottom/top {:?}",
+            v.depth, v.dz, v.motion, v.faces
+        );
+        println!(
+            "            links summed {}, about {} of memory",
+            if v.grouped.is_some() { "in the grouped form" } else { "link by link" },
+            phyxel::model::human_bytes(phyxel::volume::VolumeCoefficients::memory_estimate(&model))
+        );
+    }
     println!("time step   {} s, mass {} kg", model.time.step, model.time.mass);
     println!("per-step coefficients (K = k·Tech²/m, Z = b·Tech/m):");
     println!(
@@ -101,7 +117,7 @@ pub fn check(preset: &str, force: bool) -> Result<()> {
     println!(
         "  neighbours {:?}, {} links (reach {}): Kn = {:.6}  Zn = {:.6}  slope = {}",
         model.neighbours.topology,
-        c.links.stencil.links.len(),
+        volume.as_ref().map_or(c.links.stencil.links.len(), |v| v.links.len()),
         c.links.stencil.reach(),
         c.links.kn,
         c.links.zn,
@@ -111,7 +127,9 @@ pub fn check(preset: &str, force: bool) -> Result<()> {
         "  markers    R = {}  Km = {:.6}  Zm = {:.6}  f = {}  2D height = {}",
         c.markers.radius, c.markers.km, c.markers.zm, c.markers.flattening, c.markers.height_2d
     );
-    println!("  boundary   {:?}", c.edge);
+    if volume.is_none() {
+        println!("  boundary   {:?}", c.edge);
+    }
     println!("stability (stable when λK + 2·λZ < 4):");
     for (k, v) in &s.terms {
         if *v > 0.0 {

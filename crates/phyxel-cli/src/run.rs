@@ -95,6 +95,9 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
     if let Some(w) = &loaded.warning {
         eprintln!("warning: {w}");
     }
+    if loaded.volume.is_some() {
+        return run_volume(a, loaded);
+    }
     let model = loaded.model.clone();
     if model.compare.is_some() {
         eprintln!(
@@ -179,5 +182,94 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
     );
     crate::output_args::OutputArgs::report(&session);
     tracing::debug!("wall time {:.2} s", started.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// `phyxel run` on a volume (docs/model.md#volumes-the-3d-dpcm): frames of
+/// the top surface as images, or with `--format npy` the whole block's
+/// displacement, (D, H, W, 3) float32, every K steps.
+fn run_volume(a: RunArgs, loaded: phyxel_session::Loaded) -> Result<()> {
+    let model = loaded.model.clone();
+    let coef = loaded.volume.expect("a volume");
+    anyhow::ensure!(
+        a.outputs.is_empty(),
+        "{}: live outputs (--osc-out, --field-out, …) send a 2D coat; a volume writes its frames to files",
+        loaded.origin
+    );
+    let every = a.every.unwrap_or((a.steps / 100).max(1)).max(1);
+    let out = a.out.clone().unwrap_or_else(|| Path::new("out").join(&model.name));
+    let colormap = a.colormap.or(model.preview.colormap).unwrap_or_default();
+    let file = a.markers.as_ref().map(|p| SourceKind::File {
+        path: p.clone(),
+        looped: false,
+        timing: if a.interpolate { Timing::Interpolate } else { Timing::Hold },
+    });
+    let source = phyxel_session::source_for(file, a.upstream.as_deref(), &model)?;
+    let placement = Placement::new(a.backend).with_threads(a.threads);
+    let (w, h, d) = (coef.width(), coef.height(), coef.depth);
+    let mut session = phyxel_session::VolumeSession::new(model.clone(), loaded.origin, coef, placement)?;
+    session.add_source(&source)?;
+    let mut writer = phyxel::output::FrameWriter::new(&out, a.format, w, h, &model.name)?
+        .with_colormap(colormap)
+        .with_range(a.range.or(model.preview.range))
+        .keep_previews(a.gif);
+    println!(
+        "phyxel: {} (a volume of {w}×{h}×{d} phyxels, {} steps, {}), frames every {every} steps into {}",
+        model.name,
+        a.steps,
+        session.simulation().describe(),
+        out.display()
+    );
+    let bar = ProgressBar::new(a.steps);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40.cyan/blue} {pos}/{len} steps  {per_sec}  eta {eta}  {msg}")
+            .unwrap()
+            .progress_chars("█▉▊▋▌▍▎▏ "),
+    );
+    let (mut top, mut volume) = (Vec::new(), Vec::new());
+    let mut write = |session: &phyxel_session::VolumeSession, writer: &mut phyxel::output::FrameWriter| -> Result<()> {
+        session.top_surface(&mut top);
+        if a.format == FrameFormat::Npy {
+            session.displacement(&mut volume);
+        }
+        let step = session.steps_done();
+        writer.write_volume(&top, &volume, d, step, step as f64 * model.time.step)?;
+        Ok(())
+    };
+    write(&session, &mut writer)?;
+    let started = Instant::now();
+    let mut failure = None;
+    let mut n = 0u64;
+    while n < a.steps {
+        let chunk = (every - n % every).min(a.steps - n);
+        if let Err(e) = session.step(chunk) {
+            failure = Some(e);
+            break;
+        }
+        n += chunk;
+        write(&session, &mut writer)?;
+        bar.set_message(format!("{} markers", session.markers().len()));
+        bar.set_position(n);
+    }
+    bar.finish_and_clear();
+    let sim_time = started.elapsed().as_secs_f64();
+    let step = session.steps_done();
+    if failure.is_some() && step % every != 0 {
+        write(&session, &mut writer)?;
+    }
+    let gif = if a.gif { writer.write_animation("animation.gif", 25)? } else { None };
+    if let Some(e) = failure {
+        bail!("{e}; frames up to step {step} are in {}", out.display());
+    }
+    println!(
+        "done: {} steps in {:.2} s ({:.0} steps/s, {:.2} ns per phyxel-step, frames included); {} frames in {}{}",
+        step,
+        sim_time,
+        step as f64 / sim_time.max(1e-9),
+        sim_time * 1e9 / (step as f64 * (w * h * d) as f64).max(1.0),
+        step / every + 1,
+        out.display(),
+        gif.map(|g| format!("; animation: {}", g.display())).unwrap_or_default()
+    );
     Ok(())
 }

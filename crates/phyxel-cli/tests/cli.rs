@@ -424,3 +424,44 @@ fn grids_beyond_the_limits_are_refused() {
         assert!(t.contains("needs about") && t.contains("available"), "{cmd}: {t}");
     }
 }
+
+/// A volume from a fresh clone's data folder: `check` prints its layers and
+/// margin, `run --format npy` writes (D, H, W, 3) float32 frames and an
+/// index giving that shape, `bench --3d` its table; the 2D-only commands
+/// and the GPU refuse it in words.
+#[test]
+fn a_volume_checks_runs_and_benches_and_the_coat_commands_refuse_it() {
+    let clay = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/volumes/clay-block.toml");
+    let o = phyxel(&["check", clay]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("volume      16 layers"), "{}", text(&o));
+    let out = tmp("volume-run");
+    let o = phyxel(&[
+        "run",
+        "--preset",
+        clay,
+        "--steps",
+        "40",
+        "--every",
+        "20",
+        "--format",
+        "npy",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let npy = std::fs::read(out.join("frame_000040.npy")).expect("the last frame");
+    let header = String::from_utf8_lossy(&npy[10..10 + u16::from_le_bytes([npy[8], npy[9]]) as usize]).to_string();
+    assert!(header.contains("'descr': '<f4'") && header.contains("'shape': (16, 32, 48, 3)"), "{header}");
+    assert_eq!(npy.len(), 10 + header.len() + 16 * 32 * 48 * 3 * 4);
+    let index = std::fs::read_to_string(out.join("index.json")).unwrap();
+    assert!(index.contains("\"shape\"") && index.contains("displacement"), "{index}");
+    assert_eq!(index.matches("frame_0000").count(), 3, "frames at steps 0, 20 and 40: {index}");
+    let o = phyxel(&["bench", "--3d", "--cubes", "8", "--markers", "1,3", "--steps", "32", "--seconds", "0.2"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("8³") && text(&o).contains("steps/s"), "{}", text(&o));
+    let o = phyxel(&["render", "--preset", clay, "--out", tmp("volume.png").to_str().unwrap()]);
+    assert!(!o.status.success() && text(&o).contains("describes a volume"), "{}", text(&o));
+    let o = phyxel(&["run", "--preset", clay, "--backend", "gpu", "--steps", "1"]);
+    assert!(!o.status.success() && text(&o).contains("a volume runs on the CPU"), "{}", text(&o));
+}

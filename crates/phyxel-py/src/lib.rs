@@ -8,6 +8,7 @@ mod model;
 mod simulation;
 mod upstream;
 mod video;
+mod volume;
 
 use pyo3::prelude::*;
 
@@ -45,6 +46,7 @@ fn _phyxel(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(live_parameters, m)?)?;
     m.add_class::<model::Model>()?;
     m.add_class::<simulation::NativeSimulation>()?;
+    m.add_class::<volume::NativeVolume>()?;
     m.add_class::<upstream::Scene>()?;
     m.add_class::<video::Video>()?;
     Ok(())

@@ -26,9 +26,21 @@ impl Model {
         Ok(coef)
     }
 
+    /// A volume's coefficients, refused when unstable unless `force`.
+    pub fn checked_volume(&self, force: bool) -> PyResult<phyxel::volume::VolumeCoefficients> {
+        let force = phyxel_session::open::Force::python(force);
+        let (coef, _) = phyxel_session::open::checked_volume(&self.model, &self.origin, force)
+            .map_err(|e| value_error(format!("{e:#}")))?;
+        Ok(coef)
+    }
+
     fn made(model: Description, origin: Origin, force: bool) -> PyResult<Model> {
         let m = Model { model, origin };
-        m.checked(force)?;
+        if m.model.grid.is_volume() {
+            m.checked_volume(force)?;
+        } else {
+            m.checked(force)?;
+        }
         Ok(m)
     }
 }
@@ -75,9 +87,21 @@ impl Model {
 
     /// The per-step coefficients and the stability margin, as `phyxel check` prints them.
     fn check<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let c = Coefficients::new(&self.model, &self.origin).map_err(value_error)?;
-        let s = c.stability();
+        let volume = if self.model.grid.is_volume() {
+            Some(phyxel::volume::VolumeCoefficients::new(&self.model, &self.origin).map_err(value_error)?)
+        } else {
+            None
+        };
+        let c = match &volume {
+            Some(v) => v.layer.clone(),
+            None => Coefficients::new(&self.model, &self.origin).map_err(value_error)?,
+        };
+        let s = volume.as_ref().map_or_else(|| c.stability(), |v| v.stability());
         let d = PyDict::new(py);
+        if let Some(v) = &volume {
+            d.set_item("depth", v.depth)?;
+            d.set_item("layer_pitch", v.dz)?;
+        }
         d.set_item("stable", s.is_stable())?;
         d.set_item("margin", s.margin)?;
         d.set_item("lambda_k", s.lambda_k)?;
@@ -99,7 +123,7 @@ impl Model {
         d.set_item("threshold", c.ground.threshold)?;
         d.set_item("kn", c.links.kn)?;
         d.set_item("zn", c.links.zn)?;
-        d.set_item("links", c.links.stencil.links.len())?;
+        d.set_item("links", volume.as_ref().map_or(c.links.stencil.links.len(), |v| v.links.len()))?;
         d.set_item("marker_radius", c.markers.radius)?;
         d.set_item("km", c.markers.km)?;
         d.set_item("zm", c.markers.zm)?;
@@ -137,6 +161,12 @@ impl Model {
     }
 
     /// The time step, seconds.
+    /// A volume's layers (`None` for a coat).
+    #[getter]
+    fn depth(&self) -> Option<usize> {
+        self.model.grid.depth
+    }
+
     #[getter]
     fn time_step(&self) -> f64 {
         self.model.time.step

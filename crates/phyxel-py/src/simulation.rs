@@ -20,16 +20,16 @@ use crate::{anyhow_error, value_error, Diverged};
 /// Markers a program sets between steps: one set held until set again, or
 /// one set per step of a batch (the last held after it).
 #[derive(Default)]
-struct Given {
+pub(crate) struct Given {
     /// The frames, and the source-clock step the first one is for.
-    frames: Vec<Vec<Marker>>,
-    first: u64,
+    pub(crate) frames: Vec<Vec<Marker>>,
+    pub(crate) first: u64,
 }
 
 #[derive(Clone)]
-struct Held {
-    given: Arc<Mutex<Given>>,
-    dt: f64,
+pub(crate) struct Held {
+    pub(crate) given: Arc<Mutex<Given>>,
+    pub(crate) dt: f64,
 }
 
 impl MarkerSource for Held {
@@ -101,7 +101,7 @@ impl NativeSimulation {
 /// The markers of an `(N, 3)`, `(N, 4)` or `(N, 8)` float64 array: id, x,
 /// y, then z, radius, stiffness, viscosity, flattening (NaN or a missing
 /// column: not given), sorted by id.
-fn markers_of(a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Marker>> {
+pub(crate) fn markers_of(a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Marker>> {
     let a = a.as_array();
     let cols = a.ncols();
     if ![3, 4, 8].contains(&cols) {
@@ -146,6 +146,48 @@ fn markers_of(a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Marker>> {
         return Err(value_error(format!("markers: the id {} is given twice", w[0].id)));
     }
     Ok(out)
+}
+
+/// The source `add_source` names (a coat's or a volume's).
+pub(crate) fn source_kind(
+    kind: &str,
+    name: Option<String>,
+    looped: bool,
+    interpolate: bool,
+    silence: Option<f64>,
+) -> PyResult<SourceKind> {
+    let need = |what: &str| name.clone().ok_or_else(|| value_error(format!("a {kind} source needs {what}")));
+    let k = match kind {
+        "paths" | "script" => SourceKind::Script,
+        "upstream" => SourceKind::upstream(need("a scene name")?),
+        "file" => SourceKind::File {
+            path: need("a path")?.into(),
+            looped,
+            timing: if interpolate { Timing::Interpolate } else { Timing::Hold },
+        },
+        "udp" | "osc" | "tcp" => {
+            let t = match kind {
+                "udp" => Transport::Udp,
+                "osc" => Transport::Osc,
+                _ => Transport::Tcp,
+            };
+            let mut spec = SourceSpec::new(t, &need("an address")?);
+            spec.timing = if interpolate { Timing::Interpolate } else { Timing::Hold };
+            if let Some(q) = silence {
+                if !(q >= 0.0 && q.is_finite()) {
+                    return Err(value_error(format!("silence = {q}: seconds, 0 or more")));
+                }
+                spec.silence = q;
+            }
+            SourceKind::Network { spec }
+        }
+        _ => {
+            return Err(value_error(format!(
+                "`{kind}` is not a source kind: one of paths, upstream, file, udp, osc, tcp"
+            )))
+        }
+    };
+    Ok(k)
 }
 
 fn step_error(e: StepError) -> PyErr {
@@ -263,37 +305,7 @@ impl NativeSimulation {
         interpolate: bool,
         silence: Option<f64>,
     ) -> PyResult<(u32, Option<String>)> {
-        let need = |what: &str| name.clone().ok_or_else(|| value_error(format!("a {kind} source needs {what}")));
-        let k = match kind {
-            "paths" | "script" => SourceKind::Script,
-            "upstream" => SourceKind::upstream(need("a scene name")?),
-            "file" => SourceKind::File {
-                path: need("a path")?.into(),
-                looped,
-                timing: if interpolate { Timing::Interpolate } else { Timing::Hold },
-            },
-            "udp" | "osc" | "tcp" => {
-                let t = match kind {
-                    "udp" => Transport::Udp,
-                    "osc" => Transport::Osc,
-                    _ => Transport::Tcp,
-                };
-                let mut spec = SourceSpec::new(t, &need("an address")?);
-                spec.timing = if interpolate { Timing::Interpolate } else { Timing::Hold };
-                if let Some(q) = silence {
-                    if !(q >= 0.0 && q.is_finite()) {
-                        return Err(value_error(format!("silence = {q}: seconds, 0 or more")));
-                    }
-                    spec.silence = q;
-                }
-                SourceKind::Network { spec }
-            }
-            _ => {
-                return Err(value_error(format!(
-                    "`{kind}` is not a source kind: one of paths, upstream, file, udp, osc, tcp"
-                )))
-            }
-        };
+        let k = source_kind(kind, name, looped, interpolate, silence)?;
         let h = self.lock().session.add_source(&k).map_err(|e| value_error(format!("{}: {e:#}", k.describe())))?;
         Ok((h.key, h.local))
     }

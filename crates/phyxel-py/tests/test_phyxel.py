@@ -400,3 +400,61 @@ def test_the_shared_field_maps_with_numpy():
     field = np.memmap(path, dtype="<f4", mode="r", offset=64, shape=(h, w))
     assert (w, h) == (48, 40)
     assert np.array_equal(np.asarray(field), sim.deformation)
+
+
+# -- volumes (the 3D DPCM) ------------------------------------------------
+
+CLAY = """
+[grid]
+size = [20, 16, 8]
+extent = [0.2, 0.16, 0.08]
+[time]
+step = 0.001
+mass = 0.001
+[ground]
+law = "plastic"
+stiffness = 20.0
+viscosity = 0.2
+threshold = 0.001
+[neighbours]
+topology = "faces"
+stiffness = 1.0
+viscosity = 0.05
+[markers]
+radius = 0.03
+stiffness = 300.0
+viscosity = 0.2
+[boundary.faces]
+top = "free"
+"""
+
+
+def test_a_volume_steps_and_its_displacement_is_a_block_of_vectors():
+    m = phyxel.Model.from_toml(CLAY)
+    assert m.depth == 8 and m.check()["depth"] == 8
+    sim = phyxel.Simulation(m)
+    assert isinstance(sim, phyxel.Volume) and isinstance(sim, phyxel.Simulation)
+    assert sim.grid == (20, 16, 8)
+    tool = np.array([[0, 0.1, 0.08, -0.03]])  # id, x, y, z: 3 cm below the top, in the block
+    sim.track_reactions()
+    assert sim.step(200, markers=tool) == 200
+    u = sim.displacement
+    assert u.shape == (8, 16, 20, 3) and u.dtype == np.float32
+    # pushed out of the tool's sphere, sideways too; kept in the plastic rest
+    assert np.abs(u[..., 0]).max() > 1e-3 and np.abs(u[..., 1]).max() > 1e-3
+    assert np.abs(sim.rest).max() > 1e-3
+    r = sim.reactions()
+    assert r.shape == (1, 6) and r[0, 0] == 0 and r[0, 5] > 0
+    with pytest.raises(TypeError, match="a volume"):
+        sim.heights
+    sim.reset()
+    assert sim.steps == 0 and np.abs(sim.displacement).max() == 0
+
+
+def test_a_volume_unstable_or_on_the_gpu_is_refused_in_words():
+    with pytest.raises(ValueError, match="unstable"):
+        phyxel.Model.from_toml(CLAY.replace("stiffness = 300.0", "stiffness = 9000.0"))
+    m = phyxel.Model.from_toml(CLAY.replace("stiffness = 300.0", "stiffness = 9000.0"), force=True)
+    with pytest.raises(ValueError, match="a volume runs on the CPU"):
+        phyxel.Simulation(phyxel.Model.from_toml(CLAY), backend="gpu")
+    assert phyxel.Simulation(m, force=True).grid == (20, 16, 8)

@@ -16,6 +16,8 @@
 //!   other programs over OSC, UDP, TCP or shared memory, each at its own rate;
 //! * the look ([`look`]): the preset's, and the automatic range.
 //!
+//! A volume (the 3D DPCM) runs in a [`VolumeSession`] under the same rules.
+//!
 //! Its types are plain (no CLI or window types), so a binding wraps them as they are.
 
 // `!(a < b)` is how this crate says "not less, or NaN": the NaN cases matter.
@@ -28,6 +30,7 @@ pub mod outputs;
 pub mod record;
 pub mod sources;
 pub mod stroke;
+pub mod volume;
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -46,6 +49,7 @@ pub use outputs::{Output, OutputKind, OutputSpec, Outputs};
 pub use record::{HeightsRecording, MarkerLog, Recording, VideoClock, Written};
 pub use sources::{SceneClock, SourceHandle, SourceKind, Sources};
 pub use stroke::Stroke;
+pub use volume::VolumeSession;
 
 pub use phyxel::pipeline::BATCH;
 
@@ -91,6 +95,12 @@ impl Session {
     /// A session of `model` (its coefficients already checked, see [`load`])
     /// on `placement`, at rest, paced in real time, with no source.
     pub fn new(model: Model, origin: Origin, coef: Coefficients, placement: Placement) -> anyhow::Result<Session> {
+        if model.grid.is_volume() {
+            anyhow::bail!(
+                "{origin} is a volume (size = [W, H, D]): it runs in a VolumeSession — `phyxel run`, `phyxel check` \
+                 and `phyxel bench --3d` take it; drawing and driving a volume live is not there yet"
+            );
+        }
         let placement = placement.resolve()?;
         let sim = placement.start(coef.clone())?;
         let tuning = Arc::new(Tuning::new(model.clone(), origin.clone()));

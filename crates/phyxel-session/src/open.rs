@@ -2,8 +2,9 @@
 //! the size asked, checked for stability; the scene that drives it.
 
 use anyhow::{bail, Context, Result};
-use phyxel::coefficients::Coefficients;
+use phyxel::coefficients::{Coefficients, Stability};
 use phyxel::model::{presets, Model, Origin};
+use phyxel::volume::VolumeCoefficients;
 
 use crate::sources::SourceKind;
 
@@ -12,7 +13,11 @@ use crate::sources::SourceKind;
 pub struct Loaded {
     pub model: Model,
     pub origin: Origin,
+    /// A coat's coefficients (a volume's layer, for what a coat and a
+    /// volume share: calibration, ground, markers).
     pub coef: Coefficients,
+    /// A volume's own coefficients (docs/model.md#volumes-the-3d-dpcm).
+    pub volume: Option<VolumeCoefficients>,
     /// Set when an unstable model runs because `force` was given.
     pub warning: Option<String>,
 }
@@ -29,8 +34,12 @@ pub fn load(preset: &str, grid: Option<[usize; 2]>, force: bool) -> Result<Loade
             bail!("{origin} with --grid {w}x{h}: each side must be {} to {} phyxels", sides.start(), sides.end());
         }
     }
+    if model.grid.is_volume() {
+        let (v, warning) = checked_volume(&model, &origin, Force::cli(force))?;
+        return Ok(Loaded { model, origin, coef: v.layer.clone(), volume: Some(v), warning });
+    }
     let (coef, warning) = checked(&model, &origin, Force::cli(force))?;
-    Ok(Loaded { model, origin, coef, warning })
+    Ok(Loaded { model, origin, coef, volume: None, warning })
 }
 
 /// Whether a front end runs an unstable model anyway, and how its user says so.
@@ -63,15 +72,24 @@ impl Force {
 /// (docs/model.md#stability).
 pub fn checked(model: &Model, origin: &Origin, force: Force) -> Result<(Coefficients, Option<String>)> {
     let coef = Coefficients::new(model, origin)?;
-    let stab = coef.stability();
+    let warning = refused_unless_forced(&coef.stability(), origin, force)?;
+    Ok((coef, warning))
+}
+
+/// The same rule for a volume (its own stability bound).
+pub fn checked_volume(model: &Model, origin: &Origin, force: Force) -> Result<(VolumeCoefficients, Option<String>)> {
+    let coef = VolumeCoefficients::new(model, origin)?;
+    let warning = refused_unless_forced(&coef.stability(), origin, force)?;
+    Ok((coef, warning))
+}
+
+/// Refuse an unstable model unless forced; the warning of a forced one.
+fn refused_unless_forced(stab: &Stability, origin: &Origin, force: Force) -> Result<Option<String>> {
     if stab.is_stable() {
-        return Ok((coef, None));
+        return Ok(None);
     }
     match (force.given, force.how) {
-        (true, how) => {
-            let warning = format!("{} — running anyway ({})", stab.refusal(), how.unwrap_or("forced"));
-            Ok((coef, Some(warning)))
-        }
+        (true, how) => Ok(Some(format!("{} — running anyway ({})", stab.refusal(), how.unwrap_or("forced")))),
         (false, Some(how)) => bail!("{origin}: {} (pass {how} to run it anyway)", stab.refusal()),
         (false, None) => bail!("{origin}: {}", stab.refusal()),
     }

@@ -232,3 +232,97 @@ pub fn run(cfg: &BenchConfig, backend: &str, make: &mut MakeBackend, tick: &mut 
         .collect();
     BenchReport { grid: cfg.grid, backend: backend.into(), describe, bare_steps_per_s: bare, results }
 }
+
+/// The volume benchmark (docs/model.md#volumes-the-3d-dpcm): a cube of
+/// `n³` free phyxels 1 cm apart, face links (visco-elastic), a plastic
+/// ground, its top free, pressed from above by markers of radius 3
+/// phyxels on random walks over its top.
+pub fn volume_model(n: usize) -> Model {
+    let e = n as f32 * 0.01;
+    let text = format!(
+        r#"
+        name = "bench-3d"
+        [grid]
+        size = [{n}, {n}, {n}]
+        extent = [{e}, {e}, {e}]
+        [time]
+        step = 0.001
+        mass = 0.001
+        [ground]
+        law = "plastic"
+        stiffness = 20.0
+        viscosity = 0.2
+        threshold = 0.001
+        [neighbours]
+        topology = "faces"
+        stiffness = 20.0
+        viscosity = 0.05
+        [markers]
+        radius = 0.03
+        stiffness = 300.0
+        viscosity = 0.2
+        [boundary.faces]
+        top = "free"
+        "#
+    );
+    Model::from_toml(&text, &Origin::BuiltIn("bench-3d".into())).expect("the volume bench model")
+}
+
+/// One row of the volume benchmark.
+#[derive(Debug, Clone, Serialize)]
+pub struct VolumeBenchRow {
+    pub size: [usize; 3],
+    pub markers: usize,
+    pub steps_per_s: f64,
+    pub ns_per_phyxel_step: f64,
+}
+
+/// Time a cube of `n³` phyxels with `markers` markers: the median step
+/// time of batches of 16 steps, after a warm-up, over `steps` steps or
+/// `seconds` of timing, whichever ends first (at least three batches).
+pub fn time_volume(
+    n: usize,
+    markers: usize,
+    steps: usize,
+    seconds: f64,
+    threads: Option<usize>,
+) -> (VolumeBenchRow, String) {
+    use crate::volume::{VolumeBackend, VolumeCoefficients, VolumeCpu};
+    let model = volume_model(n);
+    let coef = VolumeCoefficients::new(&model, &Origin::BuiltIn(model.name.clone())).expect("the volume bench model");
+    let tech = coef.layer.tech;
+    let mut script = random_walks(&coef.layer, markers);
+    // radius 3 phyxels, not the 2D bench's 10
+    let mut frame = Vec::new();
+    let mut sim = VolumeCpu::with_threads(coef, threads);
+    let mut step = |sim: &mut VolumeCpu| {
+        script.markers_at(sim.steps_done() as f64 * tech, &mut frame);
+        for m in &mut frame {
+            m.radius = Some(0.03);
+        }
+        sim.set_markers(&frame);
+        sim.step().expect("the volume bench model is stable");
+    };
+    for _ in 0..(steps / 10).clamp(3, 50) {
+        step(&mut sim);
+    }
+    let block = 16;
+    let (mut per_step, mut done) = (Vec::new(), 0);
+    let started = Instant::now();
+    while done < steps && (per_step.len() < 3 || started.elapsed().as_secs_f64() < seconds) {
+        let t0 = Instant::now();
+        for _ in 0..block {
+            step(&mut sim);
+        }
+        per_step.push(t0.elapsed().as_secs_f64() / block as f64);
+        done += block;
+    }
+    let sps = 1.0 / median(&mut per_step);
+    let row = VolumeBenchRow {
+        size: [n, n, n],
+        markers,
+        steps_per_s: sps,
+        ns_per_phyxel_step: 1e9 / (sps * (n * n * n) as f64),
+    };
+    (row, sim.describe())
+}

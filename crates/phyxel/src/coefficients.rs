@@ -136,6 +136,9 @@ pub struct Coefficients {
     kn_map: Option<Vec<f32>>,
     /// Largest marker stiffness and viscosity the preset's paths use.
     max_marker: (f32, f32),
+    /// Largest marker stiffness Km itself (a volume's free phyxel feels
+    /// `Km·max(1, 1/f)`, docs/model.md#maps-storage-stability-memory).
+    max_km: f32,
 }
 
 /// The stability margin (docs/model.md#stability): stable when `λK + 2·λZ < 4`.
@@ -172,6 +175,17 @@ impl Stability {
 impl Coefficients {
     /// Convert a validated model. `source` locates the map images.
     pub fn new(model: &Model, source: &Origin) -> Result<Coefficients, ModelError> {
+        if model.grid.is_volume() {
+            // a block of phyxels has its own coefficients (crate::volume)
+            return Err(ModelError::Invalid {
+                source_name: source.to_string(),
+                line: 1,
+                key: "grid.size".into(),
+                message: "describes a volume (size = [W, H, D]): it runs as a volume (`phyxel run`, `check`, \
+                          `bench`), not where a 2D coat is drawn or driven live"
+                    .into(),
+            });
+        }
         let w = model.grid.width();
         let h = model.grid.height();
         // refuse a grid that cannot fit before allocating any of it (every
@@ -236,6 +250,7 @@ impl Coefficients {
             let km = p.stiffness.map_or(markers.km, kk);
             (acc.0.max(km / f), acc.1.max(p.viscosity.map_or(markers.zm, zz)))
         });
+        let max_km = model.paths.iter().fold(markers.km, |acc, p| acc.max(p.stiffness.map_or(markers.km, kk)));
 
         // maps and boundary fields
         let src = source.to_string();
@@ -302,6 +317,7 @@ impl Coefficients {
             quantiser: Quantiser::new(&model.storage, g.rest_length),
             kn_map,
             max_marker,
+            max_km,
         };
         if c.links.stochastic.is_some() || c.kn_map.is_some() {
             let nl = c.links.stencil.links.len();
@@ -371,6 +387,32 @@ impl Coefficients {
     /// The margin when the stiffest marker delivered is `(Km/f, Zm)` per
     /// step (a live source's own parameters) rather than the model's.
     pub fn stability_with_markers(&self, marker: (f32, f32)) -> Stability {
+        self.stability_of(marker, self.link_operator())
+    }
+
+    /// The largest eigenvalue of the model's link operator for a unit
+    /// coefficient: exact within 3×3, else the Gershgorin bound.
+    pub fn link_operator(&self) -> f64 {
+        let st = &self.links.stencil;
+        // any stencil within 3×3 has an exact stiffest mode; the shape
+        // decides, not a float comparison of weight sums
+        if st.reach() <= 1 {
+            stiffest_mode_3x3(st.dir_weights())
+        } else {
+            2.0 * st.weight_sums().2 as f64 // Gershgorin
+        }
+    }
+
+    /// The stiffest marker of the model and its paths, `(Km/f, Zm)` per
+    /// step, and the largest Km alone.
+    pub fn marker_extremes(&self) -> ((f32, f32), f32) {
+        (self.max_marker, self.max_km)
+    }
+
+    /// The margin for a stiffest marker `(stiffness, Zm)` per step and a
+    /// link operator whose largest eigenvalue for a unit coefficient is
+    /// `link_operator` (a volume gives its own, [`crate::volume`]).
+    pub fn stability_of(&self, marker: (f32, f32), link_operator: f64) -> Stability {
         let max_of = |f: &Option<Vec<f32>>, uniform: f32| -> f64 {
             f.as_ref().map_or(uniform, |v| v.iter().copied().fold(0.0, f32::max)) as f64
         };
@@ -379,18 +421,7 @@ impl Coefficients {
         let z0_map_free = self.ground.z0 as f64;
         let band = (z0_ground - z0_map_free).max(0.0);
         let kn_mul = self.kn_map.as_ref().map_or(1.0, |v| v.iter().copied().fold(0.0, f32::max)) as f64;
-        let st = &self.links.stencil;
-        // any stencil within 3×3 has an exact stiffest mode; the shape
-        // decides, not a float comparison of weight sums
-        let full3x3 = st.reach() <= 1;
-        let all = st.weight_sums().2;
-        let bound = |c: f64| -> f64 {
-            if full3x3 {
-                c * stiffest_mode_3x3(st.dir_weights())
-            } else {
-                2.0 * c * all as f64 // Gershgorin
-            }
-        };
+        let bound = |c: f64| -> f64 { c * link_operator };
         let links_k = bound(self.links.kn as f64 * kn_mul);
         let links_z = bound(self.links.zn as f64);
         let (km, zm) = marker;

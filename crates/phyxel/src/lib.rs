@@ -19,6 +19,8 @@
 //!   marker set) and the simulation pass: the fast CPU kernel and the naive
 //!   reference kernel behind one [`simulation::Backend`] trait, and what
 //!   each marker feels;
+//! * [`volume`] — the 3D DPCM: a block of phyxels with vector
+//!   displacements, its coefficients, reference and fast kernels;
 //! * [`output`] — deformation frames to PNG / PNG16 / EXR / NPY, colour maps
 //!   and rendering methods;
 //! * [`pipeline`] — a model's own marker source (its paths, or a CSV file)
@@ -37,6 +39,7 @@ pub mod model;
 pub mod output;
 pub mod pacing;
 pub mod simulation;
+pub mod volume;
 
 pub use coefficients::Coefficients;
 pub use markers::Marker;

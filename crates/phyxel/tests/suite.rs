@@ -8,3 +8,4 @@ mod formats;
 mod markers;
 mod model;
 mod physics;
+mod volume;

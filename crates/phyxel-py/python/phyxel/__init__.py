@@ -133,6 +133,12 @@ class Simulation:
     ``own_source=False`` starts with none.
     """
 
+    def __new__(cls, model: Model = None, *args: Any, **kwargs: Any):
+        # a volume (size = [W, H, D]) is simulated by a Volume, a Simulation too
+        if cls is Simulation and isinstance(model, Model) and model.depth is not None:
+            cls = Volume
+        return super().__new__(cls)
+
     def __init__(
         self,
         model: Model,
@@ -359,6 +365,105 @@ class Simulation:
         w, h = self.grid
         return f"Simulation({self.model.name!r}, {w}×{h} phyxels, {self.backend}, step {self.steps})"
 
+
+
+class Volume(Simulation):
+    """A running volume, the 3D DPCM (docs/model.md#volumes-the-3d-dpcm):
+    what ``Simulation(model)`` makes of a model whose grid has a depth
+    (``size = [W, H, D]``). It steps as a coat does — its own markers
+    unless others come first, ``markers=`` held between steps, sources by
+    :meth:`add_source` — and its state is a block of 3-vectors:
+    :attr:`displacement` and :attr:`rest` are ``(D, H, W, 3)`` float32
+    arrays (layer 0 at the bottom, the top layer in the plane). Markers are
+    ``(N, 4)`` rows ``id, x, y, z`` (or 8 columns, as for a coat). It runs on
+    the CPU; what only a coat has (heights, pictures, live outputs and
+    parameters) raises ``TypeError``.
+    """
+
+    def __init__(
+        self,
+        model: Model,
+        backend: str = "auto",
+        threads: Optional[int] = None,
+        force: bool = False,
+        own_source: bool = True,
+    ):
+        if not isinstance(model, Model):
+            raise TypeError(f"Volume takes a phyxel.Model, got {type(model).__name__}")
+        self._native = _phyxel.NativeVolume(model, backend, threads, force, own_source)
+        self._model = model
+
+    def step(self, n: int = 1, markers: Any = None, progress: Union[bool, Callable[[int, int], None], None] = None) -> int:
+        """Take ``n`` steps, ``markers`` (see :func:`phyxel.markers`) held for
+        them and after; the steps taken since the rest state. A non-finite
+        displacement raises :class:`Diverged` (with ``step``, ``i``, ``j``, ``k``)."""
+        n = int(n)
+        if n < 0:
+            raise ValueError(f"n must be ≥ 0, got {n}")
+        rows = None if markers is None else (markers if _as_is(markers) else _rows(markers))
+        cb = _progress_bar(n) if progress is True else (progress or None)
+        try:
+            return self._native.step(n, rows, cb)
+        finally:
+            if progress is True and cb is not None:
+                cb.close()
+
+    def add_source(
+        self,
+        kind: str,
+        name: Optional[str] = None,
+        looped: bool = False,
+        interpolate: bool = True,
+        silence: Optional[float] = None,
+    ) -> int:
+        """Start a marker source, as :meth:`Simulation.add_source`; its key."""
+        return self._native.add_source(kind, name, looped, interpolate, silence)
+
+    def reset(self) -> None:
+        """Back to the rest state, time 0; the markers given are forgotten."""
+        self._native.reset()
+
+    def reactions(self) -> np.ndarray:
+        """What each marker felt in the last step: rows of (id, fx, fy, fz in
+        N — the block's push on the marker —, deepest penetration in m,
+        contacts); empty unless reactions are tracked."""
+        return self._native.reactions()
+
+    @property
+    def displacement(self) -> np.ndarray:
+        """Every phyxel's displacement ``u − L0``, ``(D, H, W, 3)`` float32 (x, y, z), a new array."""
+        return self._native.displacement()
+
+    @property
+    def rest(self) -> np.ndarray:
+        """Every phyxel's plastic rest displacement ``L − L0``, ``(D, H, W, 3)``: the carved shape that stays."""
+        return self._native.rest()
+
+    @property
+    def grid(self) -> Tuple[int, int, int]:
+        """``(width, height, depth)`` in phyxels; arrays are ``(depth, height, width, 3)``."""
+        return self._native.size
+
+    @property
+    def model(self) -> Model:
+        return self._model
+
+    def __repr__(self) -> str:
+        w, h, d = self.grid
+        return f"Volume({self.model.name!r}, {w}×{h}×{d} phyxels, {self.backend}, step {self.steps})"
+
+
+def _coat_only(name: str, is_property: bool):
+    def refuse(self: Any, *args: Any, **kwargs: Any) -> Any:
+        raise TypeError(f"{name}: a volume has no such thing yet (it has displacement, rest and reactions)")
+
+    return property(refuse) if is_property else refuse
+
+
+for _name in ("heights", "rest_lengths", "deformation", "velocity", "markers", "auto_range"):
+    setattr(Volume, _name, _coat_only(_name, True))
+for _name in ("add_output", "remove_output", "outputs", "set", "get", "set_heights", "render"):
+    setattr(Volume, _name, _coat_only(_name, False))
 
 def render(
     model: Model,

@@ -40,6 +40,9 @@ impl Stencil {
             TopologyKind::Axis => Stencil::dirs3x3([1.0, 0.0]),
             TopologyKind::Diagonal => Stencil::dirs3x3([0.0, wd]),
             TopologyKind::Moore => Stencil::dirs3x3([1.0, wd]),
+            // a volume's stencils, within one layer (crate::volume adds the layers' links)
+            TopologyKind::Faces => Stencil::dirs3x3([1.0, 0.0]),
+            TopologyKind::Edges | TopologyKind::All => Stencil::dirs3x3([1.0, wd]),
             TopologyKind::Stochastic => {
                 let base = Neighbours { topology: n.base.unwrap_or(TopologyKind::Moore), ..n.clone() };
                 Stencil::from_neighbours(&base)

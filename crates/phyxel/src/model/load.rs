@@ -157,6 +157,58 @@ impl Model {
         if !g.size.iter().all(|s| super::GRID_SIDES.contains(s)) {
             bad("grid.size", format!("must be between 3 and 65536 phyxels on each side, got {:?}", g.size));
         }
+        // a volume (docs/model.md#volumes-the-3d-dpcm)
+        match g.depth {
+            Some(d) if !(1..=65536).contains(&d) => {
+                bad("grid.size", format!("a volume's depth must be 1 to 65536 layers, got {d}"))
+            }
+            Some(_) => {
+                if let Some(t) = g.thickness {
+                    if !(t > 0.0 && t.is_finite()) {
+                        bad("grid.extent", format!("a volume's thickness must be positive and finite, got {t}"));
+                    }
+                }
+                if self.storage.bits != 32 {
+                    bad("storage.bits", "a volume keeps float32: drop [storage]".into());
+                }
+                if self.compare.is_some() {
+                    bad("compare", "compares coats side by side; a volume has no [compare] yet".into());
+                }
+            }
+            None => {
+                if self.volume.is_some() {
+                    bad("volume", "describes a volume: give the grid a depth, size = [W, H, D]".into());
+                }
+                if self.neighbours.topology.is_3d() {
+                    bad(
+                        "neighbours.topology",
+                        format!(
+                            "`{}` links the layers of a volume: give the grid a depth, size = [W, H, D]",
+                            format!("{:?}", self.neighbours.topology).to_lowercase()
+                        ),
+                    );
+                }
+                if self.boundary.faces.is_some() {
+                    bad("boundary.faces", "sets a volume's faces: a coat has one `edge` rule".into());
+                }
+            }
+        }
+        if let Some(c) = self.neighbours.corner_weight {
+            if !(c >= 0.0 && c.is_finite()) {
+                bad("neighbours.corner_weight", format!("must be ≥ 0, got {c}"));
+            }
+        }
+        if g.is_volume() {
+            let e = self.boundary.face_edges();
+            for (a, axis) in ["west and east", "south and north", "bottom and top"].iter().enumerate() {
+                if (e[2 * a] == Edge::Periodic) != (e[2 * a + 1] == Edge::Periodic) {
+                    bad(
+                        "boundary.faces",
+                        format!("periodic faces come in pairs: {axis} must both be periodic or neither"),
+                    );
+                }
+            }
+        }
         if let Some(e) = g.extent {
             if !(e[0] > 0.0 && e[1] > 0.0 && e[0].is_finite() && e[1].is_finite()) {
                 bad("grid.extent", format!("must be positive and finite, got {e:?}"));
@@ -249,8 +301,14 @@ impl Model {
             bad("markers.height_offset", "must be finite".into());
         }
         let b = &self.boundary;
-        if b.edge == Edge::Absorbing {
-            if b.band == 0 || 2 * b.band >= g.size[0].min(g.size[1]) {
+        let edges = b.face_edges();
+        let sides = [g.size[0], g.size[1], g.depth.unwrap_or(usize::MAX)];
+        let smallest = (0..3)
+            .filter(|&a| edges[2 * a] == Edge::Absorbing || edges[2 * a + 1] == Edge::Absorbing)
+            .map(|a| sides[a])
+            .min();
+        if let Some(smallest) = smallest {
+            if b.band == 0 || 2 * b.band >= smallest {
                 bad("boundary.band", format!("must be ≥ 1 and less than half the grid, got {}", b.band));
             }
             if let Some(z) = b.band_viscosity {

@@ -44,6 +44,9 @@ pub struct Model {
     /// How heights are stored between steps (float32, or quantised as in the paper's Fig. 6).
     #[serde(default)]
     pub storage: Storage,
+    /// How a volume's phyxels move (docs/model.md#volumes-the-3d-dpcm).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub volume: Option<VolumeSection>,
     /// How previews of this preset look best (the CLI's defaults).
     #[serde(default)]
     pub preview: Preview,
@@ -60,21 +63,72 @@ pub struct Model {
 }
 
 /// Grid size and its calibration in the world (docs/model.md: phyxel (i, j) sits at
-/// `(x0 + (i + 0.5)·dx, y0 + (j + 0.5)·dy, zp)`).
+/// `(x0 + (i + 0.5)·dx, y0 + (j + 0.5)·dy, zp)`). A third size makes a
+/// volume (docs/model.md#volumes-the-3d-dpcm).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(try_from = "GridText", into = "GridText")]
 pub struct Grid {
     /// `[W, H]` in phyxels.
     pub size: [usize; 2],
     /// World position `(x0, y0)` of the grid's corner.
-    #[serde(default)]
     pub origin: [f32; 2],
     /// World width and height of the grid. Defaults to one world unit per phyxel.
-    #[serde(default)]
     pub extent: Option<[f32; 2]>,
-    /// Height `zp` of the phyxels' fixed points.
-    #[serde(default)]
+    /// Height `zp` of the phyxels' fixed points (a volume's top layer).
     pub plane: f32,
+    /// A volume's layers D (`size`'s third value); `None` for the 2D coat.
+    pub depth: Option<usize>,
+    /// A volume's world thickness d (`extent`'s third value); one unit per layer when absent.
+    pub thickness: Option<f32>,
+}
+
+/// `[grid]` as written: `size` and `extent` take two values for a coat, three for a volume.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GridText {
+    size: Vec<usize>,
+    #[serde(default)]
+    origin: [f32; 2],
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    extent: Option<Vec<f32>>,
+    #[serde(default)]
+    plane: f32,
+}
+
+impl TryFrom<GridText> for Grid {
+    type Error = String;
+    fn try_from(g: GridText) -> Result<Grid, String> {
+        let (size, depth) = match g.size[..] {
+            [w, h] => ([w, h], None),
+            [w, h, d] => ([w, h], Some(d)),
+            _ => return Err(format!("grid.size must be [W, H] (a coat) or [W, H, D] (a volume), got {:?}", g.size)),
+        };
+        let (extent, thickness) = match g.extent.as_deref() {
+            None => (None, None),
+            Some(&[w, h]) => (Some([w, h]), None),
+            Some(&[w, h, d]) if depth.is_some() => (Some([w, h]), Some(d)),
+            Some(e) => {
+                return Err(format!(
+                    "grid.extent must have one value per size ({} here), got {e:?}",
+                    if depth.is_some() { "[w, h] or [w, h, d]" } else { "[w, h]" }
+                ))
+            }
+        };
+        Ok(Grid { size, origin: g.origin, extent, plane: g.plane, depth, thickness })
+    }
+}
+
+impl From<Grid> for GridText {
+    fn from(g: Grid) -> GridText {
+        let size = g.size.iter().copied().chain(g.depth).collect();
+        let extent = match (g.extent, g.thickness) {
+            (Some([w, h]), Some(d)) => Some(vec![w, h, d]),
+            (Some([w, h]), None) => Some(vec![w, h]),
+            (None, Some(d)) => Some(vec![g.size[0] as f32, g.size[1] as f32, d]),
+            (None, None) => None,
+        };
+        GridText { size, origin: g.origin, extent, plane: g.plane }
+    }
 }
 
 impl Grid {
@@ -91,6 +145,15 @@ impl Grid {
     pub fn pitch(&self) -> [f32; 2] {
         let e = self.extent();
         [e[0] / self.size[0] as f32, e[1] / self.size[1] as f32]
+    }
+    /// Whether the grid is a volume (a third size, even of 1).
+    pub fn is_volume(&self) -> bool {
+        self.depth.is_some()
+    }
+    /// A volume's layer pitch dz (one unit per layer by default).
+    pub fn layer_pitch(&self) -> f32 {
+        let d = self.depth.unwrap_or(1);
+        self.thickness.unwrap_or(d as f32) / d as f32
     }
 }
 
@@ -216,6 +279,38 @@ pub enum TopologyKind {
     Stochastic,
     /// An explicit stencil of weights.
     Custom,
+    /// A volume's 6 face neighbours (±x, ±y, ±z).
+    Faces,
+    /// A volume's faces and its 12 edge neighbours (18).
+    Edges,
+    /// A volume's 26 neighbours: faces, edges and corners.
+    All,
+}
+
+impl TopologyKind {
+    /// Whether the topology links a volume's layers (it needs a volume).
+    pub fn is_3d(self) -> bool {
+        matches!(self, TopologyKind::Faces | TopologyKind::Edges | TopologyKind::All)
+    }
+}
+
+/// `[volume]`: how a volume's phyxels move.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct VolumeSection {
+    #[serde(default)]
+    pub motion: Motion,
+}
+
+/// A volume's phyxels: free 3-vector displacements, or pins along z.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Motion {
+    #[default]
+    Free,
+    /// Each phyxel slides along z only and feels the 2D marker law: a
+    /// volume of depth 1 of pins is the 2D coat.
+    Pins,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -229,9 +324,12 @@ pub struct Neighbours {
     /// Zn in N·s/m.
     #[serde(default)]
     pub viscosity: f64,
-    /// Weight of diagonal links (axis links weigh 1).
+    /// Weight of diagonal links (axis links weigh 1); a volume's edge links.
     #[serde(default = "one_f32")]
     pub diagonal_weight: f32,
+    /// A volume's corner links (default: `diagonal_weight`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub corner_weight: Option<f32>,
     /// Reach of the `radius` topology, in phyxels.
     #[serde(default)]
     pub radius: Option<f32>,
@@ -261,6 +359,7 @@ impl Default for Neighbours {
             stiffness: 0.0,
             viscosity: 0.0,
             diagonal_weight: 1.0,
+            corner_weight: None,
             radius: None,
             base: None,
             probability: None,
@@ -323,6 +422,37 @@ pub struct Boundary {
     /// Extra ground viscosity (N·s/m) at the very edge of the absorbing band.
     #[serde(default)]
     pub band_viscosity: Option<f64>,
+    /// A volume's faces that differ from `edge`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub faces: Option<Faces>,
+}
+
+/// `[boundary.faces]`: a volume's faces whose rule differs from `edge`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Faces {
+    /// x = 0
+    pub west: Option<Edge>,
+    pub east: Option<Edge>,
+    /// y = 0
+    pub south: Option<Edge>,
+    pub north: Option<Edge>,
+    /// the bottom layer, k = 0
+    pub bottom: Option<Edge>,
+    pub top: Option<Edge>,
+}
+
+impl Faces {
+    /// The names, in the order of [`Boundary::face_edges`].
+    pub const NAMES: [&'static str; 6] = ["west", "east", "south", "north", "bottom", "top"];
+}
+
+impl Boundary {
+    /// Each face's rule: west, east, south, north, bottom, top.
+    pub fn face_edges(&self) -> [Edge; 6] {
+        let f = self.faces.unwrap_or_default();
+        [f.west, f.east, f.south, f.north, f.bottom, f.top].map(|e| e.unwrap_or(self.edge))
+    }
 }
 
 fn default_band() -> usize {
@@ -331,7 +461,7 @@ fn default_band() -> usize {
 
 impl Default for Boundary {
     fn default() -> Self {
-        Boundary { edge: Edge::Fixed, band: default_band(), band_viscosity: None }
+        Boundary { edge: Edge::Fixed, band: default_band(), band_viscosity: None, faces: None }
     }
 }
 

@@ -64,6 +64,9 @@ struct Index<'a> {
     /// png16: deformation = low + (value / 65535)·(high − low)
     #[serde(skip_serializing_if = "Option::is_none")]
     png16_range: Option<[f32; 2]>,
+    /// A volume's npy frames: their shape (D, H, W, 3).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    shape: Option<[usize; 4]>,
     frames: &'a [FrameEntry],
 }
 
@@ -81,6 +84,8 @@ pub struct FrameWriter {
     /// The previews kept for the animation (RGB, north-up).
     previews: Vec<image::RgbImage>,
     keep_previews: bool,
+    /// Set once a volume's frame is written: its npy files are (D, H, W, 3).
+    volume_depth: Option<usize>,
 }
 
 impl FrameWriter {
@@ -109,6 +114,7 @@ impl FrameWriter {
             frames: Vec::new(),
             previews: Vec::new(),
             keep_previews: false,
+            volume_depth: None,
         })
     }
 
@@ -177,6 +183,28 @@ impl FrameWriter {
         Ok(path)
     }
 
+    /// A volume's frame (docs/model.md#volumes-the-3d-dpcm): with the npy
+    /// format the whole block's displacement, `volume` as (D, H, W, 3);
+    /// with the image formats the top layer's vertical displacement `top`
+    /// (W × H), the carved surface seen from above.
+    pub fn write_volume(&mut self, top: &[f32], volume: &[f32], depth: usize, step: u64, time: f64) -> Result<PathBuf> {
+        if self.format != FrameFormat::Npy {
+            return self.write(top, step, time);
+        }
+        let (w, h) = (self.width, self.height);
+        let name = format!("frame_{:06}.npy", step);
+        let path = self.dir.join(&name);
+        write_npy_shaped(&path, volume, &[depth, h, w, 3])?;
+        if self.keep_previews {
+            self.previews.push(self.preview(top));
+        }
+        let (min, max) = volume.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        self.frames.push(FrameEntry { file: name, step, time, min, max });
+        self.volume_depth = Some(depth);
+        self.write_index()?;
+        Ok(path)
+    }
+
     /// The png16 range: the fixed one, else set by the first non-flat frame
     /// and kept, so that every file of a run decodes with the same mapping.
     fn png16_amplitude(&mut self, u: &[f32]) -> f32 {
@@ -212,7 +240,12 @@ impl FrameWriter {
             preset: &self.preset,
             grid: [self.width, self.height],
             format,
-            quantity: "deformation u = z - L0 (world units)",
+            quantity: if self.volume_depth.is_some() {
+                "displacement u - L0 of every phyxel, (x, y, z) (world units)"
+            } else {
+                "deformation u = z - L0 (world units)"
+            },
+            shape: self.volume_depth.map(|d| [d, self.height, self.width, 3]),
             png16_range: (self.format == FrameFormat::Png16).then(|| {
                 let a = self.range.unwrap_or(1.0);
                 [-a, a]
@@ -257,7 +290,19 @@ fn earlier_index_files(dir: &Path) -> Vec<String> {
 
 /// NumPy format 1.0: magic, header dict padded to 64 bytes, raw data.
 pub fn write_npy(path: &Path, data: &[f32], rows: usize, cols: usize) -> Result<()> {
-    let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({rows}, {cols}), }}");
+    write_npy_shaped(path, data, &[rows, cols])
+}
+
+/// A float32 array of any shape (C order) in NumPy format 1.0.
+pub fn write_npy_shaped(path: &Path, data: &[f32], shape: &[usize]) -> Result<()> {
+    anyhow::ensure!(
+        shape.iter().product::<usize>() == data.len(),
+        "{} values for an array of shape {shape:?}",
+        data.len()
+    );
+    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+    let dims = if dims.len() == 1 { format!("{},", dims[0]) } else { dims.join(", ") };
+    let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({dims}), }}");
     let total = 10 + header.len() + 1;
     header.push_str(&" ".repeat((64 - total % 64) % 64));
     header.push('\n');

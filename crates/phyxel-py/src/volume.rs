@@ -1,0 +1,200 @@
+//! `phyxel.Simulation` of a volume (docs/model.md#volumes-the-3d-dpcm):
+//! a `VolumeSession` behind a lock, its displacements as (D, H, W, 3)
+//! NumPy arrays, steps without the GIL.
+
+use std::sync::{Arc, Mutex, MutexGuard};
+
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2};
+use phyxel_session::{BackendChoice, Placement, VolumeSession};
+use pyo3::prelude::*;
+
+use crate::model::Model;
+use crate::simulation::{markers_of, source_kind, Given, Held};
+use crate::{anyhow_error, value_error, Diverged};
+
+struct Inner {
+    session: VolumeSession,
+    held: Option<(Held, u64)>,
+}
+
+#[pyclass(module = "phyxel._phyxel")]
+pub struct NativeVolume {
+    inner: Mutex<Inner>,
+    size: [usize; 3],
+}
+
+impl NativeVolume {
+    fn lock(&self) -> MutexGuard<'_, Inner> {
+        self.inner.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// A (D, H, W, 3) array of the values `read` gives.
+    fn array<'py>(&self, py: Python<'py>, read: impl Fn(&VolumeSession, &mut Vec<f32>)) -> PyResult<Bound<'py, PyAny>> {
+        let [w, h, d] = self.size;
+        let mut v = Vec::new();
+        read(&self.lock().session, &mut v);
+        Ok(PyArray1::from_vec(py, v).reshape([d, h, w, 3])?.into_any())
+    }
+}
+
+#[pymethods]
+impl NativeVolume {
+    #[new]
+    #[pyo3(signature = (model, backend = "auto", threads = None, force = false, own_source = true))]
+    fn new(
+        py: Python<'_>,
+        model: &Model,
+        backend: &str,
+        threads: Option<usize>,
+        force: bool,
+        own_source: bool,
+    ) -> PyResult<Self> {
+        let choice: BackendChoice = backend.parse().map_err(value_error)?;
+        if threads == Some(0) {
+            return Err(value_error("threads must be at least 1"));
+        }
+        let coef = model.checked_volume(force)?;
+        let size = [coef.width(), coef.height(), coef.depth];
+        let (m, origin) = (model.model.clone(), model.origin.clone());
+        let placement = Placement::new(choice).with_threads(threads);
+        let mut session = py.detach(move || VolumeSession::new(m, origin, coef, placement)).map_err(anyhow_error)?;
+        if own_source {
+            session.start_own_source().map_err(anyhow_error)?;
+        }
+        Ok(NativeVolume { inner: Mutex::new(Inner { session, held: None }), size })
+    }
+
+    /// Take `n` steps, `markers` (an (N, 3|4|8) float64 array: id, x, y, z, …)
+    /// held for them and after; without the GIL, Ctrl-C between chunks.
+    #[pyo3(signature = (n, markers = None, progress = None))]
+    fn step(
+        &self,
+        py: Python<'_>,
+        n: u64,
+        markers: Option<PyReadonlyArray2<'_, f64>>,
+        progress: Option<Bound<'_, PyAny>>,
+    ) -> PyResult<u64> {
+        let given = markers.as_ref().map(markers_of).transpose()?;
+        let mut g = self.lock();
+        if let Some(frame) = given {
+            if g.held.is_none() {
+                let held = Held { given: Arc::default(), dt: g.session.coefficients().layer.tech };
+                g.session.add_marker_source(Box::new(held.clone())).map_err(anyhow_error)?;
+                let at = g.session.steps_done();
+                g.held = Some((held, at));
+            }
+            let (held, at) = g.held.as_ref().expect("just set");
+            let first = g.session.steps_done() - at;
+            *held.given.lock().unwrap_or_else(|e| e.into_inner()) = Given { frames: vec![frame], first };
+        }
+        let mut done = 0;
+        while done < n {
+            let k = (n - done).min(256);
+            let s = &mut g.session;
+            py.detach(|| s.step(k)).map_err(|e| {
+                let err = Diverged::new_err(e.to_string());
+                Python::attach(|py| {
+                    let v = err.value(py);
+                    let _ = v.setattr("step", e.step);
+                    let _ = v.setattr("i", e.i);
+                    let _ = v.setattr("j", e.j);
+                    let _ = v.setattr("k", e.k);
+                    let _ = v.setattr("value", e.value);
+                });
+                err
+            })?;
+            done += k;
+            if let Some(p) = &progress {
+                p.call1((done, n))?;
+            }
+            py.check_signals()?;
+        }
+        Ok(g.session.steps_done())
+    }
+
+    /// Start a source, as a coat's `add_source` does; its key.
+    #[pyo3(signature = (kind, name = None, looped = false, interpolate = true, silence = None))]
+    fn add_source(
+        &self,
+        kind: &str,
+        name: Option<String>,
+        looped: bool,
+        interpolate: bool,
+        silence: Option<f64>,
+    ) -> PyResult<u32> {
+        let k = source_kind(kind, name, looped, interpolate, silence)?;
+        let h = self.lock().session.add_source(&k).map_err(|e| value_error(format!("{}: {e:#}", k.describe())))?;
+        Ok(h.key)
+    }
+
+    fn remove_source(&self, key: u32) -> bool {
+        self.lock().session.remove_source(key)
+    }
+
+    fn reset(&self) {
+        let mut g = self.lock();
+        g.session.reset();
+        g.held = None;
+    }
+
+    /// Every phyxel's displacement `u − L0`, (D, H, W, 3).
+    fn displacement<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, |s, v| s.displacement(v))
+    }
+
+    /// Every phyxel's plastic rest displacement `L − L0`, (D, H, W, 3).
+    fn rest<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.array(py, |s, v| s.simulation().state().plastic_memory(s.coefficients(), v))
+    }
+
+    fn track_reactions(&self, on: bool) {
+        self.lock().session.track_reactions(on);
+    }
+
+    /// What each marker of the last step feels: (N, 6) id, fx, fy, fz (N), depth, contacts.
+    fn reactions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let g = self.lock();
+        let rows: Vec<Vec<f64>> = g
+            .session
+            .simulation()
+            .reactions()
+            .iter()
+            .map(|r| {
+                vec![
+                    r.id as f64,
+                    r.force[0] as f64,
+                    r.force[1] as f64,
+                    r.force[2] as f64,
+                    r.depth as f64,
+                    r.contacts as f64,
+                ]
+            })
+            .collect();
+        if rows.is_empty() {
+            return Ok(PyArray2::zeros(py, [0, 6], false));
+        }
+        PyArray2::from_vec2(py, &rows).map_err(value_error)
+    }
+
+    #[getter]
+    fn steps(&self) -> u64 {
+        self.lock().session.steps_done()
+    }
+
+    /// (W, H, D).
+    #[getter]
+    fn size(&self) -> (usize, usize, usize) {
+        (self.size[0], self.size[1], self.size[2])
+    }
+
+    #[getter]
+    fn time(&self) -> f64 {
+        let g = self.lock();
+        g.session.steps_done() as f64 * g.session.coefficients().layer.tech
+    }
+
+    #[getter]
+    fn backend(&self) -> String {
+        self.lock().session.simulation().describe()
+    }
+}

@@ -1,0 +1,149 @@
+//! A volume in a session (docs/model.md#volumes-the-3d-dpcm): the same
+//! decisions as a coat's — the model checked for stability and refused
+//! unless forced ([`crate::open::checked_volume`]), the backend chosen
+//! here, the markers taken from the same sources on the same clock — for
+//! a block of phyxels. What a volume does not have yet is refused here,
+//! once, in words: a GPU kernel, and sources that feel the block (a
+//! two-way coupling).
+
+use anyhow::{bail, Result};
+use phyxel::markers::{Marker, MarkerSource};
+use phyxel::model::{Model, Origin};
+use phyxel::volume::{VolumeBackend, VolumeCoefficients, VolumeCpu, VolumeError};
+
+use crate::backend::{BackendChoice, Placement};
+use crate::sources::{open, SourceHandle, SourceKind, Sources};
+use phyxel_io::source::Shared;
+
+/// A volume running: its kernel, its sources, the markers of its last step.
+pub struct VolumeSession {
+    model: Model,
+    origin: Origin,
+    sim: Box<dyn VolumeBackend + Send>,
+    sources: Sources,
+    markers: Vec<Marker>,
+    /// The model's own source while it may still be replaced (the rule of
+    /// every front end, docs/session.md#a-presets-own-markers).
+    provisional: Option<u32>,
+}
+
+impl VolumeSession {
+    /// A volume at rest where `placement` says: the CPU (auto picks it:
+    /// there is no GPU volume kernel yet, and asking for one is refused).
+    pub fn new(model: Model, origin: Origin, coef: VolumeCoefficients, placement: Placement) -> Result<VolumeSession> {
+        if placement.choice == BackendChoice::Gpu {
+            bail!(
+                "{origin}: a volume runs on the CPU for now (the GPU kernel is for 2D coats): \
+                 use --backend cpu or auto"
+            );
+        }
+        let sim = Box::new(VolumeCpu::with_threads(coef, placement.threads));
+        Ok(VolumeSession { model, origin, sim, sources: Sources::default(), markers: Vec::new(), provisional: None })
+    }
+
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+    pub fn origin(&self) -> &Origin {
+        &self.origin
+    }
+    pub fn simulation(&self) -> &dyn VolumeBackend {
+        self.sim.as_ref()
+    }
+    pub fn coefficients(&self) -> &VolumeCoefficients {
+        self.sim.coefficients()
+    }
+    /// The markers of the last step.
+    pub fn markers(&self) -> &[Marker] {
+        &self.markers
+    }
+    pub fn steps_done(&self) -> u64 {
+        self.sim.steps_done()
+    }
+
+    /// Add a marker source (a script, a file, an upstream scene, a network
+    /// port): its markers, already 3D points, press on the block.
+    pub fn add_source(&mut self, kind: &SourceKind) -> Result<SourceHandle> {
+        self.named_a_source();
+        let (src, h) = open(kind, &self.model, &Shared::default())?;
+        if src.feels() {
+            bail!(
+                "{}: {} feels what it presses (a two-way coupling), which a volume does not give back yet",
+                self.origin,
+                kind.describe()
+            );
+        }
+        let t = self.sim.steps_done() as f64 * self.sim.coefficients().layer.tech;
+        self.sources.insert(src, h, t)
+    }
+
+    /// Add any marker source a program hands in (Python's held markers),
+    /// its clock starting now; its key.
+    pub fn add_marker_source(&mut self, source: Box<dyn MarkerSource + Send>) -> Result<u32> {
+        self.named_a_source();
+        let t = self.sim.steps_done() as f64 * self.sim.coefficients().layer.tech;
+        Ok(self.sources.insert(source, SourceHandle::bare(0, None), t)?.key)
+    }
+
+    /// Remove the source under `key`; false if there was none.
+    pub fn remove_source(&mut self, key: u32) -> bool {
+        self.sources.remove(key)
+    }
+
+    /// The model's own source (its scripted paths or upstream scene), if it has one.
+    pub fn start_own_source(&mut self) -> Result<Option<SourceHandle>> {
+        let Some(kind) = SourceKind::of_model(&self.model) else { return Ok(None) };
+        let h = self.add_source(&kind)?;
+        self.provisional = Some(h.key);
+        Ok(Some(h))
+    }
+
+    /// Another source named before the first step replaces the model's own one.
+    fn named_a_source(&mut self) {
+        if let Some(k) = self.provisional.take() {
+            if self.sim.steps_done() == 0 {
+                self.sources.remove(k);
+            }
+        }
+    }
+
+    /// Back to the rest state; the sources start over as a coat's do.
+    pub fn reset(&mut self) {
+        self.sim.reset();
+        self.sources.restart(&self.model);
+        self.markers.clear();
+    }
+
+    /// Compute what the markers feel after each step.
+    pub fn track_reactions(&mut self, on: bool) {
+        self.sim.set_reactions(on);
+    }
+
+    /// Step `n` times, each with its sources' markers at that step's time.
+    pub fn step(&mut self, n: u64) -> Result<(), VolumeError> {
+        let dt = self.sim.coefficients().layer.tech;
+        for _ in 0..n {
+            let t = self.sim.steps_done() as f64 * dt;
+            self.sources.markers_at(t, &mut self.markers);
+            self.sim.set_markers(&self.markers);
+            self.sim.step()?;
+        }
+        Ok(())
+    }
+
+    /// The top layer's vertical displacement `uz − L0` (W × H): the carved
+    /// surface seen from above.
+    pub fn top_surface(&self, out: &mut Vec<f32>) {
+        let c = self.sim.coefficients();
+        let n = c.width() * c.height();
+        let l0 = c.layer.ground.rest_length;
+        let u = &self.sim.state().u[2];
+        out.clear();
+        out.extend(u[u.len() - n..].iter().map(|v| v - l0));
+    }
+
+    /// Every phyxel's displacement `u − L0`, as (D, H, W, 3) values.
+    pub fn displacement(&self, out: &mut Vec<f32>) {
+        self.sim.state().displacement(self.sim.coefficients(), out);
+    }
+}
