@@ -97,8 +97,8 @@ impl Session {
     pub fn new(model: Model, origin: Origin, coef: Coefficients, placement: Placement) -> anyhow::Result<Session> {
         if model.grid.is_volume() {
             anyhow::bail!(
-                "{origin} is a volume (size = [W, H, D]): it runs in a VolumeSession — `phyxel run`, `phyxel check` \
-                 and `phyxel bench --3d` take it; drawing and driving a volume live is not there yet"
+                "{origin} is a volume (size = [W, H, D]): `phyxel run`, `phyxel check`, `phyxel bench --3d` and \
+                 Python take it; drawing it and driving it live are not there yet"
             );
         }
         let placement = placement.resolve()?;
