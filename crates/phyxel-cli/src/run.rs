@@ -90,6 +90,43 @@ pub fn default_run() -> RunArgs {
     }
 }
 
+/// What a run of a coat and of a volume settle alike from the arguments.
+struct Plan {
+    every: u64,
+    out: PathBuf,
+    colormap: ColorMap,
+    source: SourceKind,
+    placement: Placement,
+}
+
+impl Plan {
+    fn of(a: &RunArgs, model: &phyxel::Model) -> Result<Plan> {
+        let file = a.markers.as_ref().map(|p| SourceKind::File {
+            path: p.clone(),
+            looped: false,
+            timing: if a.interpolate { Timing::Interpolate } else { Timing::Hold },
+        });
+        Ok(Plan {
+            every: a.every.unwrap_or((a.steps / 100).max(1)).max(1),
+            out: a.out.clone().unwrap_or_else(|| Path::new("out").join(&model.name)),
+            colormap: a.colormap.or(model.preview.colormap).unwrap_or_default(),
+            source: phyxel_session::source_for(file, a.upstream.as_deref(), model)?,
+            placement: Placement::new(a.backend).with_threads(a.threads),
+        })
+    }
+}
+
+/// The progress bar of a run's steps.
+fn steps_bar(steps: u64) -> ProgressBar {
+    let bar = ProgressBar::new(steps);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40.cyan/blue} {pos}/{len} steps  {per_sec}  eta {eta}  {msg}")
+            .unwrap()
+            .progress_chars("█▉▊▋▌▍▎▏ "),
+    );
+    bar
+}
+
 pub fn run_cmd(a: RunArgs) -> Result<()> {
     let loaded = phyxel_session::load_for(a.preset.as_deref(), a.upstream.as_deref(), a.grid, a.force)?;
     if let Some(w) = &loaded.warning {
@@ -105,16 +142,7 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
             model.name
         );
     }
-    let every = a.every.unwrap_or((a.steps / 100).max(1)).max(1);
-    let out = a.out.clone().unwrap_or_else(|| Path::new("out").join(&model.name));
-    let colormap = a.colormap.or(model.preview.colormap).unwrap_or_default();
-    let file = a.markers.as_ref().map(|p| SourceKind::File {
-        path: p.clone(),
-        looped: false,
-        timing: if a.interpolate { Timing::Interpolate } else { Timing::Hold },
-    });
-    let source = phyxel_session::source_for(file, a.upstream.as_deref(), &model)?;
-    let placement = Placement::new(a.backend).with_threads(a.threads);
+    let Plan { every, out, colormap, source, placement } = Plan::of(&a, &model)?;
     let mut session = Session::new(loaded.model, loaded.origin, loaded.coef, placement)?;
     session.add_source(&source)?;
     a.outputs.start(&mut session)?;
@@ -130,12 +158,7 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
         out.display()
     );
     session.record_heights(Some(rec))?;
-    let bar = ProgressBar::new(a.steps);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40.cyan/blue} {pos}/{len} steps  {per_sec}  eta {eta}  {msg}")
-            .unwrap()
-            .progress_chars("█▉▊▋▌▍▎▏ "),
-    );
+    let bar = steps_bar(a.steps);
     let mut sim_time = 0.0f64;
     let started = Instant::now();
     let mut failure = None;
@@ -196,16 +219,7 @@ fn run_volume(a: RunArgs, loaded: phyxel_session::Loaded) -> Result<()> {
         "{}: live outputs (--osc-out, --field-out, …) send a 2D coat; a volume writes its frames to files",
         loaded.origin
     );
-    let every = a.every.unwrap_or((a.steps / 100).max(1)).max(1);
-    let out = a.out.clone().unwrap_or_else(|| Path::new("out").join(&model.name));
-    let colormap = a.colormap.or(model.preview.colormap).unwrap_or_default();
-    let file = a.markers.as_ref().map(|p| SourceKind::File {
-        path: p.clone(),
-        looped: false,
-        timing: if a.interpolate { Timing::Interpolate } else { Timing::Hold },
-    });
-    let source = phyxel_session::source_for(file, a.upstream.as_deref(), &model)?;
-    let placement = Placement::new(a.backend).with_threads(a.threads);
+    let Plan { every, out, colormap, source, placement } = Plan::of(&a, &model)?;
     let (w, h, d) = (coef.width(), coef.height(), coef.depth);
     let mut session = phyxel_session::VolumeSession::new(model.clone(), loaded.origin, coef, placement)?;
     session.add_source(&source)?;
@@ -220,12 +234,7 @@ fn run_volume(a: RunArgs, loaded: phyxel_session::Loaded) -> Result<()> {
         session.simulation().describe(),
         out.display()
     );
-    let bar = ProgressBar::new(a.steps);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40.cyan/blue} {pos}/{len} steps  {per_sec}  eta {eta}  {msg}")
-            .unwrap()
-            .progress_chars("█▉▊▋▌▍▎▏ "),
-    );
+    let bar = steps_bar(a.steps);
     let (mut top, mut volume) = (Vec::new(), Vec::new());
     let mut write = |session: &phyxel_session::VolumeSession, writer: &mut phyxel::output::FrameWriter| -> Result<()> {
         session.top_surface(&mut top);

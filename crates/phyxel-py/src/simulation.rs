@@ -190,19 +190,23 @@ pub(crate) fn source_kind(
     Ok(k)
 }
 
+/// `Diverged` with where it happened as attributes (`k` for a volume's layer).
+pub(crate) fn diverged(message: String, step: u64, at: &[(&str, usize)], value: f32) -> PyErr {
+    let err = Diverged::new_err(message);
+    Python::attach(|py| {
+        let v = err.value(py);
+        let _ = v.setattr("step", step);
+        for (name, x) in at {
+            let _ = v.setattr(*name, *x);
+        }
+        let _ = v.setattr("value", value);
+    });
+    err
+}
+
 fn step_error(e: StepError) -> PyErr {
     match e {
-        StepError::Diverged(d) => {
-            let err = Diverged::new_err(d.to_string());
-            Python::attach(|py| {
-                let v = err.value(py);
-                let _ = v.setattr("step", d.step);
-                let _ = v.setattr("i", d.i);
-                let _ = v.setattr("j", d.j);
-                let _ = v.setattr("value", d.value);
-            });
-            err
-        }
+        StepError::Diverged(d) => diverged(d.to_string(), d.step, &[("i", d.i), ("j", d.j)], d.value),
         e @ StepError::Recording(_) => value_error(e),
     }
 }

@@ -9,8 +9,8 @@ use phyxel_session::{BackendChoice, Placement, VolumeSession};
 use pyo3::prelude::*;
 
 use crate::model::Model;
-use crate::simulation::{markers_of, source_kind, Given, Held};
-use crate::{anyhow_error, value_error, Diverged};
+use crate::simulation::{diverged, markers_of, source_kind, Given, Held};
+use crate::{anyhow_error, value_error};
 
 struct Inner {
     session: VolumeSession,
@@ -91,18 +91,8 @@ impl NativeVolume {
         while done < n {
             let k = (n - done).min(256);
             let s = &mut g.session;
-            py.detach(|| s.step(k)).map_err(|e| {
-                let err = Diverged::new_err(e.to_string());
-                Python::attach(|py| {
-                    let v = err.value(py);
-                    let _ = v.setattr("step", e.step);
-                    let _ = v.setattr("i", e.i);
-                    let _ = v.setattr("j", e.j);
-                    let _ = v.setattr("k", e.k);
-                    let _ = v.setattr("value", e.value);
-                });
-                err
-            })?;
+            py.detach(|| s.step(k))
+                .map_err(|e| diverged(e.to_string(), e.step, &[("i", e.i), ("j", e.j), ("k", e.k)], e.value))?;
             done += k;
             if let Some(p) = &progress {
                 p.call1((done, n))?;
@@ -112,7 +102,7 @@ impl NativeVolume {
         Ok(g.session.steps_done())
     }
 
-    /// Start a source, as a coat's `add_source` does; its key.
+    /// Start a source, as a coat's `add_source` does: its key, and the address a network source listens on.
     #[pyo3(signature = (kind, name = None, looped = false, interpolate = true, silence = None))]
     fn add_source(
         &self,
@@ -121,10 +111,10 @@ impl NativeVolume {
         looped: bool,
         interpolate: bool,
         silence: Option<f64>,
-    ) -> PyResult<u32> {
+    ) -> PyResult<(u32, Option<String>)> {
         let k = source_kind(kind, name, looped, interpolate, silence)?;
         let h = self.lock().session.add_source(&k).map_err(|e| value_error(format!("{}: {e:#}", k.describe())))?;
-        Ok(h.key)
+        Ok((h.key, h.local))
     }
 
     fn remove_source(&self, key: u32) -> bool {

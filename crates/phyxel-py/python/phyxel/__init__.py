@@ -408,17 +408,6 @@ class Volume(Simulation):
             if progress is True and cb is not None:
                 cb.close()
 
-    def add_source(
-        self,
-        kind: str,
-        name: Optional[str] = None,
-        looped: bool = False,
-        interpolate: bool = True,
-        silence: Optional[float] = None,
-    ) -> int:
-        """Start a marker source, as :meth:`Simulation.add_source`; its key."""
-        return self._native.add_source(kind, name, looped, interpolate, silence)
-
     def reset(self) -> None:
         """Back to the rest state, time 0; the markers given are forgotten."""
         self._native.reset()
