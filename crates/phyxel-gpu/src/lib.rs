@@ -8,6 +8,9 @@
 //! * [`simulation`] — [`GpuSimulation`], a [`phyxel::Backend`] running
 //!   `simulation/step.wgsl` from the same [`phyxel::Coefficients`] as the CPU
 //!   kernel;
+//! * [`volume`] — [`GpuVolume`], a [`phyxel::volume::VolumeBackend`]
+//!   running `volume/step.wgsl` from the same
+//!   [`phyxel::volume::VolumeCoefficients`] as the CPU volume kernels;
 //! * [`render`] — [`render::Renderer`], the heights buffer to pixels
 //!   (colour map, bump), offscreen.
 
@@ -17,8 +20,10 @@ pub mod golden;
 mod layout;
 pub mod render;
 pub mod simulation;
+pub mod volume;
 
 pub use device::{AdapterChoice, Gpu, GpuError};
 pub use simulation::GpuSimulation;
+pub use volume::GpuVolume;
 // the buffers a front end draws in place are wgpu's
 pub use wgpu;

@@ -5,3 +5,4 @@
 mod agreement;
 mod random_models;
 mod render;
+mod volume;

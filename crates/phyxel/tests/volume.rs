@@ -1,9 +1,9 @@
 //! The 3D DPCM (docs/model.md#volumes-the-3d-dpcm): a volume of depth 1
-//! of pins is the 2D coat to the bit; the fast volume kernel is the
-//! reference's to the bit over random models; and the block behaves as
-//! its physics says — the lattice's waves follow its discrete dispersion
+//! of pins is the 2D coat to the bit; and the block behaves as its
+//! physics says — the lattice's waves follow its discrete dispersion
 //! relation, a viscous block loses energy, a plastic block keeps a tool's
-//! hole, a marker held in a settled block feels its ground springs.
+//! hole, a marker held in a settled block feels its ground springs. The
+//! three kernels over random volumes: crates/phyxel-gpu/tests/volume.rs.
 
 use crate::common::*;
 use phyxel::model::{presets, Model, Motion, VolumeSection};
@@ -64,119 +64,6 @@ fn a_volume_of_depth_one_of_pins_is_the_coat_to_the_bit() {
         tried += 1;
     }
     assert!(tried >= 10, "only {tried} presets tried");
-}
-
-mod random {
-    use super::*;
-    use proptest::prelude::*;
-
-    fn model_text(
-        size: [usize; 3],
-        law: &str,
-        topology: &str,
-        faces: [&str; 3],
-        pins: bool,
-        slope: f32,
-        radius: f32,
-    ) -> String {
-        let [w, h, d] = size;
-        let motion = if pins { "pins" } else { "free" };
-        format!(
-            r#"
-            [grid]
-            size = [{w}, {h}, {d}]
-            plane = 0.0
-            [volume]
-            motion = "{motion}"
-            [time]
-            step = 1.0
-            [ground]
-            law = "{law}"
-            stiffness = 0.02
-            viscosity = 0.01
-            threshold = 0.05
-            recovery = 0.001
-            [neighbours]
-            topology = "{topology}"
-            stiffness = 0.12
-            viscosity = 0.005
-            diagonal_weight = 0.7
-            corner_weight = 0.4
-            slope_threshold = {slope}
-            probability = 0.6
-            radius = 1.5
-            [markers]
-            radius = {radius}
-            stiffness = 0.3
-            viscosity = 0.02
-            [boundary]
-            band = 1
-            [boundary.faces]
-            west = "{x}"
-            east = "{x}"
-            south = "{y}"
-            north = "{y}"
-            bottom = "{z}"
-            top = "{zt}"
-            "#,
-            x = faces[0],
-            y = faces[1],
-            z = faces[2],
-            zt = if faces[2] == "periodic" { "periodic" } else { "free" },
-        )
-    }
-
-    proptest! {
-        #![proptest_config(ProptestConfig::with_cases(24))]
-
-        /// Over laws, stencils, faces, motions and moving markers, the fast
-        /// volume kernel gives the reference's bits.
-        #[test]
-        fn the_fast_volume_kernel_is_the_reference(
-            w in prop::sample::select(vec![5usize, 18, 21]),
-            h in 3usize..7,
-            d in 3usize..6,
-            law in prop::sample::select(vec!["elastic", "viscous", "visco-elastic", "plastic"]),
-            topology in prop::sample::select(vec!["none", "axis", "moore", "faces", "edges", "all", "radius", "stochastic"]),
-            fx in prop::sample::select(vec!["fixed", "free", "periodic", "absorbing"]),
-            fy in prop::sample::select(vec!["fixed", "free", "periodic"]),
-            fz in prop::sample::select(vec!["fixed", "free", "periodic"]),
-            pins in any::<bool>(),
-            slope in prop::sample::select(vec![0.0f32, 0.02]),
-            radius in 0.8f32..2.5,
-            seed in 0u64..1000,
-        ) {
-            let fx = if fx == "absorbing" && (w < 3 || h < 3) { "fixed" } else { fx };
-            let text = model_text([w, h, d], law, topology, [fx, fy, fz], pins, slope, radius);
-            let m = model(&text);
-            let c = vcoef(&m);
-            let (mut slow, mut fast) = (VolumeReference::new(c.clone()), VolumeCpu::new(c));
-            // two markers wandering through the block, one above it
-            let mut rng = seed;
-            let mut next = || { rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407); (rng >> 40) as f32 / (1u64 << 24) as f32 };
-            let (mut a, mut b) = ([next() * w as f32, next() * h as f32, -next() * d as f32], [next() * w as f32, next() * h as f32, 0.5]);
-            for step in 0..60 {
-                for v in [&mut a, &mut b] {
-                    v[0] += 0.3 * (next() - 0.5);
-                    v[1] += 0.3 * (next() - 0.5);
-                    v[2] += 0.2 * (next() - 0.5);
-                }
-                let ms = [Marker::new_3d(1, a[0], a[1], a[2]), Marker::new_3d(2, b[0], b[1], b[2])];
-                let ms = if step % 17 == 16 { &ms[..1] } else { &ms[..] };
-                slow.set_markers(ms);
-                fast.set_markers(ms);
-                let (r1, r2) = (slow.step(), fast.step());
-                prop_assert_eq!(r1.is_ok(), r2.is_ok());
-                if r1.is_err() { break; }
-            }
-            let (s, f) = (slow.state(), fast.state());
-            for comp in 0..3 {
-                prop_assert_eq!(bits(&s.u[comp]), bits(&f.u[comp]), "component {} of u: {}", comp, text);
-                prop_assert_eq!(bits(&s.l[comp]), bits(&f.l[comp]), "component {} of L", comp);
-            }
-            prop_assert!(s.u[2].iter().any(|&z| z != 0.0) || s.markers.is_empty());
-        }
-    }
 }
 
 /// A free elastic lattice (faces, periodic, no ground) rung in one of its

@@ -48,6 +48,14 @@ pub trait VolumeBackend {
     fn set_markers(&mut self, markers: &[Marker]);
     /// Advance one step; on a non-finite displacement the state stays at the last finite step.
     fn step(&mut self) -> Result<(), VolumeError>;
+    /// Advance one step per frame of markers (a GPU encodes them together).
+    fn step_many(&mut self, frames: &[&[Marker]]) -> Result<(), VolumeError> {
+        for f in frames {
+            self.set_markers(f);
+            self.step()?;
+        }
+        Ok(())
+    }
     fn steps_done(&self) -> u64;
     /// The state (displacements at n and n−1, plastic rest).
     fn state(&self) -> &VolumeState;
