@@ -79,7 +79,7 @@ pub struct BenchArgs {
     #[arg(long)]
     outputs: bool,
     /// Instead of the table: the volume's table (the 3D DPCM), cubes of --cubes phyxels a side
-    /// × --markers (1, 300, 1000 by default), on the CPU.
+    /// × --markers (1, 300, 1000 by default), on each --backend.
     #[arg(long = "3d")]
     volume: bool,
     /// With --3d: the cubes' sides, comma-separated.
@@ -109,7 +109,7 @@ pub fn bench_cmd(a: BenchArgs) -> Result<()> {
     if a.volume {
         let markers =
             if a.markers == [1, 20, 50, 100, 300, 1000, 10000] { vec![1, 300, 1000] } else { a.markers.clone() };
-        return bench_volume(&a.cubes, &markers, a.steps, a.seconds, a.threads, a.json.as_deref());
+        return bench_volume(&a.cubes, &markers, &a, a.json.as_deref());
     }
     let cfg = BenchConfig {
         grid: a.grid,
@@ -339,42 +339,64 @@ fn bench_outputs(grid: [usize; 2], threads: Option<usize>, markers: usize, steps
 const ROUNDS: usize = 5;
 
 /// `phyxel bench --3d`: steps per second of the volume benchmark
-/// (`phyxel::bench::volume_model`) per cube and marker count.
-fn bench_volume(
-    cubes: &[usize],
-    markers: &[usize],
-    steps: usize,
-    seconds: f64,
-    threads: Option<usize>,
-    json: Option<&std::path::Path>,
-) -> Result<()> {
+/// (`phyxel::bench::volume_model`) per cube and marker count, on each backend asked for.
+fn bench_volume(cubes: &[usize], markers: &[usize], a: &BenchArgs, json: Option<&std::path::Path>) -> Result<()> {
+    use phyxel::volume::{VolumeBackend, VolumeCoefficients, VolumeCpu};
     for &n in cubes {
         anyhow::ensure!((3..=1024).contains(&n), "--cubes: a side of {n} phyxels (3 to 1024)");
         let m = bench::volume_model(n);
-        phyxel::volume::VolumeCoefficients::new(&m, &phyxel::model::Origin::BuiltIn("bench-3d".into()))?;
+        VolumeCoefficients::new(&m, &phyxel::model::Origin::BuiltIn("bench-3d".into()))?;
     }
-    let bar = ProgressBar::new((cubes.len() * markers.len()) as u64);
-    bar.set_style(ProgressStyle::with_template("bench --3d {bar:40.cyan/blue} {pos}/{len} rows  {msg}").unwrap());
-    let mut rows = Vec::new();
-    let mut describe = String::new();
-    for &n in cubes {
-        for &k in markers {
-            bar.set_message(format!("{n}³, {k} markers"));
-            let (row, d) = bench::time_volume(n, k, steps, seconds, threads);
-            describe = d;
-            rows.push(row);
-            bar.inc(1);
+    let (cpu, gpu) = a.backend.resolve()?;
+    if let Some(g) = &gpu {
+        if g.is_software() {
+            eprintln!("note: {} is a software rasteriser: its figures say nothing of a real GPU", g.describe());
         }
+        // fail here, with the reason, rather than inside the timing loop
+        for &n in cubes {
+            let m = bench::volume_model(n);
+            let c = VolumeCoefficients::new(&m, &phyxel::model::Origin::BuiltIn("bench-3d".into()))?;
+            drop(phyxel_gpu::GpuVolume::new(g.clone(), c).with_context(|| format!("bench --3d at {n}³ on the GPU"))?);
+        }
+    }
+    let backends: Vec<&str> = [cpu.then_some("cpu"), gpu.as_ref().map(|_| "gpu")].into_iter().flatten().collect();
+    let bar = ProgressBar::new((cubes.len() * markers.len() * backends.len()) as u64);
+    bar.set_style(ProgressStyle::with_template("bench --3d {bar:40.cyan/blue} {pos}/{len} rows  {msg}").unwrap());
+    let mut rows: Vec<(String, bench::VolumeBenchRow)> = Vec::new();
+    let mut described = Vec::new();
+    for &backend in &backends {
+        let threads = a.threads;
+        let mut make = |c: VolumeCoefficients| -> Box<dyn VolumeBackend> {
+            match (&gpu, backend) {
+                (Some(g), "gpu") => {
+                    Box::new(phyxel_gpu::GpuVolume::new(g.clone(), c).expect("the GPU took this volume a moment ago"))
+                }
+                _ => Box::new(VolumeCpu::with_threads(c, threads)),
+            }
+        };
+        let mut describe = String::new();
+        for &n in cubes {
+            for &k in markers {
+                bar.set_message(format!("{backend}: {n}³, {k} markers"));
+                let (row, d) = bench::time_volume(n, k, a.steps, a.seconds, &mut make);
+                describe = d;
+                rows.push((backend.to_string(), row));
+                bar.inc(1);
+            }
+        }
+        described.push(describe);
     }
     bar.finish_and_clear();
     println!(
-        "phyxel bench --3d — {describe}; free phyxels, face links (visco-elastic), plastic ground, \
-         markers R = 3 phyxels on random walks over the top"
+        "phyxel bench --3d — {}; free phyxels, face links (visco-elastic), plastic ground, \
+         markers R = 3 phyxels on random walks over the top",
+        described.join("; ")
     );
-    println!("{:>10} {:>8} {:>12} {:>22}", "cube", "markers", "steps/s", "ns per phyxel-step");
-    for r in &rows {
+    println!("{:>8} {:>10} {:>8} {:>12} {:>22}", "backend", "cube", "markers", "steps/s", "ns per phyxel-step");
+    for (b, r) in &rows {
         println!(
-            "{:>10} {:>8} {:>12.1} {:>22.2}",
+            "{:>8} {:>10} {:>8} {:>12.1} {:>22.2}",
+            b,
             format!("{}³", r.size[0]),
             r.markers,
             r.steps_per_s,
@@ -382,7 +404,15 @@ fn bench_volume(
         );
     }
     if let Some(path) = json {
-        let v = serde_json::json!({ "describe": describe, "results": rows });
+        let results: Vec<serde_json::Value> = rows
+            .iter()
+            .map(|(b, r)| {
+                let mut v = serde_json::to_value(r).unwrap_or_default();
+                v["backend"] = serde_json::json!(b);
+                v
+            })
+            .collect();
+        let v = serde_json::json!({ "describe": described, "results": results });
         std::fs::write(path, serde_json::to_string_pretty(&v)?)
             .with_context(|| format!("cannot write {}", path.display()))?;
         println!("results written to {}", path.display());

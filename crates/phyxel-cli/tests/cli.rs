@@ -427,10 +427,10 @@ fn grids_beyond_the_limits_are_refused() {
 
 /// A volume from a fresh clone's data folder: `check` prints its layers and
 /// margin, `run --format npy` writes (D, H, W, 3) float32 frames and an
-/// index giving that shape, `bench --3d` its table; the 2D-only commands
-/// and the GPU refuse it in words.
+/// index giving that shape, `bench --3d` its table, `--backend gpu` the
+/// same block; the 2D-only commands refuse it in words.
 #[test]
-fn a_volume_checks_runs_and_benches_and_the_coat_commands_refuse_it() {
+fn a_volume_checks_runs_on_both_backends_and_benches_and_the_coat_commands_refuse_it() {
     let clay = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/volumes/clay-block.toml");
     let o = phyxel(&["check", clay]);
     assert!(o.status.success(), "{}", text(&o));
@@ -462,6 +462,32 @@ fn a_volume_checks_runs_and_benches_and_the_coat_commands_refuse_it() {
     assert!(text(&o).contains("8³") && text(&o).contains("steps/s"), "{}", text(&o));
     let o = phyxel(&["render", "--preset", clay, "--out", tmp("volume.png").to_str().unwrap()]);
     assert!(!o.status.success() && text(&o).contains("describes a volume"), "{}", text(&o));
-    let o = phyxel(&["run", "--preset", clay, "--backend", "gpu", "--steps", "1"]);
-    assert!(!o.status.success() && text(&o).contains("a volume runs on the CPU"), "{}", text(&o));
+    // the same run on the GPU (Mesa's llvmpipe in CI) writes the same block, to rounding
+    let on_gpu = tmp("volume-run-gpu");
+    let o = phyxel(&[
+        "run",
+        "--preset",
+        clay,
+        "--backend",
+        "gpu",
+        "--steps",
+        "40",
+        "--every",
+        "40",
+        "--format",
+        "npy",
+        "--out",
+        on_gpu.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let g = std::fs::read(on_gpu.join("frame_000040.npy")).expect("the GPU's last frame");
+    assert_eq!(g.len(), npy.len());
+    let floats = |b: &[u8]| -> Vec<f32> {
+        b[10 + header.len()..].chunks(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
+    };
+    let (c, g) = (floats(&npy), floats(&g));
+    let amp = c.iter().fold(0.0f32, |a, v| a.max(v.abs()));
+    assert!(amp > 1e-4, "the tool moved the clay: {amp}");
+    let worst = c.iter().zip(&g).fold(0.0f32, |a, (x, y)| a.max((x - y).abs()));
+    assert!(worst <= 1e-5 * amp, "GPU against CPU: {worst} of {amp}");
 }

@@ -451,10 +451,21 @@ def test_a_volume_steps_and_its_displacement_is_a_block_of_vectors():
     assert sim.steps == 0 and np.abs(sim.displacement).max() == 0
 
 
-def test_a_volume_unstable_or_on_the_gpu_is_refused_in_words():
+def test_an_unstable_volume_is_refused_in_words():
     with pytest.raises(ValueError, match="unstable"):
         phyxel.Model.from_toml(CLAY.replace("stiffness = 300.0", "stiffness = 9000.0"))
     m = phyxel.Model.from_toml(CLAY.replace("stiffness = 300.0", "stiffness = 9000.0"), force=True)
-    with pytest.raises(ValueError, match="a volume runs on the CPU"):
-        phyxel.Simulation(phyxel.Model.from_toml(CLAY), backend="gpu")
     assert phyxel.Simulation(m, force=True).grid == (20, 16, 8)
+
+
+def test_a_volume_on_the_gpu_gives_the_cpus_block():
+    m = phyxel.Model.from_toml(CLAY)
+    tool = np.array([[0, 0.1, 0.08, -0.03]])
+    cpu = phyxel.Simulation(m, backend="cpu")
+    gpu = phyxel.Simulation(m, backend="gpu")
+    assert "gpu" in gpu.backend and "cpu" in cpu.backend
+    for s in (cpu, gpu):
+        s.step(60, markers=tool)
+    a, b = cpu.displacement, gpu.displacement
+    assert np.abs(a).max() > 1e-3
+    assert np.abs(a - b).max() <= 1e-5 * np.abs(a).max()

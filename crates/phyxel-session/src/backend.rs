@@ -3,8 +3,9 @@
 
 use std::sync::Arc;
 
+use phyxel::volume::{VolumeBackend, VolumeCoefficients, VolumeCpu};
 use phyxel::{Backend, Coefficients, CpuSimulation, GridMismatch, Marker, SimulationError};
-use phyxel_gpu::{AdapterChoice, Gpu, GpuError, GpuSimulation};
+use phyxel_gpu::{AdapterChoice, Gpu, GpuError, GpuSimulation, GpuVolume};
 use serde::{Deserialize, Serialize};
 
 /// The backend a user asks for.
@@ -114,19 +115,38 @@ impl Placement {
     /// (slower than the CPU kernel) and falls back to the CPU when the GPU
     /// cannot hold the model (with a warning).
     pub fn start(&self, coef: Coefficients) -> Result<Simulation, GpuError> {
-        let cpu = |coef| Simulation::Cpu(CpuSimulation::with_threads(coef, self.threads));
+        self.place(
+            coef,
+            |coef| Simulation::Cpu(CpuSimulation::with_threads(coef, self.threads)),
+            |g, coef| Ok(Simulation::Gpu(GpuSimulation::new(g, coef)?)),
+        )
+    }
+
+    /// A volume's kernel here, by the same rule as [`Placement::start`].
+    pub fn start_volume(&self, coef: VolumeCoefficients) -> Result<Box<dyn VolumeBackend + Send>, GpuError> {
+        self.place(
+            coef,
+            |coef| Box::new(VolumeCpu::with_threads(coef, self.threads)) as Box<dyn VolumeBackend + Send>,
+            |g, coef| Ok(Box::new(GpuVolume::new(g, coef)?) as Box<dyn VolumeBackend + Send>),
+        )
+    }
+
+    /// The one rule of where a model runs, for coats and volumes alike.
+    fn place<C: Clone, T>(
+        &self,
+        coef: C,
+        cpu: impl FnOnce(C) -> T,
+        gpu: impl FnOnce(Arc<Gpu>, C) -> Result<T, GpuError>,
+    ) -> Result<T, GpuError> {
         if self.lands_on() == BackendChoice::Cpu {
             return Ok(cpu(coef));
         }
         match (&self.gpu, self.choice) {
             (_, BackendChoice::Cpu) | (None, BackendChoice::Auto) => Ok(cpu(coef)),
-            (Some(g), BackendChoice::Gpu) => Ok(Simulation::Gpu(GpuSimulation::new(g.clone(), coef)?)),
-            (None, BackendChoice::Gpu) => {
-                let g = Gpu::new(AdapterChoice::Any)?;
-                Ok(Simulation::Gpu(GpuSimulation::new(g, coef)?))
-            }
-            (Some(g), BackendChoice::Auto) => match GpuSimulation::new(g.clone(), coef.clone()) {
-                Ok(s) => Ok(Simulation::Gpu(s)),
+            (Some(g), BackendChoice::Gpu) => gpu(g.clone(), coef),
+            (None, BackendChoice::Gpu) => gpu(Gpu::new(AdapterChoice::Any)?, coef),
+            (Some(g), BackendChoice::Auto) => match gpu(g.clone(), coef.clone()) {
+                Ok(s) => Ok(s),
                 Err(e) => {
                     tracing::warn!("{e}; running on the CPU");
                     Ok(cpu(coef))

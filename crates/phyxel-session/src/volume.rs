@@ -2,16 +2,17 @@
 //! decisions as a coat's — the model checked for stability and refused
 //! unless forced ([`crate::open::checked_volume`]), the backend chosen
 //! here, the markers taken from the same sources on the same clock — for
-//! a block of phyxels. What a volume does not have yet is refused here,
-//! once, in words: a GPU kernel, and sources that feel the block (a
-//! two-way coupling).
+//! a block of phyxels, on the CPU or the GPU by the coat's rule
+//! ([`Placement::start_volume`]). What a volume does not have yet is
+//! refused here, once, in words: sources that feel the block (a two-way
+//! coupling).
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use phyxel::markers::{Marker, MarkerSource};
 use phyxel::model::{Model, Origin};
-use phyxel::volume::{VolumeBackend, VolumeCoefficients, VolumeCpu, VolumeError};
+use phyxel::volume::{VolumeBackend, VolumeCoefficients, VolumeError};
 
-use crate::backend::{BackendChoice, Placement};
+use crate::backend::Placement;
 use crate::sources::{open, SourceHandle, SourceKind, Sources};
 use phyxel_io::source::Shared;
 
@@ -28,16 +29,10 @@ pub struct VolumeSession {
 }
 
 impl VolumeSession {
-    /// A volume at rest where `placement` says: the CPU (auto picks it:
-    /// there is no GPU volume kernel yet, and asking for one is refused).
+    /// A volume at rest where `placement` says (the coat's rule: auto takes
+    /// a hardware GPU that holds it, else the CPU).
     pub fn new(model: Model, origin: Origin, coef: VolumeCoefficients, placement: Placement) -> Result<VolumeSession> {
-        if placement.choice == BackendChoice::Gpu {
-            bail!(
-                "{origin}: a volume runs on the CPU for now (the GPU kernel is for 2D coats): \
-                 use --backend cpu or auto"
-            );
-        }
-        let sim = Box::new(VolumeCpu::with_threads(coef, placement.threads));
+        let sim = placement.start_volume(coef).with_context(|| format!("{origin}: the volume's kernel"))?;
         Ok(VolumeSession { model, origin, sim, sources: Sources::default(), markers: Vec::new(), provisional: None })
     }
 
@@ -119,14 +114,26 @@ impl VolumeSession {
         self.sim.set_reactions(on);
     }
 
-    /// Step `n` times, each with its sources' markers at that step's time.
+    /// Step `n` times, each with its sources' markers at that step's time
+    /// (in batches, which a GPU encodes together).
     pub fn step(&mut self, n: u64) -> Result<(), VolumeError> {
+        const BATCH: u64 = 64;
         let dt = self.sim.coefficients().layer.tech;
-        for _ in 0..n {
-            let t = self.sim.steps_done() as f64 * dt;
-            self.sources.markers_at(t, &mut self.markers);
-            self.sim.set_markers(&self.markers);
-            self.sim.step()?;
+        let mut frames: Vec<Vec<Marker>> = Vec::new();
+        let mut left = n;
+        while left > 0 {
+            let count = left.min(BATCH) as usize;
+            frames.resize_with(count, Vec::new);
+            let t0 = self.sim.steps_done();
+            for (k, f) in frames.iter_mut().enumerate() {
+                self.sources.markers_at((t0 + k as u64) as f64 * dt, f);
+            }
+            let refs: Vec<&[Marker]> = frames.iter().map(|f| f.as_slice()).collect();
+            self.sim.step_many(&refs)?;
+            if let Some(last) = frames.last() {
+                self.markers.clone_from(last);
+            }
+            left -= count as u64;
         }
         Ok(())
     }

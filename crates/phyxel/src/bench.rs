@@ -277,43 +277,46 @@ pub struct VolumeBenchRow {
     pub ns_per_phyxel_step: f64,
 }
 
-/// Time a cube of `n³` phyxels with `markers` markers: the median step
-/// time of batches of 16 steps, after a warm-up, over `steps` steps or
-/// `seconds` of timing, whichever ends first (at least three batches).
+/// Time a cube of `n³` phyxels with `markers` markers on the kernel
+/// `make` builds: the median step time of batches of 16 steps (one
+/// `step_many` each, as a GPU encodes them), after a warm-up, over `steps`
+/// steps or `seconds` of timing, whichever ends first (at least three batches).
 pub fn time_volume(
     n: usize,
     markers: usize,
     steps: usize,
     seconds: f64,
-    threads: Option<usize>,
+    make: &mut dyn FnMut(crate::volume::VolumeCoefficients) -> Box<dyn crate::volume::VolumeBackend>,
 ) -> (VolumeBenchRow, String) {
-    use crate::volume::{VolumeBackend, VolumeCoefficients, VolumeCpu};
+    use crate::volume::VolumeCoefficients;
     let model = volume_model(n);
     let coef = VolumeCoefficients::new(&model, &Origin::BuiltIn(model.name.clone())).expect("the volume bench model");
     let tech = coef.layer.tech;
     let mut script = random_walks(&coef.layer, markers);
-    // radius 3 phyxels, not the 2D bench's 10
-    let mut frame = Vec::new();
-    let mut sim = VolumeCpu::with_threads(coef, threads);
-    let mut step = |sim: &mut VolumeCpu| {
-        script.markers_at(sim.steps_done() as f64 * tech, &mut frame);
-        for m in &mut frame {
-            m.radius = Some(0.03);
-        }
-        sim.set_markers(&frame);
-        sim.step().expect("the volume bench model is stable");
-    };
-    for _ in 0..(steps / 10).clamp(3, 50) {
-        step(&mut sim);
-    }
+    let mut sim = make(coef);
     let block = 16;
+    let mut frames = vec![Vec::new(); block];
+    let mut batch = |sim: &mut dyn crate::volume::VolumeBackend, count: usize| {
+        let t0 = sim.steps_done();
+        for (k, frame) in frames.iter_mut().take(count).enumerate() {
+            script.markers_at((t0 + k as u64) as f64 * tech, frame);
+            // radius 3 phyxels, not the 2D bench's 10
+            for m in frame.iter_mut() {
+                m.radius = Some(0.03);
+            }
+        }
+        let refs: Vec<&[crate::markers::Marker]> = frames[..count].iter().map(|f| f.as_slice()).collect();
+        sim.step_many(&refs).expect("the volume bench model is stable");
+    };
+    for _ in 0..(steps / 10).clamp(3, 50).div_ceil(block) {
+        batch(sim.as_mut(), block);
+    }
     let (mut per_step, mut done) = (Vec::new(), 0);
     let started = Instant::now();
     while done < steps && (per_step.len() < 3 || started.elapsed().as_secs_f64() < seconds) {
         let t0 = Instant::now();
-        for _ in 0..block {
-            step(&mut sim);
-        }
+        // (a GPU's step_many returns once its status word is read: the batch is done)
+        batch(sim.as_mut(), block);
         per_step.push(t0.elapsed().as_secs_f64() / block as f64);
         done += block;
     }
