@@ -3,7 +3,7 @@
 //! ground law, every stencil (in-plane, faces, edges, all, radius,
 //! stochastic), the slope threshold, each face free, fixed, periodic or
 //! absorbing, pins or free phyxels, the columns' maps (mask, K0, Z0, Kn,
-//! threshold), flattening ≠ 1, markers with their own parameters that
+//! threshold), solid phyxels (`maps.solid`, a .npy block or one image a layer), flattening ≠ 1, markers with their own parameters that
 //! wander into the block, out of it and away — and runs the reference,
 //! the fast CPU kernel and the GPU through the same steps. The fast
 //! kernel gives the reference's bits; the GPU agrees within 1e-5 of the
@@ -136,6 +136,30 @@ fn draw_model(seed: u64, dir: &Path) -> (Model, String) {
             maps += &format!("{key} = {{ image = \"{file}\", low = {}, high = {} }}\n", d.f(0.0, 1.0), d.f(1.0, 2.0));
         }
     }
+    if d.chance(0.25) {
+        // solid phyxels, phyxel by phyxel: a .npy block or one image a layer
+        let (cx, cy, cz, r) = (d.f(0.0, w as f64), d.f(0.0, h as f64), d.f(0.0, depth as f64), d.f(1.0, 4.0));
+        let solid = |i: usize, j: usize, k: usize| {
+            ((i as f64 - cx).powi(2) + (j as f64 - cy).powi(2) + (k as f64 - cz).powi(2)).sqrt() < r
+        };
+        if d.chance(0.5) {
+            let v: Vec<f32> =
+                (0..w * h * depth).map(|p| if solid(p % w, (p / w) % h, p / (w * h)) { 0.0 } else { 1.0 }).collect();
+            phyxel::output::formats::write_npy_shaped(&dir.join("solid.npy"), &v, &[depth, h, w]).unwrap();
+            maps += "solid = \"solid.npy\"\n";
+        } else {
+            let mut names = Vec::new();
+            for k in 0..depth {
+                // an image's top row is the layer's last row
+                let img = image::GrayImage::from_fn(w as u32, h as u32, |x, y| {
+                    image::Luma([if solid(x as usize, h - 1 - y as usize, k) { 0 } else { 255 }])
+                });
+                img.save(dir.join(format!("solid-{k}.png"))).unwrap();
+                names.push(format!("\"solid-{k}.png\""));
+            }
+            maps += &format!("solid = [{}]\n", names.join(", "));
+        }
+    }
     if !maps.is_empty() {
         t += &format!("[maps]\n{maps}");
     }
@@ -186,7 +210,12 @@ fn case_dir(seed: u64) -> PathBuf {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 32, failure_persistence: None, ..ProptestConfig::default() })]
+    // 32 cases in CI; PROPTEST_CASES=1000 for a long sweep
+    #![proptest_config(ProptestConfig {
+        cases: std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(32),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn the_three_volume_kernels_agree_over_random_models(seed in any::<u64>()) {

@@ -348,3 +348,145 @@ fn the_fast_volume_kernel_does_not_depend_on_its_threads() {
         assert_eq!(bits(&one.state().u[a]), bits(&three.state().u[a]), "component {a}");
     }
 }
+
+/// `maps.solid` (docs/model.md#masks-in-3d): a block whose lower half is
+/// solid rock (a `.npy` array, or one image a layer) under a pushing tool:
+/// every solid phyxel stays exactly at rest on both CPU kernels, the clay
+/// above it moves; a map of the wrong shape or count is refused by name.
+#[test]
+fn solid_phyxels_of_a_volume_never_move() {
+    let dir = std::env::temp_dir().join(format!("phyxel-solid-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (w, h, d) = (12usize, 10usize, 6usize);
+    let solid_below = |k: usize| k < 3;
+    let values: Vec<f32> = (0..d * h * w).map(|p| if solid_below(p / (w * h)) { 0.0 } else { 1.0 }).collect();
+    phyxel::output::formats::write_npy_shaped(&dir.join("rock.npy"), &values, &[d, h, w]).unwrap();
+    let mut layers = Vec::new();
+    for k in 0..d {
+        let g = if solid_below(k) { 0u8 } else { 255 };
+        let name = format!("layer-{k}.png");
+        image::GrayImage::from_pixel(w as u32, h as u32, image::Luma([g])).save(dir.join(&name)).unwrap();
+        layers.push(format!("\"{name}\""));
+    }
+    let text = |solid: &str| {
+        format!(
+            r#"
+            [grid]
+            size = [{w}, {h}, {d}]
+            [volume]
+            motion = "free"
+            [time]
+            step = 1.0
+            [ground]
+            law = "visco-elastic"
+            stiffness = 0.02
+            viscosity = 0.05
+            [neighbours]
+            topology = "edges"
+            stiffness = 0.1
+            viscosity = 0.01
+            [markers]
+            radius = 2.5
+            stiffness = 0.3
+            [boundary.faces]
+            top = "free"
+            [maps]
+            solid = {solid}
+            "#
+        )
+    };
+    for solid in ["\"rock.npy\"".to_string(), format!("[{}]", layers.join(", "))] {
+        let path = dir.join("block.toml");
+        std::fs::write(&path, text(&solid)).unwrap();
+        let m = Model::from_file(&path).unwrap();
+        let c = VolumeCoefficients::new(&m, &phyxel::model::Origin::File(path.clone())).unwrap();
+        let mut kernels: Vec<Box<dyn VolumeBackend>> =
+            vec![Box::new(VolumeReference::new(c.clone())), Box::new(VolumeCpu::new(c.clone()))];
+        for kernel in kernels.iter_mut() {
+            for s in 0..80 {
+                // a tool pressed into the clay and dragged across
+                kernel.set_markers(&[Marker::new_3d(1, 3.0 + 0.08 * s as f32, 5.0, -2.0)]);
+                kernel.step().unwrap();
+            }
+            let st = kernel.state();
+            let l0 = c.layer.ground.rest_length;
+            for p in 0..c.len() {
+                let rest = [0.0, 0.0, l0];
+                let moved = (0..3).any(|a| st.u[a][p] != rest[a]);
+                if solid_below(p / (w * h)) {
+                    assert!(!moved, "{solid}: solid phyxel {p} moved");
+                }
+            }
+            let clay = (w * h * 3..c.len()).filter(|&p| (st.u[2][p] - l0).abs() > 1e-4).count();
+            assert!(clay > 10, "{solid}: the clay above the rock moved ({clay} phyxels)");
+        }
+        assert_eq!(
+            bits(&kernels[0].state().u[2]),
+            bits(&kernels[1].state().u[2]),
+            "{solid}: the two kernels, bit for bit"
+        );
+    }
+    // refused by name: a map of the wrong shape, or too few layers
+    phyxel::output::formats::write_npy_shaped(&dir.join("flat.npy"), &vec![1.0; h * w], &[h, w]).unwrap();
+    std::fs::write(dir.join("bad.toml"), text("\"flat.npy\"")).unwrap();
+    let m = Model::from_file(&dir.join("bad.toml")).unwrap();
+    let e = VolumeCoefficients::new(&m, &phyxel::model::Origin::File(dir.join("bad.toml"))).unwrap_err().to_string();
+    assert!(e.contains("maps.solid") && e.contains("(6, 10, 12)"), "{e}");
+    std::fs::write(dir.join("bad.toml"), text("[\"layer-0.png\"]")).unwrap();
+    let e = Model::from_file(&dir.join("bad.toml")).unwrap_err().to_string();
+    assert!(e.contains("maps.solid") && e.contains("1 images for 6 layers"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The fast volume kernel gives the same bits on every instruction set
+/// (baseline, AVX2, AVX-512, as far as this CPU has them), free phyxels and
+/// pins, grouped and link by link.
+#[test]
+fn the_fast_volume_kernel_gives_the_same_bits_on_every_instruction_set() {
+    use phyxel::simulation::Isa;
+    for (topology, motion, slope) in [("all", "free", 0.0), ("edges", "free", 0.01), ("faces", "pins", 0.0)] {
+        let m = model(&format!(
+            r#"
+            [grid]
+            size = [40, 12, 8]
+            [volume]
+            motion = "{motion}"
+            [time]
+            step = 1.0
+            [ground]
+            law = "plastic"
+            stiffness = 0.02
+            viscosity = 0.01
+            threshold = 0.02
+            [neighbours]
+            topology = "{topology}"
+            stiffness = 0.08
+            viscosity = 0.004
+            slope_threshold = {slope}
+            [markers]
+            radius = 2.0
+            stiffness = 0.3
+            viscosity = 0.02
+            [boundary.faces]
+            top = "free"
+            south = "periodic"
+            north = "periodic"
+            "#
+        ));
+        let run = |isa: Isa| {
+            let mut s = VolumeCpu::new(vcoef(&m));
+            s.set_isa(isa);
+            for step in 0..120 {
+                let x = 4.0 + 0.25 * step as f32;
+                s.set_markers(&[Marker::new_3d(1, x, 6.0, -1.5), Marker::new_3d(2, 36.0 - x, 3.0, -0.5)]);
+                s.step().unwrap();
+            }
+            (0..3).map(|a| bits(&s.state().u[a])).collect::<Vec<_>>()
+        };
+        let base = run(Isa::Baseline);
+        assert!(base[2].iter().any(|&b| f32::from_bits(b) != 0.0));
+        for isa in [Isa::Avx2, Isa::Avx512] {
+            assert_eq!(run(isa), base, "{topology}, {motion}: {isa:?} differs from the baseline");
+        }
+    }
+}

@@ -74,6 +74,7 @@ const MAP_THRESHOLD: u32 = 32;
 const MAP_MOBILE: u32 = 64;
 const MAP_Z0_PHYXELS: u32 = 128;
 const FREE: u32 = 256;
+const MAP_MOBILE_PHYXELS: u32 = 512;
 const GROUPED_EVERYWHERE: u32 = 0x100;
 const FACE_FIXED: u32 = 0;
 const FACE_FREE: u32 = 1;
@@ -93,6 +94,7 @@ pub(super) const SHADER_CONSTANTS: &[(&str, u32)] = &[
     ("MAP_MOBILE", MAP_MOBILE),
     ("MAP_Z0_PHYXELS", MAP_Z0_PHYXELS),
     ("FREE", FREE),
+    ("MAP_MOBILE_PHYXELS", MAP_MOBILE_PHYXELS),
     ("AXIS", phyxel::volume::coefficients::AXIS as u32),
     ("DIAGONAL", phyxel::volume::coefficients::DIAGONAL as u32),
     ("VERTICAL", phyxel::volume::coefficients::VERTICAL as u32),
@@ -141,7 +143,11 @@ pub(super) fn model_data(c: &VolumeCoefficients) -> (Params, Vec<f32>, Branches)
         None => put(MAP_Z0_COLUMNS, f.z0.as_ref(), &mut data),
     };
     let off_threshold = put(MAP_THRESHOLD, f.threshold.as_ref(), &mut data);
-    let off_mobile = put(MAP_MOBILE, f.mobile.as_ref(), &mut data);
+    // a volume's solid phyxels (the columns' mask within them), else the columns' mask
+    let off_mobile = match &c.mobile {
+        Some(m) => put(MAP_MOBILE_PHYXELS, Some(m), &mut data),
+        None => put(MAP_MOBILE, f.mobile.as_ref(), &mut data),
+    };
     let (mut off_wk, mut off_wz) = (0, 0);
     if let (Some(lk), Some(lz)) = (&f.link_k, &f.link_z) {
         flags |= PER_LINK;

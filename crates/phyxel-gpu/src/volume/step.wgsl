@@ -75,6 +75,7 @@ const MAP_THRESHOLD: u32 = 32u;
 const MAP_MOBILE: u32 = 64u;
 const MAP_Z0_PHYXELS: u32 = 128u;
 const FREE: u32 = 256u;
+const MAP_MOBILE_PHYXELS: u32 = 512u;
 
 // The grouped form's classes (`phyxel::volume::coefficients`), and its reach
 const AXIS: u32 = 1u;
@@ -230,7 +231,9 @@ fn diagonal_sum(a: u32, i: u32, j: u32, k: u32, dk: i32) -> f32 {
     return (y3(a, i, j, k, -1, 1, dk) + y3(a, i, j, k, 1, 1, dk)) + (y3(a, i, j, k, -1, -1, dk) + y3(a, i, j, k, 1, -1, dk));
 }
 
-// Whether phyxel (i, j, k) is summed in the grouped form (`Grouped3::at`).
+// Whether phyxel (i, j, k) is summed in the grouped form (`Grouped3::at`):
+// everywhere, or in a grid wide enough wherever it lies on no free face the
+// stencil reaches (the top and bottom only for a stencil linking layers).
 fn grouped_at(i: u32, j: u32, k: u32) -> bool {
     if (GROUPED == 0u) {
         return false;
@@ -238,9 +241,18 @@ fn grouped_at(i: u32, j: u32, k: u32) -> bool {
     if ((GROUPED & GROUPED_EVERYWHERE) != 0u) {
         return true;
     }
+    if (WIDTH < GROUPED_MIN_WIDTH) {
+        return false;
+    }
     let vertical = (GROUPED & (VERTICAL | VERTICAL_EDGES | CORNERS)) != 0u;
-    let in_layer = WIDTH >= GROUPED_MIN_WIDTH && i >= 1u && i + 1u < WIDTH && j >= 1u && j + 1u < HEIGHT;
-    return in_layer && (!vertical || (k >= 1u && k + 1u < max(DEPTH, 1u)));
+    var on = array<bool, 6>(i == 0u, i + 1u == WIDTH, j == 0u, j + 1u == HEIGHT, k == 0u, k + 1u == max(DEPTH, 1u));
+    for (var f = 0u; f < 6u; f = f + 1u) {
+        let free = ((FACES >> (2u * f)) & 3u) == FACE_FREE;
+        if (free && (f < 4u || vertical) && on[f]) {
+            return false;
+        }
+    }
+    return true;
 }
 
 // The grouped form's force on component a (`Grouped3::force`): class by
@@ -522,6 +534,7 @@ fn main(
     if (has(MAP_Z0_PHYXELS)) { z0 = model[P.off_z0 + p]; }
     if (has(MAP_THRESHOLD)) { thr = model[P.off_threshold + col]; }
     if (has(MAP_MOBILE)) { mobile = model[P.off_mobile + col]; }
+    if (has(MAP_MOBILE_PHYXELS)) { mobile = model[P.off_mobile + p]; }
     var l = vec3<f32>(0.0, 0.0, P.l0);
     if (has(PLASTIC)) {
         for (var a = a0; a < 3u; a = a + 1u) {

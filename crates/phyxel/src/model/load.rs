@@ -174,6 +174,21 @@ impl Model {
                 if self.compare.is_some() {
                     bad("compare", "compares coats side by side; a volume has no [compare] yet".into());
                 }
+                match &self.maps.solid {
+                    Some(super::SolidMap::Layers(l)) if l.len() != g.depth.unwrap_or(1) => bad(
+                        "maps.solid",
+                        format!(
+                            "names {} images for {} layers: one image a layer, the bottom first",
+                            l.len(),
+                            g.depth.unwrap_or(1)
+                        ),
+                    ),
+                    Some(super::SolidMap::Array(f)) if !f.to_ascii_lowercase().ends_with(".npy") => bad(
+                        "maps.solid",
+                        format!("`{f}` is not a .npy file: give a (D, H, W) .npy array or a list of one image a layer"),
+                    ),
+                    _ => {}
+                }
             }
             None => {
                 if self.volume.is_some() {
@@ -190,6 +205,9 @@ impl Model {
                 }
                 if self.boundary.faces.is_some() {
                     bad("boundary.faces", "sets a volume's faces: a coat has one `edge` rule".into());
+                }
+                if self.maps.solid.is_some() {
+                    bad("maps.solid", "marks a volume's solid phyxels: a coat's are `maps.mask`".into());
                 }
             }
         }

@@ -566,6 +566,21 @@ pub struct Maps {
     /// Multiplier of the plastic threshold S.
     #[serde(default)]
     pub threshold: Option<MapSpec>,
+    /// A volume's solid phyxels, phyxel by phyxel (docs/model.md#masks-in-3d).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub solid: Option<SolidMap>,
+}
+
+/// The solid phyxels of a volume (docs/model.md#masks-in-3d).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum SolidMap {
+    /// A `.npy` array of shape (D, H, W), in the block's own order (layer 0
+    /// at the bottom, row 0 at the south): 0 (false) is solid, any other value mobile.
+    Array(String),
+    /// One greyscale image per layer, the bottom layer first, each
+    /// resampled as `mask` is: grey below 128 is solid.
+    Layers(Vec<String>),
 }
 
 /// Grid sides a model may have, in phyxels.

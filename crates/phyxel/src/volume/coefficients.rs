@@ -37,6 +37,8 @@ pub struct Grouped3 {
     /// The weight of each class, in the order of the bits.
     pub w: [f32; 5],
     pub everywhere: bool,
+    /// The free faces the stencil reaches (west, east, south, north, bottom, top).
+    pub free: [bool; 6],
     pub size: [usize; 3],
 }
 
@@ -46,14 +48,12 @@ impl Grouped3 {
         self.mask & (VERTICAL | VERTICAL_EDGES | CORNERS) != 0
     }
 
-    /// Whether phyxel (i, j, k) is summed in the grouped form.
+    /// Whether phyxel (i, j, k) is summed in the grouped form: everywhere,
+    /// or (in a grid wide enough) wherever it lies on no free face.
     pub fn at(&self, i: usize, j: usize, k: usize) -> bool {
         let [w, h, d] = self.size;
-        self.everywhere
-            || (w >= GroupedLinks::MIN_INTERIOR_WIDTH
-                && (1..h - 1).contains(&j)
-                && (1..w - 1).contains(&i)
-                && (!self.vertical() || (1..d.max(1) - 1).contains(&k)))
+        let on = [i == 0, i + 1 == w, j == 0, j + 1 == h, k == 0, k + 1 == d.max(1)];
+        self.everywhere || (w >= GroupedLinks::MIN_INTERIOR_WIDTH && !(0..6).any(|f| self.free[f] && on[f]))
     }
 
     /// The force of the links on one component of potential `yi`, from the
@@ -101,6 +101,9 @@ pub struct VolumeCoefficients {
     pub faces: [Edge; 6],
     /// Per-phyxel Z0 where an absorbing face adds its band (columns' maps included).
     pub z0: Option<Vec<f32>>,
+    /// Per-phyxel mobility (1 mobile, 0 solid) where `maps.solid` marks
+    /// phyxels (the columns' mask included), docs/model.md#masks-in-3d.
+    pub mobile: Option<Vec<f32>>,
     pub grouped: Option<Grouped3>,
 }
 
@@ -206,6 +209,7 @@ impl VolumeCoefficients {
                 mask,
                 w: [dw[0], dw[4], 1.0, wd, wc],
                 everywhere: !reached.contains(&Edge::Free) && w >= lanes && h >= 2,
+                free: std::array::from_fn(|f| faces[f] == Edge::Free && (f < 4 || vertical)),
                 size: [w, h, depth],
             })
         };
@@ -239,7 +243,10 @@ impl VolumeCoefficients {
             None
         };
 
+        let mobile = solid_map(model, source, &layer, depth)?;
+
         Ok(VolumeCoefficients {
+            mobile,
             layer,
             depth,
             dz: model.grid.layer_pitch(),
@@ -280,6 +287,18 @@ impl VolumeCoefficients {
                 (k[ll][c], z[ll][c])
             }
             _ => (link.w, link.w),
+        }
+    }
+
+    /// Mobility of phyxel p: 1, or 0 for a solid one.
+    #[inline(always)]
+    pub fn mobile_at(&self, p: usize) -> f32 {
+        match &self.mobile {
+            Some(m) => m[p],
+            None => {
+                let c = p % (self.width() * self.height());
+                self.layer.fields.mobile.as_ref().map_or(1.0, |m| m[c])
+            }
         }
     }
 
@@ -351,4 +370,44 @@ impl VolumeCoefficients {
         };
         n * per
     }
+}
+
+/// The per-phyxel mobility of `maps.solid` (docs/model.md#masks-in-3d),
+/// times the columns' mask; `None` without one.
+fn solid_map(
+    model: &Model,
+    source: &Origin,
+    layer: &Coefficients,
+    depth: usize,
+) -> Result<Option<Vec<f32>>, ModelError> {
+    use crate::model::{maps, SolidMap};
+    let Some(spec) = &model.maps.solid else { return Ok(None) };
+    let (w, h) = (layer.width(), layer.height());
+    let err = |message: String| ModelError::Map { source_name: source.to_string(), key: "maps.solid".into(), message };
+    let path = |rel: &str| match source.base_dir() {
+        Some(d) => d.join(rel),
+        None => std::path::PathBuf::from(rel),
+    };
+    let mut mobile = Vec::with_capacity(w * h * depth);
+    match spec {
+        SolidMap::Array(rel) => {
+            let (shape, values) = maps::load_npy(&path(rel)).map_err(err)?;
+            if shape != [depth, h, w] {
+                return Err(err(format!("{rel} has shape {shape:?}; the block needs ({depth}, {h}, {w}), (D, H, W)")));
+            }
+            mobile.extend(values.iter().map(|&v| if v == 0.0 { 0.0 } else { 1.0 }));
+        }
+        SolidMap::Layers(files) => {
+            for rel in files {
+                let grey = maps::load_grey(&path(rel), w, h).map_err(err)?;
+                mobile.extend(grey.iter().map(|&g| if g < 0.5 { 0.0 } else { 1.0 }));
+            }
+        }
+    }
+    if let Some(columns) = &layer.fields.mobile {
+        for (p, m) in mobile.iter_mut().enumerate() {
+            *m *= columns[p % (w * h)];
+        }
+    }
+    Ok(Some(mobile))
 }

@@ -17,7 +17,7 @@ use super::coefficients::{AXIS, CORNERS, DIAGONAL, VERTICAL, VERTICAL_EDGES};
 use super::state::{self, footprint, neighbour, Neighbour3, VolumeReaction, VolumeState};
 use super::{step, VolumeBackend, VolumeCoefficients, VolumeError};
 use crate::markers::Marker;
-use crate::simulation::law;
+use crate::simulation::{law, Isa};
 
 pub struct VolumeCpu {
     coef: VolumeCoefficients,
@@ -34,6 +34,8 @@ pub struct VolumeCpu {
     order: Vec<u32>,
     /// Its own threads, each flushing subnormals (docs/model.md#precision-and-determinism).
     pool: Arc<rayon::ThreadPool>,
+    /// The instruction set the rows are stepped with (the same bits on each).
+    isa: Isa,
 }
 
 /// A pointer to one of the output arrays, shared by the row tasks: each
@@ -83,9 +85,15 @@ impl VolumeCpu {
             reactions: (false, Vec::new()),
             order: Vec::new(),
             pool,
+            isa: Isa::detect(),
             coef,
             state,
         }
+    }
+
+    /// Step with `isa` (no wider than this CPU has): each gives the same bits.
+    pub fn set_isa(&mut self, isa: Isa) {
+        self.isa = isa.min_with(Isa::detect());
     }
 
     /// 1. the markers, in summation order, over their footprints.
@@ -144,7 +152,7 @@ impl VolumeCpu {
         }
         let out: [Rows; 3] = std::array::from_fn(|a| Rows(self.next[a].as_mut_ptr()));
         let lout: [Rows; 3] = std::array::from_fn(|a| Rows(self.l_next[a].as_mut_ptr()));
-        let (fm, y) = (&self.fm, &self.y);
+        let (fm, y, isa) = (&self.fm, &self.y, self.isa);
         let reach = (0..h * d)
             .into_par_iter()
             .map_init(Vec::new, |scratch, r| {
@@ -156,7 +164,7 @@ impl VolumeCpu {
                     std::array::from_fn(
                         |a| if comps.contains(&a) { unsafe { lout[a].row(r, w) } } else { &mut [][..] },
                     );
-                row(c, s, fm, y, k, j, &mut rows, &mut lrows, scratch)
+                row_on(isa, c, s, fm, y, k, j, &mut rows, &mut lrows, scratch)
             })
             .try_reduce(|| [0.0f32; 3], |a, b| Ok(std::array::from_fn(|x| a[x].max(b[x]))))?;
         let s = &mut self.state;
@@ -192,11 +200,61 @@ fn reach_of(v: &[f32], l0: f32) -> f32 {
     v.iter().fold(0.0f32, |a, &x| a.max((x - l0).abs()))
 }
 
+/// [`row`] on the chosen instruction set. No fused multiply-add is written
+/// and Rust never contracts `a * b + c`, so each gives the same bits; the
+/// closures inside `row` are inlined into the `#[target_feature]` copies.
+#[allow(clippy::too_many_arguments)]
+fn row_on(
+    isa: Isa,
+    c: &VolumeCoefficients,
+    s: &VolumeState,
+    fm: &[Vec<f32>; 3],
+    y: &[Vec<f32>; 3],
+    k: usize,
+    j: usize,
+    out: &mut [&mut [f32]; 3],
+    lout: &mut [&mut [f32]; 3],
+    scratch: &mut Vec<f32>,
+) -> Result<[f32; 3], VolumeError> {
+    match isa {
+        // SAFETY: `Isa::detect` only returns these when the CPU has the features
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => unsafe { row_avx512(c, s, fm, y, k, j, out, lout, scratch) },
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { row_avx2(c, s, fm, y, k, j, out, lout, scratch) },
+        _ => row(c, s, fm, y, k, j, out, lout, scratch),
+    }
+}
+
+macro_rules! row_with_features {
+    ($name:ident, $features:literal) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        #[allow(clippy::too_many_arguments)]
+        unsafe fn $name(
+            c: &VolumeCoefficients,
+            s: &VolumeState,
+            fm: &[Vec<f32>; 3],
+            y: &[Vec<f32>; 3],
+            k: usize,
+            j: usize,
+            out: &mut [&mut [f32]; 3],
+            lout: &mut [&mut [f32]; 3],
+            scratch: &mut Vec<f32>,
+        ) -> Result<[f32; 3], VolumeError> {
+            row(c, s, fm, y, k, j, out, lout, scratch)
+        }
+    };
+}
+row_with_features!(row_avx512, "avx512f,avx512vl,avx512bw,avx512dq,avx2,fma");
+row_with_features!(row_avx2, "avx2,fma");
+
 /// Step row (j, k) of the block into `out` (u at n+1) and `lout` (L);
 /// returns the row's largest `|u − L0|` per component. `scratch` holds
 /// 3·W values, the task's own.
 // (column loops index several arrays by the same i)
 #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
+#[inline(always)]
 fn row(
     c: &VolumeCoefficients,
     s: &VolumeState,
@@ -236,9 +294,15 @@ fn row(
         }
         return Ok(reach(out));
     };
-    for i in [0, w - 1] {
-        let (v, l) = step::phyxel(c, s, fm_at(base + i), base + i, i, j, k);
-        put(i, v, l)?;
+    // the two end phyxels: grouped too unless they lie on a free face
+    // (summed below from the row slices), else the reference's own code
+    let ends = [0, w - 1];
+    let grouped_end = ends.map(|i| g.at(i, j, k));
+    for (&i, &grouped) in ends.iter().zip(&grouped_end) {
+        if !grouped {
+            let (v, l) = step::phyxel(c, s, fm_at(base + i), base + i, i, j, k);
+            put(i, v, l)?;
+        }
     }
     let (kn, zn) = (c.layer.links.kn, c.layer.links.zn);
     scratch.resize(4 * w, 0.0);
@@ -247,14 +311,16 @@ fn row(
         rest_row.fill(law::potential(kn, zn, VolumeState::l0(c, a), 0.0));
         let rest_row = &*rest_row;
         // the nine rows (dj, dk) around this one, as whole slices
+        // (each exactly w long, so the class loops carry no bounds checks and vectorise)
         let row_of = |dj: i32, dk: i32| -> &[f32] {
-            match neighbour(c, 1, j, k, 0, dj, dk) {
-                Neighbour3::Phyxel(n) => &y[a][n - 1..n - 1 + w],
+            let r = match neighbour(c, 1, j, k, 0, dj, dk) {
+                Neighbour3::Phyxel(n) => &y[a][n - 1..],
                 // Absent cannot be met by a grouped row; both stand at rest
                 Neighbour3::Rest | Neighbour3::Absent => rest_row,
-            }
+            };
+            &r[..w]
         };
-        let links = &mut forces[a * w..(a + 1) * w];
+        let links = &mut forces[a * w..][..w];
         let (yc, m) = (row_of(0, 0), g.mask);
         let mut first = true;
         let (rc, rn, rs) = (row_of(0, 0), row_of(1, 0), row_of(-1, 0));
@@ -267,8 +333,15 @@ fn row(
             first = false;
         }
         if m & VERTICAL != 0 {
-            let (rb, rt) = (row_of(0, -1), row_of(0, 1));
-            class(links, first, g.w[2], 2.0, yc, |i| rb[i] + rt[i]);
+            // (zipped slices: with an index closure this one class kept its bounds checks)
+            let (rb, rt) = (&row_of(0, -1)[1..w - 1], &row_of(0, 1)[1..w - 1]);
+            let terms = links[1..w - 1].iter_mut().zip(rb.iter().zip(rt)).zip(&yc[1..w - 1]);
+            let wv = g.w[2];
+            if first {
+                terms.for_each(|((l, (b, t)), y)| *l = wv * ((b + t) - 2.0 * y));
+            } else {
+                terms.for_each(|((l, (b, t)), y)| *l += wv * ((b + t) - 2.0 * y));
+            }
             first = false;
         }
         if m & (VERTICAL_EDGES | CORNERS) != 0 {
@@ -288,10 +361,43 @@ fn row(
             }
         }
     }
+    // the grouped ends: Grouped3::force over the row slices, the few
+    // neighbours beyond the row's ends looked up by the faces' rule
+    for (&i, _) in ends.iter().zip(&grouped_end).filter(|e| *e.1) {
+        for a in comps.clone() {
+            let rest = law::potential(kn, zn, VolumeState::l0(c, a), 0.0);
+            let yc = &y[a][base..base + w];
+            let rows: [[Option<&[f32]>; 3]; 3] = std::array::from_fn(|dk| {
+                std::array::from_fn(|dj| match neighbour(c, 1, j, k, 0, dj as i32 - 1, dk as i32 - 1) {
+                    Neighbour3::Phyxel(n) => Some(&y[a][n - 1..n - 1 + w]),
+                    Neighbour3::Rest | Neighbour3::Absent => None,
+                })
+            });
+            forces[a * w + i] = g.force(yc[i], |di, dj, dk| {
+                let x = i as i64 + di as i64;
+                if (0..w as i64).contains(&x) {
+                    rows[(dk + 1) as usize][(dj + 1) as usize].map_or(rest, |r| r[x as usize])
+                } else {
+                    match neighbour(c, i, j, k, di, dj, dk) {
+                        Neighbour3::Phyxel(n) => y[a][n],
+                        Neighbour3::Rest | Neighbour3::Absent => rest,
+                    }
+                }
+            });
+        }
+        let p = base + i;
+        let gr = step::ground_at(c, p, j * w + i);
+        let l = step::rest(c, s, p, gr.threshold);
+        let mut v = [0.0f32; 3];
+        for a in comps.clone() {
+            v[a] = law::integrate::<true>(s.u[a][p], s.up[a][p], l[a], gr, forces[a * w + i], fm[a][p]);
+        }
+        put(i, v, l)?;
+    }
     // the ground and the integration: whole-row loops where the ground is
     // uniform and elastic (no plastic rest to move), phyxel by phyxel else
     let fields = &c.layer.fields;
-    let uniform = !fields.ground_mapped() && c.z0.is_none();
+    let uniform = !fields.ground_mapped() && c.z0.is_none() && c.mobile.is_none();
     let g0 = &c.layer.ground;
     if uniform {
         let gr = step::ground_at(c, base, j * w);
@@ -309,13 +415,9 @@ fn row(
             }
         }
         for a in comps.clone() {
-            let (u, up, f, m) = (
-                &s.u[a][base..base + w],
-                &s.up[a][base..base + w],
-                &forces[a * w..(a + 1) * w],
-                &fm[a][base..base + w],
-            );
-            let (o, lo) = (&mut *out[a], &*lout[a]);
+            let (u, up, f, m) =
+                (&s.u[a][base..][..w], &s.up[a][base..][..w], &forces[a * w..][..w], &fm[a][base..][..w]);
+            let (o, lo) = (&mut out[a][..w], &lout[a][..w]);
             let mut bad = false;
             for i in 1..w - 1 {
                 let v = law::integrate::<true>(u[i], up[i], lo[i], gr, f[i], m[i]);
@@ -380,7 +482,7 @@ impl VolumeBackend for VolumeCpu {
         self.state.set_displacement(&self.coef, values)
     }
     fn describe(&self) -> String {
-        format!("volume cpu ({} threads)", self.pool.current_num_threads())
+        format!("volume cpu ({}, {} threads)", self.isa.name(), self.pool.current_num_threads())
     }
     fn set_reactions(&mut self, on: bool) {
         self.reactions = (on, Vec::new());

@@ -17,7 +17,7 @@ pub fn ground_at(c: &VolumeCoefficients, p: usize, col: usize) -> GroundAt {
         k0: fields.k0.as_ref().map_or(g0.k0, |v| v[col]),
         z0: c.z0_at(p),
         threshold: fields.threshold.as_ref().map_or(g0.threshold, |v| v[col]),
-        mobile: fields.mobile.as_ref().map_or(1.0, |v| v[col]),
+        mobile: c.mobile_at(p),
     }
 }
 

@@ -360,7 +360,7 @@ impl CpuSimulation {
 const DEFAULT_BLOCK: usize = 16;
 
 impl Isa {
-    fn min_with(self, other: Isa) -> Isa {
+    pub(crate) fn min_with(self, other: Isa) -> Isa {
         let rank = |i: Isa| match i {
             Isa::Avx512 => 2,
             Isa::Avx2 => 1,
