@@ -89,6 +89,9 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
     }
     let model = loaded.model.clone();
     let specs = if scene.is_some() && a.sources.is_empty() { Vec::new() } else { a.sources.specs()? };
+    if loaded.volume.is_some() {
+        return listen_volume(a, loaded, specs);
+    }
     let placement = Placement::new(a.backend).with_threads(a.threads);
     let mut session = Session::new(loaded.model, loaded.origin, loaded.coef, placement)?;
     let tech = session.coefficients().tech;
@@ -220,6 +223,146 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
             "ticks": ticks,
         });
         file.write_all(serde_json::to_string_pretty(&json)?.as_bytes())
+            .with_context(|| format!("cannot write {}", p.display()))?;
+        println!("stats written to {}", p.display());
+    }
+    if let Some(e) = failure {
+        bail!("{e}");
+    }
+    Ok(())
+}
+
+/// `phyxel listen` on a volume (docs/model.md#volumes-the-3d-dpcm): the
+/// same network sources, upstream scene and pace as a coat's, through a
+/// `VolumeSession`; with `--out` a frame of the top surface (or, with
+/// `--format npy`, the whole block) at the first step past each K.
+fn listen_volume(a: ListenArgs, loaded: phyxel_session::Loaded, specs: Vec<SourceSpec>) -> Result<()> {
+    let origin = loaded.origin.clone();
+    anyhow::ensure!(
+        a.outputs.is_empty(),
+        "{origin}: live outputs (--osc-out, --field-out, …) send a 2D coat; a volume writes its frames with --out"
+    );
+    anyhow::ensure!(
+        a.used_markers.is_none(),
+        "{origin}: --used-markers logs a coat's session; a volume's markers are its sources' (--stats-json counts them)"
+    );
+    let model = loaded.model.clone();
+    let coef = loaded.volume.expect("a volume");
+    let (w, h, d) = (coef.width(), coef.height(), coef.depth);
+    let placement = Placement::new(a.backend).with_threads(a.threads);
+    let mut session = phyxel_session::VolumeSession::new(model.clone(), origin.clone(), coef, placement)?;
+    let tech = session.coefficients().layer.tech;
+    let mut watched = Vec::new();
+    for spec in &specs {
+        let h = session
+            .add_source(&SourceKind::Network { spec: spec.clone() })
+            .with_context(|| format!("source `{}`", spec.display_name()))?;
+        let address = h.local.clone().unwrap_or_default();
+        println!("listening: {} on {address}", spec.display_name());
+        let counters = h.counters.clone().expect("a network source counts");
+        watched.push(Watched { name: spec.display_name(), address, counters });
+    }
+    if let Some(name) = &a.upstream {
+        let gesture = a.gesture_osc.as_deref().map(|addr| SourceSpec::new(Transport::Osc, addr));
+        let kind = SourceKind::Upstream { scene: name.clone(), clock: SceneClock::RealTime, gesture };
+        session.add_source(&kind).with_context(|| format!("scene `{name}`"))?;
+        println!("upstream: {name} on its own thread");
+    }
+    let mut writer = match &a.out {
+        Some(dir) => Some(
+            phyxel::output::FrameWriter::new(dir, a.format, w, h, &model.name)?
+                .with_colormap(model.preview.colormap.unwrap_or_default())
+                .with_range(model.preview.range),
+        ),
+        None => None,
+    };
+    let every = a.every.max(1);
+    let (mut top, mut block) = (Vec::new(), Vec::new());
+    let mut write = |session: &phyxel_session::VolumeSession| -> Result<()> {
+        if let Some(writer) = writer.as_mut() {
+            session.top_surface(&mut top);
+            if a.format == phyxel::output::FrameFormat::Npy {
+                session.displacement(&mut block);
+            }
+            let step = session.steps_done();
+            writer.write_volume(&top, &block, d, step, step as f64 * tech)?;
+        }
+        Ok(())
+    };
+    write(&session)?;
+    session.set_pacing(if a.fast { Pacing::AsFastAsPossible } else { Pacing::RealTime { speed: 1.0 } });
+    println!(
+        "phyxel listen: {} (a volume of {w}×{h}×{d} phyxels, {}), {} at {} steps/s{}",
+        model.name,
+        session.simulation().describe(),
+        if a.fast { "as fast as possible" } else { "real time" },
+        (1.0 / tech).round(),
+        a.seconds.map(|s| format!(", for {s} s")).unwrap_or_else(|| ", until Ctrl-C".into())
+    );
+    std::io::stdout().flush().ok();
+    let stop = stop_flag();
+    let start = Instant::now();
+    let mut ticks: Vec<Tick> = Vec::new();
+    let mut last = (Instant::now(), 0u64, 0u64);
+    let mut failure = None;
+    let mut frames = 1u64;
+    loop {
+        if stop.load(Relaxed) || a.seconds.is_some_and(|s| start.elapsed().as_secs_f64() >= s) {
+            break;
+        }
+        let before = session.steps_done();
+        if let Err(e) = session.tick_or_wait(WAKE) {
+            failure = Some(e);
+            break;
+        }
+        if session.steps_done() / every > before / every {
+            write(&session)?;
+            frames += 1;
+        }
+        if last.0.elapsed() >= Duration::from_secs(1) {
+            let s: Vec<SourceStats> = watched.iter().map(Watched::stats).collect();
+            let dt = last.0.elapsed().as_secs_f64();
+            let steps = session.steps_done();
+            let received: u64 = s.iter().map(|s| s.received).sum();
+            let tick = Tick {
+                t: start.elapsed().as_secs_f64(),
+                steps_per_s: (steps - last.1) as f64 / dt,
+                frames_per_s: (received - last.2) as f64 / dt,
+                markers: session.markers().len() as u64,
+                invalid: s.iter().map(|s| s.invalid).sum(),
+                lost: s.iter().map(|s| s.lost).sum(),
+            };
+            println!(
+                "[{:>5.1} s] {:>7.0} steps/s  {:>6.1} frames/s  {:>5} markers  invalid {}  lost {}",
+                tick.t, tick.steps_per_s, tick.frames_per_s, tick.markers, tick.invalid, tick.lost
+            );
+            std::io::stdout().flush().ok();
+            ticks.push(tick);
+            last = (Instant::now(), steps, received);
+        }
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    let steps = session.steps_done();
+    let stats: Vec<SourceStats> = watched.iter().map(Watched::stats).collect();
+    println!("done: {steps} steps in {seconds:.2} s ({:.0} steps/s)", steps as f64 / seconds.max(1e-9));
+    for s in &stats {
+        print_source_summary(s);
+    }
+    if let Some(dir) = &a.out {
+        println!("{frames} frames in {}", dir.display());
+    }
+    if let Some(p) = &a.stats_json {
+        let json = serde_json::json!({
+            "preset": model.name,
+            "grid": [w, h, d],
+            "seconds": seconds,
+            "steps": steps,
+            "steps_per_s": steps as f64 / seconds.max(1e-9),
+            "backend": session.simulation().describe(),
+            "sources": stats,
+            "ticks": ticks,
+        });
+        std::fs::write(p, serde_json::to_string_pretty(&json)?)
             .with_context(|| format!("cannot write {}", p.display()))?;
         println!("stats written to {}", p.display());
     }

@@ -355,3 +355,62 @@ fn the_feedback_loop_couples_two_processes_on_loopback() {
         .collect();
     assert!(lowest.len() >= 2 && lowest.iter().all(|&z| z > 0.0 && z < 0.05), "{upstream}");
 }
+
+/// A volume driven live (docs/model.md#volumes-the-3d-dpcm): a tool's 3D
+/// path in a CSV file, sent over UDP by `phyxel send --3d` into `phyxel
+/// listen` on the clay block, carves it — the last `--format npy` frame
+/// shows the clay pushed aside — and the stats count the frames.
+#[test]
+fn a_volume_listens_to_a_tool_sent_over_udp() {
+    let d = tmp("volume-listen");
+    let clay = concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/volumes/clay-block.toml");
+    // 1 s at 200 Hz: the tool 5 cm deep, across the block
+    let mut csv = String::from("t,id,x,y,z\n");
+    for f in 0..200 {
+        csv += &format!("{},1,{},0.16,-0.05\n", f as f64 * 0.005, 0.05 + 0.3 * f as f64 / 200.0);
+    }
+    let file = d.join("tool.csv");
+    std::fs::write(&file, csv).unwrap();
+    let (out, stats) = (d.join("frames"), d.join("stats.json"));
+    let (child, addr, reader) = start_listening(&[
+        "listen",
+        "--udp",
+        "127.0.0.1:0",
+        "--preset",
+        clay,
+        "--seconds",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+        "--format",
+        "npy",
+        "--every",
+        "500",
+        "--stats-json",
+        stats.to_str().unwrap(),
+    ]);
+    let o = Command::new(env!("CARGO_BIN_EXE_phyxel"))
+        .args(["send", file.to_str().unwrap(), "--udp", &addr, "--3d"])
+        .output()
+        .expect("run phyxel send");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = child.wait_with_output().unwrap();
+    let log = reader.join().unwrap();
+    assert!(o.status.success(), "{log}");
+    assert!(log.contains("a volume of 48×32×16 phyxels"), "{log}");
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let received = s["sources"][0]["received"].as_u64().unwrap();
+    assert!(received >= 150, "{received} of 200 frames received\n{log}");
+    assert_eq!(s["grid"], serde_json::json!([48, 32, 16]));
+    let mut frames: Vec<PathBuf> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "npy"))
+        .collect();
+    frames.sort();
+    assert!(frames.len() >= 3, "frames at 0 and every 500 steps: {frames:?}");
+    let (shape, u) = phyxel::model::maps::load_npy(frames.last().unwrap()).unwrap();
+    assert_eq!(shape, [16, 32, 48, 3]);
+    let sideways = u.chunks(3).fold(0.0f32, |a, v| a.max(v[1].abs()));
+    assert!(sideways > 1e-3, "the tool pushed the clay aside: {sideways} m\n{log}");
+}

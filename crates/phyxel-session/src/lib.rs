@@ -97,8 +97,8 @@ impl Session {
     pub fn new(model: Model, origin: Origin, coef: Coefficients, placement: Placement) -> anyhow::Result<Session> {
         if model.grid.is_volume() {
             anyhow::bail!(
-                "{origin} is a volume (size = [W, H, D]): `phyxel run`, `phyxel check`, `phyxel bench --3d` and \
-                 Python take it; drawing it and driving it live are not there yet"
+                "{origin} is a volume (size = [W, H, D]): `phyxel run`, `phyxel listen`, `phyxel check`, \
+                 `phyxel bench --3d` and Python take it; drawing it (the app, `phyxel render`) is not there yet"
             );
         }
         let placement = placement.resolve()?;
@@ -392,8 +392,7 @@ impl Session {
     pub fn tick_or_wait(&mut self, longest: Duration) -> Result<u64, StepError> {
         let n = self.tick()?;
         if n == 0 {
-            let least = Duration::from_micros(200);
-            std::thread::sleep(self.wait().clamp(least, longest.max(least)));
+            std::thread::sleep(self.pacer.pause(self.sim.steps_done(), longest));
         }
         Ok(n)
     }

@@ -10,6 +10,7 @@
 use anyhow::{bail, Context, Result};
 use phyxel::markers::{Marker, MarkerSource};
 use phyxel::model::{Model, Origin};
+use phyxel::pacing::{Pacer, Pacing};
 use phyxel::volume::{VolumeBackend, VolumeCoefficients, VolumeError};
 
 use crate::backend::Placement;
@@ -26,6 +27,8 @@ pub struct VolumeSession {
     /// The model's own source while it may still be replaced (the rule of
     /// every front end, docs/session.md#a-presets-own-markers).
     provisional: Option<u32>,
+    /// The pace of a live loop (`phyxel listen`), as a coat's session keeps it.
+    pacer: Pacer,
 }
 
 impl VolumeSession {
@@ -33,7 +36,16 @@ impl VolumeSession {
     /// a hardware GPU that holds it, else the CPU).
     pub fn new(model: Model, origin: Origin, coef: VolumeCoefficients, placement: Placement) -> Result<VolumeSession> {
         let sim = placement.start_volume(coef).with_context(|| format!("{origin}: the volume's kernel"))?;
-        Ok(VolumeSession { model, origin, sim, sources: Sources::default(), markers: Vec::new(), provisional: None })
+        let pacer = Pacer::new(Pacing::AsFastAsPossible, sim.coefficients().layer.tech, 0);
+        Ok(VolumeSession {
+            model,
+            origin,
+            sim,
+            sources: Sources::default(),
+            markers: Vec::new(),
+            provisional: None,
+            pacer,
+        })
     }
 
     pub fn model(&self) -> &Model {
@@ -102,8 +114,33 @@ impl VolumeSession {
         }
     }
 
+    /// Step in real time at the model's time step, or as fast as possible.
+    pub fn set_pacing(&mut self, pacing: Pacing) {
+        self.pacer.set(pacing, self.sim.coefficients().layer.tech, self.sim.steps_done());
+    }
+
+    /// One turn of a real-time loop, as [`crate::Session::tick_or_wait`]:
+    /// the steps due now (at most 64), else a sleep until the next is due
+    /// (200 µs to `longest`). How many steps were taken.
+    pub fn tick_or_wait(&mut self, longest: std::time::Duration) -> Result<u64, VolumeError> {
+        let done = self.sim.steps_done();
+        let n = self.pacer.due(done, 64);
+        if n > 0 {
+            self.step(n)?;
+        } else {
+            std::thread::sleep(self.pacer.pause(done, longest));
+        }
+        Ok(n)
+    }
+
+    /// The pacer's counters: steps forgiven, the most a step was late (s).
+    pub fn lateness(&self) -> (u64, f64) {
+        (self.pacer.forgiven(), self.pacer.max_late())
+    }
+
     /// Back to the rest state; the sources start over as a coat's do.
     pub fn reset(&mut self) {
+        self.pacer.restart(0);
         self.sim.reset();
         self.sources.restart(&self.model);
         self.markers.clear();

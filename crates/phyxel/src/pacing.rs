@@ -115,6 +115,14 @@ impl Pacer {
         Duration::from_secs_f64((at - self.epoch.elapsed().as_secs_f64()).max(0.0))
     }
 
+    /// How long a real-time loop that has taken `done` steps and found none
+    /// due sleeps: until the next is due, at least 200 µs, at most
+    /// `longest` (so that it reads its commands and stop flag that often).
+    pub fn pause(&self, done: u64, longest: Duration) -> Duration {
+        let least = Duration::from_micros(200);
+        self.wait(done).clamp(least, longest.max(least))
+    }
+
     /// Steps forgiven so far: how far the loop fell behind its pace.
     pub fn forgiven(&self) -> u64 {
         self.forgiven
