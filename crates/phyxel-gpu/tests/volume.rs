@@ -1,7 +1,7 @@
 //! The three volume kernels over the 3D model space
 //! (docs/model.md#volumes-the-3d-dpcm): each case draws a volume — every
 //! ground law, every stencil (in-plane, faces, edges, all, radius,
-//! stochastic), the slope threshold, each face free, fixed, periodic or
+//! stochastic, custom links across layers), the slope threshold, each face free, fixed, periodic or
 //! absorbing, pins or free phyxels, the columns' maps (mask, K0, Z0, Kn,
 //! threshold), solid phyxels (`maps.solid`, a .npy block or one image a layer), flattening ≠ 1, markers with their own parameters that
 //! wander into the block, out of it and away — and runs the reference,
@@ -99,7 +99,7 @@ fn draw_model(seed: u64, dir: &Path) -> (Model, String) {
         d.f(0.01, 0.1),
         if d.chance(0.5) { 0.0 } else { d.f(0.0, 0.01) },
     );
-    let topology = *d.pick(&["none", "axis", "moore", "faces", "edges", "all", "radius", "stochastic"]);
+    let topology = *d.pick(&["none", "axis", "moore", "faces", "edges", "all", "radius", "stochastic", "custom"]);
     t += &format!(
         "[neighbours]\ntopology = \"{topology}\"\nstiffness = {}\nviscosity = {}\ndiagonal_weight = {}\n\
          corner_weight = {}\nprobability = 0.6\nradius = 1.5\n",
@@ -108,6 +108,19 @@ fn draw_model(seed: u64, dir: &Path) -> (Model, String) {
         d.f(0.3, 1.0),
         d.f(0.2, 0.8),
     );
+    if topology == "custom" {
+        // links across layers, 1 to 3 phyxels away on each axis, with their weights
+        let entries: Vec<String> = (0..1 + d.next() % 4)
+            .map(|_| {
+                let mut o = [0i64; 3];
+                while o == [0, 0, 0] {
+                    o = [d.next() % 5, d.next() % 5, d.next() % 3].map(|v| v as i64 - 2);
+                }
+                format!("[{}, {}, {}, {}]", o[0], o[1], o[2], d.f(0.2, 1.0))
+            })
+            .collect();
+        t += &format!("stencil_3d = [{}]\n", entries.join(", "));
+    }
     if d.chance(0.3) {
         t += &format!("slope_threshold = {}\n", d.f(0.005, 0.03));
     }

@@ -490,3 +490,60 @@ fn the_fast_volume_kernel_gives_the_same_bits_on_every_instruction_set() {
         }
     }
 }
+
+/// A custom stencil across layers (`neighbours.stencil_3d`, mirrored) that
+/// names the six face links is the `faces` topology, summed link by link:
+/// the same block to rounding, and the same stability bound, 12 for a unit
+/// Kn (exact for the faces, Gershgorin's 2·Σw for the custom stencil).
+#[test]
+fn a_custom_stencil_across_layers_is_its_links() {
+    let text = |links: &str| {
+        format!(
+            r#"
+            [grid]
+            size = [20, 12, 8]
+            [volume]
+            motion = "free"
+            [time]
+            step = 1.0
+            [ground]
+            law = "visco-elastic"
+            stiffness = 0.02
+            viscosity = 0.01
+            [neighbours]
+            {links}
+            stiffness = 0.1
+            viscosity = 0.005
+            [markers]
+            radius = 2.0
+            stiffness = 0.3
+            [boundary.faces]
+            top = "free"
+            "#
+        )
+    };
+    let faces = vcoef(&model(&text("topology = \"faces\"")));
+    let custom = vcoef(&model(&text("topology = \"custom\"\nstencil_3d = [[1, 0, 0, 1], [0, 1, 0, 1], [0, 0, 1, 1]]")));
+    assert_eq!(custom.links.len(), 6, "mirrored: {:?}", custom.links);
+    assert!(custom.grouped.is_none() && custom.custom_across);
+    assert!((faces.link_operator() - 12.0).abs() < 1e-9 && (custom.link_operator() - 12.0).abs() < 1e-9);
+    let run = |c: &VolumeCoefficients| {
+        let mut s = VolumeCpu::new(c.clone());
+        for step in 0..150 {
+            s.set_markers(&[Marker::new_3d(1, 5.0 + 0.06 * step as f32, 6.0, -1.0)]);
+            s.step().unwrap();
+        }
+        s.state().u.clone()
+    };
+    let (a, b) = (run(&faces), run(&custom));
+    let amp = a[2].iter().fold(0.0f32, |m, v| m.max(v.abs()));
+    assert!(amp > 1e-3);
+    for comp in 0..3 {
+        let worst = a[comp].iter().zip(&b[comp]).fold(0.0f32, |m, (x, y)| m.max((x - y).abs()));
+        assert!(worst <= 1e-4 * amp, "component {comp}: {worst} of {amp}");
+    }
+    // refused where it means nothing
+    let coat = "[grid]\nsize = [8, 8]\n[neighbours]\ntopology = \"custom\"\nstencil_3d = [[0, 0, 1, 1]]\n";
+    let e = phyxel::model::Model::from_toml(coat, &phyxel::model::Origin::BuiltIn("t".into())).unwrap_err().to_string();
+    assert!(e.contains("neighbours.stencil_3d") && e.contains("volume"), "{e}");
+}

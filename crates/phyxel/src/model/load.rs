@@ -280,6 +280,7 @@ impl Model {
                     bad("neighbours.base", "must be axis, diagonal or moore".into());
                 }
             }
+            TopologyKind::Custom if n.stencil.is_none() && n.stencil_3d.is_some() => {}
             TopologyKind::Custom => match &n.stencil {
                 None => bad("neighbours.stencil", "is required by the custom topology".into()),
                 Some(s) => {
@@ -305,6 +306,33 @@ impl Model {
                 }
             },
             _ => {}
+        }
+        if let Some(s3) = &n.stencil_3d {
+            if !g.is_volume() {
+                bad(
+                    "neighbours.stencil_3d",
+                    "links the layers of a volume: a coat's custom links are `stencil`".into(),
+                );
+            } else if n.topology != TopologyKind::Custom {
+                bad("neighbours.stencil_3d", "is for topology = \"custom\"".into());
+            }
+            for e in s3 {
+                let whole = e[..3].iter().all(|o| o.fract() == 0.0 && o.abs() <= 8.0);
+                if !whole || e[..3].iter().all(|&o| o == 0.0) {
+                    bad(
+                        "neighbours.stencil_3d",
+                        format!(
+                            "offsets must be whole phyxels within 8, not (0, 0, 0); got ({}, {}, {})",
+                            e[0], e[1], e[2]
+                        ),
+                    );
+                    break;
+                }
+                if !(e[3] >= 0.0 && e[3].is_finite()) {
+                    bad("neighbours.stencil_3d", format!("weights must be ≥ 0, got {}", e[3]));
+                    break;
+                }
+            }
         }
         let m = &self.markers;
         if !(m.radius > 0.0 && m.radius.is_finite()) {

@@ -346,6 +346,10 @@ pub struct Neighbours {
     /// so that links stay symmetric.
     #[serde(default)]
     pub stencil: Option<Vec<[f32; 3]>>,
+    /// A volume's custom links across layers (docs/model.md#links-in-3d):
+    /// `[[di, dj, dk, weight], ...]`, mirrored as `stencil` is.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stencil_3d: Option<Vec<[f32; 4]>>,
     /// Slope threshold `s` (world units): the elastic term only acts beyond
     /// it (granular, sand-like). 0 disables it.
     #[serde(default)]
@@ -365,6 +369,7 @@ impl Default for Neighbours {
             probability: None,
             seed: None,
             stencil: None,
+            stencil_3d: None,
             slope_threshold: 0.0,
         }
     }

@@ -105,6 +105,9 @@ pub struct VolumeCoefficients {
     /// phyxels (the columns' mask included), docs/model.md#masks-in-3d.
     pub mobile: Option<Vec<f32>>,
     pub grouped: Option<Grouped3>,
+    /// A custom stencil links layers (`neighbours.stencil_3d`): its
+    /// stability bound is Gershgorin's.
+    pub custom_across: bool,
 }
 
 impl VolumeCoefficients {
@@ -133,6 +136,14 @@ impl VolumeCoefficients {
         flat.boundary.faces = None;
         let in_plane_periodic = faces[..4].iter().all(|&e| e == Edge::Periodic);
         flat.boundary.edge = if in_plane_periodic { Edge::Periodic } else { Edge::Fixed };
+        // a custom stencil's links within a layer (dk = 0) join the layer's
+        flat.neighbours.stencil_3d = None;
+        let custom_3d = model.neighbours.stencil_3d.clone().unwrap_or_default();
+        if model.neighbours.topology == TopologyKind::Custom {
+            let mut plane = model.neighbours.stencil.clone().unwrap_or_default();
+            plane.extend(custom_3d.iter().filter(|e| e[2] == 0.0).map(|e| [e[0], e[1], e[3]]));
+            flat.neighbours.stencil = Some(plane);
+        }
         flat.neighbours.topology = match model.neighbours.topology {
             TopologyKind::Faces => TopologyKind::Axis,
             TopologyKind::Edges | TopologyKind::All => TopologyKind::Moore,
@@ -173,11 +184,25 @@ impl VolumeCoefficients {
             }
         }
 
+        // a custom stencil's links across layers, mirrored (the larger weight kept)
+        let layer_links = links.len();
+        for e in custom_3d.iter().filter(|e| e[2] != 0.0) {
+            let (di, dj, dk) = (e[0] as i32, e[1] as i32, e[2] as i32);
+            for (a, b, c) in [(di, dj, dk), (-di, -dj, -dk)] {
+                match links[layer_links..].iter_mut().find(|l| (l.di, l.dj, l.dk) == (a, b, c)) {
+                    Some(l) => l.w = l.w.max(e[3]),
+                    None => links.push(Link3 { di: a, dj: b, dk: c, w: e[3], layer_link: None }),
+                }
+            }
+        }
+        let across = links.len() > layer_links && kind == TopologyKind::Custom;
+
         // the grouped form: whole classes, one weight each, no slope
-        // threshold, no per-link weights
+        // threshold, no per-link weights (and no custom links across layers)
         let st = &layer.links.stencil;
         let plane_mask = group_mask(st);
-        let grouped = if layer.links.slope > 0.0
+        let grouped = if across
+            || layer.links.slope > 0.0
             || layer.fields.link_k.is_some()
             || (plane_mask == 0 && !st.links.is_empty())
             || links.is_empty()
@@ -246,6 +271,7 @@ impl VolumeCoefficients {
         let mobile = solid_map(model, source, &layer, depth)?;
 
         Ok(VolumeCoefficients {
+            custom_across: across,
             mobile,
             layer,
             depth,
@@ -320,7 +346,7 @@ impl VolumeCoefficients {
     /// else the Gershgorin bound `2·Σ w`.
     pub fn link_operator(&self) -> f64 {
         let st = &self.layer.links.stencil;
-        let classes = group_mask(st) != 0 || st.links.is_empty();
+        let classes = !self.custom_across && (group_mask(st) != 0 || st.links.is_empty());
         if !classes {
             return 2.0 * self.links.iter().map(|l| l.w as f64).sum::<f64>();
         }
