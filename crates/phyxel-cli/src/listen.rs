@@ -80,6 +80,31 @@ struct Tick {
     lost: u64,
 }
 
+impl Tick {
+    /// The second's stats line, printed: steps and frames since `last`
+    /// (when, steps, frames received), which it moves to now.
+    fn print(watched: &[Watched], start: Instant, last: &mut (Instant, u64, u64), steps: u64, markers: usize) -> Tick {
+        let s: Vec<SourceStats> = watched.iter().map(Watched::stats).collect();
+        let dt = last.0.elapsed().as_secs_f64();
+        let received: u64 = s.iter().map(|s| s.received).sum();
+        let tick = Tick {
+            t: start.elapsed().as_secs_f64(),
+            steps_per_s: (steps - last.1) as f64 / dt,
+            frames_per_s: (received - last.2) as f64 / dt,
+            markers: markers as u64,
+            invalid: s.iter().map(|s| s.invalid).sum(),
+            lost: s.iter().map(|s| s.lost).sum(),
+        };
+        println!(
+            "[{:>5.1} s] {:>7.0} steps/s  {:>6.1} frames/s  {:>5} markers  invalid {}  lost {}",
+            tick.t, tick.steps_per_s, tick.frames_per_s, tick.markers, tick.invalid, tick.lost
+        );
+        std::io::stdout().flush().ok();
+        *last = (Instant::now(), steps, received);
+        tick
+    }
+}
+
 pub fn listen_cmd(a: ListenArgs) -> Result<()> {
     let scene = a.upstream.as_deref().map(phyxel_upstream::scenes::resolve).transpose()?;
     let preset = phyxel_session::preset_for(a.preset.as_deref(), scene.as_ref());
@@ -166,25 +191,7 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
             Err(e) => bail!("{e}"),
         }
         if last.0.elapsed() >= Duration::from_secs(1) {
-            let s: Vec<SourceStats> = watched.iter().map(Watched::stats).collect();
-            let dt = last.0.elapsed().as_secs_f64();
-            let steps = session.steps_done();
-            let received: u64 = s.iter().map(|s| s.received).sum();
-            let tick = Tick {
-                t: start.elapsed().as_secs_f64(),
-                steps_per_s: (steps - last.1) as f64 / dt,
-                frames_per_s: (received - last.2) as f64 / dt,
-                markers: session.markers().len() as u64,
-                invalid: s.iter().map(|s| s.invalid).sum(),
-                lost: s.iter().map(|s| s.lost).sum(),
-            };
-            println!(
-                "[{:>5.1} s] {:>7.0} steps/s  {:>6.1} frames/s  {:>5} markers  invalid {}  lost {}",
-                tick.t, tick.steps_per_s, tick.frames_per_s, tick.markers, tick.invalid, tick.lost
-            );
-            std::io::stdout().flush().ok();
-            ticks.push(tick);
-            last = (Instant::now(), steps, received);
+            ticks.push(Tick::print(&watched, start, &mut last, session.steps_done(), session.markers().len()));
         }
     }
     session.finish_recording()?;
@@ -320,25 +327,7 @@ fn listen_volume(a: ListenArgs, loaded: phyxel_session::Loaded, specs: Vec<Sourc
             frames += 1;
         }
         if last.0.elapsed() >= Duration::from_secs(1) {
-            let s: Vec<SourceStats> = watched.iter().map(Watched::stats).collect();
-            let dt = last.0.elapsed().as_secs_f64();
-            let steps = session.steps_done();
-            let received: u64 = s.iter().map(|s| s.received).sum();
-            let tick = Tick {
-                t: start.elapsed().as_secs_f64(),
-                steps_per_s: (steps - last.1) as f64 / dt,
-                frames_per_s: (received - last.2) as f64 / dt,
-                markers: session.markers().len() as u64,
-                invalid: s.iter().map(|s| s.invalid).sum(),
-                lost: s.iter().map(|s| s.lost).sum(),
-            };
-            println!(
-                "[{:>5.1} s] {:>7.0} steps/s  {:>6.1} frames/s  {:>5} markers  invalid {}  lost {}",
-                tick.t, tick.steps_per_s, tick.frames_per_s, tick.markers, tick.invalid, tick.lost
-            );
-            std::io::stdout().flush().ok();
-            ticks.push(tick);
-            last = (Instant::now(), steps, received);
+            ticks.push(Tick::print(&watched, start, &mut last, session.steps_done(), session.markers().len()));
         }
     }
     let seconds = start.elapsed().as_secs_f64();
