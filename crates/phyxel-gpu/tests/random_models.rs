@@ -22,9 +22,9 @@ use phyxel::{Backend, CpuSimulation, Marker, ReferenceSimulation};
 use phyxel_gpu::{AdapterChoice, Gpu, GpuSimulation};
 use proptest::prelude::*;
 
-/// The adapter shared by every case (none: the GPU part is skipped, or
-/// fails under `PHYXEL_REQUIRE_GPU=1`).
-fn gpu() -> Option<Arc<Gpu>> {
+/// The adapter shared by every case of the random suites, coats' and
+/// volumes' (none: the GPU part is skipped, or fails under `PHYXEL_REQUIRE_GPU=1`).
+pub(crate) fn gpu() -> Option<Arc<Gpu>> {
     static GPU: OnceLock<Option<Arc<Gpu>>> = OnceLock::new();
     GPU.get_or_init(|| match Gpu::new(AdapterChoice::Any) {
         Ok(g) => {
@@ -35,7 +35,7 @@ fn gpu() -> Option<Arc<Gpu>> {
             panic!("PHYXEL_REQUIRE_GPU=1 but {e}")
         }
         Err(e) => {
-            eprintln!("NOTICE: the GPU part of the random models is skipped: {e}");
+            eprintln!("NOTICE: the GPU part of the random suites is skipped: {e}");
             None
         }
     })

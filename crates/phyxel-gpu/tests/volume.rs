@@ -13,28 +13,14 @@
 //! A failing case prints its model as TOML, its maps written beside it.
 
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, OnceLock};
 
 use phyxel::model::{Model, Origin};
 use phyxel::volume::{VolumeBackend, VolumeCoefficients, VolumeCpu, VolumeReference};
 use phyxel::Marker;
-use phyxel_gpu::{AdapterChoice, Gpu, GpuVolume};
-use proptest::prelude::*;
+use phyxel_gpu::GpuVolume;
 
-fn gpu() -> Option<Arc<Gpu>> {
-    static GPU: OnceLock<Option<Arc<Gpu>>> = OnceLock::new();
-    GPU.get_or_init(|| match Gpu::new(AdapterChoice::Any) {
-        Ok(g) => Some(g),
-        Err(e) if std::env::var("PHYXEL_REQUIRE_GPU").is_ok_and(|v| v == "1") => {
-            panic!("PHYXEL_REQUIRE_GPU=1 but {e}")
-        }
-        Err(e) => {
-            eprintln!("NOTICE: the GPU part of the random volumes is skipped: {e}");
-            None
-        }
-    })
-    .clone()
-}
+use crate::random_models::gpu;
+use proptest::prelude::*;
 
 /// The case's own stream of draws.
 struct Draw(u64);
