@@ -19,30 +19,8 @@ use phyxel::volume::{VolumeBackend, VolumeCoefficients, VolumeCpu, VolumeReferen
 use phyxel::Marker;
 use phyxel_gpu::GpuVolume;
 
-use crate::random_models::gpu;
+use crate::random_models::{gpu, Draw};
 use proptest::prelude::*;
-
-/// The case's own stream of draws.
-struct Draw(u64);
-
-impl Draw {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn f(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn chance(&mut self, p: f64) -> bool {
-        self.f(0.0, 1.0) < p
-    }
-    fn pick<'a, T>(&mut self, of: &'a [T]) -> &'a T {
-        &of[(self.next() % of.len() as u64) as usize]
-    }
-}
 
 /// A greyscale map of the layer's size: a disc of rock (`solid`) or a gradient.
 fn write_map(d: &mut Draw, dir: &Path, name: &str, w: usize, h: usize, solid: bool) -> String {
