@@ -123,13 +123,9 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
     // every source and output is opened (and so checked) before the first step
     let mut watched = Vec::new();
     for spec in &specs {
-        let h = session
-            .add_source(&SourceKind::Network { spec: spec.clone() })
-            .with_context(|| format!("source `{}`", spec.display_name()))?;
-        let address = h.local.clone().unwrap_or_default();
-        println!("listening: {} on {address}", spec.display_name());
-        let counters = h.counters.clone().expect("a network source counts");
-        watched.push(Watched { name: spec.display_name(), address, counters });
+        let kind = SourceKind::Network { spec: spec.clone() };
+        let h = session.add_source(&kind).with_context(|| format!("source `{}`", spec.display_name()))?;
+        watched.push(Watched::listening(spec, &h));
     }
     std::io::stdout().flush().ok();
     if let (Some(sc), Some(name)) = (&scene, &a.upstream) {
@@ -261,13 +257,9 @@ fn listen_volume(a: ListenArgs, loaded: phyxel_session::Loaded, specs: Vec<Sourc
     let tech = session.coefficients().layer.tech;
     let mut watched = Vec::new();
     for spec in &specs {
-        let h = session
-            .add_source(&SourceKind::Network { spec: spec.clone() })
-            .with_context(|| format!("source `{}`", spec.display_name()))?;
-        let address = h.local.clone().unwrap_or_default();
-        println!("listening: {} on {address}", spec.display_name());
-        let counters = h.counters.clone().expect("a network source counts");
-        watched.push(Watched { name: spec.display_name(), address, counters });
+        let kind = SourceKind::Network { spec: spec.clone() };
+        let h = session.add_source(&kind).with_context(|| format!("source `{}`", spec.display_name()))?;
+        watched.push(Watched::listening(spec, &h));
     }
     if let Some(name) = &a.upstream {
         let gesture = a.gesture_osc.as_deref().map(|addr| SourceSpec::new(Transport::Osc, addr));

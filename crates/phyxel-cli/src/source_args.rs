@@ -125,6 +125,14 @@ pub struct Watched {
 }
 
 impl Watched {
+    /// A network source just opened, its `listening: … on ADDR` line printed.
+    pub fn listening(spec: &phyxel_io::source::SourceSpec, h: &phyxel_session::SourceHandle) -> Watched {
+        let address = h.local.clone().unwrap_or_default();
+        println!("listening: {} on {address}", spec.display_name());
+        let counters = h.counters.clone().expect("a network source counts");
+        Watched { name: spec.display_name(), address, counters }
+    }
+
     pub fn stats(&self) -> SourceStats {
         self.counters.snapshot(&self.name, &self.address)
     }

@@ -54,6 +54,29 @@ struct Inner {
 /// One output as Python sees it: what, sent, dropped, errors, the last error, the shared file.
 type OutputRow = (String, u64, u64, u64, Option<String>, Option<String>);
 
+/// Take `n` steps in chunks of at most `chunk` (each `step(k)`, which
+/// releases the GIL), calling `progress(done, n)` and looking at Ctrl-C
+/// between chunks: how a coat and a volume step alike.
+pub(crate) fn in_chunks(
+    py: Python<'_>,
+    n: u64,
+    chunk: u64,
+    progress: Option<&Bound<'_, PyAny>>,
+    mut step: impl FnMut(u64) -> PyResult<()>,
+) -> PyResult<()> {
+    let mut done = 0;
+    while done < n {
+        let k = (n - done).min(chunk);
+        step(k)?;
+        done += k;
+        if let Some(p) = progress {
+            p.call1((done, n))?;
+        }
+        py.check_signals()?;
+    }
+    Ok(())
+}
+
 /// Steps taken between two looks at Ctrl-C and the progress callback.
 const CHUNK: u64 = 4096;
 
@@ -280,17 +303,8 @@ impl NativeSimulation {
             let first = g.session.steps_done() - at;
             *held.given.lock().unwrap_or_else(|e| e.into_inner()) = Given { frames, first };
         }
-        let mut done = 0;
-        while done < n {
-            let k = (n - done).min(CHUNK);
-            let s = &mut g.session;
-            py.detach(|| s.step(k)).map_err(step_error)?;
-            done += k;
-            if let Some(p) = &progress {
-                p.call1((done, n))?;
-            }
-            py.check_signals()?;
-        }
+        let s = &mut g.session;
+        in_chunks(py, n, CHUNK, progress.as_ref(), |k| py.detach(|| s.step(k)).map_err(step_error))?;
         Ok(g.session.steps_done())
     }
 

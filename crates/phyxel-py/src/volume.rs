@@ -9,7 +9,7 @@ use phyxel_session::{BackendChoice, Placement, VolumeSession};
 use pyo3::prelude::*;
 
 use crate::model::Model;
-use crate::simulation::{diverged, markers_of, source_kind, Given, Held};
+use crate::simulation::{diverged, in_chunks, markers_of, source_kind, Given, Held};
 use crate::{anyhow_error, value_error};
 
 struct Inner {
@@ -87,18 +87,12 @@ impl NativeVolume {
             let first = g.session.steps_done() - at;
             *held.given.lock().unwrap_or_else(|e| e.into_inner()) = Given { frames: vec![frame], first };
         }
-        let mut done = 0;
-        while done < n {
-            let k = (n - done).min(256);
-            let s = &mut g.session;
+        let s = &mut g.session;
+        // chunks of 256 steps: a volume's step costs a coat's many times over
+        in_chunks(py, n, 256, progress.as_ref(), |k| {
             py.detach(|| s.step(k))
-                .map_err(|e| diverged(e.to_string(), e.step, &[("i", e.i), ("j", e.j), ("k", e.k)], e.value))?;
-            done += k;
-            if let Some(p) = &progress {
-                p.call1((done, n))?;
-            }
-            py.check_signals()?;
-        }
+                .map_err(|e| diverged(e.to_string(), e.step, &[("i", e.i), ("j", e.j), ("k", e.k)], e.value))
+        })?;
         Ok(g.session.steps_done())
     }
 

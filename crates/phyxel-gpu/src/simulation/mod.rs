@@ -21,10 +21,57 @@ mod reaction;
 use params::{check_size, model_data, storage, Params, StepInfo};
 use reaction::{ReactionInfo, ReactionPass};
 
+/// The step shader, as compiled: the parameters and marker law, the
+/// lattice's wrap, the step.
+pub(crate) const STEP_SHADER: &str =
+    concat!(include_str!("common.wgsl"), "\n", include_str!("../wrap.wgsl"), "\n", include_str!("step.wgsl"));
+
 /// Phyxels per side of a workgroup and of a marker tile.
 pub const TILE: u32 = 16;
 /// Steps encoded in one submission at most.
 pub const MAX_BATCH: usize = 64;
+
+/// The 16 bytes a step shader's status word is copied into, to be mapped.
+pub(crate) fn status_readback(d: &wgpu::Device, label: &str) -> wgpu::Buffer {
+    d.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: 16,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
+/// The buffer of each step's entry (`entry` bytes, up to MAX_BATCH of
+/// them a submission, a dynamic offset picking one), its stride and its
+/// bind group (binding 0 of `layout`): what every step shader reads per dispatch.
+pub(crate) fn step_infos(
+    gpu: &Gpu,
+    layout: &wgpu::BindGroupLayout,
+    entry: u64,
+    label: &str,
+) -> (wgpu::Buffer, u64, wgpu::BindGroup) {
+    let d = &gpu.device;
+    let stride = entry.max(gpu.limits.min_storage_buffer_offset_alignment as u64);
+    let buffer = d.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: stride * MAX_BATCH as u64,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let group = d.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some(label),
+        layout,
+        entries: &[wgpu::BindGroupEntry {
+            binding: 0,
+            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                buffer: &buffer,
+                offset: 0,
+                size: wgpu::BufferSize::new(entry),
+            }),
+        }],
+    });
+    (buffer, stride, group)
+}
 
 /// The DPCM on a GPU.
 pub struct GpuSimulation {
@@ -78,9 +125,7 @@ impl GpuSimulation {
         check_size(&gpu.limits, &gpu.info.name, gpu.is_software(), grid, 4 * data.len() as u64)?;
         let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("phyxel step"),
-            source: wgpu::ShaderSource::Wgsl(
-                concat!(include_str!("common.wgsl"), "\n", include_str!("step.wgsl")).into(),
-            ),
+            source: wgpu::ShaderSource::Wgsl(STEP_SHADER.into()),
         });
         // the parameters a uniform (no branch reads it: `pipeline`), the
         // step's offsets a storage buffer (its loop bounds come from them)
@@ -131,32 +176,9 @@ impl GpuSimulation {
         let tiles = [(coef.width() as u32).div_ceil(TILE), (coef.height() as u32).div_ceil(TILE)];
         let marker_buf = init("markers", &[0u8; 1024], wgpu::BufferUsages::STORAGE | copy);
         let status = init("status", &[0u8; 16], wgpu::BufferUsages::STORAGE | copy);
-        let status_read = d.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("status readback"),
-            size: 16,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let step_stride =
-            (std::mem::size_of::<StepInfo>() as u64).max(gpu.limits.min_storage_buffer_offset_alignment as u64);
-        let step_info = d.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("step info"),
-            size: step_stride * MAX_BATCH as u64,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let group1 = d.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("step info"),
-            layout: &layout1,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                    buffer: &step_info,
-                    offset: 0,
-                    size: wgpu::BufferSize::new(std::mem::size_of::<StepInfo>() as u64),
-                }),
-            }],
-        });
+        let status_read = status_readback(d, "status readback");
+        let (step_info, step_stride, group1) =
+            step_infos(&gpu, &layout1, std::mem::size_of::<StepInfo>() as u64, "step info");
         let group0 = Self::state_group(d, &layout0, &params_buf, &model, &heights, &rest, &marker_buf, &status);
         Ok(GpuSimulation {
             gpu: gpu.clone(),
@@ -613,7 +635,7 @@ mod tests {
     /// are Rust's, and every upper-case constant of the shader is in the table.
     #[test]
     fn the_shader_constants_are_the_rust_ones() {
-        let src = concat!(include_str!("common.wgsl"), "\n", include_str!("step.wgsl"));
+        let src = STEP_SHADER;
         let module = naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(src)));
         let mut in_shader = std::collections::BTreeMap::new();
         for (_, c) in module.constants.iter() {
@@ -642,7 +664,7 @@ mod tests {
 
     #[test]
     fn the_uniforms_have_one_layout_in_rust_and_wgsl() {
-        let src = concat!(include_str!("common.wgsl"), "\n", include_str!("step.wgsl"));
+        let src = STEP_SHADER;
         let params = rust_layout!(Params;
             width, height, links, flags, edge, tiles_x, n, q_max, k0, z0, l0, threshold, recovery, kn, zn,
             slope, origin_x, origin_y, pitch_x, pitch_y, plane, q_lo, q_step, q_inv, off_links, off_k0,

@@ -2,7 +2,7 @@
 // form of `phyxel::simulation::law` (markers, links, ground, integration), so
 // the GPU and CPU backends agree to the bit. One invocation per phyxel; a 16×16
 // workgroup is one marker tile. Compiled after `common.wgsl` (Params, the
-// marker law).
+// marker law) and `wrap.wgsl`.
 
 // Per dispatch (a dynamic offset picks the step's entry).
 struct StepInfo {
@@ -61,21 +61,6 @@ fn has(f: u32) -> bool {
 
 // The neighbour at (i + di, j + dj): its index, −1 for the rest height
 // beyond a fixed or absorbing edge, −2 for none (a free edge).
-// v brought into [0, n) by whole turns (a stencil reaches at most 8
-// phyxels, so a few turns suffice)
-fn wrap(v: i32, n: i32) -> i32 {
-    var x = v;
-    loop {
-        if (x >= 0) { break; }
-        x = x + n;
-    }
-    loop {
-        if (x < n) { break; }
-        x = x - n;
-    }
-    return x;
-}
-
 fn neighbour(i: i32, j: i32, di: i32, dj: i32) -> i32 {
     let w = i32(WIDTH);
     let h = i32(HEIGHT);

@@ -16,10 +16,13 @@ use phyxel::volume::{state, VolumeBackend, VolumeCoefficients, VolumeError, Volu
 use wgpu::util::DeviceExt;
 
 use crate::device::{Gpu, GpuError};
-use crate::simulation::MAX_BATCH;
+use crate::simulation::{status_readback, step_infos, MAX_BATCH};
 
 mod params;
 use params::{model_data, StepInfo, BRANCH_NAMES};
+
+/// The volume step shader, as compiled: the lattice's wrap, then the step.
+const STEP_SHADER: &str = concat!(include_str!("../wrap.wgsl"), "\n", include_str!("step.wgsl"));
 
 /// Phyxels of a workgroup along x, y and z (step.wgsl's `@workgroup_size`).
 pub const WORKGROUP: [u32; 3] = [16, 4, 4];
@@ -67,7 +70,7 @@ impl GpuVolume {
         check_size(&gpu, &coef, comps, 4 * data.len() as u64)?;
         let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("phyxel volume step"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("step.wgsl").into()),
+            source: wgpu::ShaderSource::Wgsl(STEP_SHADER.into()),
         });
         let entry = |binding: u32, ty: wgpu::BufferBindingType, dynamic: bool| wgpu::BindGroupLayoutEntry {
             binding,
@@ -119,32 +122,9 @@ impl GpuVolume {
         let rest = init("volume plastic rest", bytemuck::cast_slice(&slots(&at_rest.l, 2)), storage_use);
         let marker_buf = init("volume markers", &[0u8; 1024], storage_use);
         let status = init("volume status", &[0u8; 16], storage_use);
-        let status_read = d.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("volume status readback"),
-            size: 16,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let step_stride =
-            (std::mem::size_of::<StepInfo>() as u64).max(gpu.limits.min_storage_buffer_offset_alignment as u64);
-        let step_info = d.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("volume step info"),
-            size: step_stride * MAX_BATCH as u64,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let group1 = d.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("volume step info"),
-            layout: &layout1,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                    buffer: &step_info,
-                    offset: 0,
-                    size: wgpu::BufferSize::new(std::mem::size_of::<StepInfo>() as u64),
-                }),
-            }],
-        });
+        let status_read = status_readback(d, "volume status readback");
+        let (step_info, step_stride, group1) =
+            step_infos(&gpu, &layout1, std::mem::size_of::<StepInfo>() as u64, "volume step info");
         let group0 = state_group(d, &layout0, [&params_buf, &model, &state, &rest, &marker_buf, &status]);
         Ok(GpuVolume {
             gpu: gpu.clone(),
@@ -517,7 +497,7 @@ mod tests {
     /// Rust's, and every upper-case constant of the shader is in the table.
     #[test]
     fn the_volume_shader_constants_are_the_rust_ones() {
-        let src = include_str!("step.wgsl");
+        let src = STEP_SHADER;
         let module = naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(src)));
         let mut in_shader = std::collections::BTreeMap::new();
         for (_, c) in module.constants.iter() {
@@ -541,7 +521,7 @@ mod tests {
 
     #[test]
     fn the_volume_uniforms_have_one_layout_in_rust_and_wgsl() {
-        let src = include_str!("step.wgsl");
+        let src = STEP_SHADER;
         let params = rust_layout!(Params;
             width, height, depth, n, layer_n, guard, _pad1, _pad2, k0, z0, l0, threshold, recovery, kn, zn,
             slope, origin_x, origin_y, pitch_x, pitch_y, plane, dz, w_axis, w_diagonal, w_vertical,

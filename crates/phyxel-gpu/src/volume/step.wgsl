@@ -3,7 +3,8 @@
 // markers, links (grouped or link by link), the ground, the integration.
 // One invocation per phyxel; a 16×4×4 workgroup first finds the markers
 // that can reach its box of displaced phyxels, so each phyxel visits those
-// alone, in the one summation order every kernel uses.
+// alone, in the one summation order every kernel uses. Compiled after
+// `wrap.wgsl`.
 
 struct Params {
     width: u32,
@@ -161,21 +162,6 @@ fn up_at(a: u32, p: u32) -> f32 {
 
 fn l0_of(a: u32) -> f32 {
     return select(0.0, P.l0, a == 2u);
-}
-
-// v brought into [0, n) by whole turns (see the 2D step shader: `%` of a
-// negative number is not portable to GL)
-fn wrap(v: i32, n: i32) -> i32 {
-    var x = v;
-    loop {
-        if (x >= 0) { break; }
-        x = x + n;
-    }
-    loop {
-        if (x < n) { break; }
-        x = x - n;
-    }
-    return x;
 }
 
 // The neighbour at (i + di, j + dj, k + dk) under the faces' rules
