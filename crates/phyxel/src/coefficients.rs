@@ -181,8 +181,8 @@ impl Coefficients {
                 source_name: source.to_string(),
                 line: 1,
                 key: "grid.size".into(),
-                message: "describes a volume (size = [W, H, D]): it runs as a volume (`phyxel run`, `check`, \
-                          `bench`), not where a 2D coat is drawn or driven live"
+                message: "describes a volume (size = [W, H, D]): `phyxel run`, `listen`, `check`, `bench --3d` \
+                          and Python run it as a volume; the app and `phyxel render` draw 2D coats only, for now"
                     .into(),
             });
         }
