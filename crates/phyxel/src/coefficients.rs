@@ -387,7 +387,7 @@ impl Coefficients {
     /// The margin when the stiffest marker delivered is `(Km/f, Zm)` per
     /// step (a live source's own parameters) rather than the model's.
     pub fn stability_with_markers(&self, marker: (f32, f32)) -> Stability {
-        self.stability_of(marker, self.link_operator())
+        self.stability_of(marker, self.link_operator(), None)
     }
 
     /// The largest eigenvalue of the model's link operator for a unit
@@ -411,13 +411,15 @@ impl Coefficients {
 
     /// The margin for a stiffest marker `(stiffness, Zm)` per step and a
     /// link operator whose largest eigenvalue for a unit coefficient is
-    /// `link_operator` (a volume gives its own, [`crate::volume`]).
-    pub fn stability_of(&self, marker: (f32, f32), link_operator: f64) -> Stability {
+    /// `link_operator` (a volume gives its own, [`crate::volume`]), and,
+    /// where given, the largest per-step ground viscosity of any phyxel (a
+    /// volume's absorbing faces) in place of the coat's own.
+    pub fn stability_of(&self, marker: (f32, f32), link_operator: f64, ground_viscosity: Option<f32>) -> Stability {
         let max_of = |f: &Option<Vec<f32>>, uniform: f32| -> f64 {
             f.as_ref().map_or(uniform, |v| v.iter().copied().fold(0.0, f32::max)) as f64
         };
         let k0 = max_of(&self.fields.k0, self.ground.k0);
-        let z0_ground = max_of(&self.fields.z0, self.ground.z0);
+        let z0_ground = ground_viscosity.map_or_else(|| max_of(&self.fields.z0, self.ground.z0), |z| z as f64);
         let z0_map_free = self.ground.z0 as f64;
         let band = (z0_ground - z0_map_free).max(0.0);
         let kn_mul = self.kn_map.as_ref().map_or(1.0, |v| v.iter().copied().fold(0.0, f32::max)) as f64;

@@ -371,20 +371,9 @@ impl VolumeCoefficients {
             Motion::Pins => km_f,
             Motion::Free => km_f.max(km),
         };
-        let mut s = self.layer.stability_of((stiffness, zm), self.link_operator());
-        if let Some(z0) = &self.z0 {
-            // the absorbing faces' band in place of the layer's ground viscosity
-            let term = |s: &Stability, key: &str| s.terms.iter().find(|t| t.0 == key).map_or(0.0, |t| t.1);
-            let uniform = term(&s, "ground.viscosity") / 2.0;
-            let layer_most = uniform + term(&s, "boundary.band_viscosity") / 2.0;
-            let most = z0.iter().copied().fold(0.0f32, f32::max) as f64;
-            s.lambda_z += most - layer_most;
-            if let Some(t) = s.terms.iter_mut().find(|t| t.0 == "boundary.band_viscosity") {
-                t.1 = 2.0 * (most - uniform).max(0.0);
-            }
-            s.margin = 4.0 - (s.lambda_k + 2.0 * s.lambda_z);
-        }
-        s
+        // the absorbing faces' band, per phyxel, in place of the layer's
+        let most = self.z0.as_ref().map(|z| z.iter().copied().fold(0.0f32, f32::max));
+        self.layer.stability_of((stiffness, zm), self.link_operator(), most)
     }
 
     /// About how many bytes the volume takes (docs/model.md#maps-storage-stability-memory).
