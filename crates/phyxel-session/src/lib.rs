@@ -87,8 +87,6 @@ pub struct Session {
     field: Vec<f32>,
     /// Live parameters taken from sources, not yet handed to the front end.
     live_changes: Vec<(String, f64)>,
-    /// The key of the model's own source while another one named before the first step would replace it.
-    provisional: Option<u32>,
 }
 
 impl Session {
@@ -124,7 +122,6 @@ impl Session {
             markers: Vec::new(),
             field: Vec::new(),
             live_changes: Vec::new(),
-            provisional: None,
         })
     }
 
@@ -278,17 +275,13 @@ impl Session {
     pub fn start_own_source(&mut self) -> anyhow::Result<Option<SourceHandle>> {
         let Some(kind) = SourceKind::of_model(&self.model) else { return Ok(None) };
         let h = self.add_source(&kind)?;
-        self.provisional = Some(h.key);
+        self.sources.mark_own(h.key);
         Ok(Some(h))
     }
 
     /// Another source named before the first step replaces the model's own one.
     fn named_a_source(&mut self) {
-        if let Some(k) = self.provisional.take() {
-            if self.sim.steps_done() == 0 {
-                self.sources.remove(k);
-            }
-        }
+        self.sources.another_named(self.sim.steps_done());
     }
 
     /// What opens sources for this session on another thread, wired as
@@ -402,7 +395,7 @@ impl Session {
     pub fn step(&mut self, n: u64) -> Result<(), StepError> {
         if n > 0 {
             // the first step: the model's own source, if it still runs, stays
-            self.provisional = None;
+            self.sources.own_stays();
         }
         self.take_tuning().map_err(|e| StepError::Recording(e.to_string()))?;
         let mut left = n;

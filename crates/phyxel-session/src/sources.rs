@@ -378,9 +378,32 @@ pub struct Sources {
     pub(crate) keys: Keys,
     scratch: Vec<Marker>,
     felt: Vec<phyxel::simulation::Reaction>,
+    /// The model's own source while it may still be replaced: another
+    /// source named before the first step takes its place
+    /// (docs/session.md#a-presets-own-markers), for coats and volumes alike.
+    provisional: Option<u32>,
 }
 
 impl Sources {
+    /// `key` is the model's own source, until another is named or a step is taken.
+    pub(crate) fn mark_own(&mut self, key: u32) {
+        self.provisional = Some(key);
+    }
+
+    /// Another source is named: the model's own goes if no step was taken yet.
+    pub(crate) fn another_named(&mut self, steps_done: u64) {
+        if let Some(k) = self.provisional.take() {
+            if steps_done == 0 {
+                self.remove(k);
+            }
+        }
+    }
+
+    /// A step was taken: the model's own source, if it still runs, stays.
+    pub(crate) fn own_stays(&mut self) {
+        self.provisional = None;
+    }
+
     pub fn is_empty(&self) -> bool {
         self.entries.is_empty()
     }

@@ -24,9 +24,6 @@ pub struct VolumeSession {
     sim: Box<dyn VolumeBackend + Send>,
     sources: Sources,
     markers: Vec<Marker>,
-    /// The model's own source while it may still be replaced (the rule of
-    /// every front end, docs/session.md#a-presets-own-markers).
-    provisional: Option<u32>,
     /// The pace of a live loop (`phyxel listen`), as a coat's session keeps it.
     pacer: Pacer,
 }
@@ -37,15 +34,7 @@ impl VolumeSession {
     pub fn new(model: Model, origin: Origin, coef: VolumeCoefficients, placement: Placement) -> Result<VolumeSession> {
         let sim = placement.start_volume(coef).with_context(|| format!("{origin}: the volume's kernel"))?;
         let pacer = Pacer::new(Pacing::AsFastAsPossible, sim.coefficients().layer.tech, 0);
-        Ok(VolumeSession {
-            model,
-            origin,
-            sim,
-            sources: Sources::default(),
-            markers: Vec::new(),
-            provisional: None,
-            pacer,
-        })
+        Ok(VolumeSession { model, origin, sim, sources: Sources::default(), markers: Vec::new(), pacer })
     }
 
     pub fn model(&self) -> &Model {
@@ -101,17 +90,13 @@ impl VolumeSession {
     pub fn start_own_source(&mut self) -> Result<Option<SourceHandle>> {
         let Some(kind) = SourceKind::of_model(&self.model) else { return Ok(None) };
         let h = self.add_source(&kind)?;
-        self.provisional = Some(h.key);
+        self.sources.mark_own(h.key);
         Ok(Some(h))
     }
 
     /// Another source named before the first step replaces the model's own one.
     fn named_a_source(&mut self) {
-        if let Some(k) = self.provisional.take() {
-            if self.sim.steps_done() == 0 {
-                self.sources.remove(k);
-            }
-        }
+        self.sources.another_named(self.sim.steps_done());
     }
 
     /// Step in real time at the model's time step, or as fast as possible.
