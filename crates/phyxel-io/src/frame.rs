@@ -84,10 +84,21 @@ pub enum Invalid {
     /// one not finite) or not a parameter's name.
     #[error("a marker parameter out of range")]
     BadParameter,
+    /// OSC bundles nested deeper than [`MAX_BUNDLE_DEPTH`].
+    #[error("OSC bundles nested too deeply")]
+    TooDeep,
+    /// More markers, cursors or messages than a frame may hold
+    /// ([`crate::wire::udp::MAX_MARKERS`]; TUIO cursors likewise).
+    #[error("more markers than a frame may hold")]
+    TooMany,
 }
 
+/// How deep OSC bundles may nest (senders nest one or two; a packet of
+/// thousands of levels is an attack on the decoder's stack).
+pub const MAX_BUNDLE_DEPTH: usize = 8;
+
 impl Invalid {
-    pub const ALL: [Invalid; 10] = [
+    pub const ALL: [Invalid; 12] = [
         Invalid::Truncated,
         Invalid::BadFlag,
         Invalid::LengthMismatch,
@@ -98,6 +109,8 @@ impl Invalid {
         Invalid::UnknownAddress,
         Invalid::BadArguments,
         Invalid::BadParameter,
+        Invalid::TooDeep,
+        Invalid::TooMany,
     ];
 
     /// The counter's name (as in the stats JSON).
@@ -113,6 +126,8 @@ impl Invalid {
             Invalid::UnknownAddress => "unknown_address",
             Invalid::BadArguments => "bad_arguments",
             Invalid::BadParameter => "bad_parameter",
+            Invalid::TooDeep => "too_deep",
+            Invalid::TooMany => "too_many",
         }
     }
 

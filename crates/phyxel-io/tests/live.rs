@@ -120,7 +120,8 @@ fn osc_parameters_are_checked_then_applied() {
     let model = model.resized(64, 64);
     let tuning = Arc::new(Tuning::new(model.clone(), source));
     let shared = Shared { tuning: Some(tuning.clone()), ..Shared::default() };
-    let src = start(Transport::Osc, &shared);
+    let spec = SourceSpec { params: true, ..SourceSpec::new(Transport::Osc, "127.0.0.1:0") };
+    let src = LiveSource::start(&spec, &shared).unwrap();
     let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
     tx.connect(src.local).unwrap();
     let p = |name: &str, v: f32| {

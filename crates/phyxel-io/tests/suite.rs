@@ -2,6 +2,7 @@
 //! binary: one link instead of one per file, and their tests run side by
 //! side rather than binary after binary.
 
+mod access;
 mod fuzz;
 mod gms;
 mod live;

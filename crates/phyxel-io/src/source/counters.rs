@@ -30,6 +30,11 @@ pub struct Counters {
     last_frame_ns: AtomicU64,
     pub params_applied: AtomicU64,
     pub params_refused: AtomicU64,
+    /// Datagrams, OSC packets and connections from a sender the allow list
+    /// leaves out, dropped before parsing.
+    pub not_allowed: AtomicU64,
+    /// TCP connections refused because the most a source serves at once were connected.
+    pub connections_refused: AtomicU64,
     warnings: Mutex<WarnState>,
     /// The newest warning (a refusal, a receive error), logged or not: what
     /// a front end shows in the source's row.
@@ -56,6 +61,8 @@ impl Default for Counters {
             last_frame_ns: AtomicU64::new(0),
             params_applied: AtomicU64::new(0),
             params_refused: AtomicU64::new(0),
+            not_allowed: AtomicU64::new(0),
+            connections_refused: AtomicU64::new(0),
             warnings: Mutex::default(),
             last_warning: Mutex::default(),
         }
@@ -131,6 +138,8 @@ impl Counters {
             last_frame_age_s: self.last_frame_age(),
             params_applied: self.params_applied.load(Relaxed),
             params_refused: self.params_refused.load(Relaxed),
+            not_allowed: self.not_allowed.load(Relaxed),
+            connections_refused: self.connections_refused.load(Relaxed),
             last_warning: self.last_warning.lock().unwrap_or_else(|e| e.into_inner()).clone(),
         }
     }
@@ -153,6 +162,10 @@ pub struct SourceStats {
     pub last_frame_age_s: Option<f64>,
     pub params_applied: u64,
     pub params_refused: u64,
+    /// Input dropped because its sender is not in the source's allow list.
+    pub not_allowed: u64,
+    /// TCP connections refused for want of a free slot.
+    pub connections_refused: u64,
     /// The newest warning: a refused parameter or frame, a receive error.
     pub last_warning: Option<String>,
 }

@@ -4,8 +4,8 @@
 //! never waits. Bad input only moves counters.
 
 use std::io::{self, Read};
-use std::net::{SocketAddr, TcpListener, ToSocketAddrs, UdpSocket};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::Relaxed};
+use std::net::{SocketAddr, TcpListener, TcpStream, ToSocketAddrs, UdpSocket};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering::Relaxed};
 use std::sync::mpsc::{SyncSender, TrySendError};
 use std::sync::Arc;
 use std::thread::JoinHandle;
@@ -16,6 +16,7 @@ use phyxel::markers::{MarkerParams, MarkerSource};
 use phyxel::Marker;
 use serde::{Deserialize, Serialize};
 
+use super::access::{self, AllowList};
 use super::calibration::{IdParams, Mapping, MarkerTable};
 use super::counters::{Counters, SourceStats};
 use super::sequence::{Sequence, Verdict};
@@ -61,9 +62,17 @@ pub struct SourceSpec {
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub marker: Vec<IdParams>,
     /// Seconds of silence after which the last frame's markers are let go
-    /// (a sender that stopped does not press forever); 0 holds them.
+    /// (a sender that stopped does not press forever); 0 holds them. A TCP
+    /// sender silent this long is also disconnected, to free its place.
     #[serde(default = "default_silence")]
     pub silence: f64,
+    /// Who may send: addresses, networks, host names
+    /// (docs/sources.md#on-a-show-network); left out, anyone who can reach the port.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub allow: Option<Vec<String>>,
+    /// Whether `/phyxel/param/…` from this source changes the model (OSC only; off by default).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub params: bool,
 }
 
 /// A second: long past a live sender's frame interval, short enough that a
@@ -86,7 +95,34 @@ impl SourceSpec {
             markers: MarkerParams::default(),
             marker: Vec::new(),
             silence: DEFAULT_SILENCE,
+            allow: None,
+            params: false,
         }
+    }
+
+    /// The allow list, checked; a live parameter switch where no parameter can come is refused.
+    pub fn allow_list(&self) -> Result<AllowList, String> {
+        if self.params && self.transport != Transport::Osc {
+            return Err(format!(
+                "live parameters come only over OSC: `params` cannot be on for a {} source",
+                format!("{:?}", self.transport).to_lowercase()
+            ));
+        }
+        match &self.allow {
+            None => Ok(AllowList::anyone()),
+            Some(list) => AllowList::parse(list),
+        }
+    }
+
+    /// What the source says at start, once bound to `local`: who can reach
+    /// it, who it takes input from, whether live parameters are on.
+    pub fn exposure(&self, local: SocketAddr, allow: &AllowList) -> String {
+        let params = match (self.transport, self.params) {
+            (Transport::Osc, true) => "live parameters on",
+            (Transport::Osc, false) => "live parameters off (--live-params, or `params = true` in a sources file)",
+            _ => "no live parameters (OSC carries them)",
+        };
+        format!("{}; from {}; {params}", access::reach(local), allow.describe())
     }
 
     pub fn display_name(&self) -> String {
@@ -143,6 +179,9 @@ pub struct LiveSource {
     pub name: String,
     /// The local address it listens on (the port is known even when `:0` was asked).
     pub local: SocketAddr,
+    /// Who can reach it, who it takes input from, whether live parameters
+    /// are on: the line a front end shows at start ([`SourceSpec::exposure`]).
+    pub exposure: String,
     calibration: Calibrator,
     counters: Arc<Counters>,
     inbox: Arc<ArcSwapOption<Published>>,
@@ -157,25 +196,34 @@ pub struct LiveSource {
     forgotten: Option<u64>,
 }
 
-/// What a receiving thread needs besides its socket.
+/// What a source's receiving threads share: the checks before parsing, the
+/// calibration, the counters and the inbox. A TCP source runs one thread
+/// per connected sender, each with its own [`Sequences`].
 struct Receiver {
     name: String,
+    allow: AllowList,
     calibration: Calibrator,
     counters: Arc<Counters>,
     inbox: Arc<ArcSwapOption<Published>>,
+    /// Where this source's `/phyxel/param` changes go: `None` when the run
+    /// takes none, or this source does not enable them.
     tuning: Option<Arc<Tuning>>,
+    /// Whether the source enables live parameters (the refusal says how to).
+    params_on: bool,
     tap: Option<SyncSender<Arc<Published>>>,
-    /// One numbering per stream of the port (docs/sources.md#frame-numbers).
-    sequences: [Sequence; Stream::COUNT],
     published: AtomicU64,
 }
+
+/// One numbering per stream of a sender (docs/sources.md#frame-numbers).
+type Sequences = [Sequence; Stream::COUNT];
 
 /// Options shared by every source of a run.
 #[derive(Clone, Default)]
 pub struct Shared {
     /// Where TUIO's unit square lands (the grid's extent).
     pub tuio_area: Option<Area>,
-    /// Where `/phyxel/param/...` changes go; without it they are refused.
+    /// Where `/phyxel/param/...` changes go, from the sources that enable
+    /// them (`params`); without it they are refused.
     pub tuning: Option<Arc<Tuning>>,
     /// Every published frame is also offered here (a recorder); a full channel drops it, counted.
     pub tap: Option<SyncSender<Arc<Published>>>,
@@ -183,27 +231,42 @@ pub struct Shared {
 
 const POLL: Duration = Duration::from_millis(50);
 
+/// The most TCP senders one source serves at once; the next is refused at
+/// once, with a log line (never queued behind a silent one).
+pub const MAX_CONNECTIONS: usize = 16;
+
+/// How long a TCP sender may go without a complete frame when `silence` is 0
+/// (hold forever): its markers stay, its place is freed.
+pub const IDLE_CONNECTION: Duration = Duration::from_secs(60);
+
+/// The most `/phyxel/param` changes one OSC packet may carry; the rest are refused, counted.
+pub const MAX_PARAMS_PER_PACKET: usize = 64;
+
 impl LiveSource {
     pub fn start(spec: &SourceSpec, shared: &Shared) -> io::Result<LiveSource> {
+        let invalid = |e: String| io::Error::new(io::ErrorKind::InvalidInput, e);
         let calibration = Calibrator(Arc::new(arc_swap::ArcSwap::from_pointee(Calibration::default())));
-        calibration.set(spec).map_err(|e| io::Error::new(io::ErrorKind::InvalidInput, e))?;
+        calibration.set(spec).map_err(invalid)?;
+        let allow = spec.allow_list().map_err(invalid)?;
         let addr = bind_address(&spec.address)?;
         let name = spec.display_name();
         let counters = Arc::new(Counters::default());
         let inbox = Arc::new(ArcSwapOption::empty());
         let stop = Arc::new(AtomicBool::new(false));
-        let mut rx = Receiver {
+        let rx = Arc::new(Receiver {
             name: name.clone(),
+            allow: allow.clone(),
             calibration: calibration.clone(),
             counters: counters.clone(),
             inbox: inbox.clone(),
-            tuning: shared.tuning.clone(),
+            tuning: shared.tuning.clone().filter(|_| spec.params),
+            params_on: spec.params,
             tap: shared.tap.clone(),
-            sequences: Default::default(),
             published: AtomicU64::new(0),
-        };
+        });
         let s = stop.clone();
         let order = spec.order;
+        let silence = (spec.silence > 0.0).then(|| Duration::from_secs_f64(spec.silence));
         let err = |e: io::Error| {
             // the resolved address only where it says more than the one given
             let resolved = if addr.to_string() == spec.address { String::new() } else { format!(" ({addr})") };
@@ -227,20 +290,21 @@ impl LiveSource {
                 let local = l.local_addr()?;
                 let t = std::thread::Builder::new()
                     .name(format!("phyxel-source-{local}"))
-                    .spawn(move || rx.run_stream(l, order, &s))?;
+                    .spawn(move || rx.run_stream(l, order, silence.unwrap_or(IDLE_CONNECTION), &s))?;
                 (local, t)
             }
         };
         Ok(LiveSource {
             name,
             local,
+            exposure: spec.exposure(local, &allow),
             calibration,
             counters,
             inbox,
             stop,
             thread: Some(thread),
             timing: spec.timing,
-            silence: (spec.silence > 0.0).then(|| Duration::from_secs_f64(spec.silence)),
+            silence,
             newest: None,
             before: None,
             forgotten: None,
@@ -309,10 +373,35 @@ impl MarkerSource for LiveSource {
     }
 }
 
+/// Gives a TCP connection's place back when its thread ends, however it ends.
+struct Place(Arc<AtomicUsize>);
+
+impl Drop for Place {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Relaxed);
+    }
+}
+
 impl Receiver {
-    fn run_datagrams(&mut self, sock: UdpSocket, order: ByteOrder, mut osc: Option<OscReader>, stop: &AtomicBool) {
+    /// Whether `peer` may send; if not, the input is counted and named in a
+    /// (rate-limited) warning, and nothing of it is read.
+    fn admits(&self, peer: &SocketAddr, what: &str) -> bool {
+        if self.allow.admits(peer.ip()) {
+            return true;
+        }
+        self.counters.not_allowed.fetch_add(1, Relaxed);
+        self.counters.warn(
+            &self.name,
+            format_args!("dropped {what} from {}: not in the allow list ({})", peer.ip(), self.allow.describe()),
+        );
+        false
+    }
+
+    fn run_datagrams(&self, sock: UdpSocket, order: ByteOrder, mut osc: Option<OscReader>, stop: &AtomicBool) {
         let mut buf = vec![0u8; 65_536];
         let mut events = Vec::new();
+        let mut seqs = Sequences::default();
+        let what = if osc.is_some() { "an OSC packet" } else { "a datagram" };
         while !stop.load(Relaxed) {
             let (n, peer) = match sock.recv_from(&mut buf) {
                 Ok(r) => r,
@@ -323,19 +412,32 @@ impl Receiver {
                     continue;
                 }
             };
+            if !self.admits(&peer, what) {
+                continue;
+            }
             let bytes = &buf[..n];
             match &mut osc {
                 None => match udp::decode(bytes, order) {
-                    Ok(f) => self.frame(f),
+                    Ok(f) => self.frame(&mut seqs, f),
                     Err(why) => self.refuse(why, 1, &peer.to_string()),
                 },
                 Some(reader) => {
                     events.clear();
                     reader.datagram(bytes, &mut events);
+                    let mut params = 0;
                     for e in events.drain(..) {
                         match e {
-                            Ok(OscEvent::Frame(f)) => self.frame(f),
-                            Ok(OscEvent::Param { name, value }) => self.param(&name, value),
+                            Ok(OscEvent::Frame(f)) => self.frame(&mut seqs, f),
+                            Ok(OscEvent::Param { name, value }) => {
+                                params += 1;
+                                if params <= MAX_PARAMS_PER_PACKET {
+                                    self.param(&name, value)
+                                } else {
+                                    self.refuse_param(format_args!(
+                                        "more than {MAX_PARAMS_PER_PACKET} parameter changes in one packet from {peer}"
+                                    ))
+                                }
+                            }
                             Err(why) => self.refuse(why, 1, &peer.to_string()),
                         }
                     }
@@ -344,10 +446,14 @@ impl Receiver {
         }
     }
 
-    fn run_stream(&mut self, l: TcpListener, order: ByteOrder, stop: &AtomicBool) {
-        let mut buf = vec![0u8; 65_536];
+    /// Accept senders, each served on its own thread with its own frame
+    /// numbering, at most [`MAX_CONNECTIONS`] at once; one that sends no
+    /// complete frame for `idle` is disconnected.
+    fn run_stream(self: Arc<Self>, l: TcpListener, order: ByteOrder, idle: Duration, stop: &Arc<AtomicBool>) {
+        let connected = Arc::new(AtomicUsize::new(0));
+        let mut served = Vec::new();
         while !stop.load(Relaxed) {
-            let (mut conn, peer) = match l.accept() {
+            let (conn, peer) = match l.accept() {
                 Ok(c) => c,
                 Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
                     std::thread::sleep(POLL);
@@ -359,30 +465,81 @@ impl Receiver {
                     continue;
                 }
             };
-            tracing::info!("{}: connection from {peer}", self.name);
-            let _ = conn.set_nonblocking(false);
-            let _ = conn.set_read_timeout(Some(POLL));
-            let mut reader = StreamReader::new(order);
-            // a new connection is a new sender: its frame numbers start afresh
-            self.sequences = Default::default();
-            while !stop.load(Relaxed) {
-                match conn.read(&mut buf) {
-                    Ok(0) => break,
-                    Ok(n) => {
-                        reader.push(&buf[..n]);
-                        while let Some(item) = reader.next_item() {
-                            match item {
-                                StreamItem::Frame(f) => self.frame(f),
-                                StreamItem::Invalid(why, n) => self.refuse(why, n as u64, &peer.to_string()),
+            if !self.admits(&peer, "a connection") {
+                continue; // dropped: the connection closes
+            }
+            if connected.load(Relaxed) >= MAX_CONNECTIONS {
+                self.counters.connections_refused.fetch_add(1, Relaxed);
+                self.counters.warn(
+                    &self.name,
+                    format_args!("refused a connection from {peer}: {MAX_CONNECTIONS} senders are connected, the most a source serves"),
+                );
+                continue;
+            }
+            connected.fetch_add(1, Relaxed);
+            let place = Place(connected.clone());
+            let (rx, stop) = (self.clone(), stop.clone());
+            let spawned = std::thread::Builder::new()
+                .name(format!("phyxel-source-{peer}"))
+                .spawn(move || rx.serve(conn, peer, order, idle, &stop, place));
+            match spawned {
+                Ok(t) => served.push(t),
+                Err(e) => self.counters.warn(&self.name, format_args!("cannot serve {peer}: {e}")),
+            }
+            served.retain(|t: &JoinHandle<()>| !t.is_finished());
+        }
+        for t in served {
+            let _ = t.join();
+        }
+    }
+
+    /// One TCP sender: its bytes through its own reader, until it closes,
+    /// fails, goes silent past `idle` or the source stops.
+    fn serve(
+        &self,
+        mut conn: TcpStream,
+        peer: SocketAddr,
+        order: ByteOrder,
+        idle: Duration,
+        stop: &AtomicBool,
+        _place: Place,
+    ) {
+        tracing::info!("{}: connection from {peer}", self.name);
+        let _ = conn.set_nonblocking(false);
+        let _ = conn.set_read_timeout(Some(POLL));
+        let mut buf = vec![0u8; 65_536];
+        let mut reader = StreamReader::new(order);
+        // a new connection is a new sender: its frame numbers start afresh
+        let mut seqs = Sequences::default();
+        let mut last_frame = Instant::now();
+        while !stop.load(Relaxed) {
+            match conn.read(&mut buf) {
+                Ok(0) => break,
+                Ok(n) => {
+                    reader.push(&buf[..n]);
+                    while let Some(item) = reader.next_item() {
+                        match item {
+                            StreamItem::Frame(f) => {
+                                last_frame = Instant::now();
+                                self.frame(&mut seqs, f)
                             }
+                            StreamItem::Invalid(why, n) => self.refuse(why, n as u64, &peer.to_string()),
                         }
                     }
-                    Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => {}
-                    Err(e) => {
-                        self.counters.warn(&self.name, format_args!("connection from {peer} lost: {e}"));
-                        break;
-                    }
                 }
+                Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut) => {}
+                Err(e) => {
+                    self.counters.warn(&self.name, format_args!("connection from {peer} lost: {e}"));
+                    break;
+                }
+            }
+            if last_frame.elapsed() > idle {
+                tracing::info!(
+                    "{}: disconnected {peer}: no complete frame for {:.1} s, its place is free",
+                    self.name,
+                    idle.as_secs_f64()
+                );
+                break;
             }
         }
     }
@@ -392,9 +549,17 @@ impl Receiver {
         self.counters.warn(&self.name, format_args!("refused input from {peer}: {why}"));
     }
 
+    fn refuse_param(&self, why: std::fmt::Arguments) {
+        self.counters.params_refused.fetch_add(1, Relaxed);
+        self.counters.warn(&self.name, format_args!("parameter refused: {why}"));
+    }
+
     fn param(&self, name: &str, value: f64) {
         let r = match &self.tuning {
             Some(t) => t.apply(name, value).map_err(|e| e.to_string()),
+            None if !self.params_on => Err(format!(
+                "{name}: live parameters are off for this source (--live-params, or `params = true` in its sources file, turns them on)"
+            )),
             None => Err("this run takes no live parameters".to_string()),
         };
         match r {
@@ -402,16 +567,13 @@ impl Receiver {
                 self.counters.params_applied.fetch_add(1, Relaxed);
                 tracing::info!("{}: {name} = {value}", self.name);
             }
-            Err(e) => {
-                self.counters.params_refused.fetch_add(1, Relaxed);
-                self.counters.warn(&self.name, format_args!("parameter refused: {e}"));
-            }
+            Err(e) => self.refuse_param(format_args!("{e}")),
         }
     }
 
-    fn frame(&mut self, mut f: MarkerFrame) {
+    fn frame(&self, seqs: &mut Sequences, mut f: MarkerFrame) {
         if let Some(n) = f.number {
-            match self.sequences[f.stream.index()].judge(n) {
+            match seqs[f.stream.index()].judge(n) {
                 Verdict::Late => {
                     self.counters.out_of_order.fetch_add(1, Relaxed);
                     return;

@@ -2,6 +2,7 @@
 //! their counters, and the merge of several into the one marker set a step
 //! takes.
 
+pub mod access;
 pub mod calibration;
 pub mod counters;
 pub mod live;
@@ -12,9 +13,13 @@ pub mod tuning;
 use phyxel::Marker;
 use serde::{Deserialize, Serialize};
 
+pub use access::AllowList;
 pub use calibration::{IdParams, Mapping, MarkerTable};
 pub use counters::{Counters, SourceStats};
-pub use live::{Calibrator, LiveSource, Published, Shared, SourceSpec, Transport, DEFAULT_SILENCE};
+pub use live::{
+    Calibrator, LiveSource, Published, Shared, SourceSpec, Transport, DEFAULT_SILENCE, MAX_CONNECTIONS,
+    MAX_PARAMS_PER_PACKET,
+};
 pub use playback::Playback;
 pub use tuning::Tuning;
 

@@ -27,7 +27,8 @@ use phyxel::markers::MarkerParams;
 use phyxel::Marker;
 use rosc::{OscBundle, OscMessage, OscPacket, OscTime, OscType};
 
-use crate::frame::{check_markers, Invalid, MarkerFrame, Stream};
+use crate::frame::{check_markers, Invalid, MarkerFrame, Stream, MAX_BUNDLE_DEPTH};
+use crate::wire::udp::MAX_MARKERS;
 
 /// What a packet brought.
 #[derive(Debug, Clone, PartialEq)]
@@ -79,6 +80,10 @@ impl OscReader {
 
     /// Read one datagram; every frame, parameter change and refusal it holds goes to `out`.
     pub fn datagram(&mut self, bytes: &[u8], out: &mut Vec<Result<OscEvent, Invalid>>) {
+        if bundle_depth(bytes) > MAX_BUNDLE_DEPTH {
+            // refused before the (recursive) decoder sees it
+            return out.push(Err(Invalid::TooDeep));
+        }
         match rosc::decoder::decode_udp(bytes) {
             Ok((_, packet)) => self.packet(packet, out),
             Err(_) => out.push(Err(Invalid::MalformedOsc)),
@@ -204,8 +209,10 @@ impl OscReader {
             "alive" => {
                 let ids: Option<Vec<i32>> = args[1..].iter().map(|a| as_number(a).map(|v| v as i32)).collect();
                 match ids {
+                    Some(ids) if ids.len() > MAX_MARKERS => out.push(Err(Invalid::TooMany)),
                     Some(ids) => {
-                        t.pos.retain(|k, _| ids.contains(k));
+                        let alive: std::collections::HashSet<i32> = ids.iter().copied().collect();
+                        t.pos.retain(|k, _| alive.contains(k));
                         t.alive = ids;
                     }
                     None => out.push(Err(Invalid::BadArguments)),
@@ -214,6 +221,10 @@ impl OscReader {
             "set" => {
                 let nums: Option<Vec<f64>> = args[1..].iter().map(as_number).collect();
                 match nums.as_deref() {
+                    Some([s, ..]) if t.pos.len() >= MAX_MARKERS && !t.pos.contains_key(&(*s as i32)) => {
+                        // cursors set but never said alive do not pile up without end
+                        out.push(Err(Invalid::TooMany))
+                    }
                     Some([s, x, y, ..]) if x.is_finite() && y.is_finite() => {
                         t.pos.insert(*s as i32, (*x as f32, *y as f32));
                     }
@@ -242,6 +253,36 @@ impl OscReader {
             _ => out.push(Err(Invalid::BadArguments)),
         }
     }
+}
+
+/// How deep the bundles of an OSC packet nest (0: a message), read from
+/// the bytes without recursion; a malformed element ends the walk (the
+/// decoder then says what is wrong).
+fn bundle_depth(bytes: &[u8]) -> usize {
+    const TAG: &[u8] = b"#bundle\0";
+    // (element bytes, depth of the bundle they are in)
+    let mut open: Vec<(&[u8], usize)> = Vec::new();
+    let mut deepest = 0;
+    if bytes.starts_with(TAG) && bytes.len() >= 16 {
+        open.push((&bytes[16..], 1));
+        deepest = 1;
+    }
+    while let Some((rest, depth)) = open.pop() {
+        let mut rest = rest;
+        while rest.len() >= 4 {
+            let size = u32::from_be_bytes([rest[0], rest[1], rest[2], rest[3]]) as usize;
+            let Some(element) = rest.get(4..4 + size) else { break };
+            if element.starts_with(TAG) && element.len() >= 16 {
+                deepest = deepest.max(depth + 1);
+                if deepest > MAX_BUNDLE_DEPTH {
+                    return deepest;
+                }
+                open.push((&element[16..], depth + 1));
+            }
+            rest = &rest[4 + size..];
+        }
+    }
+    deepest
 }
 
 fn flatten(b: OscBundle, out: &mut Vec<OscMessage>) {
