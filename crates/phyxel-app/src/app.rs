@@ -156,6 +156,8 @@ impl PhyxelApp {
                     address: ":9000".into(),
                     file: crate::paths::data("two-markers.csv"),
                     silence: phyxel_io::source::DEFAULT_SILENCE,
+                    allow: String::new(),
+                    live_params: false,
                 },
                 new_output: Default::default(),
             },

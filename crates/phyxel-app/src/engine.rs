@@ -509,7 +509,8 @@ mod tests {
     fn a_source_the_app_opens_takes_live_parameters() {
         let (sim, _) = start("ripples");
         sim.send(Command::Pause(true));
-        let spec = phyxel_io::source::SourceSpec::new(phyxel_io::source::Transport::Osc, "127.0.0.1:0");
+        let mut spec = phyxel_io::source::SourceSpec::new(phyxel_io::source::Transport::Osc, "127.0.0.1:0");
+        spec.params = true;
         let key = sim.opener().reserve().unwrap();
         let (src, h) = sim.opener().open(&phyxel_session::SourceKind::Network { spec }, key).unwrap();
         let to = h.local.clone().unwrap();

@@ -72,6 +72,18 @@ impl SceneFile {
         let scene: SceneFile =
             toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.message()))?;
         scene.model.validate().map_err(|e| anyhow::anyhow!("{}: model: {e}", path.display()))?;
+        let most = phyxel_session::sources::MAX_SOURCES as usize;
+        anyhow::ensure!(
+            scene.sources.len() <= most,
+            "{}: {} sources, more than the {most} a session holds; nothing was opened",
+            path.display(),
+            scene.sources.len()
+        );
+        for k in &scene.sources {
+            if let SourceKind::Network { spec } = k {
+                spec.allow_list().map_err(|e| anyhow::anyhow!("{}: source `{}`: {e}", path.display(), k.describe()))?;
+            }
+        }
         Ok((scene, Origin::File(path.to_path_buf())))
     }
 }

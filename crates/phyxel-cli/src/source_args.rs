@@ -11,6 +11,7 @@ use clap::Args;
 use phyxel_io::source::{Counters, LiveSource, Mapping, Shared, SourceSpec, SourceStats, Timing, Transport};
 
 use phyxel_io::wire::udp::ByteOrder;
+use phyxel_session::sources::MAX_SOURCES;
 
 /// The listening side's shared options: where, how, with what calibration.
 #[derive(Args)]
@@ -55,6 +56,14 @@ pub struct SourceArgs {
     /// (0: hold them until the next frame, however long).
     #[arg(long, value_name = "SECONDS", default_value_t = phyxel_io::source::DEFAULT_SILENCE, value_parser = non_negative)]
     silence: f64,
+    /// Take input only from these senders: addresses, networks or host
+    /// names (`127.0.0.1`, `192.168.10.0/24`, `::1`), comma-separated or
+    /// repeated; the rest is dropped and counted (`not_allowed`). Default: anyone.
+    #[arg(long, value_name = "ADDR[,ADDR…]", value_delimiter = ',')]
+    allow: Vec<String>,
+    /// Let `/phyxel/param/…` from the OSC sources change the model (off by default).
+    #[arg(long)]
+    live_params: bool,
 }
 
 fn non_negative(s: &str) -> Result<f64, String> {
@@ -99,6 +108,8 @@ impl SourceArgs {
                 s.timing = if self.interpolate { Timing::Interpolate } else { Timing::Hold };
                 s.mapping = mapping.clone();
                 s.silence = self.silence;
+                s.allow = (!self.allow.is_empty()).then(|| self.allow.clone());
+                s.params = self.live_params && t == Transport::Osc;
                 out.push(s);
             }
         }
@@ -108,7 +119,18 @@ impl SourceArgs {
                 let line = e.span().map_or(1, |s| text[..s.start].matches('\n').count() + 1);
                 anyhow::anyhow!("{}:{line}: {}", p.display(), e.message())
             })?;
+            if f.source.len() > MAX_SOURCES as usize {
+                bail!(
+                    "{}: {} sources, more than the {MAX_SOURCES} a session holds; nothing was opened",
+                    p.display(),
+                    f.source.len()
+                );
+            }
             out.extend(f.source);
+        }
+        for s in &out {
+            // every source's allow list is read before any port is bound
+            s.allow_list().map_err(|e| anyhow::anyhow!("source `{}`: {e}", s.display_name()))?;
         }
         if out.is_empty() {
             bail!("no source: give --udp, --osc or --tcp ADDR (or --sources FILE.toml)");
@@ -129,6 +151,9 @@ impl Watched {
     pub fn listening(spec: &phyxel_io::source::SourceSpec, h: &phyxel_session::SourceHandle) -> Watched {
         let address = h.local.clone().unwrap_or_default();
         println!("listening: {} on {address}", spec.display_name());
+        if let Some(e) = &h.exposure {
+            println!("  {e}");
+        }
         let counters = h.counters.clone().expect("a network source counts");
         Watched { name: spec.display_name(), address, counters }
     }
@@ -144,6 +169,7 @@ pub fn start_sources(specs: &[SourceSpec], shared: &Shared) -> Result<(Vec<LiveS
     for s in specs {
         let l = LiveSource::start(s, shared).with_context(|| format!("source `{}`", s.display_name()))?;
         println!("listening: {} on {}", l.name, l.local);
+        println!("  {}", l.exposure);
         watched.push(Watched { name: l.name.clone(), address: l.local.to_string(), counters: l.counters().clone() });
         live.push(l);
     }
@@ -154,7 +180,7 @@ pub fn start_sources(specs: &[SourceSpec], shared: &Shared) -> Result<(Vec<LiveS
 pub fn print_source_summary(s: &SourceStats) {
     let reasons: Vec<String> = s.invalid_by_reason.iter().map(|(k, v)| format!("{k} {v}")).collect();
     println!(
-        "{} ({}): {} frames received, {} taken, {} invalid{}, {} lost, {} out of order, {} params applied, {} refused",
+        "{} ({}): {} frames received, {} taken, {} invalid{}, {} lost, {} out of order, {} params applied, {} refused{}",
         s.name,
         s.address,
         s.received,
@@ -164,6 +190,11 @@ pub fn print_source_summary(s: &SourceStats) {
         s.lost,
         s.out_of_order,
         s.params_applied,
-        s.params_refused
+        s.params_refused,
+        match (s.not_allowed, s.connections_refused) {
+            (0, 0) => String::new(),
+            (n, 0) => format!(", {n} not allowed"),
+            (n, c) => format!(", {n} not allowed, {c} connections refused"),
+        }
     );
 }

@@ -55,6 +55,12 @@ pub struct Case {
     pub reset: bool,
     /// Two OSC sources; the frame goes to the second, then the first is removed.
     pub remove_first: bool,
+    /// The OSC source takes live parameters (its own switch; off by default).
+    pub live_params: bool,
+    /// The OSC source's allow list (`None`: anyone).
+    pub allow: Option<Vec<String>>,
+    /// Before the marker frame, a frame of one marker (id 9) from 127.0.0.2.
+    pub stranger: bool,
 }
 
 impl Case {
@@ -74,6 +80,9 @@ impl Case {
             quiet: 0.0,
             reset: false,
             remove_first: false,
+            live_params: false,
+            allow: None,
+            stranger: false,
         }
     }
 
@@ -111,6 +120,8 @@ pub struct Report {
     pub after: Option<Vec<u32>>,
     /// The key the frame's source was given when it was added.
     pub key: Option<u32>,
+    /// Input the OSC source dropped for its sender (`not_allowed`), at the end.
+    pub not_allowed: Option<u64>,
 }
 
 pub trait FrontEnd {
@@ -136,8 +147,13 @@ fn ok(cond: bool, why: impl FnOnce() -> String) -> Option<Result<(), String>> {
 /// The rows; adding one is one entry here.
 pub const ROWS: &[Row] = &[
     Row {
-        name: "a live parameter over OSC is applied",
-        case: || Case { osc: true, remote: vec![("ground.viscosity".into(), 0.5)], ..Case::new("ripples", 20) },
+        name: "a live parameter over OSC is applied where the source takes them",
+        case: || Case {
+            osc: true,
+            live_params: true,
+            remote: vec![("ground.viscosity".into(), 0.5)],
+            ..Case::new("ripples", 20)
+        },
         check: |_, r, _| {
             let p = r.params.as_ref()?;
             ok(p.get("ground.viscosity") == Some(&0.5), || {
@@ -149,6 +165,7 @@ pub const ROWS: &[Row] = &[
         name: "a live parameter over OSC is applied after a local edit",
         case: || Case {
             osc: true,
+            live_params: true,
             local: vec![("ground.stiffness".into(), 0.002)],
             remote: vec![("ground.viscosity".into(), 0.25)],
             ..Case::new("ripples", 20)
@@ -158,6 +175,31 @@ pub const ROWS: &[Row] = &[
             ok(p.get("ground.viscosity") == Some(&0.25) && p.get("ground.stiffness") == Some(&0.002), || {
                 format!("{p:?}")
             })
+        },
+    },
+    Row {
+        name: "a live parameter over OSC is refused where the source does not take them",
+        case: || Case { osc: true, remote: vec![("ground.viscosity".into(), 0.5)], ..Case::new("ripples", 20) },
+        check: |c, r, _| {
+            let p = r.params.as_ref()?;
+            let (m, _) = presets::resolve(&c.preset).unwrap();
+            let want = m.ground.viscosity;
+            ok(p.get("ground.viscosity") == Some(&want), || {
+                format!("ground.viscosity = {:?}, the preset's {want}", p.get("ground.viscosity"))
+            })
+        },
+    },
+    Row {
+        name: "a frame from a sender outside the allow list is dropped and counted",
+        case: || Case {
+            silence: 0.0,
+            stranger: true,
+            allow: Some(vec!["127.0.0.1".into()]),
+            ..Case::with_marker("ripples", 5)
+        },
+        check: |_, r, _| {
+            let (held, n) = (r.held.as_ref()?, r.not_allowed?);
+            ok(held == &[7] && n == 1, || format!("held {held:?} (the allowed sender's 7 alone), {n} not allowed"))
         },
     },
     Row {
@@ -288,10 +330,32 @@ fn send_marker(to: &str, at: [f32; 3]) {
     tx.send_to(&rosc::encoder::encode(&bundle).unwrap(), to).unwrap();
 }
 
-fn osc_kind(silence: f64) -> SourceKind {
+fn osc_kind(c: &Case) -> SourceKind {
     let mut spec = phyxel_io::source::SourceSpec::new(phyxel_io::source::Transport::Osc, "127.0.0.1:0");
-    spec.silence = silence;
+    spec.silence = c.silence;
+    spec.params = c.live_params;
+    spec.allow = c.allow.clone();
     SourceKind::Network { spec }
+}
+
+/// The stranger's frame (one marker, id 9, sent from 127.0.0.2), then the
+/// wait until the source has counted it, one way or the other (where the
+/// front end shows its counters).
+fn send_stranger(to: &str, counters: Option<&phyxel_io::source::Counters>) {
+    use rosc::{OscMessage, OscPacket, OscType};
+    let b = rosc::encoder::encode(&OscPacket::Message(OscMessage {
+        addr: "/phyxel/markers".into(),
+        args: vec![OscType::Blob([9i32.to_be_bytes(), 1f32.to_be_bytes(), 1f32.to_be_bytes()].concat())],
+    }))
+    .unwrap();
+    std::net::UdpSocket::bind("127.0.0.2:0").unwrap().send_to(&b, to).unwrap();
+    let Some(counters) = counters else { return };
+    let t = Instant::now();
+    while counters.not_allowed.load(Relaxed) + counters.received.load(Relaxed) == 0
+        && t.elapsed() < Duration::from_secs(10)
+    {
+        std::thread::sleep(Duration::from_millis(2));
+    }
 }
 
 fn ids(markers: &[phyxel::Marker]) -> Vec<u32> {
@@ -359,7 +423,7 @@ impl FrontEnd for SessionFrontEnd {
         };
         // the sources first (the preset's own unless the case names OSC
         // ones), so that a local edit comes after they were opened
-        let named = if c.osc { vec![osc_kind(c.silence); 1 + c.remove_first as usize] } else { Vec::new() };
+        let named = if c.osc { vec![osc_kind(c); 1 + c.remove_first as usize] } else { Vec::new() };
         let handles: Vec<_> = SourceKind::at_start(s.model(), named).iter().map(|k| s.add_source(k).unwrap()).collect();
         let mut refused = Vec::new();
         for (n, v) in &c.local {
@@ -367,7 +431,7 @@ impl FrontEnd for SessionFrontEnd {
                 refused.push(format!("{e:#}"));
             }
         }
-        let (mut held, mut after, mut key) = (None, None, None);
+        let (mut held, mut after, mut key, mut not_allowed) = (None, None, None, None);
         if c.osc {
             let h = handles.last().unwrap();
             send_params(h.local.as_deref().unwrap(), &c.remote);
@@ -378,6 +442,10 @@ impl FrontEnd for SessionFrontEnd {
             {
                 std::thread::sleep(Duration::from_millis(2));
             }
+            if c.stranger {
+                send_stranger(h.local.as_deref().unwrap(), Some(&counters));
+            }
+            not_allowed = Some(counters.clone());
             if let Some(at) = c.marker {
                 send_marker(h.local.as_deref().unwrap(), at);
                 until(|| {
@@ -431,6 +499,7 @@ impl FrontEnd for SessionFrontEnd {
             held,
             after,
             key,
+            not_allowed: not_allowed.map(|c: std::sync::Arc<phyxel_io::source::Counters>| c.not_allowed.load(Relaxed)),
         })
     }
 }
@@ -453,6 +522,8 @@ impl CliFrontEnd {
             .args(["listen", "--osc", "127.0.0.1:0", "--preset", &c.preset, "--grid", &grid, "--seconds", "3"])
             .args(["--fast", "--backend", &c.backend, "--stats-json", stats.to_str().unwrap()])
             .args(["--silence", &c.silence.to_string(), "--used-markers", used.to_str().unwrap()])
+            .args(c.live_params.then_some("--live-params"))
+            .args(c.allow.iter().flat_map(|a| ["--allow".to_string(), a.join(",")]))
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
@@ -465,6 +536,10 @@ impl CliFrontEnd {
             if let (false, Some(addr)) = (sent, line.strip_prefix("listening: ").and_then(|l| l.rsplit(" on ").next()))
             {
                 send_params(addr, &c.remote);
+                if c.stranger {
+                    send_stranger(addr, None);
+                    std::thread::sleep(Duration::from_millis(200));
+                }
                 if let Some(at) = c.marker {
                     send_marker(addr, at);
                 }
@@ -486,6 +561,7 @@ impl CliFrontEnd {
             steps: j["steps"].as_u64(),
             held: marked.then(|| sets.iter().find(|s| !s.is_empty()).cloned().unwrap_or_default()),
             after: marked.then(|| sets.last().cloned().unwrap_or_default()),
+            not_allowed: j["sources"][0]["not_allowed"].as_u64(),
             ..Report::default()
         }
     }
@@ -595,7 +671,7 @@ impl FrontEnd for AppFrontEnd {
             sim.send(Cmd::AddSource(src, Box::new(h.clone())));
             h
         };
-        let named = if c.osc { vec![osc_kind(c.silence); 1 + c.remove_first as usize] } else { Vec::new() };
+        let named = if c.osc { vec![osc_kind(c); 1 + c.remove_first as usize] } else { Vec::new() };
         let handles: Vec<_> = SourceKind::at_start(&state.model, named).iter().map(open).collect();
         let mut refused = Vec::new();
         for (n, v) in &c.local {
@@ -617,7 +693,7 @@ impl FrontEnd for AppFrontEnd {
                 std::thread::sleep(Duration::from_millis(2));
             }
         };
-        let (mut held, mut key) = (None, None);
+        let (mut held, mut key, mut not_allowed) = (None, None, None);
         if c.osc {
             let h = handles.last().unwrap();
             send_params(h.local.as_deref().unwrap(), &c.remote);
@@ -628,6 +704,10 @@ impl FrontEnd for AppFrontEnd {
             {
                 std::thread::sleep(Duration::from_millis(2));
             }
+            if c.stranger {
+                send_stranger(h.local.as_deref().unwrap(), Some(&counters));
+            }
+            not_allowed = Some(counters.clone());
             if let Some(at) = c.marker {
                 send_marker(h.local.as_deref().unwrap(), at);
                 // step by step, as the paused app's "step" button does, until it shows
@@ -688,6 +768,7 @@ impl FrontEnd for AppFrontEnd {
             held,
             after: c.marker.map(|_| ids(&f.markers)),
             key,
+            not_allowed: not_allowed.map(|c: std::sync::Arc<phyxel_io::source::Counters>| c.not_allowed.load(Relaxed)),
         })
     }
 }

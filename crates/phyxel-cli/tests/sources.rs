@@ -414,3 +414,110 @@ fn a_volume_listens_to_a_tool_sent_over_udp() {
     let sideways = u.chunks(3).fold(0.0f32, |a, v| a.max(v[1].abs()));
     assert!(sideways > 1e-3, "the tool pushed the clay aside: {sideways} m\n{log}");
 }
+
+/// The network issue's finding, as a user met it: `phyxel listen --tcp`;
+/// client A connects and sends nothing; client B sends 500 frames at
+/// 250 Hz. Before, B sat in the accept backlog until A closed, and all but
+/// its newest frame were superseded at once ("500 received, 2 taken").
+#[test]
+fn a_silent_tcp_client_does_not_hold_listen_s_port() {
+    use std::io::Write;
+    let d = tmp("tcp-silent");
+    let stats = d.join("stats.json");
+    let (child, addr, reader) = start_listening(&[
+        "listen",
+        "--tcp",
+        "127.0.0.1:0",
+        "--preset",
+        "ripples",
+        "--grid",
+        "64x64",
+        "--seconds",
+        "5",
+        "--stats-json",
+        stats.to_str().unwrap(),
+    ]);
+    let a = std::net::TcpStream::connect(&addr).unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    let mut b = std::net::TcpStream::connect(&addr).unwrap();
+    b.set_nodelay(true).unwrap();
+    for n in 0..500u32 {
+        let mut f = Vec::new();
+        phyxel_io::wire::udp::encode(n, &[Marker::new_2d(1, 0.01 * (n % 100) as f32, 0.5)], false, false, &mut f);
+        b.write_all(&f).unwrap();
+        std::thread::sleep(Duration::from_millis(4));
+    }
+    drop(a);
+    let o = child.wait_with_output().unwrap();
+    let log = reader.join().unwrap();
+    assert!(o.status.success(), "{log}");
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let (received, taken) = (s["sources"][0]["received"].as_u64().unwrap(), s["sources"][0]["taken"].as_u64().unwrap());
+    assert_eq!(received, 500, "{log}");
+    assert!(taken >= 300, "B's frames taken as they came: {taken} of {received}\n{log}");
+}
+
+/// `--allow` and `--live-params` from the command line: a sender on
+/// 127.0.0.2 is counted and moves nothing; the start-up line says who may
+/// send and that parameters are on.
+#[test]
+fn listen_s_allow_list_and_live_parameters() {
+    let d = tmp("allow");
+    let stats = d.join("stats.json");
+    let (child, addr, reader) = start_listening(&[
+        "listen",
+        "--osc",
+        "127.0.0.1:0",
+        "--allow",
+        "127.0.0.1",
+        "--live-params",
+        "--preset",
+        "ripples",
+        "--grid",
+        "32x32",
+        "--seconds",
+        "2",
+        "--stats-json",
+        stats.to_str().unwrap(),
+    ]);
+    let change = rosc::encoder::encode(&rosc::OscPacket::Message(rosc::OscMessage {
+        addr: "/phyxel/param/ground/viscosity".into(),
+        args: vec![rosc::OscType::Float(0.5)],
+    }))
+    .unwrap();
+    let frame = phyxel_io::wire::osc::encode_frame(1, &[Marker::new_2d(9, 0.5, 0.5)], false);
+    let stranger = std::net::UdpSocket::bind("127.0.0.2:0").unwrap();
+    stranger.send_to(&frame, &addr).unwrap();
+    stranger.send_to(&change, &addr).unwrap();
+    let friend = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    friend.send_to(&change, &addr).unwrap();
+    let o = child.wait_with_output().unwrap();
+    let log = reader.join().unwrap();
+    assert!(o.status.success(), "{log}");
+    assert!(log.contains("this machine only") && log.contains("from 127.0.0.1; live parameters on"), "{log}");
+    assert!(log.contains("2 not allowed"), "the summary counts them: {log}");
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let src = &s["sources"][0];
+    assert_eq!((src["not_allowed"].as_u64(), src["received"].as_u64()), (Some(2), Some(0)), "{src}");
+    assert_eq!(src["params_applied"].as_u64(), Some(1), "{src}");
+    assert_eq!(s["parameters"]["ground.viscosity"].as_f64(), Some(0.5), "{s}");
+}
+
+#[test]
+fn a_sources_file_of_thousands_of_sources_is_refused_before_any_port_opens() {
+    let d = tmp("many-sources");
+    let f = d.join("many.toml");
+    let text: String = (0..3000)
+        .map(|k| format!("[[source]]\ntransport = \"udp\"\naddress = \"127.0.0.1:{}\"\n", 20000 + k))
+        .collect();
+    std::fs::write(&f, text).unwrap();
+    let o = phyxel(&["listen", "--sources", f.to_str().unwrap(), "--seconds", "1"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("3000 sources, more than the 255"), "{e}");
+    let bad = d.join("bad-allow.toml");
+    std::fs::write(&bad, "[[source]]\ntransport = \"udp\"\naddress = \"127.0.0.1:0\"\nallow = [\"10.0.0.0/99\"]\n")
+        .unwrap();
+    let o = phyxel(&["listen", "--sources", bad.to_str().unwrap(), "--seconds", "1"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("`10.0.0.0/99`"), "{e}");
+}

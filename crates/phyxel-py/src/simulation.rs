@@ -172,13 +172,24 @@ pub(crate) fn markers_of(a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Marker>>
 }
 
 /// The source `add_source` names (a coat's or a volume's).
+/// Who may send to a network source, and whether its live parameters count.
+pub(crate) struct Access {
+    pub allow: Option<Vec<String>>,
+    pub params: bool,
+}
+
 pub(crate) fn source_kind(
     kind: &str,
     name: Option<String>,
     looped: bool,
     interpolate: bool,
     silence: Option<f64>,
+    access: Access,
 ) -> PyResult<SourceKind> {
+    let network = matches!(kind, "udp" | "osc" | "tcp");
+    if !network && (access.allow.is_some() || access.params) {
+        return Err(value_error(format!("allow and params are for network sources (udp, osc, tcp), not {kind}")));
+    }
     let need = |what: &str| name.clone().ok_or_else(|| value_error(format!("a {kind} source needs {what}")));
     let k = match kind {
         "paths" | "script" => SourceKind::Script,
@@ -202,6 +213,10 @@ pub(crate) fn source_kind(
                 }
                 spec.silence = q;
             }
+            spec.allow = access.allow;
+            spec.params = access.params;
+            // checked here so the message names the argument, before a port is bound
+            spec.allow_list().map_err(value_error)?;
             SourceKind::Network { spec }
         }
         _ => {
@@ -314,7 +329,8 @@ impl NativeSimulation {
     /// listens on for a network source.
     /// A network source lets a silent sender's markers go after `silence`
     /// seconds (`None`: the default, 0: hold them).
-    #[pyo3(signature = (kind, name = None, looped = false, interpolate = true, silence = None))]
+    #[pyo3(signature = (kind, name = None, looped = false, interpolate = true, silence = None, allow = None, params = false))]
+    #[allow(clippy::too_many_arguments)]
     fn add_source(
         &self,
         kind: &str,
@@ -322,10 +338,19 @@ impl NativeSimulation {
         looped: bool,
         interpolate: bool,
         silence: Option<f64>,
-    ) -> PyResult<(u32, Option<String>)> {
-        let k = source_kind(kind, name, looped, interpolate, silence)?;
+        allow: Option<Vec<String>>,
+        params: bool,
+    ) -> PyResult<(u32, Option<String>, Option<String>)> {
+        let k = source_kind(kind, name, looped, interpolate, silence, Access { allow, params })?;
         let h = self.lock().session.add_source(&k).map_err(|e| value_error(format!("{}: {e:#}", k.describe())))?;
-        Ok((h.key, h.local))
+        Ok((h.key, h.local, h.exposure))
+    }
+
+    /// A network source's counters as JSON (docs/sources.md#counters), or None.
+    fn source_stats(&self, key: u32) -> Option<String> {
+        let g = self.lock();
+        let stats = g.session.sources().handle(key)?.stats()?;
+        serde_json::to_string(&stats).ok()
     }
 
     fn remove_source(&self, key: u32) -> bool {

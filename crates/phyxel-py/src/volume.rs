@@ -9,7 +9,7 @@ use phyxel_session::{BackendChoice, Placement, VolumeSession};
 use pyo3::prelude::*;
 
 use crate::model::Model;
-use crate::simulation::{diverged, in_chunks, markers_of, source_kind, Given, Held};
+use crate::simulation::{diverged, in_chunks, markers_of, source_kind, Access, Given, Held};
 use crate::{anyhow_error, value_error};
 
 struct Inner {
@@ -97,7 +97,8 @@ impl NativeVolume {
     }
 
     /// Start a source, as a coat's `add_source` does: its key, and the address a network source listens on.
-    #[pyo3(signature = (kind, name = None, looped = false, interpolate = true, silence = None))]
+    #[pyo3(signature = (kind, name = None, looped = false, interpolate = true, silence = None, allow = None, params = false))]
+    #[allow(clippy::too_many_arguments)]
     fn add_source(
         &self,
         kind: &str,
@@ -105,10 +106,19 @@ impl NativeVolume {
         looped: bool,
         interpolate: bool,
         silence: Option<f64>,
-    ) -> PyResult<(u32, Option<String>)> {
-        let k = source_kind(kind, name, looped, interpolate, silence)?;
+        allow: Option<Vec<String>>,
+        params: bool,
+    ) -> PyResult<(u32, Option<String>, Option<String>)> {
+        let k = source_kind(kind, name, looped, interpolate, silence, Access { allow, params })?;
         let h = self.lock().session.add_source(&k).map_err(|e| value_error(format!("{}: {e:#}", k.describe())))?;
-        Ok((h.key, h.local))
+        Ok((h.key, h.local, h.exposure))
+    }
+
+    /// A network source's counters as JSON (docs/sources.md#counters), or None.
+    fn source_stats(&self, key: u32) -> Option<String> {
+        let g = self.lock();
+        let stats = g.session.sources().handle(key)?.stats()?;
+        serde_json::to_string(&stats).ok()
     }
 
     fn remove_source(&self, key: u32) -> bool {

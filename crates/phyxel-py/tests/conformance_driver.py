@@ -38,7 +38,10 @@ def ids(s) -> list:
 
 def main() -> None:
     case = json.loads(sys.argv[1])
-    fields = ("open_refused", "backend", "params", "refused", "frames", "steps", "max_abs_u", "auto_range", "held", "after", "key")
+    fields = (
+        "open_refused", "backend", "params", "refused", "frames", "steps", "max_abs_u", "auto_range", "held", "after",
+        "key", "not_allowed",
+    )
     report = {k: None for k in fields}
     try:
         if case["model_file"]:
@@ -54,7 +57,9 @@ def main() -> None:
     keys = []
     if case["osc"]:
         for _ in range(1 + case["remove_first"]):
-            keys.append(s.add_source("osc", "127.0.0.1:0", silence=case["silence"]))
+            keys.append(
+                s.add_source("osc", "127.0.0.1:0", silence=case["silence"], allow=case["allow"], params=case["live_params"])
+            )
     refused = []
     for name, value in case["local"]:
         try:
@@ -66,12 +71,29 @@ def main() -> None:
         tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         for name, value in case["remote"]:
             tx.sendto(osc_message("/phyxel/param/" + name.replace(".", "/"), value), (host, int(port)))
-        # a change is taken between two steps: step until it shows (at most the case's steps), or 10 s
+        # each change is counted by the source (applied or refused), then taken between two steps:
+        # step until the applied ones show (at most the case's steps), or 10 s
         t = time.monotonic()
-        while any(s.get(n) != v for n, v in case["remote"]) and time.monotonic() - t < 10:
+        while time.monotonic() - t < 10:
+            st = s.source_stats(keys[-1])
+            if st["params_applied"] + st["params_refused"] >= len(case["remote"]):
+                break
+            time.sleep(0.002)
+        applied = s.source_stats(keys[-1])["params_applied"] > 0
+        while applied and any(s.get(n) != v for n, v in case["remote"]) and time.monotonic() - t < 10:
             if s.steps < case["steps"]:
                 s.step(1)
             time.sleep(0.002)
+        if case["stranger"]:
+            # a frame of one marker (id 9) from another address of the loopback network
+            stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            stranger.bind(("127.0.0.2", 0))
+            blob = struct.pack(">iff", 9, 1.0, 1.0)
+            packet = b"/phyxel/markers\0" + b",b\0\0" + struct.pack(">i", len(blob)) + blob
+            stranger.sendto(packet, (host, int(port)))
+            t = time.monotonic()
+            while not s.source_stats(keys[-1])["not_allowed"] and not s.source_stats(keys[-1])["received"] and time.monotonic() - t < 10:
+                time.sleep(0.002)
         if case["marker"]:
             tx.sendto(osc_marker_bundle(case["marker"]), (host, int(port)))
             t = time.monotonic()
@@ -93,6 +115,8 @@ def main() -> None:
     names = [n for n, _ in case["local"]] + [n for n, _ in case["remote"]]
     u = s.deformation
     backend = s.backend.split(" ")[0]
+    if case["osc"]:
+        report["not_allowed"] = s.source_stats(keys[-1])["not_allowed"]
     report.update(
         backend=backend,
         params={n: s.get(n) for n in names},

@@ -293,16 +293,7 @@ impl Session {
     /// Add a source a program made (a threaded scene, a Python callback).
     pub fn add_marker_source(&mut self, source: Box<dyn MarkerSource + Send>) -> anyhow::Result<SourceHandle> {
         self.named_a_source();
-        let h = SourceHandle {
-            key: 0,
-            kind: None,
-            local: None,
-            counters: None,
-            calibrator: None,
-            player: None,
-            gesture: None,
-        };
-        let h = self.sources.insert(source, h, self.time())?;
+        let h = self.sources.insert(source, SourceHandle::bare(0, None), self.time())?;
         self.sync_reactions();
         Ok(h)
     }

@@ -22,7 +22,7 @@ use phyxel::markers::MarkerSource;
 use phyxel::model::Model;
 use phyxel::Marker;
 use phyxel_io::source::{
-    merged_id, Calibrator, Counters, LiveSource, Playback, Shared, SourceSpec, Timing, Transport, Tuning,
+    merged_id, Calibrator, Counters, LiveSource, Playback, Shared, SourceSpec, SourceStats, Timing, Transport, Tuning,
 };
 use serde::{Deserialize, Serialize};
 
@@ -147,6 +147,9 @@ pub struct SourceHandle {
     pub kind: Option<SourceKind>,
     /// The address it listens on (network sources).
     pub local: Option<String>,
+    /// Who can reach it, who it takes input from, whether live parameters
+    /// are on, in words (network sources: the line shown at start).
+    pub exposure: Option<String>,
     pub counters: Option<Arc<Counters>>,
     /// Changes a network source's mapping and marker parameters in place.
     pub calibrator: Option<Calibrator>,
@@ -161,8 +164,22 @@ impl SourceHandle {
         self.kind.as_ref().map_or_else(|| format!("source {}", self.key), SourceKind::describe)
     }
 
+    /// A network source's counters now (`None` for other kinds).
+    pub fn stats(&self) -> Option<SourceStats> {
+        Some(self.counters.as_ref()?.snapshot(&self.describe(), self.local.as_deref().unwrap_or("")))
+    }
+
     pub(crate) fn bare(key: u32, kind: Option<SourceKind>) -> SourceHandle {
-        SourceHandle { key, kind, local: None, counters: None, calibrator: None, player: None, gesture: None }
+        SourceHandle {
+            key,
+            kind,
+            local: None,
+            exposure: None,
+            counters: None,
+            calibrator: None,
+            player: None,
+            gesture: None,
+        }
     }
 }
 
@@ -262,6 +279,7 @@ pub fn open(
                     let d = LiveSource::start(spec, &Shared::default())
                         .map_err(|e| anyhow::anyhow!("the gesture input {}: {e}", spec.display_name()))?;
                     h.local = Some(d.local.to_string());
+                    h.exposure = Some(d.exposure.clone());
                     h.counters = Some(d.counters().clone());
                     GestureInput::Device(d)
                 }
@@ -282,6 +300,7 @@ pub fn open(
             // the error names the address; the caller names the source
             let live = LiveSource::start(spec, &shared).map_err(|e| anyhow::anyhow!("{e}"))?;
             h.local = Some(live.local.to_string());
+            h.exposure = Some(live.exposure.clone());
             h.counters = Some(live.counters().clone());
             h.calibrator = Some(live.calibrator());
             Box::new(live)
@@ -457,6 +476,11 @@ impl Sources {
 
     pub fn handles(&self) -> impl Iterator<Item = &SourceHandle> {
         self.entries.iter().map(|e| &e.handle)
+    }
+
+    /// The handle of the source under `key`.
+    pub fn handle(&self, key: u32) -> Option<&SourceHandle> {
+        self.handles().find(|h| h.key == key)
     }
 
     /// Back to time 0 (a reset): every clock restarts; the preset's paths and

@@ -82,6 +82,10 @@ impl VolumeSession {
     }
 
     /// Remove the source under `key`; false if there was none.
+    pub fn sources(&self) -> &Sources {
+        &self.sources
+    }
+
     pub fn remove_source(&mut self, key: u32) -> bool {
         self.sources.remove(key)
     }

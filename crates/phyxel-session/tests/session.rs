@@ -158,8 +158,11 @@ fn a_source_opened_on_another_thread_takes_live_parameters() {
     assert!(s.take_live_changes().is_empty(), "once");
 }
 
+/// An OSC source that takes live parameters (they are off unless asked for).
 fn osc_spec() -> phyxel_io::source::SourceSpec {
-    phyxel_io::source::SourceSpec::new(phyxel_io::source::Transport::Osc, "127.0.0.1:0")
+    let mut spec = phyxel_io::source::SourceSpec::new(phyxel_io::source::Transport::Osc, "127.0.0.1:0");
+    spec.params = true;
+    spec
 }
 
 /// A local edit (Python's `set`, the app's edit, a new model) keeps the

@@ -18,6 +18,23 @@ pub struct NewSource {
     pub file: String,
     /// Seconds without a frame before a network source's markers are let go.
     pub silence: f64,
+    /// The senders a network source takes input from, comma-separated (empty: anyone).
+    pub allow: String,
+    /// Whether an OSC source's `/phyxel/param/…` changes the model.
+    pub live_params: bool,
+}
+
+impl NewSource {
+    /// The network source the form describes.
+    fn network(&self) -> SourceKind {
+        let mut spec = phyxel_io::source::SourceSpec::new(self.transport, self.address.trim());
+        spec.silence = self.silence;
+        let allow: Vec<String> =
+            self.allow.split(',').map(str::trim).filter(|a| !a.is_empty()).map(String::from).collect();
+        spec.allow = (!allow.is_empty()).then_some(allow);
+        spec.params = self.live_params && self.transport == Transport::Osc;
+        SourceKind::Network { spec }
+    }
 }
 
 /// A new live output being set up.
@@ -79,6 +96,9 @@ impl SourcesPanel {
                     };
                     ui.small(format!("listening on {l}{silence}"));
                 }
+                if let Some(e) = &s.exposure {
+                    ui.small(e);
+                }
                 if let Some(c) = &s.counters {
                     let st = c.snapshot("", "");
                     // the markers it presses now (none once a silent sender's are let go), as the HUD counts them
@@ -93,6 +113,13 @@ impl SourcesPanel {
                         st.out_of_order,
                         crate::widgets::count(pressing as u64, "marker", "markers")
                     ));
+                    if st.not_allowed + st.connections_refused > 0 {
+                        ui.small(format!(
+                            "not allowed {} · connections refused {}",
+                            st.not_allowed, st.connections_refused
+                        ))
+                        .on_hover_text("input from senders outside the allow list, dropped unread; TCP senders past the most served at once");
+                    }
                     if st.params_applied + st.params_refused > 0 {
                         ui.small(format!("parameters: {} applied · {} refused", st.params_applied, st.params_refused));
                     }
@@ -162,10 +189,21 @@ impl SourcesPanel {
                 });
             ui.add(egui::TextEdit::singleline(&mut self.new_source.address).desired_width(90.0));
             if ui.button("listen").clicked() {
-                let mut spec = phyxel_io::source::SourceSpec::new(self.new_source.transport, &self.new_source.address);
-                spec.silence = self.new_source.silence;
-                start = Some(SourceKind::Network { spec });
+                start = Some(self.new_source.network());
             }
+        });
+        ui.horizontal(|ui| {
+            ui.label("from");
+            ui.add(egui::TextEdit::singleline(&mut self.new_source.allow).hint_text("anyone").desired_width(150.0))
+                .on_hover_text(
+                    "only these senders, comma-separated: addresses, networks, host names \
+                     (127.0.0.1, 192.168.10.0/24); empty: anyone who can reach the port. TOML key `allow`",
+                );
+            ui.add_enabled(
+                self.new_source.transport == Transport::Osc,
+                egui::Checkbox::new(&mut self.new_source.live_params, "live parameters"),
+            )
+            .on_hover_text("let this OSC source's /phyxel/param/… change the model; TOML key `params`");
         });
         ui.horizontal(|ui| {
             ui.label("let markers go after");

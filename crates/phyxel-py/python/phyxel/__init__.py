@@ -17,6 +17,7 @@ The reference is docs/python.md in the repository.
 
 from __future__ import annotations
 
+import json
 import os
 import stat
 import sys
@@ -197,6 +198,8 @@ class Simulation:
         looped: bool = False,
         interpolate: bool = True,
         silence: Optional[float] = None,
+        allow: Optional[Sequence[str]] = None,
+        params: bool = False,
     ) -> int:
         """Start a marker source; its key (for :meth:`remove_source`).
 
@@ -208,11 +211,31 @@ class Simulation:
         source starts on its own clock, at its beginning. A network source
         lets a silent sender's markers go after ``silence`` seconds (``None``:
         the default, 1 s; 0: hold the last frame through any silence).
+
+        ``allow``: the only senders a network source takes input from —
+        addresses, networks or host names (``["127.0.0.1",
+        "192.168.10.0/24"]``); the rest is dropped and counted
+        (``source_stats(key)["not_allowed"]``). ``params=True`` lets an OSC
+        source's ``/phyxel/param/…`` change the model (off by default).
+        :attr:`last_source_exposure` says who can reach the source.
         """
-        key, local = self._native.add_source(kind, name, looped, interpolate, silence)
+        if isinstance(allow, str):
+            allow = [allow]
+        key, local, exposure = self._native.add_source(
+            kind, name, looped, interpolate, silence, None if allow is None else [str(a) for a in allow], bool(params)
+        )
         if local is not None:
             self.last_source_address = local
+            self.last_source_exposure = exposure
         return key
+
+    def source_stats(self, key: int) -> Optional[dict]:
+        """A network source's counters (frames received and taken, invalid by
+        reason, ``not_allowed``, parameters applied and refused, the last
+        warning), as ``phyxel listen --stats-json`` writes them; None for
+        other kinds or a key no source holds."""
+        text = self._native.source_stats(key)
+        return None if text is None else json.loads(text)
 
     def remove_source(self, key: int) -> bool:
         """Stop the source under ``key``; False if there was none."""

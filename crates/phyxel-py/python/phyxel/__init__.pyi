@@ -49,6 +49,7 @@ class Video:
 
 class Simulation:
     last_source_address: str
+    last_source_exposure: str
     def __init__(
         self,
         model: Model,
@@ -70,7 +71,10 @@ class Simulation:
         looped: bool = False,
         interpolate: bool = True,
         silence: Optional[float] = None,
+        allow: Optional[Sequence[str]] = None,
+        params: bool = False,
     ) -> int: ...
+    def source_stats(self, key: int) -> Optional[Dict[str, Any]]: ...
     def remove_source(self, key: int) -> bool: ...
     def add_output(
         self,
