@@ -43,6 +43,12 @@ fn write_gms(path: &Path, frames: &[Vec<Marker>]) {
 
 /// Start `phyxel ARGS`, wait for its "listening: … on ADDR" line, return the child and ADDR.
 fn start_listening(args: &[&str]) -> (Child, String, std::thread::JoinHandle<String>) {
+    let (child, mut addrs, log) = start_listening_n(args, 1);
+    (child, addrs.remove(0), log)
+}
+
+/// Start `phyxel ARGS` and wait for `n` "listening: … on ADDR" lines: their addresses, in order.
+fn start_listening_n(args: &[&str], n: usize) -> (Child, Vec<String>, std::thread::JoinHandle<String>) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_phyxel"))
         .args(args)
         .stdout(Stdio::piped())
@@ -63,8 +69,8 @@ fn start_listening(args: &[&str]) -> (Child, String, std::thread::JoinHandle<Str
         }
         all
     });
-    let addr = rx.recv_timeout(Duration::from_secs(60)).expect("phyxel printed its address");
-    (child, addr, reader)
+    let addrs = (0..n).map(|_| rx.recv_timeout(Duration::from_secs(60)).expect("phyxel printed its address")).collect();
+    (child, addrs, reader)
 }
 
 fn send(file: &Path, wire: &str, addr: &str) {
@@ -457,49 +463,75 @@ fn a_silent_tcp_client_does_not_hold_listen_s_port() {
     assert!(taken >= 300, "B's frames taken as they came: {taken} of {received}\n{log}");
 }
 
-/// `--allow` and `--live-params` from the command line: a sender on
-/// 127.0.0.2 is counted and moves nothing; the start-up line says who may
-/// send and that parameters are on.
+/// `--allow` and `--live-params` from the command line, on every kind of
+/// source: a sender on 127.0.0.2 is counted and moves nothing; the start-up
+/// lines say who may send and whether parameters are on.
 #[test]
 fn listen_s_allow_list_and_live_parameters() {
+    use std::io::Write;
     let d = tmp("allow");
     let stats = d.join("stats.json");
-    let (child, addr, reader) = start_listening(&[
-        "listen",
-        "--osc",
-        "127.0.0.1:0",
-        "--allow",
-        "127.0.0.1",
-        "--live-params",
-        "--preset",
-        "ripples",
-        "--grid",
-        "32x32",
-        "--seconds",
-        "2",
-        "--stats-json",
-        stats.to_str().unwrap(),
-    ]);
+    let (child, addrs, reader) = start_listening_n(
+        &[
+            "listen",
+            "--udp",
+            "127.0.0.1:0",
+            "--osc",
+            "127.0.0.1:0",
+            "--tcp",
+            "127.0.0.1:0",
+            "--allow",
+            "127.0.0.1",
+            "--live-params",
+            "--preset",
+            "ripples",
+            "--grid",
+            "32x32",
+            "--seconds",
+            "3",
+            "--stats-json",
+            stats.to_str().unwrap(),
+        ],
+        3,
+    );
+    let (udp, osc, tcp) = (&addrs[0], &addrs[1], &addrs[2]);
     let change = rosc::encoder::encode(&rosc::OscPacket::Message(rosc::OscMessage {
         addr: "/phyxel/param/ground/viscosity".into(),
         args: vec![rosc::OscType::Float(0.5)],
     }))
     .unwrap();
-    let frame = phyxel_io::wire::osc::encode_frame(1, &[Marker::new_2d(9, 0.5, 0.5)], false);
+    let one = [Marker::new_2d(9, 0.5, 0.5)];
+    let mut paper = Vec::new();
+    phyxel_io::wire::udp::encode(1, &one, false, false, &mut paper);
+    let osc_frame = phyxel_io::wire::osc::encode_frame(1, &one, false);
     let stranger = std::net::UdpSocket::bind("127.0.0.2:0").unwrap();
-    stranger.send_to(&frame, &addr).unwrap();
-    stranger.send_to(&change, &addr).unwrap();
+    stranger.send_to(&paper, udp).unwrap();
+    stranger.send_to(&osc_frame, osc).unwrap();
+    stranger.send_to(&change, osc).unwrap();
+    let tcp_from = |from: &str| {
+        use socket2::{Domain, Socket, Type};
+        let s = Socket::new(Domain::IPV4, Type::STREAM, None).unwrap();
+        s.bind(&std::net::SocketAddr::new(from.parse().unwrap(), 0).into()).unwrap();
+        s.connect(&tcp.parse::<std::net::SocketAddr>().unwrap().into()).unwrap();
+        std::net::TcpStream::from(s)
+    };
+    let _ = tcp_from("127.0.0.2").write_all(&paper);
     let friend = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-    friend.send_to(&change, &addr).unwrap();
+    friend.send_to(&change, osc).unwrap();
+    friend.send_to(&paper, udp).unwrap();
+    let mut friendly_tcp = tcp_from("127.0.0.1");
+    friendly_tcp.write_all(&paper).unwrap();
     let o = child.wait_with_output().unwrap();
     let log = reader.join().unwrap();
     assert!(o.status.success(), "{log}");
     assert!(log.contains("this machine only") && log.contains("from 127.0.0.1; live parameters on"), "{log}");
+    assert!(log.contains("from 127.0.0.1; no live parameters (OSC carries them)"), "{log}");
     assert!(log.contains("2 not allowed"), "the summary counts them: {log}");
     let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
-    let src = &s["sources"][0];
-    assert_eq!((src["not_allowed"].as_u64(), src["received"].as_u64()), (Some(2), Some(0)), "{src}");
-    assert_eq!(src["params_applied"].as_u64(), Some(1), "{src}");
+    let n = |k: usize, c: &str| s["sources"][k][c].as_u64().unwrap();
+    assert_eq!([n(0, "not_allowed"), n(1, "not_allowed"), n(2, "not_allowed")], [1, 2, 1], "{s}");
+    assert_eq!([n(0, "received"), n(1, "received"), n(2, "received")], [1, 0, 1], "the friends' frames: {s}");
+    assert_eq!(n(1, "params_applied"), 1, "{s}");
     assert_eq!(s["parameters"]["ground.viscosity"].as_f64(), Some(0.5), "{s}");
 }
 

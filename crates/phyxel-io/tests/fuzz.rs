@@ -127,3 +127,88 @@ proptest! {
         prop_assert_eq!(decode(&b, ByteOrder::Auto), Err(expect));
     }
 }
+
+/// The hostile cases of docs/sources.md#on-a-show-network, as the fuzz
+/// targets start from them (data/fuzz-seeds/, written by scripts/fuzz-seeds).
+fn seeds(target: &str) -> Vec<(String, Vec<u8>)> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/fuzz-seeds").join(target);
+    let mut out: Vec<(String, Vec<u8>)> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| {
+            let p = e.unwrap().path();
+            (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap())
+        })
+        .collect();
+    out.sort();
+    out
+}
+
+fn osc_outcomes(bytes: &[u8]) -> Vec<Result<(), Invalid>> {
+    let mut out = Vec::new();
+    OscReader::new(([0.0, 0.0], [1.0, 1.0])).datagram(bytes, &mut out);
+    out.into_iter().map(|e| e.map(|_| ())).collect()
+}
+
+/// Each seed, as it is, is refused by its own counter (or read in bounds).
+#[test]
+fn the_hostile_seeds_are_refused_as_themselves() {
+    for (name, b) in seeds("osc") {
+        let got = osc_outcomes(&b);
+        match name.as_str() {
+            "nested-3000-deep" => assert_eq!(got, [Err(Invalid::TooDeep)], "{name}"),
+            "bundle-size-past-end" => assert_eq!(got, [Err(Invalid::MalformedOsc)], "{name}"),
+            // parameter changes are events here; the source bounds them per packet
+            "params-1200" => assert_eq!(got.len(), 1200, "{name}"),
+            _ => assert!(got.len() <= 1500, "{name}: {} events", got.len()),
+        }
+    }
+    for (name, b) in seeds("udp") {
+        let r = decode(&b, ByteOrder::Auto);
+        match name.as_str() {
+            "one-marker" => assert!(r.is_ok(), "{name}"),
+            _ => assert_eq!(r.err(), Some(Invalid::LengthMismatch), "{name}"),
+        }
+    }
+    for (name, b) in seeds("gms") {
+        let r = GmsReader::new(Cursor::new(b));
+        match name.as_str() {
+            "chunk-past-end" => assert!(r.err().unwrap().to_string().contains("past the end"), "{name}"),
+            // 24 bytes of 12-byte frames are in the file, not the 4 GB declared
+            _ => assert_eq!(r.unwrap().frame_count(), 2, "{name}: the frames the file holds"),
+        }
+    }
+}
+
+proptest! {
+    /// The seeds, mutated, never panic (what the fuzz targets do, where no
+    /// nightly toolchain runs them).
+    #[test]
+    fn mutated_hostile_seeds_never_panic(pick in any::<prop::sample::Index>(),
+                                          flips in prop::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 1..8),
+                                          cut in any::<prop::sample::Index>()) {
+        let all: Vec<(&str, Vec<u8>)> = ["osc", "udp", "gms"].iter().flat_map(|t| seeds(t).into_iter().map(move |(_, b)| (*t, b))).collect();
+        let (target, mut b) = all[pick.index(all.len())].clone();
+        for (at, v) in flips {
+            let i = at.index(b.len());
+            b[i] = v;
+        }
+        b.truncate(cut.index(b.len() + 1).max(b.len() / 2));
+        match target {
+            "osc" => { osc_outcomes(&b); }
+            "udp" => {
+                let _ = decode(&b, ByteOrder::Auto);
+                let mut s = StreamReader::new(ByteOrder::Auto);
+                s.push(&b);
+                while s.next_item().is_some() {}
+            }
+            _ => {
+                if let Ok(mut r) = GmsReader::new(Cursor::new(b)) {
+                    let mut m = Vec::new();
+                    for i in 0..r.frame_count().min(100) {
+                        let _ = r.read_markers(i, &mut m);
+                    }
+                }
+            }
+        }
+    }
+}

@@ -85,7 +85,9 @@ impl OscReader {
             return out.push(Err(Invalid::TooDeep));
         }
         match rosc::decoder::decode_udp(bytes) {
-            Ok((_, packet)) => self.packet(packet, out),
+            // bytes left over: a bundle element whose size runs past the packet
+            Ok(([], packet)) => self.packet(packet, out),
+            Ok(_) => out.push(Err(Invalid::MalformedOsc)),
             Err(_) => out.push(Err(Invalid::MalformedOsc)),
         }
     }
