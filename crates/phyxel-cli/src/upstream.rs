@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use clap::{ArgGroup, Args};
 
-use phyxel_io::source::{LiveSource, Shared, SourceSpec, Transport};
+use phyxel_io::source::{AllowList, LiveSource, Shared, SourceSpec, Transport};
 use phyxel_upstream::run::{self, GestureInput, Stream};
 use phyxel_upstream::{scenes, Engine};
 
@@ -44,16 +44,22 @@ pub struct UpstreamArgs {
     /// the scene's coupled masses feel them (a two-way coupling across processes).
     #[arg(long, value_name = "ADDR")]
     feedback_listen: Option<String>,
+    /// Take the gesture and the feedback only from these senders: addresses,
+    /// networks or host names, comma-separated or repeated (default: anyone).
+    #[arg(long, value_name = "ADDR[,ADDR…]", value_delimiter = ',')]
+    allow: Vec<String>,
 }
 
-pub fn gesture_input(osc: Option<&str>, udp: Option<&str>) -> Result<Option<GestureInput>> {
-    let spec = match (osc, udp) {
+pub fn gesture_input(osc: Option<&str>, udp: Option<&str>, allow: &[String]) -> Result<Option<GestureInput>> {
+    let mut spec = match (osc, udp) {
         (Some(a), _) => SourceSpec::new(Transport::Osc, a),
         (None, Some(a)) => SourceSpec::new(Transport::Udp, a),
         (None, None) => return Ok(None),
     };
+    spec.allow = (!allow.is_empty()).then(|| allow.to_vec());
     let source = LiveSource::start(&spec, &Shared::default()).context("gesture input")?;
     println!("gesture: {} on {}", source.name, source.local);
+    println!("  {}", source.exposure);
     Ok(Some(GestureInput::Device(source)))
 }
 
@@ -87,10 +93,16 @@ pub fn upstream_cmd(a: UpstreamArgs) -> Result<()> {
         (_, Some(t)) => (t.clone(), true),
         _ => bail!("say where to send the markers: --udp HOST:PORT or --osc HOST:PORT (or --soak N to run offline)"),
     };
-    let gesture = gesture_input(a.gesture_osc.as_deref(), a.gesture_udp.as_deref())?;
-    let mut feedback = a.feedback_listen.as_deref().map(run::Feedback::bind).transpose()?;
+    let gesture = gesture_input(a.gesture_osc.as_deref(), a.gesture_udp.as_deref(), &a.allow)?;
+    let allow = if a.allow.is_empty() {
+        AllowList::anyone()
+    } else {
+        AllowList::parse(&a.allow).map_err(|e| anyhow::anyhow!("--allow: {e}"))?
+    };
+    let mut feedback = a.feedback_listen.as_deref().map(|f| run::Feedback::bind(f, allow.clone())).transpose()?;
     if let Some(f) = &feedback {
         println!("feedback: forces frames on {}", f.local);
+        println!("  {}; from {}", phyxel_io::source::access::reach(f.local), f.allow.describe());
         if !engine.is_coupled() {
             eprintln!("warning: `{}` has no [coupling]: the feedback is counted, but no mass feels it", scene.name);
         }
@@ -145,8 +157,8 @@ pub fn upstream_cmd(a: UpstreamArgs) -> Result<()> {
     if let Some(f) = &feedback {
         let c = &f.counters;
         println!(
-            "feedback: {} frames taken, {} invalid, {} out of order (dropped); the longest wait between two {:.1} ms",
-            c.received, c.invalid, c.out_of_order, c.largest_gap_ms
+            "feedback: {} frames taken, {} invalid, {} out of order (dropped), {} not allowed; the longest wait between two {:.1} ms",
+            c.received, c.invalid, c.out_of_order, c.not_allowed, c.largest_gap_ms
         );
     }
     Ok(())

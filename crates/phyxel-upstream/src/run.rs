@@ -181,6 +181,8 @@ pub struct FeedbackCounters {
     pub received: u64,
     pub invalid: u64,
     pub out_of_order: u64,
+    /// Datagrams from a sender outside the allow list, dropped unread.
+    pub not_allowed: u64,
     pub largest_gap_ms: f64,
 }
 
@@ -191,6 +193,8 @@ pub struct FeedbackCounters {
 pub struct Feedback {
     sock: UdpSocket,
     pub local: std::net::SocketAddr,
+    /// Who may send the forces (docs/sources.md#on-a-show-network).
+    pub allow: phyxel_io::source::AllowList,
     pub counters: FeedbackCounters,
     last_frame: Option<u32>,
     last_at: Option<Instant>,
@@ -199,7 +203,7 @@ pub struct Feedback {
 }
 
 impl Feedback {
-    pub fn bind(addr: &str) -> std::io::Result<Feedback> {
+    pub fn bind(addr: &str, allow: phyxel_io::source::AllowList) -> std::io::Result<Feedback> {
         let addr = if addr.starts_with(':') { format!("0.0.0.0{addr}") } else { addr.to_string() };
         let sock = UdpSocket::bind(&addr)
             .map_err(|e| std::io::Error::new(e.kind(), format!("--feedback-listen {addr}: {e}")))?;
@@ -208,6 +212,7 @@ impl Feedback {
         Ok(Feedback {
             sock,
             local,
+            allow,
             counters: FeedbackCounters::default(),
             last_frame: None,
             last_at: None,
@@ -220,7 +225,11 @@ impl Feedback {
     /// what the scene's coupled masses feel.
     pub fn apply(&mut self, engine: &mut Engine) {
         let mut newest = None;
-        while let Ok((n, _)) = self.sock.recv_from(&mut self.buf) {
+        while let Ok((n, peer)) = self.sock.recv_from(&mut self.buf) {
+            if !self.allow.admits(peer.ip()) {
+                self.counters.not_allowed += 1;
+                continue;
+            }
             match phyxel_io::wire::out::decode_forces(&self.buf[..n]) {
                 Ok(f) => {
                     let newer = self.last_frame.is_none_or(|l| (f.frame.wrapping_sub(l) as i32) > 0);

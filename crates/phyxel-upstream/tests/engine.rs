@@ -289,3 +289,23 @@ fn a_device_drives_the_gesture_over_osc() {
     assert!((p[0] - 0.9).abs() < 0.02 && (p[1] - 1.6).abs() < 0.02, "{p:?}");
     assert_eq!(m.len(), 3, "the three teeth are the markers");
 }
+
+/// The feedback port takes forces only from whom `--allow` names
+/// (docs/sources.md#on-a-show-network): a frame from 127.0.0.2 is dropped
+/// unread and counted, one from 127.0.0.1 is felt.
+#[test]
+fn the_feedback_port_drops_a_sender_outside_its_allow_list() {
+    use phyxel_io::source::AllowList;
+    use phyxel_io::wire::out::{encode_forces, Felt};
+    use phyxel_upstream::run::Feedback;
+    let mut e = Engine::new(&scenes::resolve("boats").unwrap()).unwrap();
+    let allow = AllowList::parse(&["127.0.0.1".to_string()]).unwrap();
+    let mut f = Feedback::bind("127.0.0.1:0", allow).unwrap();
+    let mut b = Vec::new();
+    encode_forces(1, &[Felt { id: 0, force: 1.0, ..Felt::default() }], &mut b);
+    std::net::UdpSocket::bind("127.0.0.2:0").unwrap().send_to(&b, f.local).unwrap();
+    std::net::UdpSocket::bind("127.0.0.1:0").unwrap().send_to(&b, f.local).unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(100));
+    f.apply(&mut e);
+    assert_eq!((f.counters.not_allowed, f.counters.received, f.counters.invalid), (1, 1, 0));
+}
