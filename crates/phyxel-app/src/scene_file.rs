@@ -125,6 +125,33 @@ mod tests {
         assert!(SceneFile::open(&path).unwrap_err().to_string().contains("scene.toml"));
     }
 
+    /// A scene file that names thousands of sources, or an allow list that
+    /// is not one, is refused when it opens, before any port is bound.
+    #[test]
+    fn a_scene_of_thousands_of_sources_or_a_bad_allow_list_is_refused() {
+        let s = AppState::new("ripples").unwrap();
+        let mut scene = SceneFile {
+            preset: s.preset.clone(),
+            speed: Pacing::default(),
+            stroke: s.stroke,
+            look: s.look.clone(),
+            sources: vec![SourceKind::udp("127.0.0.1:0"); 3000],
+            outputs: Vec::new(),
+            model: s.model.clone(),
+        };
+        let dir = std::env::temp_dir().join(format!("phyxel-scene-many-{}", std::process::id()));
+        let path = dir.join("many.toml");
+        scene.save(&path).unwrap();
+        let e = SceneFile::open(&path).unwrap_err().to_string();
+        assert!(e.contains("3000 sources, more than the 255"), "{e}");
+        let mut spec = phyxel_io::source::SourceSpec::new(phyxel_io::source::Transport::Osc, "127.0.0.1:0");
+        spec.allow = Some(vec!["192.168.10.0/33".into()]);
+        scene.sources = vec![SourceKind::Network { spec }];
+        scene.save(&path).unwrap();
+        let e = SceneFile::open(&path).unwrap_err().to_string();
+        assert!(e.contains("many.toml") && e.contains("192.168.10.0/33"), "{e}");
+    }
+
     /// A scene saved before the app's speed was the session's pacing (and the
     /// stroke was called the gesture) opens with the same pace and stroke.
     #[test]

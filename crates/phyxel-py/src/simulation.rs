@@ -171,13 +171,13 @@ pub(crate) fn markers_of(a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Marker>>
     Ok(out)
 }
 
-/// The source `add_source` names (a coat's or a volume's).
 /// Who may send to a network source, and whether its live parameters count.
 pub(crate) struct Access {
     pub allow: Option<Vec<String>>,
     pub params: bool,
 }
 
+/// The source `add_source` names (a coat's or a volume's).
 pub(crate) fn source_kind(
     kind: &str,
     name: Option<String>,
