@@ -4,6 +4,7 @@
 //! (`python/phyxel/__init__.py`) shapes NumPy input and documents the API;
 //! docs/python.md is the user's reference.
 
+mod guarded;
 mod model;
 mod simulation;
 mod upstream;

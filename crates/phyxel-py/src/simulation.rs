@@ -14,6 +14,7 @@ use phyxel_session::{
 };
 use pyo3::prelude::*;
 
+use crate::guarded::Guarded;
 use crate::model::Model;
 use crate::{anyhow_error, value_error, Diverged};
 
@@ -54,41 +55,33 @@ struct Inner {
 /// One output as Python sees it: what, sent, dropped, errors, the last error, the shared file.
 type OutputRow = (String, u64, u64, u64, Option<String>, Option<String>);
 
-/// Take `n` steps in chunks of at most `chunk` (each `step(k)`, which
-/// releases the GIL), calling `progress(done, n)` and looking at Ctrl-C
-/// between chunks: how a coat and a volume step alike.
-pub(crate) fn in_chunks(
+/// Take `n` steps as a coat and a volume both do: in chunks of about a
+/// tenth of a second without the GIL ([`Guarded::in_chunks`]), then
+/// `progress(done, n)` and a look at Ctrl-C between them.
+pub(crate) fn in_chunks<T: Send>(
     py: Python<'_>,
+    guarded: &Guarded<T>,
     n: u64,
-    chunk: u64,
     progress: Option<&Bound<'_, PyAny>>,
-    mut step: impl FnMut(u64) -> PyResult<()>,
+    step: impl FnMut(&mut T, u64) -> PyResult<()>,
 ) -> PyResult<()> {
-    let mut done = 0;
-    while done < n {
-        let k = (n - done).min(chunk);
-        step(k)?;
-        done += k;
+    guarded.in_chunks(py, n, step, |done, n| {
         if let Some(p) = progress {
             p.call1((done, n))?;
         }
-        py.check_signals()?;
-    }
-    Ok(())
+        Ok(())
+    })
 }
-
-/// Steps taken between two looks at Ctrl-C and the progress callback.
-const CHUNK: u64 = 4096;
 
 #[pyclass(module = "phyxel._phyxel")]
 pub struct NativeSimulation {
-    inner: Mutex<Inner>,
+    inner: Guarded<Inner>,
     grid: [usize; 2],
 }
 
 impl NativeSimulation {
-    fn lock(&self) -> MutexGuard<'_, Inner> {
-        self.inner.lock().unwrap_or_else(|e| e.into_inner())
+    fn lock(&self, py: Python<'_>) -> MutexGuard<'_, Inner> {
+        self.inner.lock(py)
     }
 
     fn field<'py>(
@@ -100,7 +93,7 @@ impl NativeSimulation {
         let py = slf.py();
         let this = slf.borrow();
         let [w, h] = this.grid;
-        let g = this.lock();
+        let g = this.lock(py);
         if let (true, Simulation::Cpu(c)) = (borrow, g.session.simulation()) {
             let data = view(c);
             let a = ArrayView2::from_shape((h, w), data).map_err(value_error)?;
@@ -274,7 +267,7 @@ impl NativeSimulation {
             // the rule of every front end: the model's own markers, unless others come before the first step
             session.start_own_source().map_err(anyhow_error)?;
         }
-        Ok(NativeSimulation { inner: Mutex::new(Inner { session, held: None, renderer: None }), grid })
+        Ok(NativeSimulation { inner: Guarded::new(Inner { session, held: None, renderer: None }), grid })
     }
 
     /// Take `n` steps. `markers` (an (N, 3|4|8) float64 array, see the
@@ -306,7 +299,7 @@ impl NativeSimulation {
             }
             (None, None) => None,
         };
-        let mut g = self.lock();
+        let mut g = self.lock(py);
         if let Some(frames) = given {
             if g.held.is_none() {
                 let held = Held { given: Arc::default(), dt: g.session.coefficients().tech };
@@ -318,9 +311,12 @@ impl NativeSimulation {
             let first = g.session.steps_done() - at;
             *held.given.lock().unwrap_or_else(|e| e.into_inner()) = Given { frames, first };
         }
-        let s = &mut g.session;
-        in_chunks(py, n, CHUNK, progress.as_ref(), |k| py.detach(|| s.step(k)).map_err(step_error))?;
-        Ok(g.session.steps_done())
+        drop(g);
+        in_chunks(py, &self.inner, n, progress.as_ref(), |g, k| {
+            let s = &mut g.session;
+            py.detach(|| s.step(k)).map_err(step_error)
+        })?;
+        Ok(self.lock(py).session.steps_done())
     }
 
     /// Start a source: `kind` is "paths" (the preset's own), "upstream"
@@ -333,6 +329,7 @@ impl NativeSimulation {
     #[allow(clippy::too_many_arguments)]
     fn add_source(
         &self,
+        py: Python<'_>,
         kind: &str,
         name: Option<String>,
         looped: bool,
@@ -342,19 +339,19 @@ impl NativeSimulation {
         params: bool,
     ) -> PyResult<(u32, Option<String>, Option<String>)> {
         let k = source_kind(kind, name, looped, interpolate, silence, Access { allow, params })?;
-        let h = self.lock().session.add_source(&k).map_err(|e| value_error(format!("{}: {e:#}", k.describe())))?;
+        let h = self.lock(py).session.add_source(&k).map_err(|e| value_error(format!("{}: {e:#}", k.describe())))?;
         Ok((h.key, h.local, h.exposure))
     }
 
     /// A network source's counters as JSON (docs/sources.md#counters), or None.
-    fn source_stats(&self, key: u32) -> Option<String> {
-        let g = self.lock();
+    fn source_stats(&self, py: Python<'_>, key: u32) -> Option<String> {
+        let g = self.lock(py);
         let stats = g.session.sources().handle(key)?.stats()?;
         serde_json::to_string(&stats).ok()
     }
 
-    fn remove_source(&self, key: u32) -> bool {
-        self.lock().session.remove_source(key)
+    fn remove_source(&self, py: Python<'_>, key: u32) -> bool {
+        self.lock(py).session.remove_source(key)
     }
 
     /// Start a live output (docs/output.md#live-output): `kind` "osc",
@@ -362,6 +359,7 @@ impl NativeSimulation {
     #[pyo3(signature = (kind, address, rate = 60.0, heights = None, sample = "f32"))]
     fn add_output(
         &self,
+        py: Python<'_>,
         kind: &str,
         address: String,
         rate: f64,
@@ -381,18 +379,18 @@ impl NativeSimulation {
             sample: sample.parse().map_err(value_error)?,
             ..OutputSpec::new(kind)
         };
-        let mut g = self.lock();
+        let mut g = self.lock(py);
         g.session.add_output(spec).map_err(anyhow_error)?;
         Ok(g.session.outputs().len() - 1)
     }
 
-    fn remove_output(&self, index: usize) -> bool {
-        self.lock().session.remove_output(index)
+    fn remove_output(&self, py: Python<'_>, index: usize) -> bool {
+        self.lock(py).session.remove_output(index)
     }
 
     /// Each output: (what, sent, dropped, errors, last error, shared file).
-    fn outputs(&self) -> Vec<OutputRow> {
-        let g = self.lock();
+    fn outputs(&self, py: Python<'_>) -> Vec<OutputRow> {
+        let g = self.lock(py);
         g.session
             .outputs()
             .iter()
@@ -404,13 +402,13 @@ impl NativeSimulation {
             .collect()
     }
 
-    fn track_reactions(&self, on: bool) {
-        self.lock().session.track_reactions(on);
+    fn track_reactions(&self, py: Python<'_>, on: bool) {
+        self.lock(py).session.track_reactions(on);
     }
 
     /// What each marker felt in the last step: (id, force N, depth m, contacts) rows.
     fn reactions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let g = self.lock();
+        let g = self.lock(py);
         let rows: Vec<Vec<f64>> = g
             .session
             .reactions()
@@ -424,14 +422,14 @@ impl NativeSimulation {
     }
 
     /// Change a live parameter (`phyxel.live_parameters()`), refused as the app refuses it.
-    fn set(&self, name: &str, value: f64) -> PyResult<()> {
+    fn set(&self, py: Python<'_>, name: &str, value: f64) -> PyResult<()> {
         // the session's one rule, as for a source's `/phyxel/param` (no live parameter resizes the grid)
-        self.lock().session.set_param(name, value).map_err(|e| value_error(format!("{e:#}")))
+        self.lock(py).session.set_param(name, value).map_err(|e| value_error(format!("{e:#}")))
     }
 
     /// A live parameter's value in the running model (sources' changes included).
-    fn get(&self, name: &str) -> PyResult<f64> {
-        let g = self.lock();
+    fn get(&self, py: Python<'_>, name: &str) -> PyResult<f64> {
+        let g = self.lock(py);
         g.session.param(name).ok_or_else(|| {
             let e = phyxel::model::params::get(g.session.model(), name).expect_err("no value: an unknown name");
             value_error(e)
@@ -440,7 +438,7 @@ impl NativeSimulation {
 
     /// Start from the heights `z` (H, W) at rest: no velocity; the rest
     /// lengths, markers and step count stay.
-    fn set_heights(&self, z: PyReadonlyArray2<'_, f32>) -> PyResult<()> {
+    fn set_heights(&self, py: Python<'_>, z: PyReadonlyArray2<'_, f32>) -> PyResult<()> {
         let [w, h] = self.grid;
         let a = z.as_array();
         if a.shape() != [h, w] {
@@ -450,12 +448,12 @@ impl NativeSimulation {
             return Err(value_error(format!("heights: a non-finite value at row {}, column {}", k / w, k % w)));
         }
         let v: Vec<f32> = a.iter().copied().collect();
-        self.lock().session.simulation_mut().set_heights(&v).map_err(value_error)
+        self.lock(py).session.simulation_mut().set_heights(&v).map_err(value_error)
     }
 
     /// Back to the rest state, time 0 (the markers given are kept, from step 0).
-    fn reset(&self) {
-        let mut g = self.lock();
+    fn reset(&self, py: Python<'_>) {
+        let mut g = self.lock(py);
         g.session.reset();
         if let Some((h, at)) = &mut g.held {
             *at = 0;
@@ -469,23 +467,23 @@ impl NativeSimulation {
     /// The automatic range of pictures (docs/session.md#the-automatic-range):
     /// the session's once it has looked at a moving field, else `None`.
     #[getter]
-    fn auto_range(&self) -> Option<f32> {
-        self.lock().session.auto_range().range()
+    fn auto_range(&self, py: Python<'_>) -> Option<f32> {
+        self.lock(py).session.auto_range().range()
     }
 
     #[getter]
-    fn steps(&self) -> u64 {
-        self.lock().session.steps_done()
+    fn steps(&self, py: Python<'_>) -> u64 {
+        self.lock(py).session.steps_done()
     }
 
     #[getter]
-    fn time(&self) -> f64 {
-        self.lock().session.time()
+    fn time(&self, py: Python<'_>) -> f64 {
+        self.lock(py).session.time()
     }
 
     #[getter]
-    fn backend(&self) -> String {
-        self.lock().session.simulation().describe()
+    fn backend(&self, py: Python<'_>) -> String {
+        self.lock(py).session.simulation().describe()
     }
 
     #[getter]
@@ -494,14 +492,14 @@ impl NativeSimulation {
     }
 
     #[getter]
-    fn model(&self) -> Model {
-        let g = self.lock();
+    fn model(&self, py: Python<'_>) -> Model {
+        let g = self.lock(py);
         Model { model: g.session.model().clone(), origin: g.session.origin().clone() }
     }
 
     /// The markers of the last step, as (id, x, y, z) rows (z NaN for a 2D marker).
     fn markers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let g = self.lock();
+        let g = self.lock(py);
         let rows: Vec<Vec<f64>> = g
             .session
             .markers()
@@ -551,7 +549,7 @@ impl NativeSimulation {
         if !(8..=8192).contains(&size.0) || !(8..=8192).contains(&size.1) {
             return Err(value_error(format!("size: 8 to 8192 pixels a side, got {}x{}", size.0, size.1)));
         }
-        let mut g = self.lock();
+        let mut g = self.lock(py);
         let mut look = g.session.look().clone();
         if let Some(m) = mode {
             look.set_mode(m.parse::<RenderMode>().map_err(value_error)?);

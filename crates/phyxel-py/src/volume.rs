@@ -2,12 +2,13 @@
 //! a `VolumeSession` behind a lock, its displacements as (D, H, W, 3)
 //! NumPy arrays, steps without the GIL.
 
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, MutexGuard};
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2};
 use phyxel_session::{BackendChoice, Placement, VolumeSession};
 use pyo3::prelude::*;
 
+use crate::guarded::Guarded;
 use crate::model::Model;
 use crate::simulation::{diverged, in_chunks, markers_of, source_kind, Access, Given, Held};
 use crate::{anyhow_error, value_error};
@@ -19,20 +20,20 @@ struct Inner {
 
 #[pyclass(module = "phyxel._phyxel")]
 pub struct NativeVolume {
-    inner: Mutex<Inner>,
+    inner: Guarded<Inner>,
     size: [usize; 3],
 }
 
 impl NativeVolume {
-    fn lock(&self) -> MutexGuard<'_, Inner> {
-        self.inner.lock().unwrap_or_else(|e| e.into_inner())
+    fn lock(&self, py: Python<'_>) -> MutexGuard<'_, Inner> {
+        self.inner.lock(py)
     }
 
     /// A (D, H, W, 3) array of the values `read` gives.
     fn array<'py>(&self, py: Python<'py>, read: impl Fn(&VolumeSession, &mut Vec<f32>)) -> PyResult<Bound<'py, PyAny>> {
         let [w, h, d] = self.size;
         let mut v = Vec::new();
-        read(&self.lock().session, &mut v);
+        read(&self.lock(py).session, &mut v);
         Ok(PyArray1::from_vec(py, v).reshape([d, h, w, 3])?.into_any())
     }
 }
@@ -61,7 +62,7 @@ impl NativeVolume {
         if own_source {
             session.start_own_source().map_err(anyhow_error)?;
         }
-        Ok(NativeVolume { inner: Mutex::new(Inner { session, held: None }), size })
+        Ok(NativeVolume { inner: Guarded::new(Inner { session, held: None }), size })
     }
 
     /// Take `n` steps, `markers` (an (N, 3|4|8) float64 array: id, x, y, z, …)
@@ -75,7 +76,7 @@ impl NativeVolume {
         progress: Option<Bound<'_, PyAny>>,
     ) -> PyResult<u64> {
         let given = markers.as_ref().map(markers_of).transpose()?;
-        let mut g = self.lock();
+        let mut g = self.lock(py);
         if let Some(frame) = given {
             if g.held.is_none() {
                 let held = Held { given: Arc::default(), dt: g.session.coefficients().layer.tech };
@@ -87,13 +88,13 @@ impl NativeVolume {
             let first = g.session.steps_done() - at;
             *held.given.lock().unwrap_or_else(|e| e.into_inner()) = Given { frames: vec![frame], first };
         }
-        let s = &mut g.session;
-        // chunks of 256 steps: a volume's step costs a coat's many times over
-        in_chunks(py, n, 256, progress.as_ref(), |k| {
+        drop(g);
+        in_chunks(py, &self.inner, n, progress.as_ref(), |g, k| {
+            let s = &mut g.session;
             py.detach(|| s.step(k))
                 .map_err(|e| diverged(e.to_string(), e.step, &[("i", e.i), ("j", e.j), ("k", e.k)], e.value))
         })?;
-        Ok(g.session.steps_done())
+        Ok(self.lock(py).session.steps_done())
     }
 
     /// Start a source, as a coat's `add_source` does: its key, and the address a network source listens on.
@@ -101,6 +102,7 @@ impl NativeVolume {
     #[allow(clippy::too_many_arguments)]
     fn add_source(
         &self,
+        py: Python<'_>,
         kind: &str,
         name: Option<String>,
         looped: bool,
@@ -110,23 +112,23 @@ impl NativeVolume {
         params: bool,
     ) -> PyResult<(u32, Option<String>, Option<String>)> {
         let k = source_kind(kind, name, looped, interpolate, silence, Access { allow, params })?;
-        let h = self.lock().session.add_source(&k).map_err(|e| value_error(format!("{}: {e:#}", k.describe())))?;
+        let h = self.lock(py).session.add_source(&k).map_err(|e| value_error(format!("{}: {e:#}", k.describe())))?;
         Ok((h.key, h.local, h.exposure))
     }
 
     /// A network source's counters as JSON (docs/sources.md#counters), or None.
-    fn source_stats(&self, key: u32) -> Option<String> {
-        let g = self.lock();
+    fn source_stats(&self, py: Python<'_>, key: u32) -> Option<String> {
+        let g = self.lock(py);
         let stats = g.session.sources().handle(key)?.stats()?;
         serde_json::to_string(&stats).ok()
     }
 
-    fn remove_source(&self, key: u32) -> bool {
-        self.lock().session.remove_source(key)
+    fn remove_source(&self, py: Python<'_>, key: u32) -> bool {
+        self.lock(py).session.remove_source(key)
     }
 
-    fn reset(&self) {
-        let mut g = self.lock();
+    fn reset(&self, py: Python<'_>) {
+        let mut g = self.lock(py);
         g.session.reset();
         g.held = None;
     }
@@ -141,13 +143,13 @@ impl NativeVolume {
         self.array(py, |s, v| s.simulation().state().plastic_memory(s.coefficients(), v))
     }
 
-    fn track_reactions(&self, on: bool) {
-        self.lock().session.track_reactions(on);
+    fn track_reactions(&self, py: Python<'_>, on: bool) {
+        self.lock(py).session.track_reactions(on);
     }
 
     /// What each marker of the last step feels: (N, 6) id, fx, fy, fz (N), depth, contacts.
     fn reactions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let g = self.lock();
+        let g = self.lock(py);
         let rows: Vec<Vec<f64>> = g
             .session
             .simulation()
@@ -171,8 +173,8 @@ impl NativeVolume {
     }
 
     #[getter]
-    fn steps(&self) -> u64 {
-        self.lock().session.steps_done()
+    fn steps(&self, py: Python<'_>) -> u64 {
+        self.lock(py).session.steps_done()
     }
 
     /// (W, H, D).
@@ -182,13 +184,13 @@ impl NativeVolume {
     }
 
     #[getter]
-    fn time(&self) -> f64 {
-        let g = self.lock();
+    fn time(&self, py: Python<'_>) -> f64 {
+        let g = self.lock(py);
         g.session.steps_done() as f64 * g.session.coefficients().layer.tech
     }
 
     #[getter]
-    fn backend(&self) -> String {
-        self.lock().session.simulation().describe()
+    fn backend(&self, py: Python<'_>) -> String {
+        self.lock(py).session.simulation().describe()
     }
 }

@@ -160,10 +160,12 @@ class Simulation:
         ``markers`` (see :func:`phyxel.markers`) are held for these steps and
         the next, until given again; or, as an ``(n, N, columns)`` array or a
         list of ``n`` marker arrays, one set per step (the last held after
-        them). The sources added with :meth:`add_source` join them. The GIL is released while stepping;
-        Ctrl-C stops between chunks of 4,096 steps (``KeyboardInterrupt``,
-        the steps taken are kept). ``progress`` is a callback
-        ``progress(done, n)``, or ``True`` for a bar on a terminal.
+        them). The sources added with :meth:`add_source` join them. The GIL is
+        released while stepping, in chunks of about 0.1 s: Ctrl-C stops
+        between two (``KeyboardInterrupt``, the steps taken are kept), other
+        threads may use the simulation between two (docs/python.md#threads),
+        and ``progress`` — a callback ``progress(done, n)``, or ``True`` for
+        a bar — is called after each.
         A non-finite height raises :class:`Diverged`.
         """
         n = int(n)
