@@ -31,7 +31,11 @@ impl Scene {
     /// of about a tenth of a second.
     #[pyo3(signature = (n = 1))]
     fn step(&self, py: Python<'_>, n: u64) -> PyResult<u64> {
-        self.engine.in_chunks(py, n, |e, k| Ok(py.detach(|| (0..k).for_each(|_| e.step()))), |_, _| Ok(()))?;
+        let work = |e: &mut phyxel_upstream::Engine, k: u64| {
+            py.detach(|| (0..k).for_each(|_| e.step()));
+            Ok(())
+        };
+        self.engine.in_chunks(py, n, work, |_, _| Ok(()))?;
         Ok(self.engine.lock(py).steps_done())
     }
 
