@@ -6,7 +6,12 @@ on random walks whose positions NumPy computes for every step: handed over
 64 steps' frames a call, and one step a call. Then the cost of a call on a tiny grid, where the simulation itself
 costs next to nothing: the binding's overhead.
 
+Last, the first call that hands over N markers (64,000 and 1,000,000):
+what a call costs when the engine meets every one of them for the first
+time (linear in N; once quadratic).
+
     python examples/python/bench.py [--grid 1100] [--markers 300] [--steps 640] [--phyxel target/release/phyxel]
+    python examples/python/bench.py --small        # a quick run on a small grid (what the tests run)
 """
 
 import argparse
@@ -27,7 +32,11 @@ ap.add_argument("--markers", type=int, default=300)
 ap.add_argument("--steps", type=int, default=640, help="timed steps (after a tenth as many to warm up)")
 ap.add_argument("--phyxel", default=str(here / "target" / "release" / "phyxel"), help="the phyxel binary to compare with")
 ap.add_argument("--repeat", type=int, default=3, help="runs of each, alternated; the medians are reported")
+ap.add_argument("--small", action="store_true", help="a quick run: 128 × 128, 64 steps, one repeat, 16,000 markers handed over")
 a = ap.parse_args()
+if a.small:
+    a.grid, a.steps, a.repeat = 128, 64, 1
+handed_over = [16_000] if a.small else [64_000, 1_000_000]
 
 model = phyxel.Model.preset("bench").resized(a.grid, a.grid)
 pitch = model.check()["pitch"][0]
@@ -77,7 +86,7 @@ def timed(batch):
 # the binding's overhead: a call on a 16 × 16 grid, against the same steps in one call
 tiny = phyxel.Simulation(phyxel.Model.preset("bench").resized(16, 16), backend="cpu")
 m = np.array([[0, 0.008, 0.008]])
-k = 20_000
+k = 2_000 if a.small else 20_000
 t = time.perf_counter()
 tiny.step(k, markers=m)
 inner = (time.perf_counter() - t) / k
@@ -123,3 +132,16 @@ print(f"{'Python, 64 steps a call':38} {batched:>10.0f}" + (f"   {100 * (batched
 print(f"{'Python, one step a call':38} {per_step:>10.0f}" + (f"   {100 * (per_step / rust - 1):+.1f} %" if rust else ""))
 print(f"a call on 16×16: {call * 1e6:.1f} µs with a marker array, {bare_call * 1e6:.1f} µs without, "
       f"of which the steps {inner * 1e6:.1f} µs: overhead {(call - inner) * 1e6:.1f} µs / {(bare_call - inner) * 1e6:.1f} µs")
+
+
+# the first call that hands over N markers (each id new to the engine), then a second with the same
+for n in handed_over:
+    sim = phyxel.Simulation(model, backend="cpu", own_source=False)
+    many = np.column_stack([np.arange(n, dtype=float), rng.uniform(0, extent, (n, 2))])
+    t = time.perf_counter()
+    sim.step(1, markers=many)
+    first = time.perf_counter() - t
+    t = time.perf_counter()
+    sim.step(1, markers=many)
+    second = time.perf_counter() - t
+    print(f"{n:>9,} markers handed over: first call {first:.3f} s, the next {second:.3f} s")

@@ -57,42 +57,66 @@ impl Audit {
         }
         if !WARNED_OVERLAP.load(Relaxed) {
             // overlaps matter where their summed stiffness leaves the stable region
-            let (n, stiffest) = overlapping_pairs(markers);
-            if n > 0 && !coef.stability_with_markers(stiffest).is_stable() && !WARNED_OVERLAP.swap(true, Relaxed) {
-                tracing::warn!(
-                    "{n} pairs of markers are closer than their radii: where they overlap their stiffnesses add (Km/f up to {:.3} per step), past what the stability margin allows for one marker per phyxel",
-                    stiffest.0
-                );
+            let unstable = |k: (f32, f32)| !coef.stability_with_markers(k).is_stable();
+            if let Some((a, b, summed)) = unstable_overlap(markers, unstable) {
+                if !WARNED_OVERLAP.swap(true, Relaxed) {
+                    tracing::warn!(
+                        "markers {a} and {b} (and maybe others) are closer than their radii: where they overlap their stiffnesses add (Km/f {:.3} per step), past what the stability margin allows for one marker per phyxel",
+                        summed.0
+                    );
+                }
             }
         }
     }
 }
 
-/// Pairs of markers whose spheres (ellipsoids) may share a phyxel: centres
+/// Two markers whose spheres (ellipsoids) may share a phyxel — centres
 /// closer horizontally than the sum of their radii and vertically than the
-/// sum of their half-heights R·f; and the largest summed `(Km/f, Zm)` of
-/// such a pair. A sweep along x, not every pair.
-fn overlapping_pairs(markers: &[ActiveMarker]) -> (usize, (f32, f32)) {
-    let mut stiffest = (0.0f32, 0.0f32);
-    let mut by_x: Vec<&ActiveMarker> = markers.iter().collect();
-    by_x.sort_by(|a, b| a.p[0].total_cmp(&b.p[0]));
+/// sum of their half-heights R·f — and whose summed `(Km/f, Zm)` is
+/// `unstable`: the first such pair found (ids, and the sums), or none.
+///
+/// Linear in the markers: nothing is searched when even the two stiffest
+/// markers together would be stable; otherwise markers are binned in cells
+/// as wide as the widest pair can reach, and only neighbouring cells are
+/// compared, the search stopping at the first pair found (or after a
+/// bounded number of comparisons: the audit only warns).
+fn unstable_overlap(markers: &[ActiveMarker], unstable: impl Fn((f32, f32)) -> bool) -> Option<(u32, u32, (f32, f32))> {
+    let stiffest = markers.iter().fold((0.0f32, 0.0f32), |a, m| (a.0.max(m.km / m.flattening), a.1.max(m.zm)));
+    if !unstable((2.0 * stiffest.0, 2.0 * stiffest.1)) {
+        return None;
+    }
     let widest = markers.iter().fold(0.0f32, |r, m| r.max(m.radius));
-    let mut count = 0;
-    for (k, a) in by_x.iter().enumerate() {
-        for b in &by_x[k + 1..] {
-            if b.p[0] - a.p[0] >= a.radius + widest {
-                break;
-            }
-            let r = a.radius + b.radius;
-            let (dx, dy, dz) = (b.p[0] - a.p[0], b.p[1] - a.p[1], b.p[2] - a.p[2]);
-            if dx * dx + dy * dy < r * r && dz.abs() < a.radius * a.flattening + b.radius * b.flattening {
-                count += 1;
-                stiffest.0 = stiffest.0.max(a.km / a.flattening + b.km / b.flattening);
-                stiffest.1 = stiffest.1.max(a.zm + b.zm);
+    let cell = (2.0 * widest).max(1e-9);
+    let key = |m: &ActiveMarker| ((m.p[0] / cell).floor() as i64, (m.p[1] / cell).floor() as i64);
+    let mut cells: std::collections::HashMap<(i64, i64), Vec<usize>> = std::collections::HashMap::new();
+    for (k, m) in markers.iter().enumerate() {
+        cells.entry(key(m)).or_default().push(k);
+    }
+    let mut budget = 64 * markers.len() + 1_000_000;
+    for (k, a) in markers.iter().enumerate() {
+        let (cx, cy) = key(a);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                let Some(near) = cells.get(&(cx + dx, cy + dy)) else { continue };
+                for &j in near.iter().filter(|&&j| j > k) {
+                    if budget == 0 {
+                        return None;
+                    }
+                    budget -= 1;
+                    let b = &markers[j];
+                    let r = a.radius + b.radius;
+                    let (ex, ey, ez) = (b.p[0] - a.p[0], b.p[1] - a.p[1], b.p[2] - a.p[2]);
+                    if ex * ex + ey * ey < r * r && ez.abs() < a.radius * a.flattening + b.radius * b.flattening {
+                        let summed = (a.km / a.flattening + b.km / b.flattening, a.zm + b.zm);
+                        if unstable(summed) {
+                            return Some((a.id, b.id, summed));
+                        }
+                    }
+                }
             }
         }
     }
-    (count, stiffest)
+    None
 }
 
 impl MarkerSet {
@@ -212,7 +236,7 @@ mod tests {
     }
 
     #[test]
-    fn overlapping_pairs_are_counted_in_three_dimensions() {
+    fn an_unstable_overlap_is_found_in_three_dimensions() {
         let ms = [
             at(0, 0.0, 0.0, 0.0, 1.0),
             at(1, 1.5, 0.0, 0.0, 1.0),
@@ -220,7 +244,21 @@ mod tests {
             at(3, 0.5, 0.0, 5.0, 1.0),
         ];
         // 0–1 overlap; 2 is far; 3 is above them
-        assert_eq!(overlapping_pairs(&ms), (1, (0.2, 0.0)));
-        assert_eq!(overlapping_pairs(&ms[2..]).0, 0);
+        let past = |limit: f32| move |k: (f32, f32)| k.0 > limit;
+        assert_eq!(unstable_overlap(&ms, past(0.15)), Some((0, 1, (0.2, 0.0))));
+        assert_eq!(unstable_overlap(&ms[2..], past(0.15)), None);
+        assert_eq!(unstable_overlap(&ms, past(0.25)), None, "two together are still stable: no search");
+    }
+
+    /// The search stays linear for a crowd packed closer than its radii
+    /// where no pair is unstable but the stiffest marker, far away, makes
+    /// the quick test fail: every neighbour is compared, within the bound.
+    #[test]
+    fn the_search_is_bounded_for_a_dense_crowd() {
+        let mut ms: Vec<ActiveMarker> =
+            (0..200_000).map(|k| at(k, (k % 1000) as f32 * 0.001, (k / 1000) as f32 * 0.001, 0.0, 0.05)).collect();
+        ms.push(ActiveMarker { km: 0.2, ..at(200_000, 100.0, 100.0, 0.0, 0.05) });
+        assert_eq!(unstable_overlap(&ms, |k| k.0 > 0.3), None, "the crowd's pairs sum to 0.2");
+        assert_eq!(unstable_overlap(&ms, |k| k.0 >= 0.2).map(|p| p.2), Some((0.2, 0.0)));
     }
 }
