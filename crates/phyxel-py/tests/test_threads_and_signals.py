@@ -110,3 +110,23 @@ def test_a_scene_advances_to_finite_times_only_and_stops_on_ctrl_c():
     line = p.stdout.readline()
     assert line.strip() == "interrupted" and time.monotonic() - t < 0.5, line + p.stderr.read()
     p.wait(timeout=30)
+
+
+def test_the_first_step_handing_over_many_markers_is_not_quadratic():
+    """Not a speed test: a complexity one. Before, the first call with N new
+    markers compared each with its neighbours along x — 3.2 s for 64,000,
+    over 120 s for a million — where the next call took 0.05 s; here the
+    first call may cost a few times the next, never a hundred."""
+    import numpy as np
+
+    n = 200_000
+    s = phyxel.Simulation(phyxel.Model.preset("ripples"), backend="cpu", own_source=False)
+    rng = np.random.default_rng(1)
+    a = np.column_stack([np.arange(n, dtype=float), rng.uniform(0, 1, (n, 2))])
+    t = time.perf_counter()
+    s.step(1, markers=a)
+    first = time.perf_counter() - t
+    t = time.perf_counter()
+    s.step(1, markers=a)
+    second = time.perf_counter() - t
+    assert first < 10 * second + 1.0, (first, second)
