@@ -91,6 +91,7 @@ pub struct BenchArgs {
 }
 
 pub fn bench_cmd(a: BenchArgs) -> Result<()> {
+    phyxel_session::Placement::check_threads(a.threads).map_err(|e| anyhow::anyhow!("--threads: {e}"))?;
     if a.flood {
         return crate::listen::flood_bench(a.grid, a.threads, a.datagrams, 100);
     }

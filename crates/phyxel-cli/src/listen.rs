@@ -106,6 +106,7 @@ impl Tick {
 }
 
 pub fn listen_cmd(a: ListenArgs) -> Result<()> {
+    phyxel_session::Placement::check_threads(a.threads).map_err(|e| anyhow::anyhow!("--threads: {e}"))?;
     let scene = a.upstream.as_deref().map(phyxel_upstream::scenes::resolve).transpose()?;
     let preset = phyxel_session::preset_for(a.preset.as_deref(), scene.as_ref());
     let loaded = phyxel_session::load(&preset, a.grid, a.force)?;

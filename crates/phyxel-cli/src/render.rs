@@ -182,7 +182,9 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
         }
         let renderer = Renderer::for_model(draw_gpu.clone(), &coef, [panel_w, size[1]]);
         let mut session = Session::new(vm.clone(), origin.clone(), coef, placement.clone())?;
-        session.add_source(&source)?;
+        if let Some(source) = &source {
+            session.add_source(source)?;
+        }
         panels.push(Panel { caption: caption.clone(), session, renderer });
     }
     // the preset's look, with what the command line asks over it

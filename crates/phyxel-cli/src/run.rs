@@ -95,7 +95,7 @@ struct Plan {
     every: u64,
     out: PathBuf,
     colormap: ColorMap,
-    source: SourceKind,
+    source: Option<SourceKind>,
     placement: Placement,
 }
 
@@ -144,7 +144,9 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
     }
     let Plan { every, out, colormap, source, placement } = Plan::of(&a, &model)?;
     let mut session = Session::new(loaded.model, loaded.origin, loaded.coef, placement)?;
-    session.add_source(&source)?;
+    if let Some(source) = &source {
+        session.add_source(source)?;
+    }
     a.outputs.start(&mut session)?;
     let (w, h) = (model.grid.width(), model.grid.height());
     let rec = session
@@ -222,7 +224,9 @@ fn run_volume(a: RunArgs, loaded: phyxel_session::Loaded) -> Result<()> {
     let Plan { every, out, colormap, source, placement } = Plan::of(&a, &model)?;
     let (w, h, d) = (coef.width(), coef.height(), coef.depth);
     let mut session = phyxel_session::VolumeSession::new(model.clone(), loaded.origin, coef, placement)?;
-    session.add_source(&source)?;
+    if let Some(source) = &source {
+        session.add_source(source)?;
+    }
     let mut writer = phyxel::output::FrameWriter::new(&out, a.format, w, h, &model.name)?
         .with_colormap(colormap)
         .with_range(a.range.or(model.preview.range))

@@ -191,10 +191,14 @@ pub fn print_source_summary(s: &SourceStats) {
         s.out_of_order,
         s.params_applied,
         s.params_refused,
-        match (s.not_allowed, s.connections_refused) {
-            (0, 0) => String::new(),
-            (n, 0) => format!(", {n} not allowed"),
-            (n, c) => format!(", {n} not allowed, {c} connections refused"),
-        }
+        [
+            (s.not_allowed, "not allowed"),
+            (s.connections_refused, "connections refused"),
+            (s.unstable_markers, "markers left out (unstable)")
+        ]
+        .iter()
+        .filter(|(n, _)| *n > 0)
+        .map(|(n, what)| format!(", {n} {what}"))
+        .collect::<String>()
     );
 }

@@ -61,6 +61,8 @@ pub struct Case {
     pub allow: Option<Vec<String>>,
     /// Before the marker frame, a frame of one marker (id 9) from 127.0.0.2.
     pub stranger: bool,
+    /// The marker frame also holds marker 8, too stiff for the model.
+    pub stiff_marker: bool,
 }
 
 impl Case {
@@ -83,6 +85,7 @@ impl Case {
             live_params: false,
             allow: None,
             stranger: false,
+            stiff_marker: false,
         }
     }
 
@@ -203,6 +206,14 @@ pub const ROWS: &[Row] = &[
         },
     },
     Row {
+        name: "a marker whose own parameters would make the model unstable is left out",
+        case: || Case { silence: 0.0, stiff_marker: true, ..Case::with_marker("loose-soil-tracks", 20) },
+        check: |_, r, _| {
+            let (held, after) = (r.held.as_ref()?, r.after.as_ref()?);
+            ok(held == &[7] && after == &[7], || format!("held {held:?}, then {after:?}: 8 is too stiff for the model"))
+        },
+    },
+    Row {
         name: "an unstable live parameter is refused with the model's words",
         case: || Case { local: vec![("markers.stiffness".into(), 1e12)], ..Case::new("ripples", 5) },
         check: |c, r, _| {
@@ -313,19 +324,30 @@ fn params_of(c: &Case, get: impl Fn(&str) -> Option<f64>) -> BTreeMap<String, f6
 }
 
 /// One marker (id 7) as an OSC bundle, as a client sends a frame.
-fn send_marker(to: &str, at: [f32; 3]) {
+/// With `stiff`, the frame also holds marker 8 beside it, whose own
+/// stiffness (10¹² N/m) would make any preset unstable.
+fn send_marker(to: &str, at: [f32; 3], stiff: bool) {
     use rosc::{OscBundle, OscMessage, OscPacket, OscTime, OscType};
     let msg = |addr: &str, args| OscPacket::Message(OscMessage { addr: addr.into(), args });
-    let bundle = OscPacket::Bundle(OscBundle {
-        timetag: OscTime { seconds: 0, fractional: 1 },
-        content: vec![
-            msg("/phyxel/frame", vec![OscType::Int(1)]),
-            msg(
-                "/phyxel/marker",
-                vec![OscType::Int(7), OscType::Float(at[0]), OscType::Float(at[1]), OscType::Float(at[2])],
-            ),
-        ],
-    });
+    let mut content = vec![
+        msg("/phyxel/frame", vec![OscType::Int(1)]),
+        msg(
+            "/phyxel/marker",
+            vec![OscType::Int(7), OscType::Float(at[0]), OscType::Float(at[1]), OscType::Float(at[2])],
+        ),
+    ];
+    if stiff {
+        let args = vec![
+            OscType::Int(8),
+            OscType::Float(at[0]),
+            OscType::Float(at[1]),
+            OscType::Float(at[2]),
+            OscType::String("stiffness".into()),
+            OscType::Float(1e12),
+        ];
+        content.push(msg("/phyxel/marker", args));
+    }
+    let bundle = OscPacket::Bundle(OscBundle { timetag: OscTime { seconds: 0, fractional: 1 }, content });
     let tx = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     tx.send_to(&rosc::encoder::encode(&bundle).unwrap(), to).unwrap();
 }
@@ -447,7 +469,7 @@ impl FrontEnd for SessionFrontEnd {
             }
             not_allowed = Some(counters.clone());
             if let Some(at) = c.marker {
-                send_marker(h.local.as_deref().unwrap(), at);
+                send_marker(h.local.as_deref().unwrap(), at, c.stiff_marker);
                 until(|| {
                     s.step(1).unwrap();
                     !s.markers().is_empty()
@@ -541,7 +563,7 @@ impl CliFrontEnd {
                     std::thread::sleep(Duration::from_millis(200));
                 }
                 if let Some(at) = c.marker {
-                    send_marker(addr, at);
+                    send_marker(addr, at, c.stiff_marker);
                 }
                 sent = true;
             }
@@ -709,7 +731,7 @@ impl FrontEnd for AppFrontEnd {
             }
             not_allowed = Some(counters.clone());
             if let Some(at) = c.marker {
-                send_marker(h.local.as_deref().unwrap(), at);
+                send_marker(h.local.as_deref().unwrap(), at, c.stiff_marker);
                 // step by step, as the paused app's "step" button does, until it shows
                 let mut taken = Vec::new();
                 until(|| {

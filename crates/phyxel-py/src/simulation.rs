@@ -214,7 +214,7 @@ pub(crate) fn source_kind(
         }
         _ => {
             return Err(value_error(format!(
-                "`{kind}` is not a source kind: one of paths, upstream, file, udp, osc, tcp"
+                "`{kind}` is not a source kind: one of own, paths, upstream, file, udp, osc, tcp"
             )))
         }
     };
@@ -255,9 +255,7 @@ impl NativeSimulation {
         own_source: bool,
     ) -> PyResult<Self> {
         let choice: BackendChoice = backend.parse().map_err(value_error)?;
-        if threads == Some(0) {
-            return Err(value_error("threads must be at least 1"));
-        }
+        Placement::check_threads(threads).map_err(value_error)?;
         let coef = model.checked(force)?;
         let grid = [coef.width(), coef.height()];
         let (m, origin) = (model.model.clone(), model.origin.clone());
@@ -300,6 +298,19 @@ impl NativeSimulation {
             (None, None) => None,
         };
         let mut g = self.lock(py);
+        if let Some(frames) = &given {
+            // the one rule for a marker's own parameters (docs/model.md#stability), before any step
+            let coef = g.session.coefficients();
+            let room = coef.marker_room();
+            for (k, f) in frames.iter().enumerate() {
+                for m in f {
+                    coef.check_marker(m, room).map_err(|why| {
+                        let frame = if frames.len() > 1 { format!("frame {k}: ") } else { String::new() };
+                        value_error(format!("markers: {frame}the marker with id {}: its own parameters: {why}", m.id))
+                    })?;
+                }
+            }
+        }
         if let Some(frames) = given {
             if g.held.is_none() {
                 let held = Held { given: Arc::default(), dt: g.session.coefficients().tech };
@@ -338,8 +349,12 @@ impl NativeSimulation {
         allow: Option<Vec<String>>,
         params: bool,
     ) -> PyResult<(u32, Option<String>, Option<String>)> {
-        let k = source_kind(kind, name, looped, interpolate, silence, Access { allow, params })?;
-        let h = self.lock(py).session.add_source(&k).map_err(|e| value_error(format!("{}: {e:#}", k.describe())))?;
+        let mut g = self.lock(py);
+        let k = match kind {
+            "own" => SourceKind::own(g.session.model()).map_err(anyhow_error)?,
+            _ => source_kind(kind, name, looped, interpolate, silence, Access { allow, params })?,
+        };
+        let h = g.session.add_source(&k).map_err(|e| value_error(format!("{}: {e:#}", k.describe())))?;
         Ok((h.key, h.local, h.exposure))
     }
 

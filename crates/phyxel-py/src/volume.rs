@@ -5,7 +5,7 @@
 use std::sync::{Arc, MutexGuard};
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2};
-use phyxel_session::{BackendChoice, Placement, VolumeSession};
+use phyxel_session::{BackendChoice, Placement, SourceKind, VolumeSession};
 use pyo3::prelude::*;
 
 use crate::guarded::Guarded;
@@ -51,9 +51,7 @@ impl NativeVolume {
         own_source: bool,
     ) -> PyResult<Self> {
         let choice: BackendChoice = backend.parse().map_err(value_error)?;
-        if threads == Some(0) {
-            return Err(value_error("threads must be at least 1"));
-        }
+        Placement::check_threads(threads).map_err(value_error)?;
         let coef = model.checked_volume(force)?;
         let size = [coef.width(), coef.height(), coef.depth];
         let (m, origin) = (model.model.clone(), model.origin.clone());
@@ -111,8 +109,12 @@ impl NativeVolume {
         allow: Option<Vec<String>>,
         params: bool,
     ) -> PyResult<(u32, Option<String>, Option<String>)> {
-        let k = source_kind(kind, name, looped, interpolate, silence, Access { allow, params })?;
-        let h = self.lock(py).session.add_source(&k).map_err(|e| value_error(format!("{}: {e:#}", k.describe())))?;
+        let mut g = self.lock(py);
+        let k = match kind {
+            "own" => SourceKind::own(g.session.model()).map_err(anyhow_error)?,
+            _ => source_kind(kind, name, looped, interpolate, silence, Access { allow, params })?,
+        };
+        let h = g.session.add_source(&k).map_err(|e| value_error(format!("{}: {e:#}", k.describe())))?;
         Ok((h.key, h.local, h.exposure))
     }
 

@@ -20,15 +20,19 @@ def osc_message(address: str, value: float) -> bytes:
     return pad(address.encode()) + pad(b",f") + struct.pack(">f", value)
 
 
-def osc_marker_bundle(at) -> bytes:
-    """One marker (id 7) as an OSC bundle: /phyxel/frame 1, /phyxel/marker 7 x y z."""
+def osc_marker_bundle(at, stiff=False) -> bytes:
+    """One marker (id 7) as an OSC bundle: /phyxel/frame 1, /phyxel/marker 7 x y z
+    (and, with `stiff`, marker 8 there too with its own stiffness of 1e12 N/m)."""
 
     def pad(b: bytes) -> bytes:
         return b + b"\0" * (4 - len(b) % 4)
 
     frame = pad(b"/phyxel/frame") + pad(b",i") + struct.pack(">i", 1)
     marker = pad(b"/phyxel/marker") + pad(b",ifff") + struct.pack(">ifff", 7, *at)
-    elements = b"".join(struct.pack(">i", len(m)) + m for m in (frame, marker))
+    parts = [frame, marker]
+    if stiff:
+        parts.append(pad(b"/phyxel/marker") + pad(b",ifffsf") + struct.pack(">ifff", 8, *at) + pad(b"stiffness") + struct.pack(">f", 1e12))
+    elements = b"".join(struct.pack(">i", len(m)) + m for m in parts)
     return pad(b"#bundle") + struct.pack(">II", 0, 1) + elements
 
 
@@ -95,7 +99,7 @@ def main() -> None:
             while not s.source_stats(keys[-1])["not_allowed"] and not s.source_stats(keys[-1])["received"] and time.monotonic() - t < 10:
                 time.sleep(0.002)
         if case["marker"]:
-            tx.sendto(osc_marker_bundle(case["marker"]), (host, int(port)))
+            tx.sendto(osc_marker_bundle(case["marker"], case["stiff_marker"]), (host, int(port)))
             t = time.monotonic()
             while not ids(s) and time.monotonic() - t < 10:
                 s.step(1)

@@ -61,6 +61,9 @@ impl std::str::FromStr for BackendChoice {
     }
 }
 
+/// The most CPU worker threads per core a run may ask for.
+pub const THREADS_PER_CORE: usize = 4;
+
 /// Where a choice lands: on a device already open (the app's own, so its
 /// view reads the heights in place), or on a fresh one.
 #[derive(Clone)]
@@ -98,6 +101,21 @@ impl Placement {
     pub fn with_threads(mut self, threads: Option<usize>) -> Placement {
         self.threads = threads;
         self
+    }
+
+    /// A CPU thread count a user may ask for: at least 1, at most
+    /// [`threads_per_core`] per core of this machine (more only makes the
+    /// threads take turns, and 1,000 is a typo).
+    pub fn check_threads(threads: Option<usize>) -> Result<(), String> {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        match threads {
+            Some(0) => Err("threads must be at least 1".into()),
+            Some(t) if t > THREADS_PER_CORE * cores => Err(format!(
+                "threads = {t}: at most {} on this machine ({THREADS_PER_CORE} per core, {cores} cores); leave it out for one per core",
+                THREADS_PER_CORE * cores
+            )),
+            _ => Ok(()),
+        }
     }
 
     /// Open the device now, once (a session keeps it across new models and resets).

@@ -69,6 +69,8 @@ pub struct Session {
     model: Model,
     origin: Origin,
     coef: Coefficients,
+    /// What of the stability margin one marker may take (the marker rule's bound, per model).
+    marker_room: f64,
     placement: Placement,
     sim: Simulation,
     sources: Sources,
@@ -105,6 +107,7 @@ impl Session {
         let look = Look::for_preview(&model.preview);
         Ok(Session {
             pacer: Pacer::new(Pacing::default(), coef.tech, 0),
+            marker_room: coef.marker_room(),
             model,
             origin,
             coef,
@@ -210,6 +213,7 @@ impl Session {
         if self.coef.tech != coef.tech {
             self.pacer.set(self.pacer.pacing(), coef.tech, self.sim.steps_done());
         }
+        self.marker_room = coef.marker_room();
         self.coef = coef;
         Ok(())
     }
@@ -255,6 +259,7 @@ impl Session {
     /// Start a source of `kind` under the lowest free key; its handle
     /// (key, counters, controls).
     pub fn add_source(&mut self, kind: &SourceKind) -> anyhow::Result<SourceHandle> {
+        sources::check_marker_tables(kind, &self.coef, self.marker_room)?;
         self.named_a_source();
         let opener = self.opener();
         let key = opener.reserve()?;
@@ -413,6 +418,7 @@ impl Session {
             for (s, f) in self.frames[..k].iter_mut().enumerate() {
                 let step = t0 + s as u64;
                 self.sources.markers_at(step as f64 * dt, f);
+                self.sources.leave_out_unstable(f, &self.coef, self.marker_room);
                 f.extend(self.stroke.at(step));
             }
             let refs: Vec<&[Marker]> = self.frames[..k].iter().map(Vec::as_slice).collect();

@@ -115,14 +115,15 @@ pub fn load_for(preset: Option<&str>, scene: Option<&str>, grid: Option<[usize; 
 
 /// The marker source of a headless run: the motion file if one is given,
 /// else the upstream scene asked for (by the name it was found under) or
-/// the one the preset is made for, else the preset's own paths. A preset
-/// naming a scene that does not resolve is refused here, before a step.
-pub fn source_for(file: Option<SourceKind>, scene: Option<&str>, model: &Model) -> Result<SourceKind> {
+/// the one the preset is made for, else the preset's own paths; none for a
+/// model that has none of these (it runs without markers). A preset naming
+/// a scene that does not resolve is refused here, before a step.
+pub fn source_for(file: Option<SourceKind>, scene: Option<&str>, model: &Model) -> Result<Option<SourceKind>> {
     let named: Vec<SourceKind> = file.or_else(|| scene.map(SourceKind::upstream)).into_iter().collect();
     let from_model = named.is_empty();
-    // the rule every front end starts by (SourceKind::at_start); a model without paths still runs its (empty) script
-    let kind = SourceKind::at_start(model, named).pop().unwrap_or(SourceKind::Script);
-    if let (true, SourceKind::Upstream { scene: name, .. }) = (from_model, &kind) {
+    // the rule every front end starts by (SourceKind::at_start)
+    let kind = SourceKind::at_start(model, named).pop();
+    if let (true, Some(SourceKind::Upstream { scene: name, .. })) = (from_model, &kind) {
         phyxel_upstream::scenes::resolve(name)
             .with_context(|| format!("preset {}: `upstream = \"{name}\"`", model.name))?;
     }

@@ -118,6 +118,17 @@ impl SourceKind {
         }
     }
 
+    /// The model's own source, asked for by name (Python's `"own"`): refused,
+    /// saying so, for a model that has none.
+    pub fn own(model: &Model) -> anyhow::Result<SourceKind> {
+        SourceKind::of_model(model).ok_or_else(|| {
+            anyhow::anyhow!(
+                "{} has no markers of its own (no [[path]], no upstream scene): give it markers (to a step, a network port, a motion file)",
+                model.name
+            )
+        })
+    }
+
     /// The source a model comes with: its upstream scene, or its scripted paths.
     pub fn of_model(model: &Model) -> Option<SourceKind> {
         match (&model.upstream, model.paths.is_empty()) {
@@ -267,6 +278,7 @@ pub fn open(
 ) -> anyhow::Result<(Box<dyn MarkerSource + Send>, SourceHandle)> {
     let mut h = SourceHandle::bare(0, Some(kind.clone()));
     let src: Box<dyn MarkerSource + Send> = match kind {
+        SourceKind::Script if model.paths.is_empty() => anyhow::bail!("{}", no_paths(model)),
         SourceKind::Script => phyxel::pipeline::marker_source(model, None)?,
         SourceKind::Upstream { scene, clock, gesture } => {
             use phyxel_upstream::run::{GestureInput, Stepped, Threaded};
@@ -323,6 +335,21 @@ pub fn open(
     Ok((src, h))
 }
 
+/// Why a model's paths give nothing, and what the model has instead (a
+/// source that would give no marker is refused, never opened silently).
+fn no_paths(model: &Model) -> String {
+    match &model.upstream {
+        Some(scene) => format!(
+            "{} has no scripted paths ([[path]]): its own markers come from the upstream scene `{scene}` (the source \"own\", or the upstream scene {scene})",
+            model.name
+        ),
+        None => format!(
+            "{} has no scripted paths ([[path]]) and no upstream scene: its markers come only from what is given to it (markers handed to a step, a network port, a motion file)",
+            model.name
+        ),
+    }
+}
+
 /// A motion file on a timeline: the simulation's time advances the file's
 /// by `speed` while playing; a seek jumps; past the end it loops or holds.
 /// The position is the anchor's plus the time since it, times the speed —
@@ -370,6 +397,32 @@ impl MarkerSource for FilePlayer {
         self.playback.markers_at(pos, out);
     }
 }
+
+/// A network source's marker tables (`[source.markers]`, `[[source.marker]]`)
+/// held to the marker rule when it starts: values that would make the model
+/// unstable refuse the source, in the model's words, before a port opens.
+pub fn check_marker_tables(kind: &SourceKind, coef: &phyxel::Coefficients, room: f64) -> anyhow::Result<()> {
+    let SourceKind::Network { spec } = kind else { return Ok(()) };
+    let mut all = vec![("[source.markers]".to_string(), spec.markers)];
+    for p in &spec.marker {
+        let params = phyxel::markers::MarkerParams {
+            radius: p.radius,
+            stiffness: p.stiffness,
+            viscosity: p.viscosity,
+            flattening: p.flattening,
+        };
+        all.push((format!("[[source.marker]] id {}", p.id), params));
+    }
+    for (what, params) in all {
+        let mut m = Marker::new_2d(0, 0.0, 0.0);
+        params.fill(&mut m);
+        coef.check_marker(&m, room).map_err(|why| anyhow::anyhow!("{}: {what}: {why}", spec.display_name()))?;
+    }
+    Ok(())
+}
+
+/// A source without counters (a file, a scene) says it once a process.
+static UNSTABLE_WARNING: std::sync::Once = std::sync::Once::new();
 
 /// The most sources a session holds at once (keys 0–254; 255 is the stroke's).
 pub const MAX_SOURCES: u32 = 255;
@@ -529,6 +582,37 @@ impl Sources {
                 e.source.feel(&self.felt);
             }
         }
+    }
+
+    /// Leave out of `frame` every marker whose own parameters would make
+    /// the model unstable (the one rule, [`phyxel::Coefficients::check_marker`];
+    /// `room` its [`phyxel::Coefficients::marker_room`]): counted on its
+    /// source's counters where it has them, and said in a rate-limited
+    /// warning with the model's words.
+    pub fn leave_out_unstable(&mut self, frame: &mut Vec<Marker>, coef: &phyxel::Coefficients, room: f64) {
+        if !frame.iter().any(Marker::has_params) {
+            return;
+        }
+        let entries = &self.entries;
+        frame.retain(|m| match coef.check_marker(m, room) {
+            Ok(()) => true,
+            Err(why) => {
+                let key = m.id >> 24;
+                let at = entries.iter().find(|e| e.key == key);
+                let name = at.map_or_else(|| format!("source {key}"), |e| e.handle.describe());
+                let id = m.id & (phyxel_io::source::IDS_PER_SOURCE - 1);
+                match at.and_then(|e| e.handle.counters.as_ref()) {
+                    Some(c) => {
+                        c.unstable_markers.fetch_add(1, Ordering::Relaxed);
+                        c.warn(&name, format_args!("marker {id} left out: its own parameters: {why}"));
+                    }
+                    None => UNSTABLE_WARNING.call_once(|| {
+                        tracing::warn!("{name}: marker {id} left out: its own parameters: {why}");
+                    }),
+                }
+                false
+            }
+        });
     }
 
     /// The merged markers of session time `t` into `out` (cleared first).

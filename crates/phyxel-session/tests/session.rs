@@ -239,3 +239,64 @@ fn keys_are_reserved_and_freed_by_the_session() {
     assert_eq!(s.add_source(&SourceKind::Script).unwrap().key, 1);
     assert_eq!(s.sources().handles().map(|h| h.key).collect::<Vec<_>>(), [0, 1, 2]);
 }
+
+/// The one rule for a marker's own parameters (docs/model.md#stability):
+/// a marker sent over OSC whose stiffness would make the model unstable is
+/// left out of every step, counted on its source and said in the model's
+/// words, while a marker within the rule beside it presses; a sources
+/// file's marker table that breaks the rule refuses the source at start.
+#[test]
+fn a_marker_too_stiff_for_the_model_is_left_out_and_counted() {
+    use phyxel_io::source::{SourceSpec, Transport};
+    let mut s = session("loose-soil-tracks");
+    let h = s.add_source(&SourceKind::Network { spec: SourceSpec::new(Transport::Osc, "127.0.0.1:0") }).unwrap();
+    let c = s.coefficients().calibration;
+    let (o, e) = (c.origin, c.extent());
+    let mid = |f: f32| [o[0] + f * e[0], o[1] + 0.5 * e[1]];
+    let (a, b) = (mid(0.3), mid(0.7));
+    let msg = |id: i32, p: [f32; 2], k: f32| {
+        rosc::OscPacket::Message(rosc::OscMessage {
+            addr: "/phyxel/marker".into(),
+            args: vec![
+                rosc::OscType::Int(id),
+                rosc::OscType::Float(p[0]),
+                rosc::OscType::Float(p[1]),
+                rosc::OscType::String("stiffness".into()),
+                rosc::OscType::Float(k),
+            ],
+        })
+    };
+    let bundle = rosc::OscPacket::Bundle(rosc::OscBundle {
+        timetag: rosc::OscTime { seconds: 0, fractional: 1 },
+        content: vec![
+            rosc::OscPacket::Message(rosc::OscMessage {
+                addr: "/phyxel/frame".into(),
+                args: vec![rosc::OscType::Int(1)],
+            }),
+            msg(1, a, 1e12),
+            msg(2, b, s.param("markers.stiffness").unwrap() as f32),
+        ],
+    });
+    let to = h.local.clone().unwrap();
+    std::net::UdpSocket::bind("127.0.0.1:0").unwrap().send_to(&rosc::encoder::encode(&bundle).unwrap(), &to).unwrap();
+    let t = std::time::Instant::now();
+    while s.markers().is_empty() && t.elapsed().as_secs() < 10 {
+        std::thread::sleep(std::time::Duration::from_millis(2));
+        s.step(1).unwrap();
+    }
+    s.step(500).unwrap();
+    let ids: Vec<u32> = s.markers().iter().map(|m| m.id).collect();
+    assert_eq!(ids, [2], "the stiff marker is left out, the other presses");
+    let st = h.stats().unwrap();
+    assert!(st.unstable_markers >= 500, "{st:?}");
+    let w = st.last_warning.unwrap_or_default();
+    assert!(w.contains("marker 1 left out") && w.contains("markers.stiffness"), "{w}");
+    let mut u = Vec::new();
+    s.deformation(&mut u);
+    assert!(u.iter().all(|v| v.is_finite() && v.abs() < 1.0), "the field stayed bounded");
+
+    let mut spec = SourceSpec::new(Transport::Osc, "127.0.0.1:0");
+    spec.markers.stiffness = Some(1e12);
+    let e = s.add_source(&SourceKind::Network { spec }).err().expect("refused").to_string();
+    assert!(e.contains("[source.markers]") && e.contains("the model is unstable"), "{e}");
+}

@@ -390,6 +390,31 @@ impl Coefficients {
         self.stability_of(marker, self.link_operator(), None)
     }
 
+    /// The margin a single marker may take: the stability margin with no
+    /// marker at all. A marker's `Km/f + 2·Zm` per step must stay below it
+    /// (docs/model.md#stability); computed once per model by the caller of
+    /// [`Coefficients::check_marker`].
+    pub fn marker_room(&self) -> f64 {
+        self.stability_with_markers((0.0, 0.0)).margin
+    }
+
+    /// The one rule for a marker that brings its own parameters (a network
+    /// frame's, a file's, Python's `markers=`): the model with that marker
+    /// must stay stable, as the model and a live parameter must. `room` is
+    /// [`Coefficients::marker_room`]. The refusal is the model's own words,
+    /// for the marker's values.
+    pub fn check_marker(&self, m: &Marker, room: f64) -> Result<(), String> {
+        if !m.has_params() {
+            return Ok(());
+        }
+        let a = self.markers.resolve(m);
+        let (kf, zm) = (a.km / a.flattening, a.zm);
+        if room - (kf as f64 + 2.0 * zm as f64) > 0.0 {
+            return Ok(());
+        }
+        Err(self.stability_with_markers((kf, zm)).refusal())
+    }
+
     /// The largest eigenvalue of the model's link operator for a unit
     /// coefficient: exact within 3×3, else the Gershgorin bound.
     pub fn link_operator(&self) -> f64 {

@@ -35,6 +35,9 @@ pub struct Counters {
     pub not_allowed: AtomicU64,
     /// TCP connections refused because the most a source serves at once were connected.
     pub connections_refused: AtomicU64,
+    /// Markers left out of a step because their own parameters would make
+    /// the model unstable (the session's rule, counted per step they came in).
+    pub unstable_markers: AtomicU64,
     warnings: Mutex<WarnState>,
     /// The newest warning (a refusal, a receive error), logged or not: what
     /// a front end shows in the source's row.
@@ -63,6 +66,7 @@ impl Default for Counters {
             params_refused: AtomicU64::new(0),
             not_allowed: AtomicU64::new(0),
             connections_refused: AtomicU64::new(0),
+            unstable_markers: AtomicU64::new(0),
             warnings: Mutex::default(),
             last_warning: Mutex::default(),
         }
@@ -140,6 +144,7 @@ impl Counters {
             params_refused: self.params_refused.load(Relaxed),
             not_allowed: self.not_allowed.load(Relaxed),
             connections_refused: self.connections_refused.load(Relaxed),
+            unstable_markers: self.unstable_markers.load(Relaxed),
             last_warning: self.last_warning.lock().unwrap_or_else(|e| e.into_inner()).clone(),
         }
     }
@@ -166,6 +171,8 @@ pub struct SourceStats {
     pub not_allowed: u64,
     /// TCP connections refused for want of a free slot.
     pub connections_refused: u64,
+    /// Markers left out of steps: their own parameters made the model unstable.
+    pub unstable_markers: u64,
     /// The newest warning: a refused parameter or frame, a receive error.
     pub last_warning: Option<String>,
 }

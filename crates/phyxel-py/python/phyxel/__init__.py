@@ -205,7 +205,10 @@ class Simulation:
     ) -> int:
         """Start a marker source; its key (for :meth:`remove_source`).
 
-        ``"paths"``: the preset's own scripted paths; ``"upstream"``: a scene
+        ``"own"``: the model's own markers, whichever it has (its upstream
+        scene, or its scripted paths; refused for a model with neither);
+        ``"paths"``: the preset's scripted paths (refused, saying what the
+        preset has instead, where it has none); ``"upstream"``: a scene
         (``name``: ``"smoke"``, ``"boats"``, … or a scene file) stepped with
         the simulation; ``"file"``: a ``.gms`` or ``.csv`` motion file
         (``name``: its path); ``"udp"``, ``"osc"``, ``"tcp"``: a live network
@@ -496,13 +499,9 @@ def render(
     of PNGs — what ``phyxel render`` does. ``source`` is ``"own"`` (the
     preset's scene or paths), a ``(kind, name)`` pair as
     :meth:`Simulation.add_source` takes, or None. Returns ``out``."""
-    sim = Simulation(model, backend=backend)
-    if source == "own":
-        if model.upstream is not None:
-            sim.add_source("upstream", model.upstream)
-        else:
-            sim.add_source("paths")
-    elif source is not None:
+    # "own": the Simulation starts with the model's own markers, as every front end does
+    sim = Simulation(model, backend=backend, own_source=source is not None)
+    if source is not None and source != "own":
         kind, name = (source, None) if isinstance(source, str) else source
         sim.add_source(kind, name)
     frames = max(1, round(seconds * fps))

@@ -33,7 +33,7 @@ impl VideoSink {
         self.size
     }
 
-    /// Open by the path's kind: `.mp4`/`.mov`/`.mkv`/`.webm` (through ffmpeg), `.gif`, or a folder.
+    /// Open by the path's kind: `.mp4`/`.mov`/`.mkv`/`.webm` (through ffmpeg), `.gif`, `.png` (the last frame), or a folder.
     pub fn open(out: &Path, size: [u32; 2], fps: f64) -> Result<VideoSink> {
         Ok(VideoSink { kind: Self::open_kind(out, size, fps)?, size })
     }
@@ -75,7 +75,12 @@ impl VideoSink {
                 super::frames::remove_own_frames(out, |name| super::frames::is_frame_name(name, 5, &["png"]))?;
                 Ok(Sink::Frames(out.to_path_buf()))
             }
-            Some(e) => bail!("{}: unknown output kind `.{e}`: use .mp4, .gif or a folder", out.display()),
+            // one picture: the last frame, written at the end
+            Some("png") => Ok(Sink::Still(out.to_path_buf(), None)),
+            Some(e) => bail!(
+                "{}: unknown output kind `.{e}`: use .mp4, .gif, .png (the last frame) or a folder",
+                out.display()
+            ),
         }
     }
 
