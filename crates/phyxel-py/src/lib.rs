@@ -42,6 +42,7 @@ fn live_parameters() -> Vec<(String, String)> {
 #[pymodule]
 fn _phyxel(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("Diverged", m.py().get_type::<Diverged>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(presets, m)?)?;
     m.add_function(wrap_pyfunction!(scenes, m)?)?;
     m.add_function(wrap_pyfunction!(live_parameters, m)?)?;

@@ -182,6 +182,110 @@ impl Model {
         let (w, h) = self.grid();
         format!("Model({:?}, {w}×{h} phyxels, from {})", self.model.name, self.origin)
     }
+
+    /// Equal when they describe the same model (wherever each came from).
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.cast::<Model>().is_ok_and(|o| o.get().model == self.model)
+    }
+
+    fn __hash__(&self) -> u64 {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        toml::to_string(&self.model).unwrap_or_default().hash(&mut h);
+        h.finish()
+    }
+
+    fn __copy__(&self) -> Model {
+        self.clone()
+    }
+
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Model {
+        self.clone()
+    }
+
+    /// Pickled as its TOML text and where it came from (so that relative
+    /// map paths still resolve).
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String, String, String))> {
+        let m = slf.get();
+        let (kind, value) = match &m.origin {
+            Origin::BuiltIn(n) => ("preset", n.clone()),
+            Origin::File(p) => ("file", p.display().to_string()),
+            Origin::Given(g) => ("given", g.clone()),
+        };
+        let text = toml::to_string(&m.model).map_err(value_error)?;
+        Ok((slf.getattr("_from_state")?, (text, kind.to_string(), value)))
+    }
+
+    /// A pickled model back (see `__reduce__`).
+    #[staticmethod]
+    fn _from_state(text: &str, kind: &str, value: String) -> PyResult<Model> {
+        let origin = match kind {
+            "preset" => Origin::BuiltIn(value),
+            "file" => Origin::File(value.into()),
+            _ => Origin::Given(value),
+        };
+        let model = Description::from_toml(text, &origin).map_err(value_error)?;
+        Ok(Model { model, origin })
+    }
+
+    /// The model as a dict shaped as its TOML file is (what `Model.from_dict` reads back).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let v = toml::Value::try_from(&self.model).map_err(value_error)?;
+        to_python(py, &v)
+    }
+
+    /// `(x0, x1, y0, y1)`: the grid's edges in world units, for
+    /// `imshow(field, extent=model.extent, origin="lower")`.
+    #[getter]
+    fn extent(&self) -> (f64, f64, f64, f64) {
+        let (o, e) = (self.model.grid.origin, self.model.grid.extent());
+        (o[0] as f64, (o[0] + e[0]) as f64, o[1] as f64, (o[1] + e[1]) as f64)
+    }
+
+    /// The world x of each column's phyxels, `(W,)` (centres: `x0 + (i + ½)·dx`).
+    #[getter]
+    fn x<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        self.centres(py, 0)
+    }
+
+    /// The world y of each row's phyxels, `(H,)`, row 0 the southmost.
+    #[getter]
+    fn y<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        self.centres(py, 1)
+    }
+}
+
+impl Model {
+    fn centres<'py>(&self, py: Python<'py>, axis: usize) -> Bound<'py, numpy::PyArray1<f64>> {
+        let g = &self.model.grid;
+        let n = g.size[axis];
+        let pitch = g.extent()[axis] as f64 / n as f64;
+        let o = g.origin[axis] as f64;
+        numpy::PyArray1::from_vec(py, (0..n).map(|i| o + (i as f64 + 0.5) * pitch).collect())
+    }
+}
+
+/// A TOML value as Python's (tables as dicts, arrays as lists).
+fn to_python<'py>(py: Python<'py>, v: &toml::Value) -> PyResult<Bound<'py, PyAny>> {
+    use pyo3::IntoPyObjectExt;
+    Ok(match v {
+        toml::Value::String(s) => s.into_bound_py_any(py)?,
+        toml::Value::Integer(i) => i.into_bound_py_any(py)?,
+        toml::Value::Float(f) => f.into_bound_py_any(py)?,
+        toml::Value::Boolean(b) => b.into_bound_py_any(py)?,
+        toml::Value::Datetime(d) => d.to_string().into_bound_py_any(py)?,
+        toml::Value::Array(a) => {
+            let items: Vec<Bound<'py, PyAny>> = a.iter().map(|x| to_python(py, x)).collect::<PyResult<_>>()?;
+            PyList::new(py, items)?.into_any()
+        }
+        toml::Value::Table(t) => {
+            let d = PyDict::new(py);
+            for (k, x) in t {
+                d.set_item(k, to_python(py, x)?)?;
+            }
+            d.into_any()
+        }
+    })
 }
 
 /// A model error in a dict's terms: the key (`ground.stifness`), not the
@@ -239,7 +343,11 @@ fn to_toml(v: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
         }
         return Ok(toml::Value::Array(out));
     }
-    // a NumPy scalar or anything with a float value
+    // a NumPy scalar or array: as the Python value it stands for
+    if v.hasattr("dtype")? && v.hasattr("tolist")? {
+        return to_toml(&v.call_method0("tolist")?, key);
+    }
+    // anything else with a float value
     if let Ok(f) = v.extract::<f64>() {
         return Ok(toml::Value::Float(f));
     }

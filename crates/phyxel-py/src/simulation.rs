@@ -403,6 +403,17 @@ impl NativeSimulation {
         self.lock(py).session.remove_output(index)
     }
 
+    /// Stop every source and output now: ports closed, shared memory unmapped.
+    fn close(&self, py: Python<'_>) {
+        let mut g = self.lock(py);
+        let keys: Vec<u32> = g.session.sources().handles().map(|h| h.key).collect();
+        for k in keys {
+            g.session.remove_source(k);
+        }
+        while g.session.remove_output(0) {}
+        g.held = None;
+    }
+
     /// Each output: (what, sent, dropped, errors, last error, shared file).
     fn outputs(&self, py: Python<'_>) -> Vec<OutputRow> {
         let g = self.lock(py);

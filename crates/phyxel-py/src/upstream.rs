@@ -116,6 +116,7 @@ impl Scene {
 
     fn __repr__(&self, py: Python<'_>) -> String {
         let e = self.engine.lock(py);
-        format!("Scene({:?}, {} masses, t = {:.3} s)", self.name, e.mass_count(), e.time())
+        let n = e.mass_count();
+        format!("Scene({:?}, {n} mass{}, t = {:.3} s)", self.name, if n == 1 { "" } else { "es" }, e.time())
     }
 }

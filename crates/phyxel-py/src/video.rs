@@ -9,6 +9,12 @@ use pyo3::prelude::*;
 
 use crate::{anyhow_error, value_error};
 
+/// Pictures into a video file, as `phyxel render` writes them:
+/// `Video(path, size=(width, height), fps=30)` for `.mp4` (through ffmpeg),
+/// `.gif`, `.png` (the last picture) or a folder `DIR/` of PNG frames.
+/// `push(picture)` adds an RGBA uint8 `(height, width, 4)` array (what
+/// `Simulation.render` returns); `finish()`, or leaving a `with` block,
+/// completes the file.
 #[pyclass(module = "phyxel")]
 pub struct Video {
     sink: Option<VideoSink>,
@@ -64,9 +70,34 @@ impl Video {
         self.frames
     }
 
+    /// Where the video goes.
     #[getter]
     fn path(&self) -> PathBuf {
         self.path.clone()
+    }
+
+    /// The pictures' `(width, height)`.
+    #[getter]
+    fn size(&self) -> (u32, u32) {
+        self.size
+    }
+
+    #[getter]
+    fn fps(&self) -> f64 {
+        self.fps
+    }
+
+    fn __repr__(&self) -> String {
+        let state = if self.sink.is_some() { "open" } else { "finished" };
+        format!(
+            "Video({:?}, {}×{} at {} fps, {} frame{}, {state})",
+            self.path.display().to_string(),
+            self.size.0,
+            self.size.1,
+            self.fps,
+            self.frames,
+            if self.frames == 1 { "" } else { "s" }
+        )
     }
 
     fn __enter__(slf: Py<Self>) -> Py<Self> {

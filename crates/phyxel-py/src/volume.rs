@@ -125,6 +125,16 @@ impl NativeVolume {
         serde_json::to_string(&stats).ok()
     }
 
+    /// Stop every source now: ports closed.
+    fn close(&self, py: Python<'_>) {
+        let mut g = self.lock(py);
+        let keys: Vec<u32> = g.session.sources().handles().map(|h| h.key).collect();
+        for k in keys {
+            g.session.remove_source(k);
+        }
+        g.held = None;
+    }
+
     fn remove_source(&self, py: Python<'_>, key: u32) -> bool {
         self.lock(py).session.remove_source(key)
     }

@@ -238,7 +238,8 @@ def test_long_steps_release_the_gil_and_report_progress():
     t.start()
     s.step(10_000, progress=lambda done, n: seen.append((done, n)))
     t.join()
-    assert seen[-1] == (10_000, 10_000) and len(seen) == 3
+    # progress after each chunk of about 0.1 s (test_threads_and_signals.py holds the timing)
+    assert seen[-1] == (10_000, 10_000) and all(a[0] < b[0] for a, b in zip(seen, seen[1:]))
     assert len(ticks) == 1000
 
 
@@ -251,10 +252,11 @@ def test_the_gpu_agrees_with_the_cpu():
     out = []
     for backend in ("cpu", "gpu"):
         s = phyxel.Simulation(m, backend=backend)
-        s.add_source("paths")
+        s.add_source("own")  # its vehicles (its paths were none: that test once compared two flat coats)
         s.step(200)
         out.append(s.deformation)
         assert backend in s.backend
+    assert abs(out[0]).max() > 0, "the vehicles engraved it"
     assert np.array_equal(out[0], out[1])
 
 

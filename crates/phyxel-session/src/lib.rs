@@ -582,8 +582,11 @@ impl Session {
     /// Compute what each marker feels after every batch even without an
     /// output or a coupling ([`Session::reactions`]).
     pub fn track_reactions(&mut self, on: bool) {
-        self.reactions_asked = on;
-        self.sync_reactions();
+        // asked again: what the last step felt stays
+        if on != self.reactions_asked {
+            self.reactions_asked = on;
+            self.sync_reactions();
+        }
     }
 
     fn sync_reactions(&mut self) {

@@ -26,6 +26,8 @@ pub struct VolumeSession {
     markers: Vec<Marker>,
     /// The pace of a live loop (`phyxel listen`), as a coat's session keeps it.
     pacer: Pacer,
+    /// Whether the markers' reactions are computed.
+    reactions_on: bool,
 }
 
 impl VolumeSession {
@@ -34,7 +36,15 @@ impl VolumeSession {
     pub fn new(model: Model, origin: Origin, coef: VolumeCoefficients, placement: Placement) -> Result<VolumeSession> {
         let sim = placement.start_volume(coef).with_context(|| format!("{origin}: the volume's kernel"))?;
         let pacer = Pacer::new(Pacing::AsFastAsPossible, sim.coefficients().layer.tech, 0);
-        Ok(VolumeSession { model, origin, sim, sources: Sources::default(), markers: Vec::new(), pacer })
+        Ok(VolumeSession {
+            model,
+            origin,
+            sim,
+            sources: Sources::default(),
+            markers: Vec::new(),
+            pacer,
+            reactions_on: false,
+        })
     }
 
     pub fn model(&self) -> &Model {
@@ -135,9 +145,13 @@ impl VolumeSession {
         self.markers.clear();
     }
 
-    /// Compute what the markers feel after each step.
+    /// Compute what each marker feels after every step (asked again: what
+    /// the last step felt stays).
     pub fn track_reactions(&mut self, on: bool) {
-        self.sim.set_reactions(on);
+        if on != self.reactions_on {
+            self.reactions_on = on;
+            self.sim.set_reactions(on);
+        }
     }
 
     /// Step `n` times, each with its sources' markers at that step's time

@@ -617,7 +617,10 @@ impl Backend for GpuSimulation {
             self.rebind_reactions = true;
         }
         self.reactions_on = on;
-        self.felt.clear();
+        // turned on again: what the last step felt stays (as on the CPU)
+        if !on {
+            self.felt.clear();
+        }
     }
 
     fn reactions(&self) -> &[Reaction] {

@@ -7,8 +7,7 @@ the same kernels, the same session as the ``phyxel`` command — driven from
 NumPy::
 
     import phyxel
-    sim = phyxel.Simulation(phyxel.Model.preset("ripples"))
-    sim.add_source("paths")          # the preset's own scripted markers
+    sim = phyxel.Simulation(phyxel.Model.preset("ripples"))   # its own scripted markers run
     sim.step(1000)
     u = sim.deformation              # float32 (H, W), z − L0
 
@@ -17,11 +16,14 @@ The reference is docs/python.md in the repository.
 
 from __future__ import annotations
 
-import json
-import os
-import stat
-import sys
-import tempfile
+import json as _json
+import operator as _operator
+import os as _os
+import stat as _stat
+import struct as _struct
+import sys as _sys
+import tempfile as _tempfile
+import zlib as _zlib
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -33,25 +35,26 @@ def _quiet_wayland_probe() -> None:
     looked for (its Wayland probe), which reads like a failure of phyxel's.
     With no Wayland display there is nothing to find: point the variable at
     a private folder of this user's, as the `phyxel` command does."""
-    if os.name != "posix" or os.environ.get("XDG_RUNTIME_DIR") or os.environ.get("WAYLAND_DISPLAY"):
+    if _os.name != "posix" or _os.environ.get("XDG_RUNTIME_DIR") or _os.environ.get("WAYLAND_DISPLAY"):
         return
-    d = os.path.join(tempfile.gettempdir(), f"phyxel-runtime-{os.getuid()}")
+    d = _os.path.join(_tempfile.gettempdir(), f"phyxel-runtime-{_os.getuid()}")
     try:
-        os.makedirs(d, mode=0o700, exist_ok=True)
-        st = os.lstat(d)
+        _os.makedirs(d, mode=0o700, exist_ok=True)
+        st = _os.lstat(d)
     except OSError:
         return
-    if stat.S_ISDIR(st.st_mode) and st.st_uid == os.getuid() and st.st_mode & 0o077 == 0:
-        os.environ["XDG_RUNTIME_DIR"] = d
+    if _stat.S_ISDIR(st.st_mode) and st.st_uid == _os.getuid() and st.st_mode & 0o077 == 0:
+        _os.environ["XDG_RUNTIME_DIR"] = d
 
 
 _quiet_wayland_probe()
 
 from . import _phyxel  # noqa: E402  (after the probe: the native module may look for a GPU)
-from ._phyxel import Diverged, Model, Video, live_parameters, presets, scenes  # noqa: E402
+from ._phyxel import Diverged, Model, Video, __version__, live_parameters, presets, scenes  # noqa: E402
 from . import upstream  # noqa: E402
 
 __all__ = [
+    "__version__",
     "Model",
     "Simulation",
     "Video",
@@ -66,6 +69,15 @@ __all__ = [
 
 #: The columns of a marker array, in the order the engine takes them.
 MARKER_FIELDS = ("id", "x", "y", "z", "radius", "stiffness", "viscosity", "flattening")
+
+
+def _count(n: Any) -> int:
+    """A number of steps: an integer (Python's or NumPy's), as an index is;
+    ``"3"`` or ``1.7`` is a ``TypeError``, not 3 steps or 1."""
+    try:
+        return _operator.index(n)
+    except TypeError:
+        raise TypeError(f"n must be an integer number of steps, got {type(n).__name__} {n!r}") from None
 
 
 def _rows(data: Any) -> np.ndarray:
@@ -97,6 +109,9 @@ def markers(data: Any) -> np.ndarray:
         if unknown:
             raise ValueError(f"markers: unknown field(s) {', '.join(unknown)}; the fields are {', '.join(MARKER_FIELDS)}")
         a = a.reshape(-1)
+        complex_fields = [f for f in names if np.iscomplexobj(a[f])]
+        if complex_fields:
+            raise ValueError(f"markers: expected real numbers, got complex ones in {', '.join(complex_fields)}")
         out = np.full((a.shape[0], 8), np.nan)
         for k, f in enumerate(MARKER_FIELDS):
             if f in names:
@@ -111,6 +126,8 @@ def markers(data: Any) -> np.ndarray:
             f"markers: expected an (N, 3) array of id, x, y, an (N, 4) one with z, (N, 8), "
             f"or a structured array; got shape {a.shape}"
         )
+    if np.iscomplexobj(a):
+        raise ValueError(f"markers: expected real numbers, got complex ones (dtype {a.dtype})")
     if not (np.issubdtype(a.dtype, np.number) or a.dtype == np.bool_):
         raise ValueError(f"markers: expected numbers, got dtype {a.dtype}")
     out = np.full((a.shape[0], 8), np.nan)
@@ -133,6 +150,11 @@ class Simulation:
     :meth:`step`, or an :meth:`add_source` — which then replace them.
     ``own_source=False`` starts with none.
     """
+
+    #: The address the last network source added listens on (None before one).
+    last_source_address: Optional[str] = None
+    #: Who can reach that source, whom it takes input from, whether its live parameters count.
+    last_source_exposure: Optional[str] = None
 
     def __new__(cls, model: Model = None, *args: Any, **kwargs: Any):
         # a volume (size = [W, H, D]) is simulated by a Volume, a Simulation too
@@ -168,7 +190,7 @@ class Simulation:
         a bar — is called after each.
         A non-finite height raises :class:`Diverged`.
         """
-        n = int(n)
+        n = _count(n)
         if n < 0:
             raise ValueError(f"n must be ≥ 0, got {n}")
         rows = frames = None
@@ -240,7 +262,7 @@ class Simulation:
         warning), as ``phyxel listen --stats-json`` writes them; None for
         other kinds or a key no source holds."""
         text = self._native.source_stats(key)
-        return None if text is None else json.loads(text)
+        return None if text is None else _json.loads(text)
 
     def remove_source(self, key: int) -> bool:
         """Stop the source under ``key``; False if there was none."""
@@ -307,7 +329,11 @@ class Simulation:
         rest — no velocity. The rest lengths, the markers and the step count
         stay (a plastic ground then springs back toward its rest lengths
         unless ``z`` is within its threshold of them)."""
-        self._native.set_heights(np.ascontiguousarray(z, dtype=np.float32))
+        z = np.ascontiguousarray(z, dtype=np.float32)
+        w, h = self.grid
+        if z.shape != (h, w):
+            raise ValueError(f"heights: expected an (H, W) = ({h}, {w}) array, got shape {z.shape}")
+        self._native.set_heights(z)
 
     # -- the state --------------------------------------------------------
 
@@ -389,6 +415,29 @@ class Simulation:
         """
         return self._native.render(mode, tuple(size), colormap, range)
 
+    # -- its life ----------------------------------------------------------
+
+    def close(self) -> None:
+        """Stop every source and live output now — their ports closed, shared
+        memory unmapped — rather than when the object is collected. The state
+        stays readable; a later :meth:`add_source` or ``markers=`` works."""
+        self._native.close()
+
+    def __enter__(self) -> "Simulation":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    def _repr_png_(self) -> Optional[bytes]:
+        """The coat as a notebook shows it: :meth:`render` at 480 × 480, as a
+        PNG (None where no GPU, not even a software one, can draw)."""
+        try:
+            rgba = self.render(size=(480, 480))
+        except (ValueError, TypeError):  # no adapter; a volume draws no picture yet
+            return None
+        return _png(rgba)
+
     def __repr__(self) -> str:
         w, h = self.grid
         return f"Simulation({self.model.name!r}, {w}×{h} phyxels, {self.backend}, step {self.steps})"
@@ -425,7 +474,7 @@ class Volume(Simulation):
         """Take ``n`` steps, ``markers`` (see :func:`phyxel.markers`) held for
         them and after; the steps taken since the rest state. A non-finite
         displacement raises :class:`Diverged` (with ``step``, ``i``, ``j``, ``k``)."""
-        n = int(n)
+        n = _count(n)
         if n < 0:
             raise ValueError(f"n must be ≥ 0, got {n}")
         rows = None if markers is None else (markers if _as_is(markers) else _rows(markers))
@@ -520,19 +569,52 @@ def render(
     return out
 
 
+def _png(rgba: np.ndarray) -> bytes:
+    """An RGBA uint8 (H, W, 4) array as PNG bytes (zlib and the PNG chunks; no imaging library needed)."""
+    h, w = rgba.shape[:2]
+    raw = b"".join(b"\0" + rgba[y].tobytes() for y in range(h))
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return _struct.pack(">I", len(data)) + kind + data + _struct.pack(">I", _zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    head = _struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", head) + chunk(b"IDAT", _zlib.compress(raw, 6)) + chunk(b"IEND", b"")
+
+
 class _progress_bar:
-    """A one-line bar on stderr (a terminal only; nothing otherwise)."""
+    """``progress=True``: tqdm's bar where tqdm is installed (its auto mode
+    draws a widget in a notebook), else a one-line bar on a terminal, else
+    (a notebook, a log) a line of plain text now and then."""
 
     def __init__(self, total: int):
         self.total = max(1, total)
-        self.tty = sys.stderr.isatty()
+        self.done = 0
+        self.tty = _sys.stderr.isatty()
+        self.bar = None
+        self.said = -1
+        try:
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=self.total, unit="step")
+        except ImportError:
+            pass
 
     def __call__(self, done: int, total: int) -> None:
-        if self.tty:
+        if self.bar is not None:
+            self.bar.update(done - self.done)
+        elif self.tty:
             k = int(30 * done / max(1, total))
-            sys.stderr.write(f"\r[{'#' * k}{'.' * (30 - k)}] {done}/{total} steps")
-            sys.stderr.flush()
+            _sys.stderr.write(f"\r[{'#' * k}{'.' * (30 - k)}] {done}/{total} steps")
+            _sys.stderr.flush()
+        else:
+            tenth = 10 * done // max(1, total)
+            if tenth != self.said:
+                self.said = tenth
+                print(f"{done}/{total} steps", file=_sys.stderr, flush=True)
+        self.done = done
 
     def close(self) -> None:
-        if self.tty:
-            sys.stderr.write("\n")
+        if self.bar is not None:
+            self.bar.close()
+        elif self.tty:
+            _sys.stderr.write("\n")

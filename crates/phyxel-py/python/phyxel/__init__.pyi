@@ -1,10 +1,26 @@
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
+import pathlib
+from typing import Any, Callable, Dict, List, NoReturn, Optional, Sequence, Tuple, Union, final
 
 import numpy as np
 import numpy.typing as npt
 
 from . import upstream as upstream
 
+__all__ = [
+    "__version__",
+    "Model",
+    "Simulation",
+    "Video",
+    "Diverged",
+    "presets",
+    "scenes",
+    "live_parameters",
+    "markers",
+    "render",
+    "upstream",
+]
+
+__version__: str
 MARKER_FIELDS: Tuple[str, ...]
 
 class Diverged(RuntimeError):
@@ -15,6 +31,7 @@ class Diverged(RuntimeError):
     j: int
     value: float
 
+@final
 class Model:
     @staticmethod
     def preset(name: str, force: bool = False) -> Model: ...
@@ -37,19 +54,36 @@ class Model:
     def upstream(self) -> Optional[str]: ...
     @property
     def depth(self) -> Optional[int]: ...
+    def to_dict(self) -> Dict[str, Any]: ...
+    @property
+    def extent(self) -> Tuple[float, float, float, float]: ...
+    @property
+    def x(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def y(self) -> npt.NDArray[np.float64]: ...
+    def __copy__(self) -> Model: ...
+    def __deepcopy__(self, _memo: Any) -> Model: ...
 
+@final
 class Video:
-    def __init__(self, path: str, size: Tuple[int, int], fps: float = 30.0) -> None: ...
+    def __new__(cls, path: str, size: Tuple[int, int], fps: float = 30.0) -> Video: ...
     def push(self, picture: npt.NDArray[np.uint8]) -> None: ...
     def finish(self) -> None: ...
     @property
     def frames(self) -> int: ...
+    @property
+    def path(self) -> pathlib.Path: ...
+    @property
+    def size(self) -> Tuple[int, int]: ...
+    @property
+    def fps(self) -> float: ...
     def __enter__(self) -> Video: ...
-    def __exit__(self, *args: Any) -> bool: ...
+    def __exit__(self, _t: Any, _v: Any, _tb: Any) -> bool: ...
 
 class Simulation:
-    last_source_address: str
-    last_source_exposure: str
+    last_source_address: Optional[str]
+    last_source_exposure: Optional[str]
+    def __new__(cls, model: Optional[Model] = None, *args: Any, **kwargs: Any) -> Simulation: ...
     def __init__(
         self,
         model: Model,
@@ -121,6 +155,9 @@ class Simulation:
         colormap: Optional[str] = None,
         range: Optional[float] = None,
     ) -> npt.NDArray[np.uint8]: ...
+    def close(self) -> None: ...
+    def __enter__(self) -> Simulation: ...
+    def __exit__(self, *exc: Any) -> None: ...
 
 def markers(data: Any) -> npt.NDArray[np.float64]: ...
 class Volume(Simulation):
@@ -136,6 +173,14 @@ class Volume(Simulation):
     def displacement(self) -> npt.NDArray[np.float32]: ...
     @property
     def rest(self) -> npt.NDArray[np.float32]: ...
+    # what only a coat has raises TypeError on a volume
+    def add_output(self, *args: Any, **kwargs: Any) -> NoReturn: ...  # type: ignore[override]
+    def remove_output(self, *args: Any, **kwargs: Any) -> NoReturn: ...  # type: ignore[override]
+    def outputs(self, *args: Any, **kwargs: Any) -> NoReturn: ...  # type: ignore[override]
+    def set(self, *args: Any, **kwargs: Any) -> NoReturn: ...  # type: ignore[override]
+    def get(self, *args: Any, **kwargs: Any) -> NoReturn: ...  # type: ignore[override]
+    def set_heights(self, *args: Any, **kwargs: Any) -> NoReturn: ...  # type: ignore[override]
+    def render(self, *args: Any, **kwargs: Any) -> NoReturn: ...  # type: ignore[override]
 
 def presets() -> list[str]: ...
 def scenes() -> list[str]: ...

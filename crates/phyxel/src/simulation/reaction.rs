@@ -78,8 +78,11 @@ impl Reactions {
         }
     }
 
+    /// Turn on or off; what the last step felt stays unless this turns them off.
     pub fn set(&mut self, on: bool) {
         self.on = on;
-        self.last.clear();
+        if !on {
+            self.last.clear();
+        }
     }
 }
