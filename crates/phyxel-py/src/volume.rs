@@ -75,6 +75,16 @@ impl NativeVolume {
     ) -> PyResult<u64> {
         let given = markers.as_ref().map(markers_of).transpose()?;
         let mut g = self.lock(py);
+        if let Some(frame) = &given {
+            // the marker rule, for the volume's own margin (docs/model.md#stability)
+            let coef = g.session.coefficients();
+            let room = coef.marker_room();
+            for m in frame {
+                coef.check_marker(m, room).map_err(|why| {
+                    value_error(format!("markers: the marker with id {}: its own parameters: {why}", m.id))
+                })?;
+            }
+        }
         if let Some(frame) = given {
             if g.held.is_none() {
                 let held = Held { given: Arc::default(), dt: g.session.coefficients().layer.tech };

@@ -232,3 +232,16 @@ def test_progress_true_uses_tqdm_where_it_is_installed(monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "tqdm.auto", None)
     s.step(300, progress=True)
     assert "300/300 steps" in capsys.readouterr().err
+
+
+def test_a_volume_holds_a_marker_s_own_parameters_to_its_own_margin():
+    import pathlib
+
+    clay = pathlib.Path(__file__).resolve().parents[3] / "data" / "volumes" / "clay-block.toml"
+    v = phyxel.Simulation(phyxel.Model.from_toml(str(clay)), backend="cpu", own_source=False)
+    stiff = np.array([[1, 0.1, 0.1, 0.0, np.nan, 1e12, np.nan, np.nan]])
+    with pytest.raises(ValueError, match="the marker with id 1: its own parameters: the model is unstable"):
+        v.step(2, markers=stiff)
+    assert v.steps == 0
+    v.step(2, markers=stiff[:, :4])  # the same marker with the model's parameters
+    assert v.steps == 2

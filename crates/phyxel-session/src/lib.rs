@@ -259,7 +259,7 @@ impl Session {
     /// Start a source of `kind` under the lowest free key; its handle
     /// (key, counters, controls).
     pub fn add_source(&mut self, kind: &SourceKind) -> anyhow::Result<SourceHandle> {
-        sources::check_marker_tables(kind, &self.coef, self.marker_room)?;
+        sources::check_marker_tables(kind, |m| self.coef.check_marker(m, self.marker_room))?;
         self.named_a_source();
         let opener = self.opener();
         let key = opener.reserve()?;
@@ -418,7 +418,8 @@ impl Session {
             for (s, f) in self.frames[..k].iter_mut().enumerate() {
                 let step = t0 + s as u64;
                 self.sources.markers_at(step as f64 * dt, f);
-                self.sources.leave_out_unstable(f, &self.coef, self.marker_room);
+                let (coef, room) = (&self.coef, self.marker_room);
+                self.sources.leave_out_unstable(f, |m| coef.check_marker(m, room));
                 f.extend(self.stroke.at(step));
             }
             let refs: Vec<&[Marker]> = self.frames[..k].iter().map(Vec::as_slice).collect();

@@ -401,7 +401,7 @@ impl MarkerSource for FilePlayer {
 /// A network source's marker tables (`[source.markers]`, `[[source.marker]]`)
 /// held to the marker rule when it starts: values that would make the model
 /// unstable refuse the source, in the model's words, before a port opens.
-pub fn check_marker_tables(kind: &SourceKind, coef: &phyxel::Coefficients, room: f64) -> anyhow::Result<()> {
+pub fn check_marker_tables(kind: &SourceKind, check: impl Fn(&Marker) -> Result<(), String>) -> anyhow::Result<()> {
     let SourceKind::Network { spec } = kind else { return Ok(()) };
     let mut all = vec![("[source.markers]".to_string(), spec.markers)];
     for p in &spec.marker {
@@ -416,7 +416,7 @@ pub fn check_marker_tables(kind: &SourceKind, coef: &phyxel::Coefficients, room:
     for (what, params) in all {
         let mut m = Marker::new_2d(0, 0.0, 0.0);
         params.fill(&mut m);
-        coef.check_marker(&m, room).map_err(|why| anyhow::anyhow!("{}: {what}: {why}", spec.display_name()))?;
+        check(&m).map_err(|why| anyhow::anyhow!("{}: {what}: {why}", spec.display_name()))?;
     }
     Ok(())
 }
@@ -585,16 +585,16 @@ impl Sources {
     }
 
     /// Leave out of `frame` every marker whose own parameters would make
-    /// the model unstable (the one rule, [`phyxel::Coefficients::check_marker`];
-    /// `room` its [`phyxel::Coefficients::marker_room`]): counted on its
+    /// the model unstable (the one rule: `check` is a coat's
+    /// [`phyxel::Coefficients::check_marker`] or a volume's): counted on its
     /// source's counters where it has them, and said in a rate-limited
     /// warning with the model's words.
-    pub fn leave_out_unstable(&mut self, frame: &mut Vec<Marker>, coef: &phyxel::Coefficients, room: f64) {
+    pub fn leave_out_unstable(&mut self, frame: &mut Vec<Marker>, check: impl Fn(&Marker) -> Result<(), String>) {
         if !frame.iter().any(Marker::has_params) {
             return;
         }
         let entries = &self.entries;
-        frame.retain(|m| match coef.check_marker(m, room) {
+        frame.retain(|m| match check(m) {
             Ok(()) => true,
             Err(why) => {
                 let key = m.id >> 24;

@@ -28,6 +28,8 @@ pub struct VolumeSession {
     pacer: Pacer,
     /// Whether the markers' reactions are computed.
     reactions_on: bool,
+    /// What of the stability margin one marker may take (the marker rule's bound).
+    marker_room: f64,
 }
 
 impl VolumeSession {
@@ -36,6 +38,7 @@ impl VolumeSession {
     pub fn new(model: Model, origin: Origin, coef: VolumeCoefficients, placement: Placement) -> Result<VolumeSession> {
         let sim = placement.start_volume(coef).with_context(|| format!("{origin}: the volume's kernel"))?;
         let pacer = Pacer::new(Pacing::AsFastAsPossible, sim.coefficients().layer.tech, 0);
+        let marker_room = sim.coefficients().marker_room();
         Ok(VolumeSession {
             model,
             origin,
@@ -44,6 +47,7 @@ impl VolumeSession {
             markers: Vec::new(),
             pacer,
             reactions_on: false,
+            marker_room,
         })
     }
 
@@ -70,6 +74,8 @@ impl VolumeSession {
     /// Add a marker source (a script, a file, an upstream scene, a network
     /// port): its markers, already 3D points, press on the block.
     pub fn add_source(&mut self, kind: &SourceKind) -> Result<SourceHandle> {
+        let (coef, room) = (self.sim.coefficients(), self.marker_room);
+        crate::sources::check_marker_tables(kind, |m| coef.check_marker(m, room))?;
         self.named_a_source();
         let (src, h) = open(kind, &self.model, &Shared::default())?;
         if src.feels() {
@@ -165,8 +171,10 @@ impl VolumeSession {
             let count = left.min(BATCH) as usize;
             frames.resize_with(count, Vec::new);
             let t0 = self.sim.steps_done();
+            let (coef, room) = (self.sim.coefficients(), self.marker_room);
             for (k, f) in frames.iter_mut().enumerate() {
                 self.sources.markers_at((t0 + k as u64) as f64 * dt, f);
+                self.sources.leave_out_unstable(f, |m| coef.check_marker(m, room));
             }
             let refs: Vec<&[Marker]> = frames.iter().map(|f| f.as_slice()).collect();
             self.sim.step_many(&refs)?;

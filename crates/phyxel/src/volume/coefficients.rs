@@ -6,6 +6,7 @@
 
 use crate::coefficients::{Coefficients, Stability};
 use crate::geometry::Stencil;
+use crate::markers::Marker;
 use crate::model::{Edge, Model, ModelError, Motion, Origin, TopologyKind};
 use crate::simulation::{group_mask, GroupedLinks};
 
@@ -367,13 +368,43 @@ impl VolumeCoefficients {
     /// The stability margin (docs/model.md#maps-storage-stability-memory).
     pub fn stability(&self) -> Stability {
         let ((km_f, zm), km) = self.layer.marker_extremes();
-        let stiffness = match self.motion {
+        self.stability_for((self.marker_stiffness(km_f, km), zm))
+    }
+
+    /// A marker's stiffness term: `Km/f` for pins (the vertical law), and
+    /// the larger of it and Km for free phyxels (pushed sideways too).
+    fn marker_stiffness(&self, km_f: f32, km: f32) -> f32 {
+        match self.motion {
             Motion::Pins => km_f,
             Motion::Free => km_f.max(km),
-        };
+        }
+    }
+
+    /// The margin with a stiffest marker of `(stiffness, Zm)` per step.
+    fn stability_for(&self, marker: (f32, f32)) -> Stability {
         // the absorbing faces' band, per phyxel, in place of the layer's
         let most = self.z0.as_ref().map(|z| z.iter().copied().fold(0.0f32, f32::max));
-        self.layer.stability_of((stiffness, zm), self.link_operator(), most)
+        self.layer.stability_of(marker, self.link_operator(), most)
+    }
+
+    /// The margin one marker may take (the coat's
+    /// [`Coefficients::marker_room`] for a volume's operator and faces).
+    pub fn marker_room(&self) -> f64 {
+        self.stability_for((0.0, 0.0)).margin
+    }
+
+    /// The marker rule of a coat ([`Coefficients::check_marker`]) for a
+    /// volume: a marker's own parameters must leave the volume stable.
+    pub fn check_marker(&self, m: &Marker, room: f64) -> Result<(), String> {
+        if !m.has_params() {
+            return Ok(());
+        }
+        let a = self.layer.markers.resolve(m);
+        let stiffness = self.marker_stiffness(a.km / a.flattening, a.km);
+        if room - (stiffness as f64 + 2.0 * a.zm as f64) > 0.0 {
+            return Ok(());
+        }
+        Err(self.stability_for((stiffness, a.zm)).refusal())
     }
 
     /// About how many bytes the volume takes (docs/model.md#maps-storage-stability-memory).
