@@ -165,7 +165,9 @@ def test_hostile_senders_are_refused_with_counters_memory_bounded_and_the_honest
     assert tcp["connections_refused"] >= 4, tcp
     assert tcp["received"] == 0, tcp
     # memory: within the bound of a quiet run's peak
-    print(f"peak RSS: quiet {quiet_peak:.1f} MB, under hostile senders {peak:.1f} MB")
+    print(f"peak RSS: quiet {quiet_peak:.1f} MB, under hostile senders {peak:.1f} MB; honest frames {udp['received']} of {sent}, "
+          f"{udp['lost']} lost; OSC refused {osc['invalid_by_reason']}, {osc['params_refused']} parameters; "
+          f"TCP {tcp['connections_refused']} connections refused")
     assert peak <= quiet_peak + MEMORY_BOUND_MB, (quiet_peak, peak)
 
 
