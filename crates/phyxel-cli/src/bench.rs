@@ -69,6 +69,12 @@ pub struct BenchArgs {
     /// With --flood: datagrams to send.
     #[arg(long, default_value_t = 100_000)]
     datagrams: u64,
+    /// Instead of the table: frames of 300 markers at 1 kHz into a UDP source
+    /// for --seconds (5 by default here) while every core is kept busy on
+    /// purpose, with the kernel's default receive buffer and with phyxel's:
+    /// the frames each lost.
+    #[arg(long)]
+    under_load: bool,
     /// Instead of the table: the step time of each upstream scene alone; or,
     /// given scenes (`--upstream smoke,rain`), the whole chain at --grid: the
     /// scene's markers read by the session each step.
@@ -94,6 +100,10 @@ pub fn bench_cmd(a: BenchArgs) -> Result<()> {
     phyxel_session::Placement::check_threads(a.threads).map_err(|e| anyhow::anyhow!("--threads: {e}"))?;
     if a.flood {
         return crate::listen::flood_bench(a.grid, a.threads, a.datagrams, 100);
+    }
+    if a.under_load {
+        let seconds = if a.seconds == 4.0 { 5.0 } else { a.seconds };
+        return crate::listen::under_load_bench(seconds, 300, 1000.0);
     }
     if let Some(names) = &a.upstream {
         let names: Vec<String> = names.iter().filter(|n| !n.is_empty()).cloned().collect();

@@ -431,3 +431,85 @@ pub fn flood_bench(grid: [usize; 2], threads: Option<usize>, datagrams: u64, mar
     println!("the flood costs the simulation {:.0}% of its steps/s", 100.0 * (1.0 - loud.0 / quiet.0));
     Ok(())
 }
+
+/// `phyxel bench --under-load`: frames of `markers` markers at `rate` Hz for
+/// `seconds` into a UDP source read by a session stepping the `ripples`
+/// preset in real time (what `phyxel listen` does), every core kept busy by
+/// spinning threads meanwhile; once with the socket and receive thread as the
+/// kernel makes them, once as phyxel makes them — a second of buffer, a
+/// raised priority where allowed (docs/sources.md#under-load). The frames each lost.
+pub fn under_load_bench(seconds: f64, markers: usize, rate: f64) -> Result<()> {
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    println!(
+        "phyxel bench --under-load — frames of {markers} markers at {rate:.0} Hz for {seconds:.1} s into a UDP source, \
+         ripples stepped in real time, {} spinning threads keeping every core busy",
+        4 * cores
+    );
+    println!(
+        "{:>26} {:>8} {:>9} {:>7} {:>10} {:>12}",
+        "socket and thread", "sent", "received", "lost", "lost %", "buffer"
+    );
+    for (label, kernel_defaults) in [("the kernel's defaults", true), ("phyxel's", false)] {
+        let shared = Shared { kernel_defaults, ..Shared::default() };
+        let src = LiveSource::start(&SourceSpec::new(Transport::Udp, "127.0.0.1:0"), &shared)?;
+        let (local, counters) = (src.local, src.counters().clone());
+        let granted = {
+            // what the kernel reports for a socket asked alike (the source's own is inside it)
+            let asked = if kernel_defaults { 0 } else { phyxel_io::source::socket::RECEIVE_BUFFER };
+            phyxel_io::source::socket::bind_datagrams("127.0.0.1:0".parse()?, asked)?.1
+        };
+        let loaded = phyxel_session::load("ripples", None, false)?;
+        let mut run = Session::new(loaded.model, loaded.origin, loaded.coef, Placement::new(BackendChoice::Cpu))?;
+        run.add_marker_source(Box::new(src))?;
+        run.set_pacing(Pacing::RealTime { speed: 1.0 });
+        let stop = Arc::new(AtomicBool::new(false));
+        let spinners: Vec<_> = (0..4 * cores)
+            .map(|_| {
+                let stop = stop.clone();
+                std::thread::spawn(move || {
+                    let mut x = 0u64;
+                    while !stop.load(Relaxed) {
+                        x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+                    }
+                    x
+                })
+            })
+            .collect();
+        let sender = std::thread::spawn(move || -> std::io::Result<u64> {
+            let tx = std::net::UdpSocket::bind("127.0.0.1:0")?;
+            let mut frame = Vec::new();
+            let ms: Vec<phyxel::Marker> =
+                (0..markers as u32).map(|i| phyxel::Marker::new_2d(i, 0.5 + 0.001 * i as f32, 0.5)).collect();
+            let t0 = Instant::now();
+            let n = (seconds * rate) as u64;
+            for k in 0..n {
+                phyxel_io::wire::udp::encode(k as u32, &ms, false, false, &mut frame);
+                let _ = tx.send_to(&frame, local);
+                let due = t0 + Duration::from_secs_f64((k + 1) as f64 / rate);
+                if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                    std::thread::sleep(wait);
+                }
+            }
+            Ok(n)
+        });
+        while !sender.is_finished() {
+            run.tick_or_wait(Duration::from_millis(5))?;
+        }
+        let sent = sender.join().expect("the sender thread")?;
+        std::thread::sleep(Duration::from_millis(300)); // the receiver drains its socket
+        stop.store(true, Relaxed);
+        for s in spinners {
+            let _ = s.join();
+        }
+        let received = counters.received.load(Relaxed);
+        let lost = sent.saturating_sub(received);
+        println!(
+            "{label:>26} {sent:>8} {received:>9} {lost:>7} {:>9.2}% {:>9} KiB",
+            100.0 * lost as f64 / sent.max(1) as f64,
+            granted / 1024
+        );
+    }
+    Ok(())
+}

@@ -40,7 +40,7 @@ pub struct RecordArgs {
 pub fn record_cmd(a: RecordArgs) -> Result<()> {
     let specs = a.sources.specs()?;
     let (tx, rx) = mpsc::sync_channel(8192);
-    let shared = Shared { tuio_area: None, tuning: None, tap: Some(tx) };
+    let shared = Shared { tap: Some(tx), ..Shared::default() };
     let (live, watched) = start_sources(&specs, &shared)?;
     drop(shared);
     // the file is created (and so checked) before any traffic

@@ -225,7 +225,7 @@ impl Opener {
 
     /// Open a source of `kind` under `key` (one [`Opener::reserve`] gave).
     pub fn open(&self, kind: &SourceKind, key: u32) -> anyhow::Result<Opened> {
-        let shared = Shared { tuio_area: None, tuning: Some(self.tuning.clone()), tap: None };
+        let shared = Shared { tuning: Some(self.tuning.clone()), ..Shared::default() };
         let (src, mut h) = open(kind, &self.tuning.model(), &shared)?;
         h.key = key;
         Ok((src, h))

@@ -20,6 +20,7 @@ use super::access::{self, AllowList};
 use super::calibration::{IdParams, Mapping, MarkerTable};
 use super::counters::{Counters, SourceStats};
 use super::sequence::{Sequence, Verdict};
+use super::socket;
 use super::tuning::Tuning;
 use super::Timing;
 use crate::frame::{Invalid, MarkerFrame, Stream};
@@ -227,6 +228,11 @@ pub struct Shared {
     pub tuning: Option<Arc<Tuning>>,
     /// Every published frame is also offered here (a recorder); a full channel drops it, counted.
     pub tap: Option<SyncSender<Arc<Published>>>,
+    /// A datagram source's socket and receive thread as the kernel makes
+    /// them — its default buffer, an ordinary priority — instead of sized for
+    /// a busy machine (docs/sources.md#under-load): what `phyxel bench
+    /// --under-load` compares with.
+    pub kernel_defaults: bool,
 }
 
 const POLL: Duration = Duration::from_millis(50);
@@ -274,14 +280,22 @@ impl LiveSource {
         };
         let (local, thread) = match spec.transport {
             Transport::Udp | Transport::Osc => {
-                let sock = UdpSocket::bind(addr).map_err(err)?;
+                let asked = if shared.kernel_defaults { 0 } else { socket::RECEIVE_BUFFER };
+                let raise = !shared.kernel_defaults;
+                let (sock, granted) = socket::bind_datagrams(addr, asked).map_err(err)?;
                 sock.set_read_timeout(Some(POLL))?;
                 let local = sock.local_addr()?;
+                if let Some(why) = socket::shortfall(asked, granted) {
+                    tracing::warn!("{name}: {why}");
+                }
                 let osc = spec.transport == Transport::Osc;
                 let area = shared.tuio_area.unwrap_or(([0.0, 0.0], [1.0, 1.0]));
-                let t = std::thread::Builder::new()
-                    .name(format!("phyxel-source-{local}"))
-                    .spawn(move || rx.run_datagrams(sock, order, osc.then(|| OscReader::new(area)), &s))?;
+                let t = std::thread::Builder::new().name(format!("phyxel-source-{local}")).spawn(move || {
+                    if raise {
+                        socket::raise_priority();
+                    }
+                    rx.run_datagrams(sock, order, osc.then(|| OscReader::new(area)), &s)
+                })?;
                 (local, t)
             }
             Transport::Tcp => {

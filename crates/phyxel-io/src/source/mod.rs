@@ -8,6 +8,7 @@ pub mod counters;
 pub mod live;
 pub mod playback;
 pub mod sequence;
+pub mod socket;
 pub mod tuning;
 
 use phyxel::Marker;
