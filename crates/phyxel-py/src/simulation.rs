@@ -170,9 +170,15 @@ pub(crate) struct Access {
     pub params: bool,
 }
 
-/// The source `add_source` names (a coat's or a volume's).
+/// A network source's counters as JSON (docs/sources.md#counters), or None.
+pub(crate) fn stats_json(sources: &phyxel_session::Sources, key: u32) -> Option<String> {
+    serde_json::to_string(&sources.handle(key)?.stats()?).ok()
+}
+
+/// The source `add_source` names for `model` (a coat's or a volume's).
 pub(crate) fn source_kind(
     kind: &str,
+    model: &phyxel::model::Model,
     name: Option<String>,
     looped: bool,
     interpolate: bool,
@@ -185,6 +191,7 @@ pub(crate) fn source_kind(
     }
     let need = |what: &str| name.clone().ok_or_else(|| value_error(format!("a {kind} source needs {what}")));
     let k = match kind {
+        "own" => SourceKind::own(model).map_err(anyhow_error)?,
         "paths" | "script" => SourceKind::Script,
         "upstream" => SourceKind::upstream(need("a scene name")?),
         "file" => SourceKind::File {
@@ -350,19 +357,14 @@ impl NativeSimulation {
         params: bool,
     ) -> PyResult<(u32, Option<String>, Option<String>)> {
         let mut g = self.lock(py);
-        let k = match kind {
-            "own" => SourceKind::own(g.session.model()).map_err(anyhow_error)?,
-            _ => source_kind(kind, name, looped, interpolate, silence, Access { allow, params })?,
-        };
+        let k = source_kind(kind, g.session.model(), name, looped, interpolate, silence, Access { allow, params })?;
         let h = g.session.add_source(&k).map_err(|e| value_error(format!("{}: {e:#}", k.describe())))?;
         Ok((h.key, h.local, h.exposure))
     }
 
     /// A network source's counters as JSON (docs/sources.md#counters), or None.
     fn source_stats(&self, py: Python<'_>, key: u32) -> Option<String> {
-        let g = self.lock(py);
-        let stats = g.session.sources().handle(key)?.stats()?;
-        serde_json::to_string(&stats).ok()
+        stats_json(self.lock(py).session.sources(), key)
     }
 
     fn remove_source(&self, py: Python<'_>, key: u32) -> bool {

@@ -5,12 +5,12 @@
 use std::sync::{Arc, MutexGuard};
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2};
-use phyxel_session::{BackendChoice, Placement, SourceKind, VolumeSession};
+use phyxel_session::{BackendChoice, Placement, VolumeSession};
 use pyo3::prelude::*;
 
 use crate::guarded::Guarded;
 use crate::model::Model;
-use crate::simulation::{diverged, in_chunks, markers_of, source_kind, Access, Given, Held};
+use crate::simulation::{diverged, in_chunks, markers_of, source_kind, stats_json, Access, Given, Held};
 use crate::{anyhow_error, value_error};
 
 struct Inner {
@@ -120,19 +120,14 @@ impl NativeVolume {
         params: bool,
     ) -> PyResult<(u32, Option<String>, Option<String>)> {
         let mut g = self.lock(py);
-        let k = match kind {
-            "own" => SourceKind::own(g.session.model()).map_err(anyhow_error)?,
-            _ => source_kind(kind, name, looped, interpolate, silence, Access { allow, params })?,
-        };
+        let k = source_kind(kind, g.session.model(), name, looped, interpolate, silence, Access { allow, params })?;
         let h = g.session.add_source(&k).map_err(|e| value_error(format!("{}: {e:#}", k.describe())))?;
         Ok((h.key, h.local, h.exposure))
     }
 
     /// A network source's counters as JSON (docs/sources.md#counters), or None.
     fn source_stats(&self, py: Python<'_>, key: u32) -> Option<String> {
-        let g = self.lock(py);
-        let stats = g.session.sources().handle(key)?.stats()?;
-        serde_json::to_string(&stats).ok()
+        stats_json(self.lock(py).session.sources(), key)
     }
 
     /// Stop every source now: ports closed.
