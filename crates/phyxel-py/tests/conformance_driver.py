@@ -1,4 +1,4 @@
-"""Python's column of the conformance table (crates/phyxel-cli/tests/conformance.rs,
+"""Python's column of the conformance table (crates/phyxel-cli/tests/conformance/,
 docs/session.md#one-table-every-front-end): run one case as a Python user
 would, print what happened as JSON. The case comes as JSON in argv[1]; the
 report's fields are the table's (null where Python offers nothing)."""
