@@ -10,6 +10,7 @@ mod presets;
 mod record;
 mod render;
 mod run;
+mod selftest;
 mod send;
 mod source_args;
 mod upstream;
@@ -69,6 +70,8 @@ enum Command {
     Upstream(upstream::UpstreamArgs),
     /// Render a preset offscreen into a video (mp4 via ffmpeg), a GIF or PNG frames.
     Render(render::RenderArgs),
+    /// Check the kernels against the reference, and with --gpu the GPU against the CPU, from this binary.
+    Selftest(selftest::SelftestArgs),
 }
 
 fn main() -> ExitCode {
@@ -112,6 +115,7 @@ fn main() -> ExitCode {
         Some(Command::Listen(a)) => listen::listen_cmd(a),
         Some(Command::Upstream(a)) => upstream::upstream_cmd(a),
         Some(Command::Render(a)) => render::render_cmd(a),
+        Some(Command::Selftest(a)) => selftest::selftest_cmd(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -12,13 +12,15 @@
 //!   running `volume/step.wgsl` from the same
 //!   [`phyxel::volume::VolumeCoefficients`] as the CPU volume kernels;
 //! * [`render`] — [`render::Renderer`], the heights buffer to pixels
-//!   (colour map, bump), offscreen.
+//!   (colour map, bump), offscreen;
+//! * [`selftest`] — the agreement checks, for the tests and `phyxel selftest --gpu`.
 
 pub mod device;
 pub mod golden;
 #[cfg(test)]
 mod layout;
 pub mod render;
+pub mod selftest;
 pub mod simulation;
 pub mod volume;
 

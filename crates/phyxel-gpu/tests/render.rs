@@ -9,23 +9,7 @@ use phyxel::output::ColorMap;
 use phyxel_gpu::render::{Look, Palette, RenderMode, Renderer};
 use phyxel_gpu::{AdapterChoice, Gpu};
 
-const GRID: [usize; 2] = [64, 48];
-
-/// A dent (a marker's imprint) with a raised rim and a ring wave around it.
-fn field() -> Vec<f32> {
-    let (w, h) = (GRID[0], GRID[1]);
-    let mut u = vec![0.0f32; w * h];
-    for j in 0..h {
-        for i in 0..w {
-            let (x, y) = (i as f32 - 22.0, j as f32 - 26.0);
-            let r = (x * x + y * y).sqrt();
-            let dent = -(-(r / 5.0).powi(2)).exp();
-            let ring = 0.3 * (r * 0.9).sin() * (-(r - 14.0).powi(2) / 30.0).exp();
-            u[j * w + i] = dent + ring + 0.002 * i as f32;
-        }
-    }
-    u
-}
+use phyxel_gpu::selftest::render::{field, GRID, PICTURE};
 
 fn check(name: &str, img: &image::RgbaImage) {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden").join(format!("{name}.png"));
@@ -35,7 +19,7 @@ fn check(name: &str, img: &image::RgbaImage) {
 }
 
 fn renderer() -> Option<Renderer> {
-    gpu().map(|g| Renderer::new(g, GRID, [128, 96]))
+    gpu().map(|g| Renderer::new(g, GRID, PICTURE))
 }
 
 fn gpu() -> Option<std::sync::Arc<Gpu>> {
@@ -189,4 +173,12 @@ fn a_phyxel_is_drawn_where_the_picture_map_says() {
         // within a pixel and a bit: a half-phyxel error (the 0.5 offset) is 2.5–3.3 pixels here
         assert!(d <= 0.25 * map.scale() + 0.71, "{size:?}: drawn at {at:?}, the map says {want:?} ({d:.1} px off)");
     }
+}
+
+/// What `phyxel selftest --gpu` checks of the renderer (each mode against
+/// the pictures built into the binary) holds here too.
+#[test]
+fn the_selftest_s_pictures_match() {
+    let Some(g) = gpu() else { return };
+    phyxel_gpu::selftest::render::renders_match(&g).unwrap_or_else(|e| panic!("{e}"));
 }

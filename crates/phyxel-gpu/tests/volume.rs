@@ -10,181 +10,14 @@
 //! amplitude (docs/model.md#precision-and-determinism), and on Mesa's
 //! llvmpipe mostly the same bits too (a test below counts them).
 //!
-//! A failing case prints its model as TOML, its maps written beside it.
+//! The cases are drawn in `phyxel_gpu::selftest::volume`, which `phyxel
+//! selftest` runs too. A failing case prints its model as TOML, its maps
+//! written beside it.
 
-use std::path::{Path, PathBuf};
+use phyxel_gpu::selftest::volume::{agree, Agreement};
 
-use phyxel::model::{Model, Origin};
-use phyxel::volume::{VolumeBackend, VolumeCoefficients, VolumeCpu, VolumeReference};
-use phyxel::Marker;
-use phyxel_gpu::GpuVolume;
-
-use crate::random_models::{gpu, Draw};
+use crate::random_models::gpu;
 use proptest::prelude::*;
-
-/// A greyscale map of the layer's size: a disc of rock (`solid`) or a gradient.
-fn write_map(d: &mut Draw, dir: &Path, name: &str, w: usize, h: usize, solid: bool) -> String {
-    let (cx, cy, r) = (d.f(0.0, w as f64), d.f(0.0, h as f64), d.f(1.0, (w.max(h) as f64) / 2.0));
-    let img = image::GrayImage::from_fn(w as u32, h as u32, |x, y| {
-        let inside = ((x as f64 - cx).powi(2) + (y as f64 - cy).powi(2)).sqrt() < r;
-        let g = match (solid, inside) {
-            (true, true) => 0,
-            (true, false) => 255,
-            (false, _) => ((x * 37 + y * 91) % 256) as u8 / if inside { 2 } else { 1 },
-        };
-        image::Luma([g])
-    });
-    let file = format!("{name}.png");
-    img.save(dir.join(&file)).unwrap();
-    file
-}
-
-/// A volume drawn from the whole space, written (with its maps) into `dir`.
-fn draw_model(seed: u64, dir: &Path) -> (Model, String) {
-    let mut d = Draw(seed);
-    let w = *d.pick(&[5usize, 18, 21]);
-    let h = *d.pick(&[3usize, 4, 6]);
-    let depth = *d.pick(&[1usize, 3, 5]);
-    let pitch = *d.pick(&[1.0, 0.5]);
-    let motion = *d.pick(&["free", "pins"]);
-    let mut t = format!(
-        "name = \"volume-{seed:016x}\"\n[grid]\nsize = [{w}, {h}, {depth}]\nextent = [{}, {}, {}]\nplane = {}\n\
-         [volume]\nmotion = \"{motion}\"\n[time]\nstep = 1.0\n",
-        w as f64 * pitch,
-        h as f64 * pitch,
-        depth as f64 * pitch * d.f(0.7, 1.4),
-        d.f(-0.5, 0.5),
-    );
-    let law = *d.pick(&["elastic", "viscous", "visco-elastic", "plastic"]);
-    t += &format!(
-        "[ground]\nlaw = \"{law}\"\nstiffness = {}\nviscosity = {}\nthreshold = {}\nrecovery = {}\n",
-        d.f(0.0, 0.05),
-        d.f(0.0, 0.03),
-        d.f(0.01, 0.1),
-        if d.chance(0.5) { 0.0 } else { d.f(0.0, 0.01) },
-    );
-    let topology = *d.pick(&["none", "axis", "moore", "faces", "edges", "all", "radius", "stochastic", "custom"]);
-    t += &format!(
-        "[neighbours]\ntopology = \"{topology}\"\nstiffness = {}\nviscosity = {}\ndiagonal_weight = {}\n\
-         corner_weight = {}\nprobability = 0.6\nradius = 1.5\n",
-        d.f(0.02, 0.12),
-        d.f(0.0, 0.01),
-        d.f(0.3, 1.0),
-        d.f(0.2, 0.8),
-    );
-    if topology == "custom" {
-        // links across layers, 1 to 3 phyxels away on each axis, with their weights
-        let entries: Vec<String> = (0..1 + d.next() % 4)
-            .map(|_| {
-                let mut o = [0i64; 3];
-                while o == [0, 0, 0] {
-                    o = [d.next() % 5, d.next() % 5, d.next() % 3].map(|v| v as i64 - 2);
-                }
-                format!("[{}, {}, {}, {}]", o[0], o[1], o[2], d.f(0.2, 1.0))
-            })
-            .collect();
-        t += &format!("stencil_3d = [{}]\n", entries.join(", "));
-    }
-    if d.chance(0.3) {
-        t += &format!("slope_threshold = {}\n", d.f(0.005, 0.03));
-    }
-    t += &format!(
-        "[markers]\nradius = {}\nstiffness = {}\nviscosity = {}\nflattening = {}\n",
-        d.f(0.8, 2.5) * pitch,
-        d.f(0.05, 0.3),
-        d.f(0.0, 0.03),
-        if d.chance(0.6) { 1.0 } else { d.f(0.5, 2.0) },
-    );
-    let faces = ["fixed", "free", "periodic", "absorbing"];
-    let (fx, fy, fz) = (*d.pick(&faces), *d.pick(&faces[..3]), *d.pick(&faces[..3]));
-    let fx = if fx == "absorbing" && (w < 3 || h < 3) { "fixed" } else { fx };
-    let top = if fz == "periodic" { "periodic" } else { "free" };
-    t += &format!(
-        "[boundary]\nband = 1\n[boundary.faces]\nwest = \"{fx}\"\neast = \"{fx}\"\nsouth = \"{fy}\"\nnorth = \"{fy}\"\n\
-         bottom = \"{fz}\"\ntop = \"{top}\"\n"
-    );
-    let mut maps = String::new();
-    if d.chance(0.25) {
-        maps += &format!("mask = \"{}\"\n", write_map(&mut d, dir, "mask", w, h, true));
-    }
-    for key in ["ground_stiffness", "ground_viscosity", "neighbour_stiffness", "threshold"] {
-        if d.chance(0.2) {
-            let file = write_map(&mut d, dir, key, w, h, false);
-            maps += &format!("{key} = {{ image = \"{file}\", low = {}, high = {} }}\n", d.f(0.0, 1.0), d.f(1.0, 2.0));
-        }
-    }
-    if d.chance(0.25) {
-        // solid phyxels, phyxel by phyxel: a .npy block or one image a layer
-        let (cx, cy, cz, r) = (d.f(0.0, w as f64), d.f(0.0, h as f64), d.f(0.0, depth as f64), d.f(1.0, 4.0));
-        let solid = |i: usize, j: usize, k: usize| {
-            ((i as f64 - cx).powi(2) + (j as f64 - cy).powi(2) + (k as f64 - cz).powi(2)).sqrt() < r
-        };
-        if d.chance(0.5) {
-            let v: Vec<f32> =
-                (0..w * h * depth).map(|p| if solid(p % w, (p / w) % h, p / (w * h)) { 0.0 } else { 1.0 }).collect();
-            phyxel::output::formats::write_npy_shaped(&dir.join("solid.npy"), &v, &[depth, h, w]).unwrap();
-            maps += "solid = \"solid.npy\"\n";
-        } else {
-            let mut names = Vec::new();
-            for k in 0..depth {
-                // an image's top row is the layer's last row
-                let img = image::GrayImage::from_fn(w as u32, h as u32, |x, y| {
-                    image::Luma([if solid(x as usize, h - 1 - y as usize, k) { 0 } else { 255 }])
-                });
-                img.save(dir.join(format!("solid-{k}.png"))).unwrap();
-                names.push(format!("\"solid-{k}.png\""));
-            }
-            maps += &format!("solid = [{}]\n", names.join(", "));
-        }
-    }
-    if !maps.is_empty() {
-        t += &format!("[maps]\n{maps}");
-    }
-    let path = dir.join("model.toml");
-    std::fs::write(&path, &t).unwrap();
-    let m = Model::from_file(&path).unwrap_or_else(|e| panic!("{e}\n{t}"));
-    (m, t)
-}
-
-/// Markers wandering through the block, one with its own parameters.
-fn frames(m: &Model, seed: u64, steps: usize) -> Vec<Vec<Marker>> {
-    let mut d = Draw(seed ^ 0x5EED);
-    let [ex, ey] = m.grid.extent.unwrap_or([m.grid.size[0] as f32, m.grid.size[1] as f32]);
-    let thick = m.grid.depth.unwrap_or(1) as f32 * m.grid.layer_pitch();
-    let mut at: Vec<[f32; 3]> = (0..3)
-        .map(|_| [d.f(-0.2, 1.2) as f32 * ex, d.f(-0.2, 1.2) as f32 * ey, -(d.f(-0.3, 1.0) as f32) * thick])
-        .collect();
-    let own = (d.f(0.5, 1.5) as f32, d.f(0.05, 0.3), d.f(0.5, 1.5) as f32);
-    (0..steps)
-        .map(|s| {
-            for p in &mut at {
-                p[0] += 0.1 * ex * (d.f(-0.5, 0.5) as f32);
-                p[1] += 0.1 * ey * (d.f(-0.5, 0.5) as f32);
-                p[2] += 0.1 * thick * (d.f(-0.5, 0.5) as f32);
-            }
-            let mut ms: Vec<Marker> =
-                at.iter().enumerate().map(|(k, p)| Marker::new_3d(k as u32 + 1, p[0], p[1], p[2])).collect();
-            ms[2].radius = Some(own.0);
-            ms[2].stiffness = Some(own.1);
-            ms[2].flattening = Some(own.2);
-            // one leaves now and then, and comes back
-            if s % 17 == 16 {
-                ms.remove(0);
-            }
-            ms
-        })
-        .collect()
-}
-
-fn bits(a: &[f32]) -> Vec<u32> {
-    a.iter().map(|x| x.to_bits()).collect()
-}
-
-fn case_dir(seed: u64) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("phyxel-volume-{}-{seed}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 proptest! {
     // 32 cases in CI; PROPTEST_CASES=1000 for a long sweep
@@ -196,54 +29,11 @@ proptest! {
 
     #[test]
     fn the_three_volume_kernels_agree_over_random_models(seed in any::<u64>()) {
-        let dir = case_dir(seed);
-        let (m, text) = draw_model(seed, &dir);
-        let c = match VolumeCoefficients::new(&m, &Origin::File(dir.join("model.toml"))) {
-            Ok(c) => c,
-            Err(e) => panic!("{e}\n{text}"),
-        };
-        // an unstable draw is the check's to refuse, not the kernels' to run
-        prop_assume!(c.stability().margin > 0.05);
-        let mut slow = VolumeReference::new(c.clone());
-        let mut fast = VolumeCpu::with_threads(c.clone(), Some(2));
-        let mut on_gpu = gpu().map(|g| GpuVolume::new(g, c.clone()).unwrap());
-        let steps = frames(&m, seed, 60);
-        for (s, f) in steps.iter().enumerate() {
-            slow.set_markers(f);
-            fast.set_markers(f);
-            let (a, b) = (slow.step(), fast.step());
-            prop_assert_eq!(a.is_ok(), b.is_ok(), "step {}\n{}", s, text);
-            if let Some(g) = on_gpu.as_mut() {
-                g.set_markers(f);
-                prop_assert_eq!(a.is_ok(), g.step().is_ok(), "GPU, step {}\n{}", s, text);
-            }
-            if a.is_err() {
-                break;
-            }
+        let g = gpu();
+        match agree(g.as_ref(), seed, 60) {
+            Ok(a) => prop_assume!(a != Agreement::Unstable),
+            Err(e) => prop_assert!(false, "{}", e),
         }
-        let (rs, fs) = (slow.state(), fast.state());
-        for a in 0..3 {
-            prop_assert_eq!(bits(&rs.u[a]), bits(&fs.u[a]), "the fast kernel, component {} of u\n{}", a, text);
-            prop_assert_eq!(bits(&rs.l[a]), bits(&fs.l[a]), "the fast kernel, component {} of L\n{}", a, text);
-        }
-        if let Some(g) = on_gpu.as_ref() {
-            let gs = g.state();
-            let l0 = c.layer.ground.rest_length;
-            let amp = rs.u.iter().enumerate().flat_map(|(a, v)| {
-                let l0a = if a == 2 { l0 } else { 0.0 };
-                v.iter().map(move |x| (x - l0a).abs())
-            }).fold(0.0f32, f32::max);
-            let tol = 1e-5 * amp.max(1e-3);
-            for a in 0..3 {
-                for (p, (x, y)) in rs.u[a].iter().zip(&gs.u[a]).enumerate() {
-                    prop_assert!((x - y).abs() <= tol, "GPU: phyxel {} component {}: {} against {} (amplitude {})\n{}", p, a, y, x, amp, text);
-                }
-                for (x, y) in rs.l[a].iter().zip(&gs.l[a]) {
-                    prop_assert!((x - y).abs() <= tol, "GPU plastic rest: {} against {}\n{}", y, x, text);
-                }
-            }
-        }
-        let _ = std::fs::remove_dir_all(&dir);
     }
 }
 
@@ -261,26 +51,15 @@ fn on_llvmpipe_the_gpu_volume_mostly_gives_the_references_bits() {
     }
     let (mut tried, mut same) = (0, 0);
     for seed in 0..12u64 {
-        let dir = case_dir(1_000_000 + seed);
-        let (m, text) = draw_model(seed, &dir);
-        let c = VolumeCoefficients::new(&m, &Origin::File(dir.join("model.toml"))).unwrap();
-        let _ = std::fs::remove_dir_all(&dir);
-        if c.stability().margin <= 0.05 {
-            continue;
-        }
-        let mut slow = VolumeReference::new(c.clone());
-        let mut gv = GpuVolume::new(g.clone(), c).unwrap();
-        let fr = frames(&m, seed, 40);
-        let refs: Vec<&[Marker]> = fr.iter().map(|f| f.as_slice()).collect();
-        let (a, b) = (slow.step_many(&refs), gv.step_many(&refs));
-        assert_eq!(a.is_ok(), b.is_ok(), "{text}");
-        tried += 1;
-        if (0..3).all(|x| {
-            bits(&slow.state().u[x]) == bits(&gv.state().u[x]) && bits(&slow.state().l[x]) == bits(&gv.state().l[x])
-        }) {
-            same += 1;
-        } else {
-            eprintln!("seed {seed}: not bit for bit (within the tolerance of the random suite)");
+        match agree(Some(&g), seed, 40).unwrap_or_else(|e| panic!("{e}")) {
+            Agreement::Unstable => continue,
+            Agreement::Agreed { bits } => {
+                tried += 1;
+                same += bits as usize;
+                if !bits {
+                    eprintln!("seed {seed}: not bit for bit (within the tolerance of the random suite)");
+                }
+            }
         }
     }
     eprintln!("the GPU volume on llvmpipe: {same} of {tried} draws bit for bit");
