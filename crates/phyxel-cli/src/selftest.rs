@@ -73,7 +73,8 @@ pub fn selftest_cmd(a: SelftestArgs) -> Result<()> {
             .collect();
         let adapter = gpu.as_ref().map(|g| g.describe());
         let doc = serde_json::json!({ "adapter": adapter, "checks": rows });
-        std::fs::write(path, serde_json::to_string_pretty(&doc)?).with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(path, serde_json::to_string_pretty(&doc)?)
+            .with_context(|| format!("writing {}", path.display()))?;
     }
     let failed = outcomes.iter().filter(|o| o.result.is_err()).count();
     let seconds: f64 = outcomes.iter().map(|o| o.seconds).sum();

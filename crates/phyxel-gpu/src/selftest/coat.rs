@@ -64,13 +64,17 @@ pub fn presets_agree(g: &Arc<Gpu>, size: usize, steps: usize) -> Result<String, 
             }
         }
     }
-    Ok(format!("{count} presets and variants, {size}², {steps} steps: largest difference {:.2e} of the amplitude ({})", worst.0, worst.1))
+    Ok(format!(
+        "{count} presets and variants, {size}², {steps} steps: largest difference {:.2e} of the amplitude ({})",
+        worst.0, worst.1
+    ))
 }
 
 /// The quantised preset on the GPU: every height on a level, and the same
 /// deadband's noise as the CPU (within a quarter: ties round either way).
 pub fn quantised_storage_agrees(g: &Arc<Gpu>) -> Result<String, String> {
-    let (label, m) = presets::built_in("quantisation").map_err(|e| e.to_string())?.variants().map_err(|e| e.to_string())?.remove(0);
+    let (label, m) =
+        presets::built_in("quantisation").map_err(|e| e.to_string())?.variants().map_err(|e| e.to_string())?.remove(0);
     let m = m.resized(64, 64);
     if m.storage.bits >= 32 {
         return Err(format!("{label}: not quantised"));
@@ -407,4 +411,3 @@ pub fn tempdir(seed: u64) -> PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
-

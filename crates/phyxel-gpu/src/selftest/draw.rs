@@ -50,4 +50,3 @@ pub fn write_map(d: &mut Draw, dir: &Path, name: &str, w: usize, h: usize, solid
     img.save(dir.join(&file)).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
     file
 }
-

@@ -51,7 +51,11 @@ pub struct Outcome {
 /// What [`run`] says as it goes.
 pub enum Event<'a> {
     /// Check `index` of `total` begins.
-    Starting { check: &'static str, index: usize, total: usize },
+    Starting {
+        check: &'static str,
+        index: usize,
+        total: usize,
+    },
     Done(&'a Outcome),
 }
 
@@ -66,7 +70,8 @@ pub fn run(gpu: Option<&Arc<Gpu>>, o: &Options, each: &mut dyn FnMut(Event)) -> 
         checks.push(("the rest state stays at rest on the GPU", Box::new(|| coat::rest_state_stays(g))));
     }
     checks.push(("random coats: the three kernels", Box::new(|| coat::random_models_agree(gpu, o.seed, o.coats))));
-    checks.push(("random volumes: the three kernels", Box::new(|| volume::random_volumes_agree(gpu, o.seed, o.volumes))));
+    checks
+        .push(("random volumes: the three kernels", Box::new(|| volume::random_volumes_agree(gpu, o.seed, o.volumes))));
     if let Some(g) = gpu {
         checks.push(("rendering against the reference pictures", Box::new(|| render::renders_match(g))));
         // last: the process's resident size is theirs alone

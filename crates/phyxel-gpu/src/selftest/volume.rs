@@ -75,15 +75,14 @@ pub fn agree(gpu: Option<&Arc<Gpu>>, seed: u64, steps: usize) -> Result<Agreemen
     if let Some(g) = on_gpu.as_ref() {
         let gs = g.state();
         let l0 = c.layer.ground.rest_length;
-        let amp = rs
-            .u
-            .iter()
-            .enumerate()
-            .flat_map(|(a, v)| {
-                let l0a = if a == 2 { l0 } else { 0.0 };
-                v.iter().map(move |x| (x - l0a).abs())
-            })
-            .fold(0.0f32, f32::max);
+        let amp =
+            rs.u.iter()
+                .enumerate()
+                .flat_map(|(a, v)| {
+                    let l0a = if a == 2 { l0 } else { 0.0 };
+                    v.iter().map(move |x| (x - l0a).abs())
+                })
+                .fold(0.0f32, f32::max);
         let tol = 1e-5 * amp.max(1e-3);
         for a in 0..3 {
             for (p, (x, y)) in rs.u[a].iter().zip(&gs.u[a]).enumerate() {

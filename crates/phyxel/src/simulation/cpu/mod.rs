@@ -390,10 +390,10 @@ fn run_band(
         match isa {
             // SAFETY: `Isa::detect` only returns these when the CPU has the features.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { band_avx512(ctx, j0, oz, ol, step, sc) },
+            Isa::Avx512 => rows::band::<Avx512Rows>(ctx, j0, oz, ol, step, sc),
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe { band_avx2(ctx, j0, oz, ol, step, sc) },
-            _ => rows::band(ctx, j0, oz, ol, step, sc),
+            Isa::Avx2 => rows::band::<Avx2Rows>(ctx, j0, oz, ol, step, sc),
+            _ => rows::band::<rows::BaselineRows>(ctx, j0, oz, ol, step, sc),
         }
     })
 }
@@ -405,10 +405,10 @@ fn run_wave(isa: Isa, pass: &wavefront::Pass, out: wavefront::Out, steps: &[spla
         match isa {
             // SAFETY: `Isa::detect` only returns these when the CPU has the features.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { wave_avx512(pass, out, steps, buf) },
+            Isa::Avx512 => wavefront::band::<Avx512Walks>(pass, out, steps, buf),
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => unsafe { wave_avx2(pass, out, steps, buf) },
-            _ => wavefront::band(pass, out, steps, buf),
+            Isa::Avx2 => wavefront::band::<Avx2Walks>(pass, out, steps, buf),
+            _ => wavefront::band::<wavefront::BaselineWalks>(pass, out, steps, buf),
         }
     })
 }
@@ -420,41 +420,72 @@ thread_local! {
 
 // No fused multiply-add is written anywhere, and Rust never contracts
 // `a * b + c` on its own, so the three builds give the same bits.
-macro_rules! band_with_features {
-    ($name:ident, $features:literal) => {
+//
+// Each kernel instance gets its own `#[target_feature]` function, called
+// through the types below only once `Isa::detect` found the features.
+macro_rules! kernels_with_features {
+    ($rows:ident, $walks:ident, $features:literal) => {
         #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = $features)]
-        unsafe fn $name(
-            ctx: &rows::Ctx,
-            j0: usize,
-            oz: &mut [f32],
-            ol: &mut [f32],
-            step: &splat::StepMarkers,
-            sc: &mut rows::Scratch,
-        ) -> Option<usize> {
-            rows::band(ctx, j0, oz, ol, step, sc)
+        struct $rows;
+        #[cfg(target_arch = "x86_64")]
+        impl rows::BandRows for $rows {
+            fn run<'a, const M: u8, const P: u8, const S: bool, G: rows::GroundRow<'a>, L: rows::LinkRow<'a>>(
+                ctx: &rows::Ctx<'a>,
+                j0: usize,
+                oz: &mut [f32],
+                ol: &mut [f32],
+                step: &splat::StepMarkers,
+                sc: &mut rows::Scratch,
+            ) -> Option<usize> {
+                #[target_feature(enable = $features)]
+                unsafe fn with_features<
+                    'a,
+                    const M: u8,
+                    const P: u8,
+                    const S: bool,
+                    G: rows::GroundRow<'a>,
+                    L: rows::LinkRow<'a>,
+                >(
+                    ctx: &rows::Ctx<'a>,
+                    j0: usize,
+                    oz: &mut [f32],
+                    ol: &mut [f32],
+                    step: &splat::StepMarkers,
+                    sc: &mut rows::Scratch,
+                ) -> Option<usize> {
+                    rows::band_rows::<M, P, S, G, L>(ctx, j0, oz, ol, step, sc)
+                }
+                // SAFETY: this type is used only where `Isa::detect` found the features
+                unsafe { with_features::<M, P, S, G, L>(ctx, j0, oz, ol, step, sc) }
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        struct $walks;
+        #[cfg(target_arch = "x86_64")]
+        impl wavefront::Walks for $walks {
+            fn walk<'a, const M: u8, const P: u8, G: rows::GroundRow<'a>>(
+                pass: &wavefront::Pass<'a>,
+                out: wavefront::Out,
+                steps: &[splat::StepMarkers],
+                buf: &mut wavefront::Buffers,
+            ) -> bool {
+                #[target_feature(enable = $features)]
+                unsafe fn with_features<'a, const M: u8, const P: u8, G: rows::GroundRow<'a>>(
+                    pass: &wavefront::Pass<'a>,
+                    out: wavefront::Out,
+                    steps: &[splat::StepMarkers],
+                    buf: &mut wavefront::Buffers,
+                ) -> bool {
+                    wavefront::walk::<M, P, G>(pass, out, steps, buf)
+                }
+                // SAFETY: this type is used only where `Isa::detect` found the features
+                unsafe { with_features::<M, P, G>(pass, out, steps, buf) }
+            }
         }
     };
 }
-band_with_features!(band_avx512, "avx512f,avx512vl,avx512bw,avx512dq,avx2,fma");
-band_with_features!(band_avx2, "avx2,fma");
-
-macro_rules! wave_with_features {
-    ($name:ident, $features:literal) => {
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = $features)]
-        unsafe fn $name(
-            pass: &wavefront::Pass,
-            out: wavefront::Out,
-            steps: &[splat::StepMarkers],
-            buf: &mut wavefront::Buffers,
-        ) -> bool {
-            wavefront::band(pass, out, steps, buf)
-        }
-    };
-}
-wave_with_features!(wave_avx512, "avx512f,avx512vl,avx512bw,avx512dq,avx2,fma");
-wave_with_features!(wave_avx2, "avx2,fma");
+kernels_with_features!(Avx512Rows, Avx512Walks, "avx512f,avx512vl,avx512bw,avx512dq,avx2,fma");
+kernels_with_features!(Avx2Rows, Avx2Walks, "avx2,fma");
 
 impl Backend for CpuSimulation {
     fn coefficients(&self) -> &Coefficients {

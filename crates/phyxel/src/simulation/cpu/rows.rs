@@ -187,11 +187,43 @@ impl<'a> LinkRow<'a> for PerLinks<'a> {
     }
 }
 
-/// Select the monomorphised band kernel for this model. `#[inline(always)]`
-/// all the way down so that each instance is compiled inside the caller's
-/// `#[target_feature]` (AVX-512, AVX2 or baseline).
+/// The band kernel's instances for one instruction set: each instance of
+/// [`band_rows`] its own function, compiled with that set's
+/// `#[target_feature]` (see `super::Avx512Rows`). One function per
+/// instance, not all of them inlined into one per instruction set: that one
+/// function took most of the crate's 5 minutes of optimisation on a single
+/// thread (docs/performance.md#build-profiles).
+pub(super) trait BandRows {
+    #[allow(clippy::too_many_arguments)]
+    fn run<'a, const M: u8, const P: u8, const S: bool, G: GroundRow<'a>, L: LinkRow<'a>>(
+        ctx: &Ctx<'a>,
+        j0: usize,
+        out_z: &mut [f32],
+        out_l: &mut [f32],
+        step: &splat::StepMarkers,
+        scratch: &mut Scratch,
+    ) -> Option<usize>;
+}
+
+/// The instances compiled for the baseline instruction set.
+pub(super) struct BaselineRows;
+
+impl BandRows for BaselineRows {
+    fn run<'a, const M: u8, const P: u8, const S: bool, G: GroundRow<'a>, L: LinkRow<'a>>(
+        ctx: &Ctx<'a>,
+        j0: usize,
+        out_z: &mut [f32],
+        out_l: &mut [f32],
+        step: &splat::StepMarkers,
+        scratch: &mut Scratch,
+    ) -> Option<usize> {
+        band_rows::<M, P, S, G, L>(ctx, j0, out_z, out_l, step, scratch)
+    }
+}
+
+/// Select the monomorphised band kernel for this model, among `K`'s.
 #[inline(always)]
-pub(super) fn band(
+pub(super) fn band<K: BandRows>(
     ctx: &Ctx,
     j0: usize,
     out_z: &mut [f32],
@@ -200,15 +232,15 @@ pub(super) fn band(
     sc: &mut Scratch,
 ) -> Option<usize> {
     match ctx.p.mask {
-        0x0F => by_plastic::<0x0F>(ctx, j0, out_z, out_l, step, sc),
-        0xF0 => by_plastic::<0xF0>(ctx, j0, out_z, out_l, step, sc),
-        0xFF => by_plastic::<0xFF>(ctx, j0, out_z, out_l, step, sc),
-        _ => by_plastic::<0>(ctx, j0, out_z, out_l, step, sc),
+        0x0F => by_plastic::<K, 0x0F>(ctx, j0, out_z, out_l, step, sc),
+        0xF0 => by_plastic::<K, 0xF0>(ctx, j0, out_z, out_l, step, sc),
+        0xFF => by_plastic::<K, 0xFF>(ctx, j0, out_z, out_l, step, sc),
+        _ => by_plastic::<K, 0>(ctx, j0, out_z, out_l, step, sc),
     }
 }
 
 #[inline(always)]
-fn by_plastic<const M: u8>(
+fn by_plastic<K: BandRows, const M: u8>(
     ctx: &Ctx,
     j0: usize,
     oz: &mut [f32],
@@ -225,17 +257,17 @@ fn by_plastic<const M: u8>(
         1
     };
     match (mode, ctx.p.slope > 0.0) {
-        (0, false) => by_ground::<M, 0, false>(ctx, j0, oz, ol, step, sc),
-        (0, true) => by_ground::<M, 0, true>(ctx, j0, oz, ol, step, sc),
-        (1, false) => by_ground::<M, 1, false>(ctx, j0, oz, ol, step, sc),
-        (1, true) => by_ground::<M, 1, true>(ctx, j0, oz, ol, step, sc),
-        (_, false) => by_ground::<M, 2, false>(ctx, j0, oz, ol, step, sc),
-        (_, true) => by_ground::<M, 2, true>(ctx, j0, oz, ol, step, sc),
+        (0, false) => by_ground::<K, M, 0, false>(ctx, j0, oz, ol, step, sc),
+        (0, true) => by_ground::<K, M, 0, true>(ctx, j0, oz, ol, step, sc),
+        (1, false) => by_ground::<K, M, 1, false>(ctx, j0, oz, ol, step, sc),
+        (1, true) => by_ground::<K, M, 1, true>(ctx, j0, oz, ol, step, sc),
+        (_, false) => by_ground::<K, M, 2, false>(ctx, j0, oz, ol, step, sc),
+        (_, true) => by_ground::<K, M, 2, true>(ctx, j0, oz, ol, step, sc),
     }
 }
 
 #[inline(always)]
-fn by_ground<const M: u8, const P: u8, const S: bool>(
+fn by_ground<K: BandRows, const M: u8, const P: u8, const S: bool>(
     ctx: &Ctx,
     j0: usize,
     oz: &mut [f32],
@@ -246,10 +278,10 @@ fn by_ground<const M: u8, const P: u8, const S: bool>(
     let mapped = ctx.p.ground_fields.is_some();
     let per_link = ctx.fields.link_k.is_some();
     match (mapped, per_link) {
-        (false, false) => band_rows::<M, P, S, UniformGround, UniformLinks>(ctx, j0, oz, ol, step, sc),
-        (false, true) => band_rows::<M, P, S, UniformGround, PerLinks>(ctx, j0, oz, ol, step, sc),
-        (true, false) => band_rows::<M, P, S, MappedGround, UniformLinks>(ctx, j0, oz, ol, step, sc),
-        (true, true) => band_rows::<M, P, S, MappedGround, PerLinks>(ctx, j0, oz, ol, step, sc),
+        (false, false) => K::run::<M, P, S, UniformGround, UniformLinks>(ctx, j0, oz, ol, step, sc),
+        (false, true) => K::run::<M, P, S, UniformGround, PerLinks>(ctx, j0, oz, ol, step, sc),
+        (true, false) => K::run::<M, P, S, MappedGround, UniformLinks>(ctx, j0, oz, ol, step, sc),
+        (true, true) => K::run::<M, P, S, MappedGround, PerLinks>(ctx, j0, oz, ol, step, sc),
     }
 }
 
@@ -267,7 +299,7 @@ pub(super) struct Scratch {
 /// Compute rows `j0 ..` (as many as `out_z` holds). Returns the index (in
 /// the band) of the first non-finite result, if any.
 #[inline(always)]
-fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, L: LinkRow<'a>>(
+pub(super) fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: GroundRow<'a>, L: LinkRow<'a>>(
     ctx: &Ctx<'a>,
     j0: usize,
     out_z: &mut [f32],

@@ -152,9 +152,35 @@ fn slot(j: isize, h: usize) -> usize {
     }
 }
 
+/// The wavefront's instances for one instruction set, each its own
+/// function compiled with that set's `#[target_feature]` (as
+/// [`super::rows::BandRows`]).
+pub(super) trait Walks {
+    fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
+        pass: &Pass<'a>,
+        out: Out,
+        steps: &[splat::StepMarkers],
+        buf: &mut Buffers,
+    ) -> bool;
+}
+
+/// The instances compiled for the baseline instruction set.
+pub(super) struct BaselineWalks;
+
+impl Walks for BaselineWalks {
+    fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
+        pass: &Pass<'a>,
+        out: Out,
+        steps: &[splat::StepMarkers],
+        buf: &mut Buffers,
+    ) -> bool {
+        walk::<M, P, G>(pass, out, steps, buf)
+    }
+}
+
 /// Advance one band by `T = sets.len()` steps. Returns whether a value became non-finite.
 #[inline(always)]
-pub(super) fn band(pass: &Pass, out: Out, steps: &[splat::StepMarkers], buf: &mut Buffers) -> bool {
+pub(super) fn band<K: Walks>(pass: &Pass, out: Out, steps: &[splat::StepMarkers], buf: &mut Buffers) -> bool {
     let p = pass.p;
     let mode = match (p.plastic, p.recovery > 0.0) {
         (false, _) => 0,
@@ -164,12 +190,12 @@ pub(super) fn band(pass: &Pass, out: Out, steps: &[splat::StepMarkers], buf: &mu
     macro_rules! go {
         ($m:literal) => {
             match (mode, p.ground_fields.is_some()) {
-                (0, false) => walk::<$m, 0, UniformGround>(pass, out, steps, buf),
-                (0, true) => walk::<$m, 0, MappedGround>(pass, out, steps, buf),
-                (1, false) => walk::<$m, 1, UniformGround>(pass, out, steps, buf),
-                (1, true) => walk::<$m, 1, MappedGround>(pass, out, steps, buf),
-                (_, false) => walk::<$m, 2, UniformGround>(pass, out, steps, buf),
-                (_, true) => walk::<$m, 2, MappedGround>(pass, out, steps, buf),
+                (0, false) => K::walk::<$m, 0, UniformGround>(pass, out, steps, buf),
+                (0, true) => K::walk::<$m, 0, MappedGround>(pass, out, steps, buf),
+                (1, false) => K::walk::<$m, 1, UniformGround>(pass, out, steps, buf),
+                (1, true) => K::walk::<$m, 1, MappedGround>(pass, out, steps, buf),
+                (_, false) => K::walk::<$m, 2, UniformGround>(pass, out, steps, buf),
+                (_, true) => K::walk::<$m, 2, MappedGround>(pass, out, steps, buf),
             }
         };
     }
@@ -181,7 +207,7 @@ pub(super) fn band(pass: &Pass, out: Out, steps: &[splat::StepMarkers], buf: &mu
 }
 
 #[inline(always)]
-fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
+pub(super) fn walk<'a, const M: u8, const P: u8, G: GroundRow<'a>>(
     pass: &Pass<'a>,
     mut out: Out,
     steps: &[splat::StepMarkers],
