@@ -2,6 +2,7 @@
 
 mod app;
 mod args;
+mod audio_args;
 mod bench;
 mod listen;
 mod messages;

@@ -67,6 +67,8 @@ pub struct RunArgs {
     pub force: bool,
     #[command(flatten)]
     pub outputs: crate::output_args::OutputArgs,
+    #[command(flatten)]
+    pub audio: crate::audio_args::AudioArgs,
 }
 
 pub fn default_run() -> RunArgs {
@@ -87,6 +89,7 @@ pub fn default_run() -> RunArgs {
         backend: BackendChoice::Auto,
         force: false,
         outputs: Default::default(),
+        audio: Default::default(),
     }
 }
 
@@ -111,7 +114,14 @@ impl Plan {
             out: a.out.clone().unwrap_or_else(|| Path::new("out").join(&model.name)),
             colormap: a.colormap.or(model.preview.colormap).unwrap_or_default(),
             source: phyxel_session::source_for(file, a.upstream.as_deref(), model)?,
-            placement: Placement::new(a.backend).with_threads(a.threads),
+            placement: {
+                let p = Placement::new(a.backend).with_threads(a.threads);
+                if a.audio.wanted() {
+                    p.for_listening()
+                } else {
+                    p
+                }
+            },
         })
     }
 }
@@ -148,6 +158,7 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
         session.add_source(source)?;
     }
     a.outputs.start(&mut session)?;
+    a.audio.start(&mut session)?;
     let (w, h) = (model.grid.width(), model.grid.height());
     let rec = session
         .open_heights_recording(&out, a.format, every)?
@@ -189,6 +200,8 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
         // the end of the run, or the last finite state, is on disk too
         session.write_frame_now()?;
     }
+    // what was heard up to here is kept, a diverged run's too
+    a.audio.finish(&mut session)?;
     let rec = session.heights_recording().expect("recording since the start");
     let gif = if a.gif { rec.write_animation("animation.gif", 25)? } else { None };
     let frames = rec.written();

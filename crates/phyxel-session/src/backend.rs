@@ -98,6 +98,17 @@ impl Placement {
         }
     }
 
+    /// Where a model that is listened to runs: `auto` becomes the CPU, whose
+    /// heights a sample a step reads in place (a GPU would read its whole
+    /// field back every step). An explicit choice stays.
+    pub fn for_listening(mut self) -> Placement {
+        if self.choice == BackendChoice::Auto {
+            self.choice = BackendChoice::Cpu;
+            self.gpu = None;
+        }
+        self
+    }
+
     pub fn with_threads(mut self, threads: Option<usize>) -> Placement {
         self.threads = threads;
         self

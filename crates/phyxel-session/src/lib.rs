@@ -14,7 +14,8 @@
 //! * recording ([`record`]): heights every K steps exactly, GMS takes, CSV logs;
 //! * live output ([`outputs`]): what each marker feels and the field, to
 //!   other programs over OSC, UDP, TCP or shared memory, each at its own rate;
-//! * the look ([`look`]): the preset's, and the automatic range.
+//! * the look ([`look`]): the preset's, and the automatic range;
+//! * listening ([`audio`]): listening points sampled every step, to WAV or to the front end.
 //!
 //! A volume (the 3D DPCM) runs in a [`VolumeSession`] under the same rules.
 //!
@@ -23,6 +24,7 @@
 // `!(a < b)` is how this crate says "not less, or NaN": the NaN cases matter.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod audio;
 pub mod backend;
 pub mod look;
 pub mod open;
@@ -89,6 +91,8 @@ pub struct Session {
     field: Vec<f32>,
     /// Live parameters taken from sources, not yet handed to the front end.
     live_changes: Vec<(String, f64)>,
+    /// Listening points, sampled after every step while set.
+    listening: Option<audio::Listening>,
 }
 
 impl Session {
@@ -125,6 +129,7 @@ impl Session {
             markers: Vec::new(),
             field: Vec::new(),
             live_changes: Vec::new(),
+            listening: None,
         })
     }
 
@@ -409,8 +414,8 @@ impl Session {
             let every = AutoRange::every(self.coef.tech);
             k = k.min(every - t0 % every);
             let coupled = self.sources.feel_the_coat();
-            if coupled {
-                // what the markers feel goes back before the next step
+            if coupled || self.listening.is_some() {
+                // what the markers feel goes back before the next step; every step is heard
                 k = 1;
             }
             let k = k as usize;
@@ -427,6 +432,11 @@ impl Session {
             self.markers.clone_from(&self.frames[k - 1]);
             if coupled {
                 self.sources.feel(self.sim.reactions());
+            }
+            if let Some(l) = &mut self.listening {
+                if let Err(e) = l.after_step(&self.sim, &self.coef) {
+                    recording_error = Some(e);
+                }
             }
             if let Err(e) = self.recording.markers(&self.frames[..k], t0, dt) {
                 recording_error = Some(e);
@@ -575,9 +585,65 @@ impl Session {
         self.sim.reactions()
     }
 
-    /// Whether the backend computes reactions: an output or a coupled source needs them.
+    /// Whether the backend computes reactions: an output, a coupled source
+    /// or a listening point on a marker needs them.
     fn wants_reactions(&self) -> bool {
-        self.reactions_asked || !self.outputs.is_empty() || self.sources.feel_the_coat()
+        self.reactions_asked
+            || !self.outputs.is_empty()
+            || self.sources.feel_the_coat()
+            || self.listening.as_ref().is_some_and(|l| l.listener().needs_reactions())
+    }
+
+    // ── listening ─────────────────────────────────────────────────────
+
+    /// Listen at `specs`, mixed to `channels`, from the next step on (one
+    /// step at a time from then); an empty list stops listening (a WAV being
+    /// written is closed: what it holds).
+    pub fn listen(
+        &mut self,
+        specs: &[phyxel::audio::ListenSpec],
+        channels: usize,
+    ) -> anyhow::Result<Option<phyxel::audio::wav::WavSummary>> {
+        let closed = self.finish_audio()?;
+        self.listening =
+            if specs.is_empty() { None } else { Some(audio::Listening::new(specs, channels, &self.coef)?) };
+        self.sync_reactions();
+        Ok(closed)
+    }
+
+    /// Listen where the model's `[audio]` says; an error when it says nothing.
+    pub fn listen_as_the_model_says(&mut self) -> anyhow::Result<()> {
+        match &self.model.audio {
+            Some(a) if !a.listen.is_empty() => {
+                let (specs, channels) = (a.listen.clone(), a.channels);
+                self.listen(&specs, channels).map(|_| ())
+            }
+            _ => anyhow::bail!(
+                "{} has no listening point (`[[audio.listen]]` in the model, or `--listen I,J` on the command line)",
+                self.origin
+            ),
+        }
+    }
+
+    pub fn listening(&self) -> Option<&audio::Listening> {
+        self.listening.as_ref()
+    }
+
+    pub fn listening_mut(&mut self) -> Option<&mut audio::Listening> {
+        self.listening.as_mut()
+    }
+
+    /// Write what the listening points hear into a WAV file (listening must be on).
+    pub fn record_audio(&mut self, path: &std::path::Path, format: phyxel::audio::SampleFormat) -> anyhow::Result<()> {
+        match &mut self.listening {
+            Some(l) => l.record(path, format),
+            None => anyhow::bail!("nothing to record into {}: no listening point is set", path.display()),
+        }
+    }
+
+    /// Close the WAV file being written, if any: what it holds.
+    pub fn finish_audio(&mut self) -> anyhow::Result<Option<phyxel::audio::wav::WavSummary>> {
+        self.listening.as_mut().map_or(Ok(None), |l| l.finish())
     }
 
     /// Compute what each marker feels after every batch even without an

@@ -21,6 +21,8 @@
 //!   each marker feels;
 //! * [`volume`] — the 3D DPCM: a block of phyxels with vector
 //!   displacements, its coefficients, reference and fast kernels;
+//! * [`audio`] — sound: listening points at audio rate, the lattice's
+//!   modes, WAV files;
 //! * [`output`] — deformation frames to PNG / PNG16 / EXR / NPY, colour maps
 //!   and rendering methods;
 //! * [`pipeline`] — a model's own marker source (its paths, or a CSV file)
@@ -31,6 +33,7 @@
 // `!(a < b)` is how this crate says "not less, or NaN": the NaN cases matter.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod audio;
 pub mod bench;
 pub mod coefficients;
 pub mod geometry;

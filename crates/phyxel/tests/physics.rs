@@ -216,7 +216,8 @@ fn symmetric_input_gives_symmetric_field() {
     }
 }
 
-/// Determinism: 1 and 2 threads, and blocked or single steps, give the same bits.
+/// Determinism: 1 and 2 threads, blocked or single steps, and a small
+/// grid stepped on the calling thread or on the pool's give the same bits.
 #[test]
 fn thread_count_and_blocking_do_not_change_bits() {
     for name in ["ripples", "sandy-terrain", "oil-painting", "wide-waves", "loose-soil-tracks"] {
@@ -224,6 +225,8 @@ fn thread_count_and_blocking_do_not_change_bits() {
         let run = |threads: usize, block: usize| {
             let mut sim = CpuSimulation::with_threads(coef(&m), Some(threads));
             sim.set_block_steps(block);
+            // the first run on the calling thread, the others on the pool's
+            sim.set_inline(threads == 1 && block == 1);
             // the presets' paths, or random walks for those driven by a scene
             let frames = phyxel::pipeline::scripted_frames(&m, 300);
             let refs: Vec<&[Marker]> = frames.iter().map(Vec::as_slice).collect();
@@ -261,6 +264,7 @@ fn overlapping_markers_across_bands_do_not_change_bits() {
     let run = |threads: usize, block: usize| {
         let mut sim = CpuSimulation::with_threads(coef(&m), Some(threads));
         sim.set_block_steps(block);
+        sim.set_inline(threads == 1 && block == 1);
         sim.step_many(&refs).unwrap();
         sim.heights().to_vec()
     };

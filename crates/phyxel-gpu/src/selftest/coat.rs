@@ -133,7 +133,7 @@ pub fn rest_state_stays(g: &Arc<Gpu>) -> Result<String, String> {
 pub fn random_models_agree(gpu: Option<&Arc<Gpu>>, seed: u64, cases: usize) -> Result<String, String> {
     let mut d = Draw(seed);
     for _ in 0..cases {
-        let (s, w, h, steps) = (d.next(), d.int(3, 39) as usize, d.int(3, 39) as usize, d.int(100, 299) as usize);
+        let (s, w, h, steps) = (d.word(), d.int(3, 39) as usize, d.int(3, 39) as usize, d.int(100, 299) as usize);
         agree_on(gpu.cloned(), s, w, h, steps)?;
     }
     for (k, (w, h)) in AWKWARD.into_iter().enumerate() {
@@ -198,7 +198,7 @@ pub fn draw_model(seed: u64, w: usize, h: usize, dir: &Path) -> Model {
                 "base = \"{}\"\nprobability = {}\nseed = {}\n",
                 d.pick(&["axis", "diagonal", "moore"]),
                 d.f(0.0, 1.0),
-                d.next() % 1000
+                d.word() % 1000
             )
         }
         "custom" => {

@@ -107,7 +107,7 @@ pub fn random_volumes_agree(gpu: Option<&Arc<Gpu>>, seed: u64, cases: usize) -> 
     let mut d = Draw(seed);
     let (mut ran, mut same) = (0, 0);
     for _ in 0..cases {
-        if let Agreement::Agreed { bits } = agree(gpu, d.next(), 60)? {
+        if let Agreement::Agreed { bits } = agree(gpu, d.word(), 60)? {
             ran += 1;
             same += bits as usize;
         }
@@ -151,11 +151,11 @@ pub fn draw_model(seed: u64, dir: &Path) -> (Model, String) {
     );
     if topology == "custom" {
         // links across layers, 1 to 3 phyxels away on each axis, with their weights
-        let entries: Vec<String> = (0..1 + d.next() % 4)
+        let entries: Vec<String> = (0..1 + d.word() % 4)
             .map(|_| {
                 let mut o = [0i64; 3];
                 while o == [0, 0, 0] {
-                    o = [d.next() % 5, d.next() % 5, d.next() % 3].map(|v| v as i64 - 2);
+                    o = [d.word() % 5, d.word() % 5, d.word() % 3].map(|v| v as i64 - 2);
                 }
                 format!("[{}, {}, {}, {}]", o[0], o[1], o[2], d.f(0.2, 1.0))
             })

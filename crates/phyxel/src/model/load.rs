@@ -4,7 +4,7 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use super::{Edge, Model, TopologyKind};
+use super::{default_step, Edge, Model, TopologyKind};
 
 /// Where a model's text came from, for error messages and relative paths.
 #[derive(Debug, Clone, PartialEq)]
@@ -111,6 +111,12 @@ impl Model {
             let line = e.span().map(|s| line_of(text, s.start)).unwrap_or(1);
             ModelError::Syntax { source_name: source.to_string(), line, message: e.message().trim().to_string() }
         })?;
+        // `[time] rate` sets the step (given both, `check` holds them to agree)
+        if let Some(r) = model.time.rate {
+            if model.time.step == default_step() && r > 0.0 && r.is_finite() {
+                model.time.step = 1.0 / r;
+            }
+        }
         if model.name.is_empty() {
             model.name = match source {
                 Origin::BuiltIn(n) => n.clone(),
@@ -237,6 +243,25 @@ impl Model {
         }
         if !(self.time.step > 0.0 && self.time.step.is_finite()) {
             bad("time.step", format!("must be a positive number of seconds, got {}", self.time.step));
+        }
+        if let Some(r) = self.time.rate {
+            if !(r > 0.0 && r.is_finite()) {
+                bad("time.rate", format!("must be a positive number of steps a second (Hz), got {r}"));
+            } else if (self.time.step * r - 1.0).abs() > 1e-9 {
+                bad("time.rate", format!("is {r} Hz but time.step is {} s: give one of them", self.time.step));
+            }
+        }
+        if let Some(a) = &self.audio {
+            if !(1..=64).contains(&a.channels) {
+                bad("audio.channels", format!("must be 1 to 64, got {}", a.channels));
+            } else {
+                let [w, h] = [self.grid.size[0], self.grid.size[1]];
+                for (k, p) in a.listen.iter().enumerate() {
+                    if let Err(e) = p.place(w, h, a.channels) {
+                        bad("audio.listen", format!("point {}: {e}", k + 1));
+                    }
+                }
+            }
         }
         if !(self.time.mass > 0.0 && self.time.mass.is_finite()) {
             bad("time.mass", format!("must be a positive mass in kg, got {}", self.time.mass));

@@ -50,6 +50,9 @@ pub struct Model {
     /// How previews of this preset look best (the CLI's defaults).
     #[serde(default)]
     pub preview: Preview,
+    /// How the model sounds: its listening points and channels (docs/audio.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub audio: Option<AudioSection>,
     /// The upstream scene (`smoke`, `boats`, …) whose markers this preset is
     /// made for: `run` and `render` step it when no other source is given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -167,6 +170,10 @@ pub struct Time {
     /// Mass of one phyxel in kg.
     #[serde(default = "one")]
     pub mass: f64,
+    /// Steps a second (Hz), for a sounding model at audio rate: sets `step`
+    /// to `1/rate` (docs/audio.md). Given with `step`, the two must agree.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate: Option<f64>,
 }
 
 /// How a parameter in physical units becomes the value a step uses
@@ -198,11 +205,28 @@ impl PerStep {
 
 impl Default for Time {
     fn default() -> Self {
-        Time { step: default_step(), mass: 1.0 }
+        Time { step: default_step(), mass: 1.0, rate: None }
     }
 }
 
-fn default_step() -> f64 {
+/// `[audio]`: the listening points a front end plays or writes when asked
+/// for sound (docs/audio.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AudioSection {
+    /// Output channels (1 mono, 2 stereo, …).
+    #[serde(default = "one_channel")]
+    pub channels: usize,
+    /// The listening points, `[[audio.listen]]`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub listen: Vec<crate::audio::ListenSpec>,
+}
+
+fn one_channel() -> usize {
+    1
+}
+
+pub(crate) fn default_step() -> f64 {
     0.001
 }
 fn one() -> f64 {

@@ -95,7 +95,15 @@ pub struct CpuSimulation {
     /// `pool.install`, so a run of many steps wakes the workers once, not
     /// once per step (a wake-up costs tens of µs on a small VM).
     pool: Arc<rayon::ThreadPool>,
+    /// A grid this small is stepped on the calling thread: handing a step
+    /// to the pool and back costs more than the step (a sounding model at
+    /// audio rate, 64² phyxels, is stepped one sample at a time).
+    inline: bool,
 }
+
+/// Grids of at most this many phyxels step on the calling thread (128²:
+/// about 8 µs a step on one core, where a hand-over to the pool costs ~5 µs).
+const INLINE_PHYXELS: usize = 128 * 128;
 
 impl CpuSimulation {
     /// A simulation at rest on the global rayon pool (all cores).
@@ -136,6 +144,7 @@ impl CpuSimulation {
             bands_per_thread: std::env::var("PHYXEL_BANDS").ok().and_then(|v| v.parse().ok()).unwrap_or(1usize).max(1),
             isa: Isa::detect(),
             pool,
+            inline: n <= INLINE_PHYXELS,
             coef,
         }
     }
@@ -156,6 +165,13 @@ impl CpuSimulation {
 
     pub fn block_steps(&self) -> usize {
         self.block_steps
+    }
+
+    /// Step on the calling thread (`true`), or always on the pool's
+    /// threads; by default small grids step inline ([`INLINE_PHYXELS`]).
+    /// The same bits either way (the tests hold them so).
+    pub fn set_inline(&mut self, on: bool) {
+        self.inline = on;
     }
 
     pub fn threads(&self) -> usize {
@@ -180,6 +196,27 @@ impl CpuSimulation {
     }
 
     /// What the markers of the last step feel in the state now (when asked for).
+    /// Run steps (then what the markers feel) on the pool's threads, or
+    /// on this one for a small grid, with subnormals flushed as on the pool's.
+    fn on_threads(
+        &mut self,
+        steps: impl FnOnce(&mut Self) -> Result<(), SimulationError> + Send,
+    ) -> Result<(), SimulationError> {
+        if self.inline {
+            let old = super::flush_subnormals();
+            let r = steps(self);
+            self.react();
+            super::restore_subnormals(old);
+            return r;
+        }
+        let pool = self.pool.clone();
+        pool.install(|| {
+            let r = steps(self);
+            self.react();
+            r
+        })
+    }
+
     fn react(&mut self) {
         let st = &mut self.state;
         st.reactions.after_steps(&self.coef, &st.z, &st.zp, st.markers.as_slice());
@@ -202,7 +239,11 @@ impl CpuSimulation {
         }
         if let Some(q) = self.coef.quantiser {
             let rpb = self.rows_per_band;
-            self.z_next.par_chunks_mut(w * rpb).for_each(|c| c.iter_mut().for_each(|z| *z = q.apply(*z)));
+            if self.inline {
+                self.z_next.iter_mut().for_each(|z| *z = q.apply(*z));
+            } else {
+                self.z_next.par_chunks_mut(w * rpb).for_each(|c| c.iter_mut().for_each(|z| *z = q.apply(*z)));
+            }
         }
         // rotate: n−1 ← n ← n+1 (the old n−1 buffer becomes scratch)
         std::mem::swap(&mut self.state.zp, &mut self.state.z);
@@ -237,15 +278,19 @@ impl CpuSimulation {
             if self.params.plastic { self.l_next.chunks_mut(w * rpb).collect() } else { Vec::new() };
         l_chunks.resize_with(self.z_next.len().div_ceil(w * rpb), || &mut []);
         let z_next = &mut self.z_next;
-        let work = || {
-            z_next
-                .par_chunks_mut(w * rpb)
-                .zip(l_chunks.into_par_iter())
+        if self.inline {
+            return z_next
+                .chunks_mut(w * rpb)
+                .zip(l_chunks)
                 .enumerate()
-                .map(|(b, (oz, ol))| run_band(isa, &ctx, b * rpb, oz, ol, step).is_some())
-                .reduce(|| false, |a, b| a | b)
-        };
-        work()
+                .fold(false, |bad, (b, (oz, ol))| bad | run_band(isa, &ctx, b * rpb, oz, ol, step).is_some());
+        }
+        z_next
+            .par_chunks_mut(w * rpb)
+            .zip(l_chunks.into_par_iter())
+            .enumerate()
+            .map(|(b, (oz, ol))| run_band(isa, &ctx, b * rpb, oz, ol, step).is_some())
+            .reduce(|| false, |a, b| a | b)
     }
 
     /// Advance the wavefront kernel by `sets.len()` steps, the markers of
@@ -284,16 +329,21 @@ impl CpuSimulation {
             splat: splat::row_forces_for(self.isa),
         };
         let (isa, steps, z_next) = (self.isa, &self.steps[..t], &mut self.z_next);
-        let work = || {
-            z_next
-                .par_chunks_mut(chunk)
-                .zip(zp_chunks.into_par_iter())
-                .zip(l_chunks.into_par_iter())
-                .enumerate()
-                .map(|(b, ((z, zp), l))| run_wave(isa, &pass, wavefront::Out { a: b * band_rows, z, zp, l }, steps))
-                .reduce(|| false, |a, b| a | b)
-        };
-        work()
+        if self.inline {
+            return z_next.chunks_mut(chunk).zip(zp_chunks).zip(l_chunks).enumerate().fold(
+                false,
+                |bad, (b, ((z, zp), l))| {
+                    bad | run_wave(isa, &pass, wavefront::Out { a: b * band_rows, z, zp, l }, steps)
+                },
+            );
+        }
+        z_next
+            .par_chunks_mut(chunk)
+            .zip(zp_chunks.into_par_iter())
+            .zip(l_chunks.into_par_iter())
+            .enumerate()
+            .map(|(b, ((z, zp), l))| run_wave(isa, &pass, wavefront::Out { a: b * band_rows, z, zp, l }, steps))
+            .reduce(|| false, |a, b| a | b)
     }
 
     fn step_many_inner(&mut self, frames: &[&[Marker]]) -> Result<(), SimulationError> {
@@ -507,21 +557,11 @@ impl Backend for CpuSimulation {
     }
 
     fn step(&mut self) -> Result<(), SimulationError> {
-        let pool = self.pool.clone();
-        pool.install(|| {
-            let r = self.step_inner();
-            self.react();
-            r
-        })
+        self.on_threads(|s| s.step_inner())
     }
 
     fn step_many(&mut self, frames: &[&[Marker]]) -> Result<(), SimulationError> {
-        let pool = self.pool.clone();
-        pool.install(|| {
-            let r = self.step_many_inner(frames);
-            self.react();
-            r
-        })
+        self.on_threads(|s| s.step_many_inner(frames))
     }
 
     fn steps_done(&self) -> u64 {

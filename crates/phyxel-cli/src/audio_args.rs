@@ -1,0 +1,70 @@
+//! The sound flags of `run` (docs/audio.md): listening points into a WAV file.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+
+use phyxel::audio::{ListenSpec, SampleFormat};
+use phyxel_session::Session;
+
+#[derive(Args, Default)]
+pub struct AudioArgs {
+    /// Write what the listening points hear, a sample a step, into this WAV file
+    /// (the model's `[[audio.listen]]` points, or --listen).
+    #[arg(long, value_name = "FILE.wav")]
+    pub audio: Option<PathBuf>,
+    /// A listening point, I,J[:QUANTITY[:GAIN[:CHANNEL]]] (quantity: displacement or velocity)
+    /// or marker=ID[:GAIN[:CHANNEL]] (its contact force); repeat for more. Replaces the model's points.
+    #[arg(long, value_name = "POINT", requires = "audio")]
+    pub listen: Vec<ListenSpec>,
+    /// Channels the --listen points mix to (default: the model's, else 1).
+    #[arg(long, value_name = "N", requires = "audio")]
+    pub channels: Option<usize>,
+    /// WAV samples: 16 or 24-bit PCM (full scale at ±1, beyond it clipped and counted) or float.
+    #[arg(long, value_name = "16|24|float", default_value = "16", requires = "audio")]
+    pub audio_format: SampleFormat,
+}
+
+impl AudioArgs {
+    /// Whether a WAV file is asked for (then the model runs on the CPU unless a backend was named).
+    pub fn wanted(&self) -> bool {
+        self.audio.is_some()
+    }
+
+    /// Start listening and recording before the first step.
+    pub fn start(&self, session: &mut Session) -> Result<()> {
+        let Some(path) = &self.audio else { return Ok(()) };
+        if self.listen.is_empty() {
+            session.listen_as_the_model_says()?;
+        } else {
+            let channels = self.channels.or(session.model().audio.as_ref().map(|a| a.channels)).unwrap_or(1);
+            session.listen(&self.listen, channels)?;
+        }
+        session.record_audio(path, self.audio_format)?;
+        Ok(())
+    }
+
+    /// Close the WAV file and say what it holds.
+    pub fn finish(&self, session: &mut Session) -> Result<()> {
+        if let Some(s) = session.finish_audio()? {
+            let channels = session.listening().map_or(1, |l| l.listener().channels());
+            println!(
+                "audio: {} — {} frames ({:.2} s at {} Hz, {channels} channel{}), peak {:.3}",
+                s.path.display(),
+                s.frames,
+                s.frames as f64 / s.rate as f64,
+                s.rate,
+                if channels == 1 { "" } else { "s" },
+                s.peak
+            );
+            if s.clipped > 0 {
+                eprintln!(
+                    "warning: {} samples were beyond full scale and clipped: lower the points' gains (peak {:.3}), or write `--audio-format float`",
+                    s.clipped, s.peak
+                );
+            }
+        }
+        Ok(())
+    }
+}
