@@ -79,6 +79,21 @@ fn textwrap(text: &str, width: usize, indent: &str) -> String {
     lines.join("\n")
 }
 
+/// The lattice's lowest modes in Hz and their decay (docs/audio.md#modes).
+fn print_modes(c: &Coefficients) {
+    match phyxel::audio::lowest_modes(c, 5) {
+        Ok(modes) if !modes.is_empty() => {
+            println!("lowest modes ({} Hz steps; mode (p, q), frequency, decay to 1/e):", 1.0 / c.tech);
+            for m in modes {
+                let tau = if m.tau.is_finite() { format!("{:.4} s", m.tau) } else { "none (undamped)".into() };
+                println!("  ({}, {})  {:>10.3} Hz  {tau}", m.p, m.q, m.hz);
+            }
+        }
+        Ok(_) => println!("lowest modes: none rings (every mode overdamped)"),
+        Err(why) => println!("lowest modes: not computed: {why}"),
+    }
+}
+
 pub fn check(preset: &str, force: bool) -> Result<()> {
     let (model, source) = presets::resolve(preset)?;
     let volume =
@@ -143,6 +158,9 @@ pub fn check(preset: &str, force: bool) -> Result<()> {
         s.lambda_k + 2.0 * s.lambda_z,
         s.margin
     );
+    if volume.is_none() {
+        print_modes(&c);
+    }
     let coupling = coupling_check(&model, &c)?;
     if let Some(cs) = &coupling {
         println!(

@@ -5,3 +5,4 @@
 mod coupling;
 mod outputs;
 mod session;
+mod sound;

@@ -629,10 +629,14 @@ fn bench_is_the_papers_table_1_configuration() {
 }
 
 /// Every built-in preset's description is held to by a check that names
-/// it in a `// promise:` line, here or in the session's coupling tests.
+/// it in a `// promise:` line, here or in the session's coupling and sound tests.
 #[test]
 fn every_preset_has_a_check_of_its_promise() {
-    let sources = [include_str!("paper.rs"), include_str!("../../phyxel-session/tests/coupling.rs")];
+    let sources = [
+        include_str!("paper.rs"),
+        include_str!("../../phyxel-session/tests/coupling.rs"),
+        include_str!("../../phyxel-session/tests/sound.rs"),
+    ];
     let promised: Vec<&str> = sources
         .iter()
         .flat_map(|s| s.lines())

@@ -8,4 +8,5 @@ mod formats;
 mod markers;
 mod model;
 mod physics;
+mod sound;
 mod volume;

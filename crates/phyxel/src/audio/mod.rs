@@ -1,7 +1,9 @@
 //! Sound from the coat (docs/audio.md): a sounding model stepped at audio
 //! rate (one step a sample), its listening points ([`listen`]) mixed to
-//! channels, the lattice's modes ([`modes`]), and WAV files ([`wav`]).
+//! channels, the lattice's modes ([`modes`]), WAV files ([`wav`]), and
+//! the measures the checks hear a sound with ([`analysis`]).
 
+pub mod analysis;
 pub mod listen;
 pub mod modes;
 pub mod wav;

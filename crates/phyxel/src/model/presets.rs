@@ -20,6 +20,7 @@ pub const BUILT_IN: &[(&str, &str)] = &[
     ("boats-afloat", include_str!("../../presets/boats-afloat.toml")),
     ("vehicles-sinking", include_str!("../../presets/vehicles-sinking.toml")),
     ("digging-resisted", include_str!("../../presets/digging-resisted.toml")),
+    ("struck-membrane", include_str!("../../presets/struck-membrane.toml")),
     ("bench", include_str!("../../presets/bench.toml")),
 ];
 

@@ -1,0 +1,81 @@
+//! The sounding presets heard through the session (docs/audio.md): each
+//! preset's description held to a number, and the same samples on every
+//! run and thread count.
+
+use phyxel::audio::analysis::{cents, channel, magnitude, rms, strongest};
+use phyxel::audio::lowest_modes;
+use phyxel_session::{BackendChoice, Placement, Session, Simulation};
+
+/// `seconds` of `preset` heard at its own listening points (interleaved frames).
+fn heard(preset: &str, seconds: f64, threads: Option<usize>) -> (Session, Vec<f32>) {
+    heard_on(preset, seconds, threads, |_| {})
+}
+
+/// [`heard`] with the CPU kernel set up by `kernel` first.
+fn heard_on(
+    preset: &str,
+    seconds: f64,
+    threads: Option<usize>,
+    kernel: impl FnOnce(&mut phyxel::CpuSimulation),
+) -> (Session, Vec<f32>) {
+    let placement = Placement::new(BackendChoice::Cpu).with_threads(threads);
+    let mut s = Session::open(preset, None, false, placement).unwrap();
+    if let Simulation::Cpu(c) = s.simulation_mut() {
+        kernel(c);
+    }
+    s.start_own_source().unwrap();
+    s.listen_as_the_model_says().unwrap();
+    s.listening_mut().unwrap().keep(true);
+    let steps = (seconds / s.coefficients().tech).round() as u64;
+    s.step(steps).unwrap();
+    let mut out = Vec::new();
+    s.listening_mut().unwrap().take(&mut out);
+    assert_eq!(out.len() as u64, steps * s.listening().unwrap().listener().channels() as u64);
+    (s, out)
+}
+
+// promise: struck-membrane
+// Struck once, it rings at the lattice's modes (the strongest sound within a
+// cent of one; the lowest two there as peaks) and dies away in about a second.
+#[test]
+fn the_struck_membrane_rings_at_its_modes_and_dies_away() {
+    let (s, frames) = heard("struck-membrane", 1.0, None);
+    let rate = 1.0 / s.coefficients().tech;
+    let modes: Vec<f64> = lowest_modes(s.coefficients(), 8).unwrap().iter().map(|m| m.hz).collect();
+    for c in 0..2 {
+        let x = channel(&frames, 2, c);
+        let top = strongest(&x, 100.0, 2000.0, rate);
+        let nearest = modes.iter().map(|&f| cents(top, f).abs()).fold(f64::INFINITY, f64::min);
+        eprintln!("channel {c}: strongest at {top:.3} Hz, {nearest:.4} cents from a mode");
+        assert!(nearest < 1.0, "channel {c}: the strongest sound, {top:.2} Hz, is no mode ({modes:?})");
+        let bin = rate / x.len() as f64;
+        for &f in &modes[..2] {
+            let (at, beside) = (magnitude(&x, f, rate), magnitude(&x, f + 4.0 * bin, rate));
+            assert!(
+                at > 10.0 * beside,
+                "channel {c}: no peak at the mode of {f:.2} Hz ({at:.3e} against {beside:.3e})"
+            );
+        }
+        // after the strike at 10 ms, and in the last tenth of the second
+        let n = x.len();
+        let (early, late) = (rms(&x[n / 50..n / 50 + n / 10]), rms(&x[n - n / 10..]));
+        eprintln!("channel {c}: RMS {early:.4} after the strike, {late:.4} at 0.9 s");
+        assert!(early > 0.05 && late < 0.4 * early, "channel {c}: RMS {early:.4} then {late:.4}");
+    }
+}
+
+/// The same samples, bit for bit, on every run: stepped on the calling
+/// thread or on two of the pool's, and on every instruction set this CPU has.
+#[test]
+fn a_sound_is_the_same_on_every_run_thread_count_and_instruction_set() {
+    let (_, one) = heard("struck-membrane", 0.05, Some(1));
+    assert!(one.iter().any(|v| *v != 0.0), "silence");
+    let same = |other: &[f32]| one.iter().zip(other).all(|(a, b)| a.to_bits() == b.to_bits());
+    assert!(same(&heard("struck-membrane", 0.05, Some(1)).1), "two runs differ");
+    let (_, pooled) = heard_on("struck-membrane", 0.05, Some(2), |c| c.set_inline(false));
+    assert!(same(&pooled), "the pool's threads changed the sound");
+    for isa in [phyxel::Isa::Avx2, phyxel::Isa::Baseline] {
+        let (_, other) = heard_on("struck-membrane", 0.05, Some(1), |c| c.set_isa(isa));
+        assert!(same(&other), "{isa:?} changed the sound");
+    }
+}
