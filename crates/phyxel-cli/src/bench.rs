@@ -84,6 +84,11 @@ pub struct BenchArgs {
     /// live output cost a step (the first of --markers, 300 by default).
     #[arg(long)]
     outputs: bool,
+    /// Instead of the table: a sounding model at audio rate (the struck-membrane skin at 64² and
+    /// 128², its marker and a listening point, stepped through the session a sample a step)
+    /// against real time.
+    #[arg(long)]
+    audio: bool,
     /// Instead of the table: the volume's table (the 3D DPCM), cubes of --cubes phyxels a side
     /// × --markers (1, 300, 1000 by default), on each --backend.
     #[arg(long = "3d")]
@@ -111,6 +116,9 @@ pub fn bench_cmd(a: BenchArgs) -> Result<()> {
             return crate::upstream::bench_upstream();
         }
         return crate::upstream::bench_coated(&names, a.grid, a.threads, a.steps.max(256) as u64);
+    }
+    if a.audio {
+        return bench_audio(a.threads);
     }
     if a.outputs {
         let m = if a.markers == [1, 20, 50, 100, 300, 1000, 10000] { 300 } else { a.markers[0] };
@@ -342,6 +350,43 @@ fn bench_outputs(grid: [usize; 2], threads: Option<usize>, markers: usize, steps
     for (k, (name, _, _)) in rows.iter().enumerate() {
         let cost = if k == 0 { "—".to_string() } else { format!("{:+.1}%", 100.0 * (best[k] / best[0] - 1.0)) };
         println!("{:<28} {:>10.0} {:>12.1} {:>10}", name, 1.0 / best[k], best[k] * 1e6, cost);
+    }
+    Ok(())
+}
+
+/// `phyxel bench --audio`: the struck membrane at 64² and 128² heard at one
+/// point, through the session as `run --audio` steps it; steps/s against
+/// its rate, best of [`ROUNDS`] runs of a second of sound.
+fn bench_audio(threads: Option<usize>) -> Result<()> {
+    use phyxel_session::{Placement, Session};
+    use std::time::Instant;
+
+    println!("phyxel bench --audio — struck-membrane at 48 kHz, its marker, one listening point; best of {ROUNDS} × 1 s of sound");
+    println!("{:>8} {:>12} {:>10} {:>14}", "grid", "steps/s", "µs/step", "× real time");
+    for n in [64usize, 128] {
+        let mut best = f64::INFINITY;
+        let mut rate = 0.0;
+        let mut describe = String::new();
+        for _ in 0..ROUNDS {
+            let placement = Placement::new(BackendChoice::Cpu).with_threads(threads);
+            let mut s = Session::open("struck-membrane", Some([n, n]), false, placement)?;
+            s.start_own_source()?;
+            s.listen(&[phyxel::audio::ListenSpec::phyxel(n / 3, n / 2, phyxel::audio::Quantity::Displacement)], 1)?;
+            s.listening_mut().expect("listening").keep(true);
+            rate = 1.0 / s.coefficients().tech;
+            let steps = rate.round() as u64;
+            let t0 = Instant::now();
+            s.step(steps)?;
+            best = best.min(t0.elapsed().as_secs_f64() / steps as f64);
+            describe = s.simulation().describe();
+        }
+        println!(
+            "{:>8} {:>12.0} {:>10.2} {:>13.2}×   {describe}",
+            format!("{n}²"),
+            1.0 / best,
+            best * 1e6,
+            1.0 / (best * rate)
+        );
     }
     Ok(())
 }

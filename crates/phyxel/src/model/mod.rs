@@ -662,6 +662,16 @@ impl Model {
         // narrowed where the grid is too small for it (under half a side)
         let half = width.min(height).saturating_sub(1) / 2;
         m.boundary.band = m.boundary.band.min(half).max(1);
+        // listening points stay where they were on the coat, in proportion
+        if let Some(a) = &mut m.audio {
+            let [w0, h0] = [self.grid.size[0], self.grid.size[1]];
+            for p in &mut a.listen {
+                if let Some([i, j]) = &mut p.phyxel {
+                    *i = (*i * width / w0.max(1)).min(width.saturating_sub(1));
+                    *j = (*j * height / h0.max(1)).min(height.saturating_sub(1));
+                }
+            }
+        }
         if self.upstream.is_some() {
             m.grid.size = [width, height];
             m.grid.extent = Some(self.grid.extent());

@@ -592,6 +592,9 @@ impl Backend for CpuSimulation {
     }
 
     fn describe(&self) -> String {
+        if self.inline {
+            return format!("cpu ({}, on the calling thread: a small grid)", self.isa.name());
+        }
         let n = self.threads();
         format!("cpu ({}, {n} thread{})", self.isa.name(), if n == 1 { "" } else { "s" })
     }
