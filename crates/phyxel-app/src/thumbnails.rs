@@ -29,6 +29,7 @@ const GALLERY: &[(&str, &[u8])] = &[
     ("ripples", include_bytes!("../../../docs/gallery/ripples.png")),
     ("sandy-terrain", include_bytes!("../../../docs/gallery/sandy-terrain.png")),
     ("smoke-coating", include_bytes!("../../../docs/gallery/smoke-coating.png")),
+    ("struck-membrane", include_bytes!("../../../docs/gallery/struck-membrane.png")),
     ("terrain-generation", include_bytes!("../../../docs/gallery/terrain-generation.png")),
     ("vehicles-sinking", include_bytes!("../../../docs/gallery/vehicles-sinking.png")),
     ("wide-waves", include_bytes!("../../../docs/gallery/wide-waves.png")),

@@ -56,10 +56,36 @@ fn gallery_page(dir: &str) -> Result<()> {
         if let Some(mode) = &m.preview.mode {
             facts.push(format!("drawn as {mode}"));
         }
+        if let Some(a) = &m.audio {
+            facts.push(format!(
+                "heard at {} point{} ({} channel{}) at {:.0} Hz",
+                a.listen.len(),
+                plural(a.listen.len()),
+                a.channels,
+                plural(a.channels),
+                1.0 / m.time.step
+            ));
+        }
         println!("{}.\n", facts.join(", "));
+        if m.audio.is_some() {
+            // its sound, and what the sound is made of (docs/audio.md)
+            println!("Sound: [{name}.wav]({dir}/{name}.wav).\n\n![{name} spectrogram]({dir}/{name}-spectrogram.png)\n");
+            println!(
+                "```sh\nphyxel run --preset {name} --steps {} --audio {name}.wav\n```\n",
+                (1.0 / m.time.step).round()
+            );
+        }
         println!("```sh\nphyxel render --preset {name} --out {name}.mp4\n```\n");
     }
     Ok(())
+}
+
+fn plural(n: usize) -> &'static str {
+    if n == 1 {
+        ""
+    } else {
+        "s"
+    }
 }
 
 /// Words wrapped at `width`, each line indented.

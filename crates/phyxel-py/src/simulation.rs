@@ -249,6 +249,10 @@ fn step_error(e: StepError) -> PyErr {
     }
 }
 
+/// A listening point as the Python side passes it: `(i, j, quantity, gain,
+/// channel)`, or `(-1, id, "force", gain, channel)` for a marker.
+type PointTuple = (i64, i64, String, f64, Option<usize>);
+
 #[pymethods]
 impl NativeSimulation {
     #[new]
@@ -428,6 +432,80 @@ impl NativeSimulation {
                 (o.spec().describe(), c.sent, c.dropped, c.errors, c.last_error, file)
             })
             .collect()
+    }
+
+    /// Take `n` steps hearing `points` (each `(i, j, quantity, gain,
+    /// channel)` for a phyxel, `(-1, id, "force", gain, channel)` for a
+    /// marker; `None`: the model's `[[audio.listen]]`), mixed to `channels`:
+    /// an (n, channels) float32 array, a sample a step. The same points as
+    /// the last call go on hearing where it stopped (their DC blockers too).
+    #[pyo3(signature = (n, points = None, channels = None, progress = None))]
+    fn listen<'py>(
+        &self,
+        py: Python<'py>,
+        n: u64,
+        points: Option<Vec<PointTuple>>,
+        channels: Option<usize>,
+        progress: Option<Bound<'_, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let specs = match &points {
+            None => None,
+            Some(ps) => Some(
+                ps.iter()
+                    .enumerate()
+                    .map(|(k, (a, b, q, gain, channel))| {
+                        let quantity: phyxel::audio::Quantity =
+                            q.parse().map_err(|e| value_error(format!("points[{k}]: {e}")))?;
+                        let idx = |v: i64, what: &str| {
+                            usize::try_from(v).map_err(|_| value_error(format!("points[{k}]: {what} {v} is negative")))
+                        };
+                        let base = if *a < 0 {
+                            phyxel::audio::ListenSpec::marker(
+                                u32::try_from(*b).map_err(|_| value_error(format!("points[{k}]: marker id {b}")))?,
+                            )
+                        } else {
+                            phyxel::audio::ListenSpec::phyxel(idx(*a, "column")?, idx(*b, "row")?, quantity)
+                        };
+                        Ok(phyxel::audio::ListenSpec { quantity, gain: *gain, channel: *channel, ..base })
+                    })
+                    .collect::<PyResult<Vec<_>>>()?,
+            ),
+        };
+        {
+            let mut g = self.lock(py);
+            let s = &mut g.session;
+            let wanted_channels = channels.or(s.model().audio.as_ref().map(|a| a.channels)).unwrap_or(1);
+            let same = s.listening().is_some_and(|l| {
+                let l = l.listener();
+                l.channels() == wanted_channels && specs.as_ref().is_none_or(|sp| l.specs().eq(sp.iter()))
+            });
+            if !same {
+                match &specs {
+                    Some(sp) => s.listen(sp, wanted_channels).map(|_| ()),
+                    None => s.listen_as_the_model_says(),
+                }
+                .map_err(|e| value_error(format!("{e:#}")))?;
+            }
+            s.listening_mut().expect("listening").keep(true);
+        }
+        in_chunks(py, &self.inner, n, progress.as_ref(), |g, k| {
+            let s = &mut g.session;
+            py.detach(|| s.step(k)).map_err(step_error)
+        })?;
+        let mut g = self.lock(py);
+        let mut out = Vec::new();
+        let l = g.session.listening_mut().expect("listening");
+        let ch = l.listener().channels();
+        l.take(&mut out);
+        // heard between two calls by `step` is not kept (it would grow without end)
+        l.keep(false);
+        let rows = out.len() / ch;
+        numpy::PyArray1::from_vec(py, out).reshape([rows, ch])
+    }
+
+    /// Stop listening (steps batch again).
+    fn stop_listening(&self, py: Python<'_>) -> PyResult<()> {
+        self.lock(py).session.listen(&[], 1).map(|_| ()).map_err(anyhow_error)
     }
 
     fn track_reactions(&self, py: Python<'_>, on: bool) {

@@ -56,7 +56,7 @@ fn the_struck_membrane_rings_at_its_modes_and_dies_away() {
                 "channel {c}: no peak at the mode of {f:.2} Hz ({at:.3e} against {beside:.3e})"
             );
         }
-        // after the strike at 10 ms, and in the last tenth of the second
+        // after the strike (at 2 ms), and in the last tenth of the second
         let n = x.len();
         let (early, late) = (rms(&x[n / 50..n / 50 + n / 10]), rms(&x[n - n / 10..]));
         eprintln!("channel {c}: RMS {early:.4} after the strike, {late:.4} at 0.9 s");

@@ -298,6 +298,66 @@ class Simulation:
         keys = ("what", "sent", "dropped", "errors", "last_error", "file")
         return [dict(zip(keys, o)) for o in self._native.outputs()]
 
+    def listen(
+        self,
+        points: Any = None,
+        quantity: str = "displacement",
+        n: int = 48000,
+        gain: float = 1.0,
+        channels: Optional[int] = None,
+        markers: Any = None,
+        progress: Union[bool, Callable[[int, int], None], None] = None,
+    ) -> np.ndarray:
+        """Take ``n`` steps and hear them: an ``(n, channels)`` float32 array, a
+        sample a step (docs/audio.md).
+
+        ``points`` are where to listen: ``(i, j)`` phyxels (their
+        ``quantity``: ``"displacement"`` or ``"velocity"``, DC-blocked),
+        ``{"marker": id}`` for a marker's contact force, or dicts with the
+        model's keys (``phyxel``, ``marker``, ``quantity``, ``gain``,
+        ``channel``); ``None``: the model's ``[[audio.listen]]``. Each is
+        multiplied by ``gain`` and goes to its ``channel`` (every channel when
+        none). Calling again with the same points goes on where the last call
+        stopped. While listening, :meth:`step` takes one step at a time too
+        (what it hears is not kept); :meth:`stop_listening` ends it.
+        ``markers`` are held as for :meth:`step`.
+        """
+        n = _count(n)
+        if n < 0:
+            raise ValueError(f"n must be ≥ 0, got {n}")
+        specs = None
+        if points is not None:
+            if isinstance(points, (tuple, dict)) and not (isinstance(points, tuple) and points and isinstance(points[0], (tuple, list, dict))):
+                points = [points]
+            specs = []
+            for k, p in enumerate(points):
+                if isinstance(p, dict):
+                    q = p.get("quantity", "force" if "marker" in p else quantity)
+                    g = float(p.get("gain", gain))
+                    c = p.get("channel")
+                    if "marker" in p:
+                        specs.append((-1, int(p["marker"]), q, g, c))
+                    elif "phyxel" in p:
+                        i, j = p["phyxel"]
+                        specs.append((int(i), int(j), q, g, c))
+                    else:
+                        raise ValueError(f"points[{k}]: a dict needs `phyxel` or `marker`")
+                else:
+                    i, j = p
+                    specs.append((_count(i), _count(j), quantity, float(gain), None))
+        if markers is not None:
+            self.step(0, markers=markers)
+        cb = _progress_bar(n) if progress is True else (progress or None)
+        try:
+            return self._native.listen(n, specs, channels, cb)
+        finally:
+            if progress is True and cb is not None:
+                cb.close()
+
+    def stop_listening(self) -> None:
+        """Stop hearing the steps (:meth:`listen`): steps batch again."""
+        self._native.stop_listening()
+
     def track_reactions(self, on: bool = True) -> None:
         """Compute what each marker feels after every call to :meth:`step`
         (outputs and coupled scenes turn it on by themselves)."""
@@ -528,7 +588,7 @@ def _coat_only(name: str, is_property: bool):
 
 for _name in ("heights", "rest_lengths", "deformation", "velocity", "markers", "auto_range"):
     setattr(Volume, _name, _coat_only(_name, True))
-for _name in ("add_output", "remove_output", "outputs", "set", "get", "set_heights", "render"):
+for _name in ("add_output", "remove_output", "outputs", "set", "get", "set_heights", "render", "listen", "stop_listening"):
     setattr(Volume, _name, _coat_only(_name, False))
 
 def render(

@@ -213,6 +213,11 @@ impl Listener {
         self.channels
     }
 
+    /// The points, as given.
+    pub fn specs(&self) -> impl Iterator<Item = &ListenSpec> {
+        self.points.iter().map(|(_, s, _)| s)
+    }
+
     pub fn rate(&self) -> f64 {
         self.rate
     }
