@@ -68,6 +68,8 @@ pub struct ListenArgs {
     force: bool,
     #[command(flatten)]
     outputs: crate::output_args::OutputArgs,
+    #[command(flatten)]
+    audio: crate::audio_args::AudioArgs,
 }
 
 #[derive(serde::Serialize)]
@@ -119,6 +121,7 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
         return listen_volume(a, loaded, specs);
     }
     let placement = Placement::new(a.backend).with_threads(a.threads);
+    let placement = if a.audio.wanted() { placement.for_listening() } else { placement };
     let mut session = Session::new(loaded.model, loaded.origin, loaded.coef, placement)?;
     let tech = session.coefficients().tech;
     // every source and output is opened (and so checked) before the first step
@@ -147,6 +150,7 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
         }
     }
     a.outputs.start(&mut session)?;
+    a.audio.start(&mut session)?;
     if let Some(dir) = &a.out {
         let rec = session.open_heights_recording(dir, a.format, a.every)?;
         session.record_heights(Some(rec))?;
@@ -189,8 +193,12 @@ pub fn listen_cmd(a: ListenArgs) -> Result<()> {
         }
         if last.0.elapsed() >= Duration::from_secs(1) {
             ticks.push(Tick::print(&watched, start, &mut last, session.steps_done(), session.markers().len()));
+            if let Some(line) = crate::audio_args::AudioArgs::live_line(&session) {
+                println!("  {line}");
+            }
         }
     }
+    a.audio.finish(&mut session)?;
     session.finish_recording()?;
     let seconds = start.elapsed().as_secs_f64();
     let steps = session.steps_done();
@@ -245,6 +253,10 @@ fn listen_volume(a: ListenArgs, loaded: phyxel_session::Loaded, specs: Vec<Sourc
     anyhow::ensure!(
         a.outputs.is_empty(),
         "{origin}: live outputs (--osc-out, --field-out, …) send a 2D coat; a volume writes its frames with --out"
+    );
+    anyhow::ensure!(
+        !a.audio.wanted() && a.audio.listen.is_empty(),
+        "{origin}: a volume is not heard yet: listening points (--audio, --audio-out, --listen) are a coat's"
     );
     anyhow::ensure!(
         a.used_markers.is_none(),

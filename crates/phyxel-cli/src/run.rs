@@ -138,6 +138,9 @@ fn steps_bar(steps: u64) -> ProgressBar {
 }
 
 pub fn run_cmd(a: RunArgs) -> Result<()> {
+    if let Some(d) = &a.audio.audio_out {
+        bail!("--audio-out {d}: `run` steps as fast as it can; `phyxel listen --audio-out {d}` plays in real time");
+    }
     let loaded = phyxel_session::load_for(a.preset.as_deref(), a.upstream.as_deref(), a.grid, a.force)?;
     if let Some(w) = &loaded.warning {
         eprintln!("warning: {w}");
@@ -232,6 +235,11 @@ fn run_volume(a: RunArgs, loaded: phyxel_session::Loaded) -> Result<()> {
     anyhow::ensure!(
         a.outputs.is_empty(),
         "{}: live outputs (--osc-out, --field-out, …) send a 2D coat; a volume writes its frames to files",
+        loaded.origin
+    );
+    anyhow::ensure!(
+        !a.audio.wanted() && a.audio.listen.is_empty(),
+        "{}: a volume is not heard yet: listening points (--audio, --listen) are a coat's",
         loaded.origin
     );
     let Plan { every, out, colormap, source, placement } = Plan::of(&a, &model)?;

@@ -15,13 +15,15 @@
 //! * [`send`] and [`record`] — replaying a file to the network, recording
 //!   the network to a file;
 //! * [`wire::out`] — what goes back out: the forces frame, the OSC output
-//!   bundle, downsampled height blobs.
+//!   bundle, downsampled height blobs;
+//! * [`sound`] — samples to a sound device (a stub, or a card through cpal).
 
 pub mod flood;
 pub mod frame;
 pub mod record;
 pub mod send;
 pub mod sink;
+pub mod sound;
 pub mod source;
 
 pub mod wire {

@@ -7,6 +7,9 @@ use phyxel::audio::wav::WavSummary;
 use phyxel::audio::{ListenSpec, Listener, SampleFormat, WavWriter};
 use phyxel::{Backend, Coefficients};
 
+use phyxel_io::sound::SoundDevice;
+
+use crate::playback::Playback;
 use crate::Simulation;
 
 /// A session's listening points at work.
@@ -19,6 +22,8 @@ pub struct Listening {
     /// Heights and velocities read back from a backend that is not the CPU's.
     z: Vec<f32>,
     zp: Vec<f32>,
+    /// Played live, when asked.
+    playback: Option<Playback>,
 }
 
 impl Listening {
@@ -26,7 +31,15 @@ impl Listening {
     pub fn new(specs: &[ListenSpec], channels: usize, coef: &Coefficients) -> anyhow::Result<Listening> {
         let listener = Listener::new(specs, coef.width(), coef.height(), channels, 1.0 / coef.tech)
             .map_err(|e| anyhow::anyhow!("cannot listen: {e}"))?;
-        Ok(Listening { listener, wav: None, kept: None, frame: Vec::new(), z: Vec::new(), zp: Vec::new() })
+        Ok(Listening {
+            listener,
+            wav: None,
+            kept: None,
+            frame: Vec::new(),
+            z: Vec::new(),
+            zp: Vec::new(),
+            playback: None,
+        })
     }
 
     pub fn listener(&self) -> &Listener {
@@ -39,6 +52,18 @@ impl Listening {
             .map_err(anyhow::Error::msg)?;
         self.wav = Some(w);
         Ok(())
+    }
+
+    /// Play every frame from now on `device`, `buffer_frames` a buffer.
+    pub fn play(&mut self, device: Box<dyn SoundDevice>, buffer_frames: u32) -> anyhow::Result<()> {
+        self.playback = None;
+        self.playback = Some(Playback::start(device, self.listener.rate(), self.listener.channels(), buffer_frames)?);
+        Ok(())
+    }
+
+    /// The live playback, if one runs.
+    pub fn playback(&self) -> Option<&Playback> {
+        self.playback.as_ref()
     }
 
     /// Keep the frames for [`Listening::take`] (`false`: drop what is kept).
@@ -72,6 +97,9 @@ impl Listening {
         }
         if let Some(k) = &mut self.kept {
             k.extend_from_slice(&self.frame);
+        }
+        if let Some(p) = &mut self.playback {
+            p.push(&self.frame);
         }
         match &mut self.wav {
             Some(wav) => wav.write(&self.frame).map_err(|e| {

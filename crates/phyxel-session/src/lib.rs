@@ -29,6 +29,7 @@ pub mod backend;
 pub mod look;
 pub mod open;
 pub mod outputs;
+pub mod playback;
 pub mod record;
 pub mod sources;
 pub mod stroke;
@@ -638,6 +639,19 @@ impl Session {
         match &mut self.listening {
             Some(l) => l.record(path, format),
             None => anyhow::bail!("nothing to record into {}: no listening point is set", path.display()),
+        }
+    }
+
+    /// Play what the listening points hear on a sound device (listening must
+    /// be on): a lock-free ring between this thread and the device's.
+    pub fn play_audio(
+        &mut self,
+        device: Box<dyn phyxel_io::sound::SoundDevice>,
+        buffer_frames: u32,
+    ) -> anyhow::Result<()> {
+        match &mut self.listening {
+            Some(l) => l.play(device, buffer_frames),
+            None => anyhow::bail!("nothing to play: no listening point is set"),
         }
     }
 

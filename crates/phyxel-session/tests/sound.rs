@@ -79,3 +79,51 @@ fn a_sound_is_the_same_on_every_run_thread_count_and_instruction_set() {
         assert!(same(&other), "{isa:?} changed the sound");
     }
 }
+
+/// Live playback through the device boundary, with the card stubbed
+/// (`NullDevice`: a buffer of 256 frames every 5.3 ms on its own thread):
+/// the simulation is stalled on purpose for 40 ms now and then, and the
+/// device's callback still never waits (each fill well under a
+/// millisecond); it plays silence where the ring ran dry and counts it.
+#[test]
+fn live_sound_never_waits_for_a_stalled_simulation() {
+    use std::sync::atomic::Ordering::Relaxed;
+    use std::time::{Duration, Instant};
+
+    let placement = Placement::new(BackendChoice::Cpu);
+    let mut s = Session::open("struck-membrane", Some([32, 32]), false, placement).unwrap();
+    s.start_own_source().unwrap();
+    s.listen_as_the_model_says().unwrap();
+    let device = phyxel_io::sound::NullDevice::default();
+    let (calls, longest) = (device.calls.clone(), device.longest_ns.clone());
+    s.play_audio(Box::new(device), 256).unwrap();
+    s.set_pacing(phyxel::pacing::Pacing::RealTime { speed: 1.0 });
+    s.restart_clock();
+    let start = Instant::now();
+    let mut stalls = 0;
+    while start.elapsed() < Duration::from_millis(800) {
+        s.tick_or_wait(Duration::from_millis(2)).unwrap();
+        // a slow step now and then: the simulation falls 40 ms behind the card
+        if start.elapsed() > Duration::from_millis(150 * (stalls + 1)) {
+            std::thread::sleep(Duration::from_millis(40));
+            stalls += 1;
+        }
+    }
+    let p = s.listening().unwrap().playback().expect("playing");
+    let st = p.stats();
+    let (buffers, underruns) = (st.buffers.load(Relaxed), st.underruns.load(Relaxed));
+    let longest_us = longest.load(Relaxed) as f64 / 1e3;
+    eprintln!(
+        "{} buffers played in 0.8 s ({} calls), {underruns} underruns, {} overruns, longest fill {longest_us:.1} µs, {stalls} stalls of 40 ms, latency now {:.1} ms",
+        buffers,
+        calls.load(Relaxed),
+        st.overruns.load(Relaxed),
+        1e3 * p.latency()
+    );
+    // the card's pace held: 0.8 s is 150 buffers of 256 frames at 48 kHz
+    assert!(buffers >= 120, "{buffers} buffers played");
+    assert!(longest_us < 1000.0, "a fill took {longest_us} µs: it waited");
+    assert!(underruns >= stalls, "the stalls ran the ring dry: {underruns} underruns counted");
+    eprintln!("{}", p.summary());
+    assert!(p.mean_latency() <= 0.010, "latency {} s on average", p.mean_latency());
+}
