@@ -27,6 +27,7 @@ const GALLERY: &[(&str, &[u8])] = &[
     ("pinscreen", include_bytes!("../../../docs/gallery/pinscreen.png")),
     ("quantisation", include_bytes!("../../../docs/gallery/quantisation.png")),
     ("ripples", include_bytes!("../../../docs/gallery/ripples.png")),
+    ("sand-rub", include_bytes!("../../../docs/gallery/sand-rub.png")),
     ("sandy-terrain", include_bytes!("../../../docs/gallery/sandy-terrain.png")),
     ("smoke-coating", include_bytes!("../../../docs/gallery/smoke-coating.png")),
     ("struck-membrane", include_bytes!("../../../docs/gallery/struck-membrane.png")),

@@ -2,8 +2,9 @@
 //! preset's description held to a number, and the same samples on every
 //! run and thread count.
 
-use phyxel::audio::analysis::{cents, channel, magnitude, rms, strongest};
+use phyxel::audio::analysis::{cents, channel, flatness, magnitude, rms, strongest};
 use phyxel::audio::lowest_modes;
+use phyxel::Backend;
 use phyxel_session::{BackendChoice, Placement, Session, Simulation};
 
 /// `seconds` of `preset` heard at its own listening points (interleaved frames).
@@ -62,6 +63,32 @@ fn the_struck_membrane_rings_at_its_modes_and_dies_away() {
         eprintln!("channel {c}: RMS {early:.4} after the strike, {late:.4} at 0.9 s");
         assert!(early > 0.05 && late < 0.4 * early, "channel {c}: RMS {early:.4} then {late:.4}");
     }
+}
+
+// promise: sand-rub
+// Rubbed, the sand grinds: a broadband noise (spectral flatness from 1 to
+// 10 kHz many times the struck membrane's tones), and the track stays
+// engraved while the middle of the circle is untouched.
+#[test]
+fn rubbed_sand_grinds_in_noise_and_keeps_its_track() {
+    let (s, x) = heard("sand-rub", 0.5, None);
+    let rate = 1.0 / s.coefficients().tech;
+    let sand = flatness(&x[4800..], 1000.0, 10000.0, rate);
+    let (_, m) = heard("struck-membrane", 0.5, None);
+    let membrane = flatness(&channel(&m, 2, 0)[4800..], 1000.0, 10000.0, rate);
+    eprintln!("flatness 1–10 kHz: sand {sand:.4}, struck membrane {membrane:.2e}; sand RMS {:.3}", rms(&x));
+    assert!(sand > 0.05, "the sand's sound is not noise-like: flatness {sand:.4}");
+    assert!(sand > 100.0 * membrane, "the sand ({sand:.4}) is no noisier than the membrane ({membrane:.2e})");
+    assert!(rms(&x) > 0.02, "the grinding is too quiet to hear");
+    // the plastic memory: pressed down under the circle, untouched in its middle
+    let mut l = Vec::new();
+    s.simulation().read_rest_lengths(&mut l);
+    let w = s.coefficients().width();
+    let deepest = l.iter().fold(0.0f32, |a, &v| a.min(v));
+    let middle = l[(w / 2) * w + w / 2];
+    eprintln!("the track: {:.2} mm deep at most, the middle at {:.3} mm", -1e3 * deepest, 1e3 * middle);
+    assert!(deepest < -1e-3, "no track: the deepest rest length is {deepest} m");
+    assert!(middle.abs() < 1e-5, "the middle moved: {middle} m");
 }
 
 /// The same samples, bit for bit, on every run: stepped on the calling

@@ -68,3 +68,18 @@ pub fn rms(x: &[f32]) -> f64 {
 pub fn channel(frames: &[f32], channels: usize, c: usize) -> Vec<f32> {
     frames.iter().skip(c).step_by(channels).copied().collect()
 }
+
+/// Spectral flatness between `lo` and `hi` Hz: the geometric mean of the
+/// power over its arithmetic mean, at every `2·rate/len` Hz (every other
+/// bin). Near 0 for tones, about 0.5 for white noise.
+pub fn flatness(x: &[f32], lo: f64, hi: f64, rate: f64) -> f64 {
+    let step = 2.0 * rate / x.len().max(1) as f64;
+    let power: Vec<f64> = (0..)
+        .map(|k| lo + k as f64 * step)
+        .take_while(|&f| f <= hi)
+        .map(|f| magnitude(x, f, rate).powi(2).max(1e-300))
+        .collect();
+    let n = power.len().max(1) as f64;
+    let geometric = (power.iter().map(|p| p.ln()).sum::<f64>() / n).exp();
+    geometric / (power.iter().sum::<f64>() / n)
+}

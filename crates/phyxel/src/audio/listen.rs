@@ -2,10 +2,11 @@
 //! sample per step (docs/audio.md).
 //!
 //! Each point is a phyxel (i, j) or a marker. A phyxel gives its
-//! displacement `z − L0` or its velocity `(z[n] − z[n−1])·rate`, and both
-//! pass a DC blocker, as the mass-interaction family's observers do. A
-//! marker gives the contact force it feels (docs/model.md#what-a-marker-feels):
-//! the excitation of a scrape, a roll or a strike. Points mix to channels with gains.
+//! displacement `z − L0` or its velocity `(z[n] − z[n−1])·rate`; a marker
+//! the contact force it feels (docs/model.md#what-a-marker-feels): the
+//! excitation of a scrape, a roll or a strike. Every value passes a DC
+//! blocker, as the mass-interaction family's observers do (a pressed
+//! marker's steady push is no sound). Points mix to channels with gains.
 
 use serde::{Deserialize, Serialize};
 
@@ -21,7 +22,7 @@ pub enum Quantity {
     /// The phyxel's `(z[n] − z[n−1])·rate` (world units per second), DC-blocked.
     Velocity,
     /// The marker's contact force (N): what it would feel
-    /// (docs/model.md#what-a-marker-feels), not DC-blocked.
+    /// (docs/model.md#what-a-marker-feels), DC-blocked (a steady push is no sound).
     Force,
 }
 
@@ -246,7 +247,9 @@ impl Listener {
                     dc.next(x, self.pole)
                 }
                 Place::Marker(id) => {
-                    reactions.binary_search_by_key(&id, |r| r.id).map_or(0.0, |k| reactions[k].force as f64)
+                    let f = reactions.binary_search_by_key(&id, |r| r.id).map_or(0.0, |k| reactions[k].force as f64);
+                    // a pressed marker's steady push is no sound
+                    dc.next(f, self.pole)
                 }
             };
             let v = v * spec.gain;

@@ -21,6 +21,7 @@ pub const BUILT_IN: &[(&str, &str)] = &[
     ("vehicles-sinking", include_str!("../../presets/vehicles-sinking.toml")),
     ("digging-resisted", include_str!("../../presets/digging-resisted.toml")),
     ("struck-membrane", include_str!("../../presets/struck-membrane.toml")),
+    ("sand-rub", include_str!("../../presets/sand-rub.toml")),
     ("bench", include_str!("../../presets/bench.toml")),
 ];
 
