@@ -58,18 +58,26 @@ fn tcp_forces_frames_stream_to_a_listener() {
         .unwrap();
     s.step(10).unwrap();
     let (mut conn, _) = l.accept().unwrap();
-    conn.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
-    s.step(500).unwrap();
+    conn.set_read_timeout(Some(Duration::from_millis(20))).unwrap();
     let mut got = Vec::new();
     let mut buf = [0u8; 4096];
     let mut frames = 0;
-    while frames < 40 {
-        let n = conn.read(&mut buf).unwrap();
-        assert!(n > 0, "the stream closed");
-        got.extend_from_slice(&buf[..n]);
+    // stepping and reading in turn, as long as a busy machine needs for the
+    // output's connection to come up (frames before it are missed by design)
+    let start = std::time::Instant::now();
+    while frames < 40 && start.elapsed() < Duration::from_secs(20) {
+        s.step(50).unwrap();
+        loop {
+            match conn.read(&mut buf) {
+                Ok(0) => panic!("the stream closed"),
+                Ok(n) => got.extend_from_slice(&buf[..n]),
+                Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => break,
+                Err(e) => panic!("{e}"),
+            }
+        }
         frames = count_forces(&got);
     }
-    assert!(frames >= 40, "{frames} frames");
+    assert!(frames >= 40, "{frames} frames in {:.1} s", start.elapsed().as_secs_f64());
 }
 
 /// Forces frames back to back in a byte stream.
