@@ -34,11 +34,14 @@ def test_a_point_hears_the_lowest_mode_loudest():
 
 def test_points_as_dicts_to_channels_and_a_marker_s_force():
     sim = membrane()
-    a = sim.listen([{"phyxel": (20, 27), "channel": 1, "gain": 60.0}, {"marker": 0, "gain": 1.0, "channel": 0}], n=400, channels=2)
-    assert a.shape == (400, 2)
-    # the marker strikes from 2 ms to 3.5 ms: its contact force is heard then, and nothing after it leaves
-    assert np.abs(a[96:168, 0]).max() > 0
-    assert np.all(a[200:, 0] == 0)
+    a = sim.listen([{"phyxel": (20, 27), "channel": 1, "gain": 60.0}, {"marker": 0, "gain": 1.0, "channel": 0}], n=2400, channels=2)
+    assert a.shape == (2400, 2)
+    # the marker strikes from 2 ms to 3.5 ms: its contact force is heard then,
+    # nothing before it comes, and after it leaves only the DC blocker's tail (20 Hz)
+    force = np.abs(a[:, 0])
+    assert np.all(force[:96] == 0)
+    assert force[96:168].max() > 0
+    assert force[2300:].max() < 0.05 * force[96:168].max()
     assert np.abs(a[:, 1]).max() > 0
 
 
