@@ -16,7 +16,7 @@ use phyxel::coefficients::Coefficients;
 use phyxel::model::{presets, Model, Origin};
 use phyxel::{Backend, CpuSimulation, Marker, ReferenceSimulation};
 
-use super::draw::{write_map, Draw};
+use super::draw::{column_maps, Draw};
 use crate::{Gpu, GpuSimulation};
 
 /// Every built-in preset (each variant with 32-bit storage) on a
@@ -241,16 +241,7 @@ pub fn draw_model(seed: u64, w: usize, h: usize, dir: &Path) -> Model {
         let band = d.int(1, ((w.min(h) - 1) / 2).max(1) as i64);
         t += &format!("band = {band}\nband_viscosity = {}\n", d.f(0.0, 0.3));
     }
-    let mut maps = String::new();
-    if d.chance(0.25) {
-        maps += &format!("mask = \"{}\"\n", write_map(&mut d, dir, "mask", w, h, true));
-    }
-    for key in ["ground_stiffness", "ground_viscosity", "neighbour_stiffness", "threshold"] {
-        if d.chance(0.2) {
-            let file = write_map(&mut d, dir, key, w, h, false);
-            maps += &format!("{key} = {{ image = \"{file}\", low = {}, high = {} }}\n", d.f(0.0, 1.0), d.f(1.0, 2.0));
-        }
-    }
+    let maps = column_maps(&mut d, dir, w, h);
     if !maps.is_empty() {
         t += &format!("[maps]\n{maps}");
     }

@@ -50,3 +50,19 @@ pub fn write_map(d: &mut Draw, dir: &Path, name: &str, w: usize, h: usize, solid
     img.save(dir.join(&file)).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
     file
 }
+
+/// A random case's `[maps]` entries for a `w × h` layer, their images
+/// written into `dir`: a solid mask now and then, and each material map.
+pub fn column_maps(d: &mut Draw, dir: &Path, w: usize, h: usize) -> String {
+    let mut maps = String::new();
+    if d.chance(0.25) {
+        maps += &format!("mask = \"{}\"\n", write_map(d, dir, "mask", w, h, true));
+    }
+    for key in ["ground_stiffness", "ground_viscosity", "neighbour_stiffness", "threshold"] {
+        if d.chance(0.2) {
+            let file = write_map(d, dir, key, w, h, false);
+            maps += &format!("{key} = {{ image = \"{file}\", low = {}, high = {} }}\n", d.f(0.0, 1.0), d.f(1.0, 2.0));
+        }
+    }
+    maps
+}

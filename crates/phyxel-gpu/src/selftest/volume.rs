@@ -17,7 +17,7 @@ use phyxel::model::{Model, Origin};
 use phyxel::volume::{VolumeBackend, VolumeCoefficients, VolumeCpu, VolumeReference};
 use phyxel::Marker;
 
-use super::draw::{write_map, Draw};
+use super::draw::{column_maps, Draw};
 use crate::{Gpu, GpuVolume};
 
 /// How one drawn volume came out.
@@ -180,16 +180,7 @@ pub fn draw_model(seed: u64, dir: &Path) -> (Model, String) {
         "[boundary]\nband = 1\n[boundary.faces]\nwest = \"{fx}\"\neast = \"{fx}\"\nsouth = \"{fy}\"\nnorth = \"{fy}\"\n\
          bottom = \"{fz}\"\ntop = \"{top}\"\n"
     );
-    let mut maps = String::new();
-    if d.chance(0.25) {
-        maps += &format!("mask = \"{}\"\n", write_map(&mut d, dir, "mask", w, h, true));
-    }
-    for key in ["ground_stiffness", "ground_viscosity", "neighbour_stiffness", "threshold"] {
-        if d.chance(0.2) {
-            let file = write_map(&mut d, dir, key, w, h, false);
-            maps += &format!("{key} = {{ image = \"{file}\", low = {}, high = {} }}\n", d.f(0.0, 1.0), d.f(1.0, 2.0));
-        }
-    }
+    let mut maps = column_maps(&mut d, dir, w, h);
     if d.chance(0.25) {
         // solid phyxels, phyxel by phyxel: a .npy block or one image a layer
         let (cx, cy, cz, r) = (d.f(0.0, w as f64), d.f(0.0, h as f64), d.f(0.0, depth as f64), d.f(1.0, 4.0));

@@ -208,12 +208,7 @@ class Simulation:
             frames = [f if _as_is(f) else _rows(f) for f in markers]
         else:
             rows = _rows(markers)
-        cb = _progress_bar(n) if progress is True else (progress or None)
-        try:
-            return self._native.step(n, rows, cb, frames)
-        finally:
-            if progress is True and cb is not None:
-                cb.close()
+        return _with_progress(n, progress, lambda cb: self._native.step(n, rows, cb, frames))
 
     def add_source(
         self,
@@ -347,12 +342,7 @@ class Simulation:
                     specs.append((_count(i), _count(j), quantity, float(gain), None))
         if markers is not None:
             self.step(0, markers=markers)
-        cb = _progress_bar(n) if progress is True else (progress or None)
-        try:
-            return self._native.listen(n, specs, channels, cb)
-        finally:
-            if progress is True and cb is not None:
-                cb.close()
+        return _with_progress(n, progress, lambda cb: self._native.listen(n, specs, channels, cb))
 
     def stop_listening(self) -> None:
         """Stop hearing the steps (:meth:`listen`): steps batch again."""
@@ -538,12 +528,7 @@ class Volume(Simulation):
         if n < 0:
             raise ValueError(f"n must be ≥ 0, got {n}")
         rows = None if markers is None else (markers if _as_is(markers) else _rows(markers))
-        cb = _progress_bar(n) if progress is True else (progress or None)
-        try:
-            return self._native.step(n, rows, cb)
-        finally:
-            if progress is True and cb is not None:
-                cb.close()
+        return _with_progress(n, progress, lambda cb: self._native.step(n, rows, cb))
 
     def reset(self) -> None:
         """Back to the rest state, time 0; the markers given are forgotten."""
@@ -639,6 +624,17 @@ def _png(rgba: np.ndarray) -> bytes:
 
     head = _struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0)
     return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", head) + chunk(b"IDAT", _zlib.compress(raw, 6)) + chunk(b"IEND", b"")
+
+
+def _with_progress(n: int, progress: Any, call: Callable[[Any], Any]) -> Any:
+    """``call(callback)`` with the callback ``progress`` asks for: its own,
+    a bar (``True``, closed after), or none."""
+    cb = _progress_bar(n) if progress is True else (progress or None)
+    try:
+        return call(cb)
+    finally:
+        if progress is True and cb is not None:
+            cb.close()
 
 
 class _progress_bar:
