@@ -28,6 +28,8 @@ const GALLERY: &[(&str, &[u8])] = &[
     ("quantisation", include_bytes!("../../../docs/gallery/quantisation.png")),
     ("ripples", include_bytes!("../../../docs/gallery/ripples.png")),
     ("sand-rub", include_bytes!("../../../docs/gallery/sand-rub.png")),
+    ("scraped-relief", include_bytes!("../../../docs/gallery/scraped-relief.png")),
+    ("scrape-seen-and-heard", include_bytes!("../../../docs/gallery/scrape-seen-and-heard.png")),
     ("sandy-terrain", include_bytes!("../../../docs/gallery/sandy-terrain.png")),
     ("smoke-coating", include_bytes!("../../../docs/gallery/smoke-coating.png")),
     ("struck-membrane", include_bytes!("../../../docs/gallery/struck-membrane.png")),

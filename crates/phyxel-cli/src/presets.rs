@@ -9,6 +9,7 @@ pub fn list_presets(long: bool, markdown: Option<&str>) -> Result<()> {
     if let Some(dir) = markdown {
         return gallery_page(dir);
     }
+    let widest = presets::BUILT_IN.iter().map(|(n, _)| n.len()).max().unwrap_or(0);
     for (name, _) in presets::BUILT_IN {
         let m = presets::built_in(name)?;
         let size = format!("{}×{}", m.grid.width(), m.grid.height());
@@ -20,7 +21,7 @@ pub fn list_presets(long: bool, markdown: Option<&str>) -> Result<()> {
             extra.push(format!("compares {}", c.key));
         }
         let extra = if extra.is_empty() { String::new() } else { format!("  [{}]", extra.join(", ")) };
-        println!("{name:<19} {size:<10} {}{extra}", m.title());
+        println!("{name:<widest$} {size:<10} {}{extra}", m.title());
         if long {
             println!("{}\n", textwrap(&m.description, 88, "    "));
         }
@@ -56,7 +57,9 @@ fn gallery_page(dir: &str) -> Result<()> {
         if let Some(mode) = &m.preview.mode {
             facts.push(format!("drawn as {mode}"));
         }
-        if let Some(a) = &m.audio {
+        if let Some(sd) = m.audio.as_ref().and_then(|a| a.sounding.as_ref()) {
+            facts.push(format!("heard through its sounding coat `{}`", sd.model));
+        } else if let Some(a) = &m.audio {
             facts.push(format!(
                 "heard at {} point{} ({} channel{}) at {:.0} Hz",
                 a.listen.len(),
@@ -186,6 +189,24 @@ pub fn check(preset: &str, force: bool) -> Result<()> {
     );
     if volume.is_none() {
         print_modes(&c);
+    }
+    if let Some(sd) = model.audio.as_ref().and_then(|a| a.sounding.as_ref()) {
+        // the coat that is heard (docs/audio.md#a-seen-coat-and-a-heard-one)
+        let spec = sd.clone();
+        let seen = c.clone();
+        let heard = phyxel_session::sounding::Sounding::open(&spec, &source, &seen)?;
+        let hc = heard.coefficients();
+        println!(
+            "sounding coat {} — {}×{} phyxels at {} Hz, {} of its steps a step, offset {:?}; {}",
+            heard.model().name,
+            hc.width(),
+            hc.height(),
+            1.0 / hc.tech,
+            heard.ratio(),
+            spec.offset,
+            if hc.stability().is_stable() { "stable" } else { "UNSTABLE" }
+        );
+        print_modes(hc);
     }
     let coupling = coupling_check(&model, &c)?;
     if let Some(cs) = &coupling {

@@ -90,6 +90,8 @@ pub struct RenderArgs {
     /// Render even if the model is unstable.
     #[arg(long)]
     force: bool,
+    #[command(flatten)]
+    audio: crate::audio_args::AudioArgs,
 }
 
 fn parse_size(s: &str) -> Result<[u32; 2], String> {
@@ -165,8 +167,24 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
     });
     let panel_w = (size[0].saturating_sub(GAP * (n - 1))) / n;
     anyhow::ensure!(panel_w >= 8, "--size {}x{} is too narrow for {n} panels side by side", size[0], size[1]);
+    if a.audio.wanted() {
+        // the sound of the run the video shows, sample for sample (docs/audio.md#with-a-video)
+        anyhow::ensure!(
+            a.audio.audio_out.is_none(),
+            "--audio-out plays live: `phyxel listen` does that; render takes --audio FILE.wav"
+        );
+        anyhow::ensure!(n == 1, "--audio hears one coat: {origin} shows {n} variants side by side");
+        anyhow::ensure!(
+            a.timelapse.is_none(),
+            "--audio with --timelapse: a time-lapse skips the time between its frames, so no sound fits it"
+        );
+    }
     // one device for the simulation and the drawing, so a GPU panel is drawn in place
-    let placement = Placement::new(a.backend).with_threads(a.threads).resolve()?;
+    let mut placement = Placement::new(a.backend).with_threads(a.threads);
+    if a.audio.wanted() {
+        placement = placement.for_listening();
+    }
+    let placement = placement.resolve()?;
     let draw_gpu = match &placement.gpu {
         Some(g) => g.clone(),
         None => Gpu::new(AdapterChoice::Any).context(
@@ -185,6 +203,7 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
         if let Some(source) = &source {
             session.add_source(source)?;
         }
+        a.audio.start(&mut session)?;
         panels.push(Panel { caption: caption.clone(), session, renderer });
     }
     // the preset's look, with what the command line asks over it
@@ -294,6 +313,18 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
     }
     bar.finish_and_clear();
     sink.finish()?;
+    if a.audio.wanted() && !still {
+        // the last frame shows for 1/fps: its sound lasts as long, so the two end together
+        let end = frames as f64 * frame_dt;
+        panels[0].session.advance_to(end).with_context(|| format!("{} at its end", model.name))?;
+    }
+    a.audio.finish(&mut panels[0].session)?;
+    if let (Some(wav), false) = (&a.audio.audio, still) {
+        if phyxel::output::video::carries_sound(&a.out) {
+            phyxel::output::video::add_sound(&a.out, wav)?;
+            println!("sound: {} carries {} from its first frame", a.out.display(), wav.display());
+        }
+    }
     if still {
         println!("done: the picture at {seconds} s in {}", a.out.display());
     } else {

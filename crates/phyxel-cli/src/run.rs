@@ -173,6 +173,17 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
         session.simulation().describe(),
         out.display()
     );
+    if let Some(sd) = session.sounding() {
+        let hc = sd.coefficients();
+        println!(
+            "heard on its sounding coat {} ({}×{} phyxels at {} Hz, {} steps a step, on the calling thread)",
+            sd.model().name,
+            hc.width(),
+            hc.height(),
+            1.0 / hc.tech,
+            sd.ratio()
+        );
+    }
     session.record_heights(Some(rec))?;
     let bar = steps_bar(a.steps);
     let mut sim_time = 0.0f64;

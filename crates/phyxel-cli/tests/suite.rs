@@ -5,4 +5,5 @@
 mod app;
 mod cli;
 mod conformance;
+mod sound;
 mod sources;

@@ -31,6 +31,7 @@ pub mod open;
 pub mod outputs;
 pub mod playback;
 pub mod record;
+pub mod sounding;
 pub mod sources;
 pub mod stroke;
 pub mod volume;
@@ -92,8 +93,11 @@ pub struct Session {
     field: Vec<f32>,
     /// Live parameters taken from sources, not yet handed to the front end.
     live_changes: Vec<(String, f64)>,
-    /// Listening points, sampled after every step while set.
+    /// Listening points, sampled after every step while set (of the
+    /// sounding coat's steps, where the model has one).
     listening: Option<audio::Listening>,
+    /// The coat that is heard, where the model couples one (`[audio.sounding]`).
+    sounding: Option<sounding::Sounding>,
 }
 
 impl Session {
@@ -108,6 +112,7 @@ impl Session {
         }
         let placement = placement.resolve()?;
         let sim = placement.start(coef.clone())?;
+        let sounding = Self::open_sounding(&model, &origin, &coef)?;
         let tuning = Arc::new(Tuning::new(model.clone(), origin.clone()));
         let look = Look::for_preview(&model.preview);
         Ok(Session {
@@ -131,7 +136,22 @@ impl Session {
             field: Vec::new(),
             live_changes: Vec::new(),
             listening: None,
+            sounding,
         })
+    }
+
+    fn open_sounding(
+        model: &Model,
+        origin: &Origin,
+        coef: &Coefficients,
+    ) -> anyhow::Result<Option<sounding::Sounding>> {
+        let spec = model.audio.as_ref().and_then(|a| a.sounding.as_ref());
+        spec.map(|s| sounding::Sounding::open(s, origin, coef)).transpose()
+    }
+
+    /// The sounding coat the model couples, if any.
+    pub fn sounding(&self) -> Option<&sounding::Sounding> {
+        self.sounding.as_ref()
     }
 
     /// A preset by name or TOML path, as the CLI takes it (see [`load`]).
@@ -166,10 +186,21 @@ impl Session {
     /// stays), else a new simulation at rest. Sources opened before take
     /// part in it: their `/phyxel/param` changes are made to this model.
     pub fn set_model(&mut self, model: Model, origin: Origin, coef: Coefficients) -> anyhow::Result<()> {
+        let spec = |m: &Model| m.audio.as_ref().and_then(|a| a.sounding.clone());
+        let new_sounding = spec(&model) != spec(&self.model);
         self.tuning.replace(model.clone(), origin.clone());
         self.model = model;
         self.origin = origin;
-        self.apply_coefficients(coef)
+        self.apply_coefficients(coef)?;
+        if new_sounding {
+            // another coat is heard: listening starts again on it, at the model's points
+            self.sounding = Self::open_sounding(&self.model, &self.origin, &self.coef)?;
+            if self.listening.is_some() {
+                self.listen(&[], 1)?;
+                self.listen_as_the_model_says()?;
+            }
+        }
+        Ok(())
     }
 
     /// Set a live parameter (`phyxel::model::params::LIVE_PARAMS`) as a
@@ -252,6 +283,9 @@ impl Session {
     /// restart, the automatic range is found again.
     pub fn reset(&mut self) {
         self.sim.reset();
+        if let Some(s) = &mut self.sounding {
+            s.reset();
+        }
         self.sources.restart(&self.model);
         self.stroke = Stroke::default();
         self.markers.clear();
@@ -415,7 +449,7 @@ impl Session {
             let every = AutoRange::every(self.coef.tech);
             k = k.min(every - t0 % every);
             let coupled = self.sources.feel_the_coat();
-            if coupled || self.listening.is_some() {
+            if coupled || self.listening.is_some() || self.sounding.is_some() {
                 // what the markers feel goes back before the next step; every step is heard
                 k = 1;
             }
@@ -434,10 +468,23 @@ impl Session {
             if coupled {
                 self.sources.feel(self.sim.reactions());
             }
-            if let Some(l) = &mut self.listening {
-                if let Err(e) = l.after_step(&self.sim, &self.coef) {
-                    recording_error = Some(e);
+            match (&mut self.sounding, &mut self.listening) {
+                (Some(sd), mut heard) => match sd.follow(&self.markers, |sim, coef| match &mut heard {
+                    Some(l) => l.after_step(sim, coef),
+                    None => Ok(()),
+                }) {
+                    Err(sounding::SoundingError::Diverged(e)) => {
+                        recording_error = Some(format!("the sounding coat {}: {e}", sd.origin()))
+                    }
+                    Err(sounding::SoundingError::Heard(e)) => recording_error = Some(e),
+                    Ok(()) => {}
+                },
+                (None, Some(l)) => {
+                    if let Err(e) = l.after_step(&self.sim, &self.coef) {
+                        recording_error = Some(e);
+                    }
                 }
+                (None, None) => {}
             }
             if let Err(e) = self.recording.markers(&self.frames[..k], t0, dt) {
                 recording_error = Some(e);
@@ -592,7 +639,11 @@ impl Session {
         self.reactions_asked
             || !self.outputs.is_empty()
             || self.sources.feel_the_coat()
-            || self.listening.as_ref().is_some_and(|l| l.listener().needs_reactions())
+            || (self.sounding.is_none() && self.listens_to_forces())
+    }
+
+    fn listens_to_forces(&self) -> bool {
+        self.listening.as_ref().is_some_and(|l| l.listener().needs_reactions())
     }
 
     // ── listening ─────────────────────────────────────────────────────
@@ -606,22 +657,26 @@ impl Session {
         channels: usize,
     ) -> anyhow::Result<Option<phyxel::audio::wav::WavSummary>> {
         let closed = self.finish_audio()?;
-        self.listening =
-            if specs.is_empty() { None } else { Some(audio::Listening::new(specs, channels, &self.coef)?) };
+        // a coupled model is heard on its sounding coat
+        let coef = self.sounding.as_ref().map_or(&self.coef, |s| s.coefficients());
+        self.listening = if specs.is_empty() { None } else { Some(audio::Listening::new(specs, channels, coef)?) };
         self.sync_reactions();
         Ok(closed)
     }
 
     /// Listen where the model's `[audio]` says; an error when it says nothing.
     pub fn listen_as_the_model_says(&mut self) -> anyhow::Result<()> {
-        match &self.model.audio {
+        let (model, origin) = match &self.sounding {
+            Some(s) => (s.model(), s.origin()),
+            None => (&self.model, &self.origin),
+        };
+        match &model.audio {
             Some(a) if !a.listen.is_empty() => {
                 let (specs, channels) = (a.listen.clone(), a.channels);
                 self.listen(&specs, channels).map(|_| ())
             }
             _ => anyhow::bail!(
-                "{} has no listening point (`[[audio.listen]]` in the model, or `--listen I,J` on the command line)",
-                self.origin
+                "{origin} has no listening point (`[[audio.listen]]` in the model, or `--listen I,J` on the command line)"
             ),
         }
     }
@@ -673,6 +728,10 @@ impl Session {
     fn sync_reactions(&mut self) {
         let on = self.wants_reactions();
         self.sim.set_reactions(on);
+        let forces = self.listens_to_forces();
+        if let Some(s) = &mut self.sounding {
+            s.sim.set_reactions(forces);
+        }
     }
 
     // ── the look ──────────────────────────────────────────────────────

@@ -2,7 +2,7 @@
 //! preset's description held to a number, and the same samples on every
 //! run and thread count.
 
-use phyxel::audio::analysis::{cents, channel, flatness, magnitude, rms, strongest};
+use phyxel::audio::analysis::{cents, channel, flatness, magnitude, peak_near, rms, strongest};
 use phyxel::audio::lowest_modes;
 use phyxel::Backend;
 use phyxel_session::{BackendChoice, Placement, Session, Simulation};
@@ -89,6 +89,83 @@ fn rubbed_sand_grinds_in_noise_and_keeps_its_track() {
     eprintln!("the track: {:.2} mm deep at most, the middle at {:.3} mm", -1e3 * deepest, 1e3 * middle);
     assert!(deepest < -1e-3, "no track: the deepest rest length is {deepest} m");
     assert!(middle.abs() < 1e-5, "the middle moved: {middle} m");
+}
+
+// promise: scraped-relief
+// Scraped across ribs 4 mm apart at 0.6 m/s, the plate buzzes at 150 Hz
+// and its harmonics; the ribs stay shaved along the track and stand beside it.
+#[test]
+fn a_scraped_relief_buzzes_at_its_ribs_rate_and_stays_shaved() {
+    let (s, x) = heard("scraped-relief", 0.28, None);
+    let rate = 1.0 / s.coefficients().tech;
+    // the scrape across the ribs: from 20 ms (over the first rib) to 0.25 s
+    let scrape = &x[(0.02 * rate) as usize..(0.25 * rate) as usize];
+    let top = strongest(scrape, 50.0, 2000.0, rate);
+    eprintln!("strongest at {top:.2} Hz (ribs met 150 times a second); RMS {:.3}", rms(scrape));
+    assert!((top - 150.0).abs() < 3.0, "the buzz is at {top:.2} Hz, not the ribs' 150 Hz");
+    for h in [150.0, 300.0, 450.0] {
+        let (at, beside) =
+            (magnitude(scrape, peak_near(scrape, h, 4.0, rate), rate), magnitude(scrape, h + 75.0, rate));
+        eprintln!("{h} Hz: {at:.3e}, between the harmonics {beside:.3e}");
+        assert!(at > 5.0 * beside, "no harmonic at {h} Hz ({at:.3e} against {beside:.3e})");
+    }
+    assert!(rms(scrape) > 0.05, "the buzz is too quiet to hear");
+    // the relief: each rib's height above its neighbouring trough, on the
+    // track's row (y = 16 mm) and on a row 12 mm beside it (4 marker radii)
+    let mut l = Vec::new();
+    s.simulation().read_rest_lengths(&mut l);
+    let w = s.coefficients().width();
+    let row = |j: usize| -> f32 {
+        let r = &l[j * w..(j + 1) * w];
+        // ribs' crests at i = 16 + 4k, troughs at 14 + 4k, inside the ribbed span
+        let peaks: Vec<f32> = (0..30).map(|k| r[16 + 4 * k] - r[14 + 4 * k]).collect();
+        peaks.iter().sum::<f32>() / peaks.len() as f32
+    };
+    let (on, beside) = (row(16), row(4));
+    eprintln!("ribs {:.3} mm high on the track, {:.3} mm beside it", 1e3 * on, 1e3 * beside);
+    assert!(beside > 0.5e-3, "the ribs beside the track wore away: {beside} m high");
+    assert!(on < 0.7 * beside, "the ribs on the track were not shaved: {on} m high against {beside} m");
+}
+
+// promise: scrape-seen-and-heard
+// The seen board (1 kHz) and the heard plate (48 kHz) are scraped by the
+// same marker: the plate, given the marker resampled, sounds as the plate
+// scraped alone does (one seen step behind), buzzing at 150 Hz, and the
+// board shows the shaved track.
+#[test]
+fn a_seen_coat_drives_its_sounding_coat_with_the_marker_resampled() {
+    let mut s = Session::open("scrape-seen-and-heard", None, false, Placement::new(BackendChoice::Cpu)).unwrap();
+    s.start_own_source().unwrap();
+    s.listen_as_the_model_says().unwrap();
+    s.listening_mut().unwrap().keep(true);
+    let ratio = s.sounding().unwrap().ratio() as usize;
+    assert_eq!(ratio, 48, "48 kHz over 1 kHz");
+    s.step(280).unwrap();
+    let mut coupled = Vec::new();
+    s.listening_mut().unwrap().take(&mut coupled);
+    assert_eq!(coupled.len(), 280 * ratio, "a sample a sounding step");
+    let (_, alone) = heard("scraped-relief", 0.28, None);
+    // the first-order hold puts sounding step m where the path was at m + 1 − N
+    let lag = ratio - 1;
+    let span = 960..12000;
+    let worst = span.clone().map(|m| (alone[m] - coupled[m + lag]).abs()).fold(0.0f32, f32::max);
+    let peak = alone[span.clone()].iter().fold(0.0f32, |a, v| a.max(v.abs()));
+    eprintln!("coupled against alone, {lag} samples later: worst difference {worst:.2e} of a peak {peak:.3}");
+    assert!(worst < 1e-3 * peak, "the sounding coat does not follow the marker: {worst} against a peak {peak}");
+    let top = strongest(&coupled[span], 50.0, 2000.0, 48000.0);
+    assert!((top - 150.0).abs() < 3.0, "the coupled buzz is at {top:.2} Hz");
+    // the seen board keeps the shaved track: ribs at 8 phyxels a period here
+    let mut l = Vec::new();
+    s.simulation().read_rest_lengths(&mut l);
+    let w = s.coefficients().width();
+    let row = |j: usize| -> f32 {
+        let r = &l[j * w..(j + 1) * w];
+        let h: Vec<f32> = (0..30).map(|k| r[33 + 8 * k] - r[29 + 8 * k]).collect();
+        h.iter().sum::<f32>() / h.len() as f32
+    };
+    let (on, beside) = (row(32), row(8));
+    eprintln!("the seen board's ribs: {:.3} mm high on the track, {:.3} mm beside it", 1e3 * on, 1e3 * beside);
+    assert!(beside > 0.4e-3 && on < 0.7 * beside, "ribs {on} m on the track, {beside} m beside it");
 }
 
 /// The same samples, bit for bit, on every run: stepped on the calling

@@ -108,6 +108,9 @@ pub struct Fields {
     /// link weights at every phyxel (stochastic topology, Kn map).
     pub link_k: Option<Vec<Vec<f32>>>,
     pub link_z: Option<Vec<Vec<f32>>>,
+    /// Starting offset of each phyxel from the rest length (`maps.relief`):
+    /// a starting state, not a coefficient of the step.
+    pub relief: Option<Vec<f32>>,
 }
 
 impl Fields {
@@ -288,6 +291,7 @@ impl Coefficients {
             },
             link_k: None,
             link_z: None,
+            relief: scaled("maps.relief", &model.maps.relief, 1.0)?,
         };
         let kn_map = scaled("maps.neighbour_stiffness", &model.maps.neighbour_stiffness, 1.0)?;
         if model.boundary.edge == Edge::Absorbing {
@@ -340,6 +344,26 @@ impl Coefficients {
 
     pub fn width(&self) -> usize {
         self.calibration.width
+    }
+
+    /// The rest lengths a run starts from: plastic ground remembers the
+    /// relief as its rest, any other law pulls back to `L0`.
+    pub fn starting_rest_lengths(&self) -> Vec<f32> {
+        if self.ground.law == crate::model::GroundLaw::Plastic {
+            self.starting_heights()
+        } else {
+            vec![self.ground.rest_length; self.width() * self.height()]
+        }
+    }
+
+    /// The heights a run starts from: the rest length, raised or lowered by
+    /// the relief where the model has one (docs/model.md, "`[maps]`").
+    pub fn starting_heights(&self) -> Vec<f32> {
+        let l0 = self.ground.rest_length;
+        match &self.fields.relief {
+            Some(r) => r.iter().map(|d| l0 + d).collect(),
+            None => vec![l0; self.width() * self.height()],
+        }
     }
     pub fn height(&self) -> usize {
         self.calibration.height
@@ -530,6 +554,9 @@ impl super::Model {
         let m = &self.maps;
         let ground_maps =
             [m.mask.is_some(), m.ground_stiffness.is_some(), m.ground_viscosity.is_some(), m.threshold.is_some()];
+        if m.relief.is_some() {
+            per_phyxel += 4;
+        }
         if ground_maps.iter().any(|&b| b) || self.boundary.edge == crate::model::Edge::Absorbing {
             // the coefficients' fields, and the kernel's four full ones
             per_phyxel += ground_maps.iter().filter(|&&b| b).count() as u64 * 4 + 16;

@@ -14,6 +14,7 @@ fn rest_state_stays_exactly_at_rest() {
     for (name, _) in phyxel::model::presets::BUILT_IN {
         let mut m = phyxel::model::presets::built_in(name).unwrap().resized(40, 40);
         m.paths.clear();
+        m.maps.relief = None; // a relief is a starting shape, not the rest
         m.ground.rest_length = 0.37;
         let mut sim = cpu(&m);
         let frames: Vec<&[Marker]> = vec![&[]; 10_000];

@@ -33,7 +33,8 @@ fn bits(a: &[f32]) -> Vec<u32> {
 fn a_volume_of_depth_one_of_pins_is_the_coat_to_the_bit() {
     let all = presets::BUILT_IN.iter().map(|(name, _)| presets::built_in(name).unwrap());
     let mut tried = 0;
-    for m in all.filter(|m| m.storage.bits == 32 && m.compare.is_none()) {
+    for m in all.filter(|m| m.storage.bits == 32 && m.compare.is_none() && m.maps.relief.is_none()) {
+        // (a coat's starting relief has no volume counterpart yet: those presets are left out)
         let m = m.resized(24, 20);
         let frames = phyxel::pipeline::scripted_frames(&m, 200);
         let mut coat = reference(&m);

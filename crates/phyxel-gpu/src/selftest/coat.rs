@@ -241,7 +241,13 @@ pub fn draw_model(seed: u64, w: usize, h: usize, dir: &Path) -> Model {
         let band = d.int(1, ((w.min(h) - 1) / 2).max(1) as i64);
         t += &format!("band = {band}\nband_viscosity = {}\n", d.f(0.0, 0.3));
     }
-    let maps = column_maps(&mut d, dir, w, h);
+    let mut maps = column_maps(&mut d, dir, w, h);
+    if d.chance(0.2) {
+        // a coat may start in a relief (docs/model.md): up and down about the rest length
+        let file = super::draw::write_map(&mut d, dir, "relief", w, h, false);
+        let a = d.f(0.0, 0.5) * radius;
+        maps += &format!("relief = {{ image = \"{file}\", low = {}, high = {a} }}\n", -a);
+    }
     if !maps.is_empty() {
         t += &format!("[maps]\n{maps}");
     }

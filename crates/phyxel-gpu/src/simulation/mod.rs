@@ -164,15 +164,19 @@ impl GpuSimulation {
             immediate_size: 0,
         });
         let pipeline = Self::pipeline(d, &module, &pipeline_layout, &params);
-        let l0 = coef.ground.rest_length;
+        let start = coef.starting_heights();
         let init = |label: &str, contents: &[u8], usage: wgpu::BufferUsages| {
             d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
         };
         let copy = wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
         let params_buf = init("params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM | copy);
         let model = init("model", bytemuck::cast_slice(&data), wgpu::BufferUsages::STORAGE | copy);
-        let heights = init("heights", bytemuck::cast_slice(&vec![l0; 3 * n]), wgpu::BufferUsages::STORAGE | copy);
-        let rest = init("rest lengths", bytemuck::cast_slice(&vec![l0; 2 * n]), wgpu::BufferUsages::STORAGE | copy);
+        let heights = init("heights", bytemuck::cast_slice(&start.repeat(3)), wgpu::BufferUsages::STORAGE | copy);
+        let rest = init(
+            "rest lengths",
+            bytemuck::cast_slice(&coef.starting_rest_lengths().repeat(2)),
+            wgpu::BufferUsages::STORAGE | copy,
+        );
         let tiles = [(coef.width() as u32).div_ceil(TILE), (coef.height() as u32).div_ceil(TILE)];
         let marker_buf = init("markers", &[0u8; 1024], wgpu::BufferUsages::STORAGE | copy);
         let status = init("status", &[0u8; 16], wgpu::BufferUsages::STORAGE | copy);
@@ -595,10 +599,10 @@ impl Backend for GpuSimulation {
     }
 
     fn reset(&mut self) {
-        let l0 = self.coef.ground.rest_length;
+        let start = self.coef.starting_heights();
         let q = &self.gpu.queue;
-        q.write_buffer(&self.heights, 0, bytemuck::cast_slice(&vec![l0; 3 * self.n]));
-        q.write_buffer(&self.rest, 0, bytemuck::cast_slice(&vec![l0; 2 * self.n]));
+        q.write_buffer(&self.heights, 0, bytemuck::cast_slice(&start.repeat(3)));
+        q.write_buffer(&self.rest, 0, bytemuck::cast_slice(&self.coef.starting_rest_lengths().repeat(2)));
         q.write_buffer(&self.status, 0, &[0u8; 16]);
         self.step = 0;
         self.markers.clear();

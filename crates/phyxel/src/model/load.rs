@@ -180,6 +180,9 @@ impl Model {
                 if self.compare.is_some() {
                     bad("compare", "compares coats side by side; a volume has no [compare] yet".into());
                 }
+                if self.maps.relief.is_some() {
+                    bad("maps.relief", "shapes a coat's starting heights; a volume starts at rest".into());
+                }
                 match &self.maps.solid {
                     Some(super::SolidMap::Layers(l)) if l.len() != g.depth.unwrap_or(1) => bad(
                         "maps.solid",
@@ -252,6 +255,22 @@ impl Model {
             }
         }
         if let Some(a) = &self.audio {
+            if let Some(sd) = &a.sounding {
+                if !a.listen.is_empty() {
+                    bad(
+                        "audio.listen",
+                        "is heard through its sounding coat (`audio.sounding`): the listening points are that \
+                         coat's, in its model"
+                            .into(),
+                    );
+                }
+                if !sd.offset.iter().all(|v| v.is_finite()) {
+                    bad("audio.sounding.offset", format!("must be finite, got {:?}", sd.offset));
+                }
+                if g.is_volume() {
+                    bad("audio.sounding", "couples a sounding coat to a 2D coat; a volume has none yet".into());
+                }
+            }
             if !(1..=64).contains(&a.channels) {
                 bad("audio.channels", format!("must be 1 to 64, got {}", a.channels));
             } else {
@@ -394,6 +413,20 @@ impl Model {
         if let Some(s) = self.preview.seconds {
             if !(s > 0.0 && s.is_finite()) {
                 bad("preview.seconds", format!("must be > 0, got {s}"));
+            }
+        }
+        let m = &self.maps;
+        for (key, spec) in [
+            ("maps.ground_stiffness", &m.ground_stiffness),
+            ("maps.ground_viscosity", &m.ground_viscosity),
+            ("maps.neighbour_stiffness", &m.neighbour_stiffness),
+            ("maps.threshold", &m.threshold),
+            ("maps.relief", &m.relief),
+        ] {
+            if let Some(s) = spec {
+                if !(s.low.is_finite() && s.high.is_finite()) {
+                    bad(key, format!("needs finite `low` and `high`, got {} and {}", s.low, s.high));
+                }
             }
         }
         let st = &self.storage;

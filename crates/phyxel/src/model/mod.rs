@@ -220,6 +220,22 @@ pub struct AudioSection {
     /// The listening points, `[[audio.listen]]`.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub listen: Vec<crate::audio::ListenSpec>,
+    /// A sounding coat the same markers drive, heard in this coat's stead
+    /// (docs/audio.md#a-seen-coat-and-a-heard-one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sounding: Option<SoundingSpec>,
+}
+
+/// `[audio.sounding]`: the coat that is heard, beside the coat that is seen.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SoundingSpec {
+    /// A built-in preset's name, or a TOML file (relative to this one).
+    pub model: String,
+    /// Where the sounding coat's origin lies in this coat's world: a marker
+    /// at (x, y) here is at (x − dx, y − dy) there.
+    #[serde(default)]
+    pub offset: [f32; 2],
 }
 
 fn one_channel() -> usize {
@@ -595,6 +611,11 @@ pub struct Maps {
     /// Multiplier of the plastic threshold S.
     #[serde(default)]
     pub threshold: Option<MapSpec>,
+    /// The coat's starting shape: each phyxel starts this far above (+) or
+    /// below (−) the rest length, in world units, and plastic ground takes
+    /// it as its rest (docs/model.md, "Boundaries and maps").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relief: Option<MapSpec>,
     /// A volume's solid phyxels, phyxel by phyxel (docs/model.md#masks-in-3d).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub solid: Option<SolidMap>,

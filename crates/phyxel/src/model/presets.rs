@@ -22,11 +22,16 @@ pub const BUILT_IN: &[(&str, &str)] = &[
     ("digging-resisted", include_str!("../../presets/digging-resisted.toml")),
     ("struck-membrane", include_str!("../../presets/struck-membrane.toml")),
     ("sand-rub", include_str!("../../presets/sand-rub.toml")),
+    ("scraped-relief", include_str!("../../presets/scraped-relief.toml")),
+    ("scrape-seen-and-heard", include_str!("../../presets/scrape-seen-and-heard.toml")),
     ("bench", include_str!("../../presets/bench.toml")),
 ];
 
 /// The images the built-in presets' maps name, embedded with them.
-const BUILT_IN_MAPS: &[(&str, &[u8])] = &[("maps/lake-coast.png", include_bytes!("../../presets/maps/lake-coast.png"))];
+const BUILT_IN_MAPS: &[(&str, &[u8])] = &[
+    ("maps/lake-coast.png", include_bytes!("../../presets/maps/lake-coast.png")),
+    ("maps/ribs.png", include_bytes!("../../presets/maps/ribs.png")),
+];
 
 /// A built-in preset's map image, by the path its TOML gives.
 pub fn built_in_map(path: &str) -> Option<&'static [u8]> {

@@ -134,6 +134,44 @@ impl VideoSink {
     }
 }
 
+/// Whether a video at `out` can carry a sound track (an mp4, mov, mkv or webm).
+pub fn carries_sound(out: &Path) -> bool {
+    let ext = out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    matches!(ext.as_deref(), Some("mp4" | "mov" | "mkv" | "webm"))
+}
+
+/// Put the WAV file `wav` into the video at `video` as its sound track,
+/// from the first frame (through ffmpeg; the pictures are copied, not
+/// encoded again). The video is replaced only once ffmpeg has succeeded.
+pub fn add_sound(video: &Path, wav: &Path) -> Result<()> {
+    let webm = video.extension().is_some_and(|e| e.eq_ignore_ascii_case("webm"));
+    // beside it, of its own kind (ffmpeg picks the container by the name)
+    let ext = video.extension().map(|e| e.to_string_lossy().into_owned()).unwrap_or_default();
+    let stem = video.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = video.with_file_name(format!(".{stem}.sound.{ext}"));
+    let out = Command::new("ffmpeg")
+        .args(["-loglevel", "error", "-y", "-i"])
+        .arg(video)
+        .arg("-i")
+        .arg(wav)
+        .args(["-map", "0:v:0", "-map", "1:a:0", "-c:v", "copy"])
+        .args(if webm { ["-c:a", "libopus", "-b:a", "160k"] } else { ["-c:a", "aac", "-b:a", "192k"] })
+        .arg(&tmp)
+        .output()
+        .context("cannot start ffmpeg to add the sound")?;
+    if !out.status.success() {
+        let _ = std::fs::remove_file(&tmp);
+        bail!(
+            "ffmpeg could not add {} to {} ({}): {}; the video and the WAV file are both kept as they were",
+            wav.display(),
+            video.display(),
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    std::fs::rename(&tmp, video).with_context(|| format!("cannot replace {}", video.display()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -220,13 +220,13 @@ impl State {
         }
     }
 
+    /// The starting state: at rest, or in the model's relief.
     pub fn at_rest(coef: &Coefficients) -> State {
-        let n = coef.width() * coef.height();
-        let l0 = coef.ground.rest_length;
+        let start = coef.starting_heights();
         State {
-            z: vec![l0; n],
-            zp: vec![l0; n],
-            l: vec![l0; n],
+            z: start.clone(),
+            zp: start,
+            l: coef.starting_rest_lengths(),
             markers: MarkerSet::new(),
             step: 0,
             reactions: Default::default(),
@@ -246,10 +246,11 @@ impl State {
     /// Back to rest in place: the buffers keep their memory (a view of them,
     /// the Python package's, stays valid).
     pub fn reset(&mut self, coef: &Coefficients) {
-        let l0 = coef.ground.rest_length;
-        for v in [&mut self.z, &mut self.zp, &mut self.l] {
-            v.fill(l0);
+        let start = coef.starting_heights();
+        for v in [&mut self.z, &mut self.zp] {
+            v.copy_from_slice(&start);
         }
+        self.l.copy_from_slice(&coef.starting_rest_lengths());
         self.markers = MarkerSet::new();
         self.step = 0;
         self.reactions.last.clear();
