@@ -23,6 +23,7 @@ use crate::messages::Messages;
 use crate::panels::calibration::CalibrationPanel;
 use crate::panels::recording::RecordingPanel;
 use crate::panels::simulation::{SimulationPanel, Thumbnails};
+use crate::panels::sound::SoundPanel;
 use crate::panels::sources::{NewSource, SourcesPanel};
 use crate::panels::top_bar::TopBar;
 use crate::scene_file::SceneFile;
@@ -62,6 +63,7 @@ pub struct PhyxelApp {
     calibration: CalibrationPanel,
     sources: SourcesPanel,
     recording: RecordingPanel,
+    sound: SoundPanel,
     history: FrameHistory,
     screenshot: Option<(PathBuf, u32)>,
     screenshot_done: Arc<std::sync::atomic::AtomicBool>,
@@ -138,6 +140,7 @@ impl PhyxelApp {
                 coef_cache: None,
                 file_view: None,
                 refusals_told: Default::default(),
+                notice_told: 0,
             },
             // a narrow window starts with the right panel folded, so the view keeps room
             top_bar: TopBar {
@@ -161,6 +164,7 @@ impl PhyxelApp {
                 },
                 new_output: Default::default(),
             },
+            sound: SoundPanel::default(),
             recording: RecordingPanel {
                 video_path: "out/phyxel.mp4".into(),
                 video_fps: 30.0,
@@ -225,6 +229,7 @@ impl eframe::App for PhyxelApp {
             }
         }
         core.frame = core.sim.frame();
+        core.tell_notice();
         self.history.on_paint(core.frame.as_deref());
         self.simulation.thumbs.poll(ui.ctx());
 
@@ -250,6 +255,8 @@ impl eframe::App for PhyxelApp {
                     self.sources.ui(ui, &mut self.core);
                     ui.separator();
                     self.recording.ui(ui, &mut self.core);
+                    ui.separator();
+                    self.sound.ui(ui, &mut self.core);
                 });
             });
         }
@@ -400,6 +407,12 @@ impl PhyxelApp {
         if let Some(tex) = self.core.view.draw(rs, &f, &coef, px, &look) {
             ui.painter().image(tex, shown, Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)), Color32::WHITE);
             self.stroke(ui, &response, shown, &map, &coef, look.mode);
+            if look.mode != RenderMode::Displacement {
+                // (the 3D view's camera maps no grid point to the screen here)
+                self.listening_points(ui, &response, shown, &map, &coef, &f);
+            } else if self.sound.placing && response.clicked() {
+                self.core.say("listening points are placed in a 2D view: choose colormap, bump or water", true);
+            }
         }
         self.recording.record_video_frame(&f, &mut self.core);
         self.history.ui(ui, rect, &f, &self.core);
@@ -509,6 +522,41 @@ impl PhyxelApp {
         lines.len()
     }
 
+    /// The listening points on the coat, each a ring of its colour; while
+    /// the sound panel places points, a click puts one under the pointer.
+    fn listening_points(
+        &mut self,
+        ui: &egui::Ui,
+        response: &egui::Response,
+        shown: Rect,
+        map: &PictureMap,
+        coef: &phyxel::Coefficients,
+        f: &crate::engine::Snapshot,
+    ) {
+        let c = &coef.calibration;
+        if let Some(h) = &f.heard {
+            for (k, at) in h.at.iter().enumerate() {
+                let Some([x, y]) = *at else { continue };
+                let g = [(x - c.origin[0]) / c.pitch[0] - 0.5, (y - c.origin[1]) / c.pitch[1] - 0.5];
+                let p = map.picture_at(g);
+                let (r, gr, b) = crate::panels::sound::colour(k);
+                let centre = Pos2::new(shown.left() + p[0], shown.top() + p[1]);
+                ui.painter().circle_stroke(centre, 6.0, Stroke::new(2.0, Color32::from_rgb(r, gr, b)));
+            }
+        }
+        if !self.sound.placing {
+            return;
+        }
+        if let Some(p) = response.hover_pos() {
+            ui.painter().circle_stroke(p, 6.0, Stroke::new(1.0, Color32::from_white_alpha(200)));
+        }
+        if let (true, Some(p)) = (response.clicked(), response.interact_pointer_pos()) {
+            let [gi, gj] = map.grid_at([p.x - shown.left(), p.y - shown.top()]);
+            let world = [c.origin[0] + (gi + 0.5) * c.pitch[0], c.origin[1] + (gj + 0.5) * c.pitch[1]];
+            self.sound.place(&mut self.core, world);
+        }
+    }
+
     /// Drag to engrave: the pointer's grid position, the pen's pressure.
     fn stroke(
         &mut self,
@@ -519,7 +567,7 @@ impl PhyxelApp {
         coef: &phyxel::Coefficients,
         mode: RenderMode,
     ) {
-        let usable = self.core.state.stroke.enabled && mode != RenderMode::Displacement;
+        let usable = self.core.state.stroke.enabled && mode != RenderMode::Displacement && !self.sound.placing;
         let pressed = usable
             && (response.dragged_by(egui::PointerButton::Primary)
                 || response.is_pointer_button_down_on() && ui.input(|i| i.pointer.primary_down()));

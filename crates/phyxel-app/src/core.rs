@@ -34,6 +34,8 @@ pub struct Core {
     pub file_view: Option<([u32; 2], phyxel_gpu::render::Look)>,
     /// The sources whose first refusal was shown in a toast.
     pub(crate) refusals_told: std::collections::HashSet<u32>,
+    /// The simulation thread's last notice shown (its number).
+    pub(crate) notice_told: u64,
 }
 
 impl Core {
@@ -83,6 +85,15 @@ impl Core {
         let c = self.state.coefficients()?;
         self.coef_cache = Some((m, c.clone()));
         Ok(c)
+    }
+
+    /// What the simulation thread said since the last frame, as a toast.
+    pub fn tell_notice(&mut self) {
+        let Some(n) = self.frame.as_ref().and_then(|f| f.notice.clone()) else { return };
+        if n.seq != self.notice_told {
+            self.notice_told = n.seq;
+            self.say(n.text, n.error);
+        }
     }
 
     pub fn say(&mut self, text: impl Into<String>, error: bool) {

@@ -13,6 +13,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use arc_swap::ArcSwapOption;
+use phyxel::audio::{ListenSpec, Quantity};
 use phyxel::markers::MarkerSource;
 use phyxel::model::{Model, Origin};
 use phyxel::output::FrameFormat;
@@ -45,8 +46,9 @@ pub struct Snapshot {
     pub backend: String,
     /// Why the simulation stopped, if it did (a non-finite height).
     pub failure: Option<String>,
-    /// A recording that failed and was stopped (the simulation goes on).
-    pub notice: Option<String>,
+    /// The newest thing the simulation thread has to say: a recording that
+    /// failed and was stopped (the simulation goes on), a refusal, a file written.
+    pub notice: Option<Notice>,
     /// Recording in progress: heights frames and marker frames written.
     pub heights_written: u64,
     pub markers_written: u32,
@@ -54,7 +56,42 @@ pub struct Snapshot {
     pub outputs: Vec<(OutputSpec, OutputCounters)>,
     /// The phyxel under the pointer, when one is asked for.
     pub probe: Option<Probe>,
+    /// What the listening points hear, while they listen.
+    pub heard: Option<Heard>,
 }
+
+/// Something the simulation thread says, numbered so that the window shows
+/// each one once (as a toast), even when the same words come again.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Notice {
+    pub seq: u64,
+    pub text: String,
+    /// A refusal or a failure, not a note.
+    pub error: bool,
+}
+
+/// The listening points at work, for the sound panel and the view.
+#[derive(Clone)]
+pub struct Heard {
+    pub points: Vec<ListenSpec>,
+    /// Where each phyxel point lies in the seen coat's world (`None`: a marker's force).
+    pub at: Vec<Option<[f32; 2]>>,
+    pub channels: usize,
+    pub rate: f64,
+    /// The newest frames, interleaved: the scope's last [`SCOPE`] frames.
+    pub scope: Arc<Vec<f32>>,
+    pub gain: f32,
+    pub muted: bool,
+    /// The WAV file being written and its frames so far.
+    pub recording: Option<(PathBuf, u64)>,
+    /// The live sound: the device and what it did.
+    pub playing: Option<String>,
+    /// The coat heard, when it is a sounding coat beside the seen one.
+    pub sounding: Option<String>,
+}
+
+/// Frames the scope keeps: 50 ms at 48 kHz.
+pub const SCOPE: usize = 2400;
 
 /// What the UI asks of the simulation.
 pub enum Command {
@@ -83,6 +120,19 @@ pub enum Command {
     /// Start a live output (docs/output.md#live-output); a failure is the notice.
     AddOutput(Box<OutputSpec>),
     RemoveOutput(usize),
+    /// Listen at these points, mixed to this many channels (none: stop;
+    /// the model's own points: [`Command::ListenAsTheModelSays`]).
+    Listen(Vec<ListenSpec>, usize),
+    ListenAsTheModelSays,
+    /// Add a listening point at the heard coat's phyxel under this world point of the seen coat.
+    ListenAt([f32; 2], Quantity, f64),
+    /// The master gain and the mute of the live sound.
+    SoundGain(f32),
+    Mute(bool),
+    /// Write what is heard into a WAV file, or stop (the file is closed).
+    RecordSound(Option<PathBuf>),
+    /// Play what is heard on a sound device (`default`, a name, `null`), or stop.
+    PlaySound(Option<String>),
 }
 
 struct Mailbox {
@@ -177,6 +227,10 @@ impl Drop for Simulator {
     }
 }
 
+fn listening(s: &mut Session) -> anyhow::Result<&mut phyxel_session::audio::Listening> {
+    s.listening_mut().ok_or_else(|| anyhow::anyhow!("nothing is listened to"))
+}
+
 /// The longest the thread sleeps between two looks at its commands.
 const WAKE: Duration = Duration::from_millis(2);
 
@@ -187,12 +241,15 @@ struct Worker {
     paused: bool,
     single: u64,
     failure: Option<String>,
-    notice: Option<String>,
+    notice: Option<Notice>,
     rate: (Instant, u64, f64),
     step_ms: f32,
     /// The last readout under the pointer, and a field's worth of scratch for it.
     last_probe: Option<(Instant, Probe)>,
     scratch: Vec<f32>,
+    /// The newest frames heard, for the scope.
+    scope: std::collections::VecDeque<f32>,
+    taken: Vec<f32>,
 }
 
 impl Worker {
@@ -209,6 +266,8 @@ impl Worker {
             step_ms: 0.0,
             last_probe: None,
             scratch: Vec::new(),
+            scope: std::collections::VecDeque::new(),
+            taken: Vec::new(),
         }
     }
 
@@ -254,7 +313,7 @@ impl Worker {
                     0
                 }
                 Err(e @ StepError::Recording(_)) => {
-                    self.notice = Some(e.to_string());
+                    self.tell(e.to_string(), true);
                     0
                 }
             };
@@ -266,6 +325,7 @@ impl Worker {
                 self.publish_if_wanted();
                 continue;
             }
+            self.hear();
             self.step_ms = (started.elapsed().as_secs_f64() * 1e3 / n as f64) as f32;
             self.single = self.single.saturating_sub(n);
             self.publish_if_wanted();
@@ -300,7 +360,7 @@ impl Worker {
             Command::Pacing(p) => s.set_pacing(p),
             Command::AddSource(src, h) => {
                 if let Err(e) = s.adopt_source(src, *h) {
-                    self.notice = Some(format!("{e:#}"));
+                    self.tell(format!("{e:#}"), true);
                 }
             }
             Command::RemoveSource(k) => {
@@ -312,18 +372,18 @@ impl Worker {
             Command::RecordHeights(Some((dir, format, every))) => {
                 let r = s.open_heights_recording(&dir, format, every).and_then(|h| s.record_heights(Some(h)));
                 if let Err(e) = r {
-                    self.notice = Some(format!("{e:#}"));
+                    self.tell(format!("{e:#}"), true);
                 }
             }
             Command::RecordMarkers(path) => {
                 if let Err(e) = s.record_markers(path.as_deref()) {
-                    self.notice = Some(format!("{e:#}"));
+                    self.tell(format!("{e:#}"), true);
                 }
             }
             Command::AddOutput(spec) => {
                 let what = spec.describe();
                 if let Err(e) = s.add_output(*spec) {
-                    self.notice = Some(format!("output {what}: {e:#}"));
+                    self.tell(format!("output {what}: {e:#}"), true);
                 }
                 self.publish();
             }
@@ -331,7 +391,115 @@ impl Worker {
                 s.remove_output(i);
                 self.publish();
             }
+            c @ (Command::Listen(..)
+            | Command::ListenAsTheModelSays
+            | Command::ListenAt(..)
+            | Command::SoundGain(_)
+            | Command::Mute(_)
+            | Command::RecordSound(_)
+            | Command::PlaySound(_)) => {
+                if let Err(e) = self.sound(c) {
+                    self.tell(format!("sound: {e:#}"), true);
+                }
+                self.publish();
+            }
         }
+    }
+
+    /// The sound panel's commands, through the session (docs/audio.md).
+    fn sound(&mut self, c: Command) -> anyhow::Result<()> {
+        let s = &mut self.session;
+        match c {
+            Command::Listen(points, channels) => {
+                let closed = s.listen(&points, channels)?;
+                self.said_closed(closed);
+            }
+            Command::ListenAsTheModelSays => s.listen_as_the_model_says()?,
+            Command::ListenAt(p, quantity, gain) => {
+                let at = s
+                    .heard_phyxel_at(p[0], p[1])
+                    .ok_or_else(|| anyhow::anyhow!("no phyxel of the heard coat there"))?;
+                let new = ListenSpec { gain, ..ListenSpec::phyxel(at[0], at[1], quantity) };
+                match s.listening() {
+                    // the points so far and the new one: the recording and the device go on
+                    Some(l) => {
+                        let points: Vec<ListenSpec> = l.listener().specs().cloned().chain([new]).collect();
+                        s.change_listening_points(&points)?;
+                    }
+                    None => {
+                        s.listen(&[new], 1)?;
+                    }
+                }
+            }
+            Command::SoundGain(g) => listening(s)?.set_gain(g),
+            Command::Mute(m) => listening(s)?.set_muted(m),
+            Command::RecordSound(Some(path)) => s.record_audio(&path, phyxel::audio::SampleFormat::Pcm16)?,
+            Command::RecordSound(None) => {
+                let closed = s.finish_audio()?;
+                self.said_closed(closed);
+            }
+            Command::PlaySound(Some(name)) => {
+                let device = phyxel_io::sound::open(&name).map_err(anyhow::Error::msg)?;
+                s.play_audio(device, 256)?;
+            }
+            Command::PlaySound(None) => listening(s)?.stop_playing(),
+            _ => unreachable!("not a sound command"),
+        }
+        if let Some(l) = self.session.listening_mut() {
+            l.keep(true);
+        } else {
+            self.scope.clear();
+        }
+        Ok(())
+    }
+
+    fn tell(&mut self, text: String, error: bool) {
+        let seq = self.notice.as_ref().map_or(1, |n| n.seq + 1);
+        self.notice = Some(Notice { seq, text, error });
+    }
+
+    fn said_closed(&mut self, closed: Option<phyxel::audio::wav::WavSummary>) {
+        if let Some(w) = closed {
+            let text = format!(
+                "wrote {}: {} frames ({:.2} s), peak {:.3}{}",
+                w.path.display(),
+                w.frames,
+                w.frames as f64 / w.rate as f64,
+                w.peak,
+                if w.clipped > 0 { format!(", {} samples clipped", w.clipped) } else { String::new() }
+            );
+            self.tell(text, false);
+        }
+    }
+
+    /// Keep the newest frames heard for the scope.
+    fn hear(&mut self) {
+        let Some(l) = self.session.listening_mut() else { return };
+        l.take(&mut self.taken);
+        let channels = l.listener().channels();
+        self.scope.extend(self.taken.iter().copied());
+        let keep = SCOPE * channels;
+        if self.scope.len() > keep {
+            self.scope.drain(..self.scope.len() - keep);
+        }
+    }
+
+    fn heard(&self) -> Option<Heard> {
+        let s = &self.session;
+        let l = s.listening()?;
+        let points: Vec<ListenSpec> = l.listener().specs().cloned().collect();
+        Some(Heard {
+            at: points.iter().map(|p| p.phyxel.map(|[i, j]| s.heard_world(i, j))).collect(),
+            points,
+            channels: l.listener().channels(),
+            rate: l.listener().rate(),
+            scope: Arc::new(self.scope.iter().copied().collect()),
+            gain: l.gain(),
+            muted: l.muted(),
+            recording: l.recording().map(|(p, n)| (p.to_path_buf(), n)),
+            playing: l.playback().map(|p| p.summary()),
+            sounding: s.sounding().map(|sd| sd.model().name.clone()),
+        })
     }
 
     fn publish_if_wanted(&mut self) {
@@ -361,6 +529,7 @@ impl Worker {
         let auto_range = s.auto_range_now(deformation.as_ref().map(|u| u.as_slice()));
         let written = s.written();
         let probe = self.probe();
+        let heard = self.heard();
         let s = &mut self.session;
         self.shared.frame.store(Some(Arc::new(Snapshot {
             steps,
@@ -379,6 +548,7 @@ impl Worker {
             markers_written: written.marker_frames,
             outputs: s.outputs().iter().map(|o| (o.spec().clone(), o.counters())).collect(),
             probe,
+            heard,
         })));
     }
 

@@ -229,6 +229,7 @@ mod tests {
             markers_written: 0,
             outputs: Vec::new(),
             probe: None,
+            heard: None,
         };
         let size = View::file_size(panel);
         let look = Look { range: 0.01, ..Look::default() };

@@ -132,6 +132,17 @@ impl Sounding {
         self.now.clear();
     }
 
+    /// The sounding coat's phyxel under the seen coat's world point (x, y).
+    pub fn phyxel_at(&self, x: f32, y: f32) -> Option<[usize; 2]> {
+        self.coef.calibration.phyxel_at(x - self.offset[0], y - self.offset[1])
+    }
+
+    /// Where the sounding coat's phyxel (i, j) lies in the seen coat's world.
+    pub fn world_of(&self, i: usize, j: usize) -> [f32; 2] {
+        let c = &self.coef.calibration;
+        [c.x(i) + self.offset[0], c.y(j) + self.offset[1]]
+    }
+
     /// The markers of the sounding coat's last step.
     pub fn markers(&self) -> &[Marker] {
         &self.frame[0]

@@ -4,5 +4,6 @@
 pub mod calibration;
 pub mod recording;
 pub mod simulation;
+pub mod sound;
 pub mod sources;
 pub mod top_bar;

@@ -103,6 +103,10 @@ impl WavWriter {
         self.frames
     }
 
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
     /// Write the header's lengths and close the file.
     pub fn finish(self) -> Result<WavSummary, String> {
         let rate = self.writer.spec().sample_rate;

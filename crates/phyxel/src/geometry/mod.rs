@@ -42,6 +42,13 @@ impl Calibration {
     pub fn rows_within(&self, cy: f32, half: f32) -> std::ops::Range<usize> {
         span(cy, self.origin[1], half, self.pitch[1], self.height)
     }
+    /// The phyxel whose cell holds the world point (x, y), if one does.
+    pub fn phyxel_at(&self, x: f32, y: f32) -> Option<[usize; 2]> {
+        let i = ((x - self.origin[0]) / self.pitch[0]).floor();
+        let j = ((y - self.origin[1]) / self.pitch[1]).floor();
+        (i >= 0.0 && j >= 0.0 && (i as usize) < self.width && (j as usize) < self.height)
+            .then_some([i as usize, j as usize])
+    }
     /// World extent `[width, height]`.
     pub fn extent(&self) -> [f32; 2] {
         [self.pitch[0] * self.width as f32, self.pitch[1] * self.height as f32]
