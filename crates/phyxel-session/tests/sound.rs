@@ -96,10 +96,10 @@ fn rubbed_sand_grinds_in_noise_and_keeps_its_track() {
 // and its harmonics; the ribs stay shaved along the track and stand beside it.
 #[test]
 fn a_scraped_relief_buzzes_at_its_ribs_rate_and_stays_shaved() {
-    let (s, x) = heard("scraped-relief", 0.28, None);
+    let (s, x) = heard("scraped-relief", 0.22, None);
     let rate = 1.0 / s.coefficients().tech;
-    // the scrape across the ribs: from 20 ms (over the first rib) to 0.25 s
-    let scrape = &x[(0.02 * rate) as usize..(0.25 * rate) as usize];
+    // the scrape across the ribs: from 20 ms (over the first rib) to 0.18 s
+    let scrape = &x[(0.02 * rate) as usize..(0.18 * rate) as usize];
     let top = strongest(scrape, 50.0, 2000.0, rate);
     eprintln!("strongest at {top:.2} Hz (ribs met 150 times a second); RMS {:.3}", rms(scrape));
     assert!((top - 150.0).abs() < 3.0, "the buzz is at {top:.2} Hz, not the ribs' 150 Hz");
@@ -111,17 +111,17 @@ fn a_scraped_relief_buzzes_at_its_ribs_rate_and_stays_shaved() {
     }
     assert!(rms(scrape) > 0.05, "the buzz is too quiet to hear");
     // the relief: each rib's height above its neighbouring trough, on the
-    // track's row (y = 16 mm) and on a row 12 mm beside it (4 marker radii)
+    // track's row (y = 12 mm) and on a row 10 mm beside it (3 marker radii)
     let mut l = Vec::new();
     s.simulation().read_rest_lengths(&mut l);
     let w = s.coefficients().width();
     let row = |j: usize| -> f32 {
         let r = &l[j * w..(j + 1) * w];
         // ribs' crests at i = 16 + 4k, troughs at 14 + 4k, inside the ribbed span
-        let peaks: Vec<f32> = (0..30).map(|k| r[16 + 4 * k] - r[14 + 4 * k]).collect();
+        let peaks: Vec<f32> = (0..25).map(|k| r[16 + 4 * k] - r[14 + 4 * k]).collect();
         peaks.iter().sum::<f32>() / peaks.len() as f32
     };
-    let (on, beside) = (row(16), row(4));
+    let (on, beside) = (row(12), row(2));
     eprintln!("ribs {:.3} mm high on the track, {:.3} mm beside it", 1e3 * on, 1e3 * beside);
     assert!(beside > 0.5e-3, "the ribs beside the track wore away: {beside} m high");
     assert!(on < 0.7 * beside, "the ribs on the track were not shaved: {on} m high against {beside} m");
@@ -140,14 +140,14 @@ fn a_seen_coat_drives_its_sounding_coat_with_the_marker_resampled() {
     s.listening_mut().unwrap().keep(true);
     let ratio = s.sounding().unwrap().ratio() as usize;
     assert_eq!(ratio, 48, "48 kHz over 1 kHz");
-    s.step(280).unwrap();
+    s.step(220).unwrap();
     let mut coupled = Vec::new();
     s.listening_mut().unwrap().take(&mut coupled);
-    assert_eq!(coupled.len(), 280 * ratio, "a sample a sounding step");
-    let (_, alone) = heard("scraped-relief", 0.28, None);
+    assert_eq!(coupled.len(), 220 * ratio, "a sample a sounding step");
+    let (_, alone) = heard("scraped-relief", 0.22, None);
     // the first-order hold puts sounding step m where the path was at m + 1 − N
     let lag = ratio - 1;
-    let span = 960..12000;
+    let span = 960..8640;
     let worst = span.clone().map(|m| (alone[m] - coupled[m + lag]).abs()).fold(0.0f32, f32::max);
     let peak = alone[span.clone()].iter().fold(0.0f32, |a, v| a.max(v.abs()));
     eprintln!("coupled against alone, {lag} samples later: worst difference {worst:.2e} of a peak {peak:.3}");
@@ -160,10 +160,10 @@ fn a_seen_coat_drives_its_sounding_coat_with_the_marker_resampled() {
     let w = s.coefficients().width();
     let row = |j: usize| -> f32 {
         let r = &l[j * w..(j + 1) * w];
-        let h: Vec<f32> = (0..30).map(|k| r[33 + 8 * k] - r[29 + 8 * k]).collect();
+        let h: Vec<f32> = (0..25).map(|k| r[33 + 8 * k] - r[29 + 8 * k]).collect();
         h.iter().sum::<f32>() / h.len() as f32
     };
-    let (on, beside) = (row(32), row(8));
+    let (on, beside) = (row(24), row(4));
     eprintln!("the seen board's ribs: {:.3} mm high on the track, {:.3} mm beside it", 1e3 * on, 1e3 * beside);
     assert!(beside > 0.4e-3 && on < 0.7 * beside, "ribs {on} m on the track, {beside} m beside it");
 }

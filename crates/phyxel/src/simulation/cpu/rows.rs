@@ -319,7 +319,10 @@ pub(super) fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: Grou
     splat::column_xs(ctx.calibration, xs, w);
     let mut dirty = 0..0;
     lists.start(j0);
-    if M == 0 {
+    // the link-by-link passes of `general_row`: any stencil, and a 3×3 one with a
+    // slope threshold (fused into one loop, that one compiles to scalar code)
+    let by_link = M == 0 || SLOPE;
+    if by_link {
         acc.resize(w, (0.0, 0.0));
     }
     // grouped path: potentials y and their horizontal pair sums of rows j−1, j, j+1, by j mod 3
@@ -350,7 +353,7 @@ pub(super) fn band_rows<'a, const M: u8, const P: u8, const SLOPE: bool, G: Grou
             let g = G::new(ctx.p, ctx.w, off);
             if grouped {
                 bad |= grouped_row::<M, P, G>(ctx, j, 1..w - 1, force, g, L::new(ctx, off), ring, oz, ol);
-            } else if M != 0 {
+            } else if !by_link {
                 bad |= fused_row::<M, P, SLOPE, G, L>(ctx, j, force, g, L::new(ctx, off), oz, ol);
             } else {
                 bad |= general_row::<P, SLOPE, G>(ctx, j, force, g, L::PER_LINK, acc, oz, ol);
