@@ -92,7 +92,21 @@ pub struct RenderArgs {
     force: bool,
     #[command(flatten)]
     audio: crate::audio_args::AudioArgs,
+    /// A volume: how it is seen — its carved surface, a ray-marched cloud of --channel, or a slice.
+    #[arg(long, value_enum)]
+    view: Option<phyxel::output::VolumeView>,
+    /// A volume: what colours it: |u − L0| (magnitude), one component of it, or the density.
+    #[arg(long, value_enum)]
+    channel: Option<phyxel::output::VolumeChannel>,
+    /// A volume's slice: AXIS:AT, the axis x, y or z and where it cuts, 0 to 1 across the block.
+    #[arg(long, value_name = "AXIS:AT", value_parser = volume::parse_slice)]
+    slice: Option<(u8, f32)>,
+    /// A volume: samples along each ray (more: finer, slower).
+    #[arg(long, value_name = "N")]
+    ray_steps: Option<u32>,
 }
+
+mod volume;
 
 fn parse_size(s: &str) -> Result<[u32; 2], String> {
     let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("expected WxH, like 1280x720, got `{s}`"))?;
@@ -139,6 +153,17 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
     let loaded = phyxel_session::load_for(a.preset.as_deref(), a.upstream.as_deref(), a.grid, a.force)?;
     if let Some(w) = &loaded.warning {
         eprintln!("warning: {w}");
+    }
+    if loaded.volume.is_some() {
+        return volume::render_volume(a, loaded);
+    }
+    if let Some(v) = a.view {
+        anyhow::ensure!(
+            a.channel.is_none() && a.slice.is_none() && a.ray_steps.is_none(),
+            "--view, --channel, --slice and --ray-steps draw a volume: {} is a 2D coat (its modes: --mode)",
+            loaded.origin
+        );
+        anyhow::bail!("--view {}: {} is a 2D coat; a coat is drawn by --mode", v.name(), loaded.origin);
     }
     let (model, origin) = (loaded.model, loaded.origin);
     anyhow::ensure!(a.fps > 0.0 && a.fps.is_finite(), "--fps must be positive");

@@ -69,6 +69,10 @@ pub struct RunArgs {
     pub outputs: crate::output_args::OutputArgs,
     #[command(flatten)]
     pub audio: crate::audio_args::AudioArgs,
+    /// A volume's carved surface as a mesh (docs/model.md#the-material-and-its-surface): FILE.ply or
+    /// FILE.obj at the end, or a folder DIR/ of mesh_STEP.ply, one a frame.
+    #[arg(long, value_name = "FILE.ply|FILE.obj|DIR/")]
+    pub mesh: Option<PathBuf>,
 }
 
 pub fn default_run() -> RunArgs {
@@ -90,6 +94,7 @@ pub fn default_run() -> RunArgs {
         force: false,
         outputs: Default::default(),
         audio: Default::default(),
+        mesh: None,
     }
 }
 
@@ -147,6 +152,13 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
     }
     if loaded.volume.is_some() {
         return run_volume(a, loaded);
+    }
+    if let Some(m) = &a.mesh {
+        bail!(
+            "--mesh {}: {} is a 2D coat; a mesh is a volume's surface (a coat's is drawn by `phyxel render --mode displacement`)",
+            m.display(),
+            loaded.origin
+        );
     }
     let model = loaded.model.clone();
     if model.compare.is_some() {
@@ -237,6 +249,23 @@ pub fn run_cmd(a: RunArgs) -> Result<()> {
     Ok(())
 }
 
+/// The volume's surface now, as a mesh file (docs/model.md#the-material-and-its-surface).
+fn write_mesh(session: &phyxel_session::VolumeSession, path: &std::path::Path, say: bool) -> Result<()> {
+    let sim = session.simulation();
+    let grid = phyxel::volume::surface::density(sim.coefficients(), sim.state());
+    let mesh = phyxel::volume::surface::surface(&grid, 0.5);
+    phyxel::volume::surface::write_mesh(&mesh, path).map_err(anyhow::Error::msg)?;
+    if say {
+        println!(
+            "mesh: {} — {} vertices, {} triangles (the surface at density ½)",
+            path.display(),
+            mesh.positions.len(),
+            mesh.triangles.len()
+        );
+    }
+    Ok(())
+}
+
 /// `phyxel run` on a volume (docs/model.md#volumes-the-3d-dpcm): frames of
 /// the top surface as images, or with `--format npy` the whole block's
 /// displacement, (D, H, W, 3) float32, every K steps.
@@ -255,6 +284,18 @@ fn run_volume(a: RunArgs, loaded: phyxel_session::Loaded) -> Result<()> {
     );
     let Plan { every, out, colormap, source, placement } = Plan::of(&a, &model)?;
     let (w, h, d) = (coef.width(), coef.height(), coef.depth);
+    // a folder of meshes, one a frame, or one mesh at the end
+    let mesh_dir = a.mesh.as_ref().filter(|p| p.is_dir() || p.to_string_lossy().ends_with(std::path::MAIN_SEPARATOR));
+    if let Some(dir) = mesh_dir {
+        std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
+    } else if let Some(m) = &a.mesh {
+        let ext = m.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        anyhow::ensure!(
+            matches!(ext.as_deref(), Some("ply" | "obj")),
+            "--mesh {}: a mesh is written as FILE.ply or FILE.obj, or into a folder DIR/",
+            m.display()
+        );
+    }
     let mut session = phyxel_session::VolumeSession::new(model.clone(), loaded.origin, coef, placement)?;
     if let Some(source) = &source {
         session.add_source(source)?;
@@ -279,6 +320,9 @@ fn run_volume(a: RunArgs, loaded: phyxel_session::Loaded) -> Result<()> {
         }
         let step = session.steps_done();
         writer.write_volume(&top, &volume, d, step, step as f64 * model.time.step)?;
+        if let Some(dir) = mesh_dir {
+            write_mesh(session, &dir.join(format!("mesh_{step:06}.ply")), false)?;
+        }
         Ok(())
     };
     write(&session, &mut writer)?;
@@ -303,6 +347,11 @@ fn run_volume(a: RunArgs, loaded: phyxel_session::Loaded) -> Result<()> {
         write(&session, &mut writer)?;
     }
     let gif = if a.gif { writer.write_animation("animation.gif", 25)? } else { None };
+    match (&a.mesh, mesh_dir) {
+        (Some(path), None) => write_mesh(&session, path, true)?,
+        (Some(dir), Some(_)) => println!("meshes: {} ({} of them)", dir.display(), step / every + 1),
+        _ => {}
+    }
     if let Some(e) = failure {
         bail!("{e}; frames up to step {step} are in {}", out.display());
     }

@@ -7,3 +7,4 @@ mod cli;
 mod conformance;
 mod sound;
 mod sources;
+mod volume_view;

@@ -6,3 +6,4 @@ mod agreement;
 mod random_models;
 mod render;
 mod volume;
+mod volume_view;

@@ -9,4 +9,5 @@ mod markers;
 mod model;
 mod physics;
 mod sound;
+mod surface;
 mod volume;

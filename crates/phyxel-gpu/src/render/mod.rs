@@ -7,7 +7,8 @@
 //!   overlay markers, solid mask) and its one bind group;
 //! * [`pictures`] — the 2D modes (colour map, bump, water) and the overlay;
 //! * [`mesh`] — the displacement mode's mesh under an orbit camera;
-//! * [`target`] — the picture drawn into, and its read-back.
+//! * [`target`] — the picture drawn into, and its read-back;
+//! * [`volume`] — a volume's density, and its surface, cloud or slice.
 //!
 //! [`Renderer`] ties them: init (`new`), update (the uniforms from a
 //! [`Look`]), render (one pass, then read back or shown as it is).
@@ -22,6 +23,7 @@ mod look;
 mod mesh;
 mod pictures;
 mod target;
+pub mod volume;
 
 pub use images::{default_background, default_sky};
 pub use look::{Look, Palette, PictureMap, Window};

@@ -422,6 +422,10 @@ fn check_size(gpu: &Gpu, c: &VolumeCoefficients, comps: usize, model_bytes: u64)
 }
 
 impl VolumeBackend for GpuVolume {
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
+
     fn coefficients(&self) -> &VolumeCoefficients {
         &self.coef
     }

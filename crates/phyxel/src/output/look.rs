@@ -104,3 +104,57 @@ mod tests {
         assert_eq!(e, "`sepia` is not a colour map: one of pinscreen, grey, viridis, magma, diverging");
     }
 }
+
+/// How a volume is seen (docs/gpu.md#drawing-a-volume).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "kebab-case")]
+pub enum VolumeView {
+    /// The material's surface, where the density of its phyxels is ½: carved, bulging, lit.
+    #[default]
+    Surface,
+    /// A channel ray-marched as a lit cloud through the material.
+    Raymarch,
+    /// An axis-aligned plane through the block, colour-mapped.
+    Slice,
+}
+
+impl VolumeView {
+    pub const ALL: [VolumeView; 3] = [VolumeView::Surface, VolumeView::Raymarch, VolumeView::Slice];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            VolumeView::Surface => "surface",
+            VolumeView::Raymarch => "raymarch",
+            VolumeView::Slice => "slice",
+        }
+    }
+}
+
+/// What a volume's picture colours by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "kebab-case")]
+pub enum VolumeChannel {
+    /// |u − L0|, how far each phyxel moved.
+    #[default]
+    Magnitude,
+    /// One component of u − L0, over ±range.
+    X,
+    Y,
+    Z,
+    /// The density of the displaced phyxels (1 in the block at rest).
+    Density,
+}
+
+impl VolumeChannel {
+    pub fn index(self) -> u32 {
+        match self {
+            VolumeChannel::Magnitude => 0,
+            VolumeChannel::X => 1,
+            VolumeChannel::Y => 2,
+            VolumeChannel::Z => 3,
+            VolumeChannel::Density => 4,
+        }
+    }
+}

@@ -8,5 +8,5 @@ pub mod video;
 
 pub use colormap::{robust_amplitude, ColorMap};
 pub use formats::{FrameFormat, FrameWriter};
-pub use look::RenderMode;
+pub use look::{RenderMode, VolumeChannel, VolumeView};
 pub use video::VideoSink;

@@ -445,6 +445,10 @@ fn row(
 }
 
 impl VolumeBackend for VolumeCpu {
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
+
     fn coefficients(&self) -> &VolumeCoefficients {
         &self.coef
     }

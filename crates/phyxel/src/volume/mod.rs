@@ -22,6 +22,7 @@ pub mod law;
 mod reference;
 pub mod state;
 mod step;
+pub mod surface;
 
 pub use coefficients::{Grouped3, Link3, VolumeCoefficients};
 pub use cpu::VolumeCpu;
@@ -67,4 +68,6 @@ pub trait VolumeBackend {
     /// Compute what the markers feel after each step.
     fn set_reactions(&mut self, on: bool);
     fn reactions(&self) -> &[VolumeReaction];
+    /// The kernel itself, for a renderer that reads a GPU kernel's buffers in place.
+    fn as_any(&self) -> &dyn std::any::Any;
 }

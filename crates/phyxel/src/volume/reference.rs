@@ -69,6 +69,10 @@ impl VolumeReference {
 }
 
 impl VolumeBackend for VolumeReference {
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
+
     fn coefficients(&self) -> &VolumeCoefficients {
         &self.coef
     }
