@@ -16,6 +16,8 @@ use crate::{anyhow_error, value_error};
 struct Inner {
     session: VolumeSession,
     held: Option<(Held, u64)>,
+    /// The renderer of the last `render`, kept for the next one of its size.
+    renderer: Option<phyxel_gpu::render::volume::VolumeRenderer>,
 }
 
 #[pyclass(module = "phyxel._phyxel")]
@@ -60,7 +62,7 @@ impl NativeVolume {
         if own_source {
             session.start_own_source().map_err(anyhow_error)?;
         }
-        Ok(NativeVolume { inner: Guarded::new(Inner { session, held: None }), size })
+        Ok(NativeVolume { inner: Guarded::new(Inner { session, held: None, renderer: None }), size })
     }
 
     /// Take `n` steps, `markers` (an (N, 3|4|8) float64 array: id, x, y, z, …)
@@ -187,6 +189,105 @@ impl NativeVolume {
             return Ok(PyArray2::zeros(py, [0, 6], false));
         }
         PyArray2::from_vec2(py, &rows).map_err(value_error)
+    }
+
+    /// The surface at density ½ (docs/model.md#the-material-and-its-surface):
+    /// vertices (N, 3) and normals (N, 3) float32 in world units, faces (M, 3) uint32.
+    fn mesh<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let g = self.lock(py);
+        let sim = g.session.simulation();
+        let grid = phyxel::volume::surface::density(sim.coefficients(), sim.state());
+        drop(g);
+        let m = py.detach(move || phyxel::volume::surface::surface(&grid, 0.5));
+        let flat = |v: &[[f32; 3]]| v.iter().flatten().copied().collect::<Vec<f32>>();
+        let (nv, nf) = (m.positions.len(), m.triangles.len());
+        let vertices = PyArray1::from_vec(py, flat(&m.positions)).reshape([nv, 3])?.into_any();
+        let normals = PyArray1::from_vec(py, flat(&m.normals)).reshape([nv, 3])?.into_any();
+        let faces = PyArray1::from_vec(py, m.triangles.iter().flatten().copied().collect::<Vec<u32>>())
+            .reshape([nf, 3])?
+            .into_any();
+        Ok((vertices, faces, normals))
+    }
+
+    /// The volume drawn (docs/gpu.md#drawing-a-volume): an RGBA uint8 (H, W, 4) array.
+    #[pyo3(signature = (view = "surface", size = (640, 480), channel = None, range = None, camera = None, slice = None))]
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        view: &str,
+        size: (u32, u32),
+        channel: Option<&str>,
+        range: Option<f32>,
+        camera: Option<(f32, f32, f32)>,
+        slice: Option<(String, f32)>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        use phyxel::output::{VolumeChannel, VolumeView};
+        use phyxel_gpu::render::volume::{VolumeLook, VolumeRenderer};
+        if !(8..=8192).contains(&size.0) || !(8..=8192).contains(&size.1) {
+            return Err(value_error(format!("size: 8 to 8192 pixels a side, got {}x{}", size.0, size.1)));
+        }
+        let pick = |what: &str, name: &str, all: &[&str]| -> PyResult<usize> {
+            all.iter()
+                .position(|n| *n == name)
+                .ok_or_else(|| value_error(format!("{what} `{name}`: one of {}", all.join(", "))))
+        };
+        let mut look = VolumeLook {
+            view: VolumeView::ALL[pick("view", view, &["surface", "raymarch", "slice"])?],
+            ..VolumeLook::default()
+        };
+        let channels =
+            [VolumeChannel::Magnitude, VolumeChannel::X, VolumeChannel::Y, VolumeChannel::Z, VolumeChannel::Density];
+        look.channel = match channel {
+            Some(c) => channels[pick("channel", c, &["magnitude", "x", "y", "z", "density"])?],
+            None if look.view == VolumeView::Surface => VolumeChannel::Density,
+            None => VolumeChannel::Magnitude,
+        };
+        if let Some(r) = range {
+            if !(r > 0.0 && r.is_finite()) {
+                return Err(value_error(format!("range must be > 0, got {r}")));
+            }
+            look.range = r;
+        }
+        if let Some((yaw, pitch, d)) = camera {
+            look.camera = [yaw, pitch, d];
+        }
+        if let Some((axis, at)) = slice {
+            if !(0.0..=1.0).contains(&at) {
+                return Err(value_error(format!("slice: where it cuts is 0 to 1 across the block, got {at}")));
+            }
+            look.slice = (pick("slice axis", &axis, &["x", "y", "z"])? as u8, at);
+        }
+        let mut g = self.lock(py);
+        let coef = g.session.coefficients().clone();
+        let state = g.session.simulation().state().clone();
+        let marks: Vec<[f32; 4]> = g
+            .session
+            .markers()
+            .iter()
+            .map(|m| {
+                let r = coef.layer.markers.resolve(m);
+                [r.p[0], r.p[1], r.p[2], r.radius]
+            })
+            .collect();
+        let renderer = g.renderer.take();
+        let (img, renderer) = py
+            .detach(move || -> anyhow::Result<(image::RgbaImage, VolumeRenderer)> {
+                let mut r = match renderer {
+                    Some(r) if r.size() == [size.0, size.1] => r,
+                    _ => {
+                        let gpu = phyxel_gpu::Gpu::new(phyxel_gpu::AdapterChoice::Any)?;
+                        VolumeRenderer::new(gpu, &coef, [size.0, size.1])
+                    }
+                };
+                r.set_markers(&marks);
+                let img = r.render_state(&state, &look);
+                Ok((img, r))
+            })
+            .map_err(anyhow_error)?;
+        g.renderer = Some(renderer);
+        drop(g);
+        let (w, h) = img.dimensions();
+        Ok(PyArray1::from_vec(py, img.into_raw()).reshape([h as usize, w as usize, 4])?.into_any())
     }
 
     #[getter]

@@ -559,6 +559,31 @@ class Volume(Simulation):
     def model(self) -> Model:
         return self._model
 
+    def mesh(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The material's surface, where the density of the displaced phyxels
+        is ½ (docs/model.md#the-material-and-its-surface): ``(vertices,
+        faces, normals)``, vertices and normals ``(N, 3)`` float32 in world
+        units, faces ``(M, 3)`` uint32 indices turned outwards."""
+        return self._native.mesh()
+
+    def render(
+        self,
+        view: str = "surface",
+        size: Tuple[int, int] = (640, 480),
+        channel: Optional[str] = None,
+        range: Optional[float] = None,
+        camera: Optional[Tuple[float, float, float]] = None,
+        slice: Optional[Tuple[str, float]] = None,
+    ) -> np.ndarray:
+        """The volume drawn (docs/gpu.md#drawing-a-volume) as an RGBA
+        ``(H, W, 4)`` uint8 array: ``view`` is ``"surface"`` (the carved
+        material, clay-coloured unless ``channel`` colours it),
+        ``"raymarch"`` (a channel as a cloud) or ``"slice"`` (``slice =
+        ("y", 0.5)``: the axis and where it cuts, 0 to 1). ``channel`` is
+        ``"magnitude"``, ``"x"``, ``"y"``, ``"z"`` or ``"density"``; ``camera``
+        is (yaw, pitch, distance in half-diagonals)."""
+        return self._native.render(view, tuple(size), channel, range, camera, slice)
+
     def __repr__(self) -> str:
         w, h, d = self.grid
         return f"Volume({self.model.name!r}, {w}×{h}×{d} phyxels, {self.backend}, step {self.steps})"
@@ -573,7 +598,7 @@ def _coat_only(name: str, is_property: bool):
 
 for _name in ("heights", "rest_lengths", "deformation", "velocity", "markers", "auto_range"):
     setattr(Volume, _name, _coat_only(_name, True))
-for _name in ("add_output", "remove_output", "outputs", "set", "get", "set_heights", "render", "listen", "stop_listening"):
+for _name in ("add_output", "remove_output", "outputs", "set", "get", "set_heights", "listen", "stop_listening"):
     setattr(Volume, _name, _coat_only(_name, False))
 
 def render(

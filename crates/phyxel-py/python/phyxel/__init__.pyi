@@ -191,7 +191,16 @@ class Volume(Simulation):
     def set(self, *args: Any, **kwargs: Any) -> NoReturn: ...  # type: ignore[override]
     def get(self, *args: Any, **kwargs: Any) -> NoReturn: ...  # type: ignore[override]
     def set_heights(self, *args: Any, **kwargs: Any) -> NoReturn: ...  # type: ignore[override]
-    def render(self, *args: Any, **kwargs: Any) -> NoReturn: ...  # type: ignore[override]
+    def mesh(self) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.uint32], npt.NDArray[np.float32]]: ...
+    def render(  # type: ignore[override]
+        self,
+        view: str = "surface",
+        size: Tuple[int, int] = (640, 480),
+        channel: Optional[str] = None,
+        range: Optional[float] = None,
+        camera: Optional[Tuple[float, float, float]] = None,
+        slice: Optional[Tuple[str, float]] = None,
+    ) -> npt.NDArray[np.uint8]: ...
     def listen(self, *args: Any, **kwargs: Any) -> NoReturn: ...  # type: ignore[override]
     def stop_listening(self, *args: Any, **kwargs: Any) -> NoReturn: ...  # type: ignore[override]
 
