@@ -210,6 +210,7 @@ impl NativeVolume {
     }
 
     /// The volume drawn (docs/gpu.md#drawing-a-volume): an RGBA uint8 (H, W, 4) array.
+    #[allow(clippy::too_many_arguments)] // Python's keyword arguments
     #[pyo3(signature = (view = "surface", size = (640, 480), channel = None, range = None, camera = None, slice = None))]
     fn render<'py>(
         &self,
