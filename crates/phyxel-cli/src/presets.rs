@@ -9,10 +9,15 @@ pub fn list_presets(long: bool, markdown: Option<&str>) -> Result<()> {
     if let Some(dir) = markdown {
         return gallery_page(dir);
     }
-    let widest = presets::BUILT_IN.iter().map(|(n, _)| n.len()).max().unwrap_or(0);
-    for (name, _) in presets::BUILT_IN {
+    // the coats, then the volumes (docs/model.md#volumes-the-3d-dpcm)
+    let all = || presets::BUILT_IN.iter().chain(presets::VOLUMES);
+    let widest = all().map(|(n, _)| n.len()).max().unwrap_or(0);
+    for (name, _) in all() {
         let m = presets::built_in(name)?;
-        let size = format!("{}×{}", m.grid.width(), m.grid.height());
+        let size = match m.grid.depth {
+            Some(d) => format!("{}×{}×{d}", m.grid.width(), m.grid.height()),
+            None => format!("{}×{}", m.grid.width(), m.grid.height()),
+        };
         let mut extra = Vec::new();
         if let Some(u) = &m.upstream {
             extra.push(format!("scene {u}"));
@@ -36,7 +41,7 @@ fn gallery_page(dir: &str) -> Result<()> {
     println!("Every built-in preset, rendered by `scripts/gallery` (which runs `phyxel render` for each and");
     println!("writes this page with `phyxel presets --markdown {dir}`). The picture is the last frame, the");
     println!("animation a time-lapse of the same run. Regenerate everything with `scripts/gallery`.\n");
-    for (name, _) in presets::BUILT_IN {
+    for (name, _) in presets::BUILT_IN.iter().chain(presets::VOLUMES) {
         let m = presets::built_in(name)?;
         if *name == "bench" {
             continue; // the benchmark's configuration: no picture to see
@@ -45,7 +50,10 @@ fn gallery_page(dir: &str) -> Result<()> {
         println!("| picture | animation |\n|---|---|");
         println!("| ![{name}]({dir}/{name}.png) | ![{name} animated]({dir}/{name}.gif) |\n");
         println!("{}\n", m.description.split_whitespace().collect::<Vec<_>>().join(" "));
-        let mut facts = vec![format!("{}×{} phyxels", m.grid.width(), m.grid.height())];
+        let mut facts = vec![match m.grid.depth {
+            Some(d) => format!("a volume of {}×{}×{d} phyxels, drawn as its surface", m.grid.width(), m.grid.height()),
+            None => format!("{}×{} phyxels", m.grid.width(), m.grid.height()),
+        }];
         if let Some(u) = &m.upstream {
             facts.push(format!("markers from the `{u}` upstream scene"));
         }
@@ -79,6 +87,9 @@ fn gallery_page(dir: &str) -> Result<()> {
             );
         }
         println!("```sh\nphyxel render --preset {name} --out {name}.mp4\n```\n");
+        if m.grid.is_volume() {
+            println!("```sh\nphyxel run --preset {name} --mesh {name}.ply\n```\n");
+        }
     }
     Ok(())
 }

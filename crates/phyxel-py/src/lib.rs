@@ -21,10 +21,11 @@ pyo3::create_exception!(
      `step`, `i`, `j` and `value` say where; the state stays at the last finite step."
 );
 
-/// The built-in presets' names.
+/// The built-in presets' names: the coats, then the volumes.
 #[pyfunction]
 fn presets() -> Vec<String> {
-    phyxel::model::presets::BUILT_IN.iter().map(|(n, _)| n.to_string()).collect()
+    let p = &phyxel::model::presets::BUILT_IN;
+    p.iter().chain(phyxel::model::presets::VOLUMES).map(|(n, _)| n.to_string()).collect()
 }
 
 /// The built-in upstream scenes' names.

@@ -628,14 +628,16 @@ fn bench_is_the_papers_table_1_configuration() {
     assert!(c.stability().is_stable());
 }
 
-/// Every built-in preset's description is held to by a check that names
-/// it in a `// promise:` line, here or in the session's coupling and sound tests.
+/// Every built-in preset's description, a coat's or a volume's, is held to by a
+/// check that names it in a `// promise:` line, here, in the session's coupling
+/// and sound tests, or in the volumes' tests.
 #[test]
 fn every_preset_has_a_check_of_its_promise() {
     let sources = [
         include_str!("paper.rs"),
         include_str!("../../phyxel-session/tests/coupling.rs"),
         include_str!("../../phyxel-session/tests/sound.rs"),
+        include_str!("../../phyxel/tests/volume_presets.rs"),
     ];
     let promised: Vec<&str> = sources
         .iter()
@@ -643,6 +645,7 @@ fn every_preset_has_a_check_of_its_promise() {
         .filter_map(|l| l.trim().strip_prefix("// promise: "))
         .flat_map(|l| l.split(',').map(str::trim))
         .collect();
-    let missing: Vec<&str> = presets::BUILT_IN.iter().map(|(n, _)| *n).filter(|n| !promised.contains(n)).collect();
+    let missing: Vec<&str> =
+        presets::BUILT_IN.iter().chain(presets::VOLUMES).map(|(n, _)| *n).filter(|n| !promised.contains(n)).collect();
     assert!(missing.is_empty(), "presets whose description no check holds them to: {missing:?}");
 }

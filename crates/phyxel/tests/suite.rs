@@ -11,3 +11,4 @@ mod physics;
 mod sound;
 mod surface;
 mod volume;
+mod volume_presets;

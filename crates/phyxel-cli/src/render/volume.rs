@@ -56,11 +56,14 @@ pub(super) fn render_volume(a: RenderArgs, loaded: phyxel_session::Loaded) -> Re
     }
     let mut renderer = VolumeRenderer::new(gpu.clone(), &coef, size);
     let mut look = VolumeLook::default();
-    if let Some(v) = a.view {
+    if let Some(v) = a.view.or(model.preview.view) {
         look.view = v;
     }
+    if let Some(c) = model.preview.camera {
+        look.camera = c;
+    }
     // the surface is clay-coloured unless a channel colours it
-    look.channel = a.channel.unwrap_or(if look.view == VolumeView::Surface {
+    look.channel = a.channel.or(model.preview.channel).unwrap_or(if look.view == VolumeView::Surface {
         phyxel::output::VolumeChannel::Density
     } else {
         phyxel::output::VolumeChannel::Magnitude
@@ -73,6 +76,9 @@ pub(super) fn render_volume(a: RenderArgs, loaded: phyxel_session::Loaded) -> Re
     }
     if let Some(c) = a.camera {
         look.camera = c;
+    }
+    if let Some(m) = model.preview.colormap {
+        look.palette = phyxel_gpu::render::Palette::Named(m);
     }
     if let Some(l) = a.light {
         look.light = l;

@@ -536,6 +536,12 @@ pub struct Preview {
     /// Simulated seconds a render of this preset shows by default.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seconds: Option<f64>,
+    /// A volume: how it is seen (docs/gpu.md#drawing-a-volume).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub view: Option<crate::output::VolumeView>,
+    /// A volume: what colours it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub channel: Option<crate::output::VolumeChannel>,
 }
 
 /// How the heights are stored between two steps. The paper's first version

@@ -45,10 +45,21 @@ pub const DEFAULT: &str = "ripples";
 /// The scene the app opens on when none is named: what `cargo run` shows.
 pub const APP_DEFAULT: &str = "lake-boats";
 
-/// A built-in preset by name.
+/// `(name, TOML text)` of every built-in volume (docs/model.md#volumes-the-3d-dpcm):
+/// listed with the coats, kept apart from them because the app and the
+/// coat's tools (a coat's kernels, its outputs, its sound) take coats only.
+pub const VOLUMES: &[(&str, &str)] = &[
+    ("carved-clay", include_str!("../../presets/carved-clay.toml")),
+    ("jelly", include_str!("../../presets/jelly.toml")),
+];
+
+/// A built-in preset by name, a coat or a volume.
 pub fn built_in(name: &str) -> Result<Model, ModelError> {
-    let (_, text) =
-        BUILT_IN.iter().find(|(n, _)| *n == name).ok_or_else(|| ModelError::UnknownPreset(name.to_string()))?;
+    let (_, text) = BUILT_IN
+        .iter()
+        .chain(VOLUMES)
+        .find(|(n, _)| *n == name)
+        .ok_or_else(|| ModelError::UnknownPreset(name.to_string()))?;
     Model::from_toml(text, &Origin::BuiltIn(name.to_string()))
 }
 

@@ -219,7 +219,9 @@ impl VolumeRenderer {
         let c = [0, 1, 2].map(|a| 0.5 * (lo[a] + hi[a]));
         let half = 0.5 * ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2)).sqrt();
         let (yaw, pitch) = (look.camera[0].to_radians(), look.camera[1].to_radians().clamp(-1.55, 1.55));
-        let dist = look.camera[2].max(0.2) * half;
+        // a picture narrower than 16:10 sees less across: step back so that the block still fits
+        let aspect = self.target.size[0] as f32 / self.target.size[1].max(1) as f32;
+        let dist = look.camera[2].max(0.2) * half * (1.6 / aspect).max(1.0);
         let eye =
             [c[0] + dist * pitch.cos() * yaw.sin(), c[1] - dist * pitch.cos() * yaw.cos(), c[2] + dist * pitch.sin()];
         let norm = |v: [f32; 3]| {
