@@ -108,6 +108,17 @@ pub struct RenderArgs {
 
 mod volume;
 
+/// The progress of a render, a frame at a time.
+fn frames_bar(frames: u64) -> ProgressBar {
+    let bar = ProgressBar::new(frames);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40.cyan/blue} {pos}/{len} frames  {per_sec}  eta {eta}")
+            .unwrap()
+            .progress_chars("█▉▊▋▌▍▎▏ "),
+    );
+    bar
+}
+
 fn parse_size(s: &str) -> Result<[u32; 2], String> {
     let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("expected WxH, like 1280x720, got `{s}`"))?;
     let p = |v: &str| v.trim().parse::<u32>().map_err(|_| format!("`{v}` is not a whole number of pixels"));
@@ -292,12 +303,7 @@ pub fn render_cmd(a: RenderArgs) -> Result<()> {
         draw_gpu.describe(),
         a.out.display()
     );
-    let bar = ProgressBar::new(frames);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40.cyan/blue} {pos}/{len} frames  {per_sec}  eta {eta}")
-            .unwrap()
-            .progress_chars("█▉▊▋▌▍▎▏ "),
-    );
+    let bar = frames_bar(frames);
 
     let mut u = Vec::new();
     for k in 0..frames {

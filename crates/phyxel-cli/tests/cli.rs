@@ -1,21 +1,12 @@
 //! The `phyxel` command line as a user runs it.
 
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Command;
 
-fn phyxel(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_phyxel")).args(args).output().expect("run phyxel")
-}
-
-fn text(o: &Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
-}
+use crate::common::{phyxel, text};
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("phyxel-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    crate::common::scratch("cli", name)
 }
 
 #[test]

@@ -4,6 +4,7 @@
 
 mod app;
 mod cli;
+mod common;
 mod conformance;
 mod sound;
 mod sources;

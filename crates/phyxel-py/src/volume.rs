@@ -261,15 +261,7 @@ impl NativeVolume {
         let mut g = self.lock(py);
         let coef = g.session.coefficients().clone();
         let state = g.session.simulation().state().clone();
-        let marks: Vec<[f32; 4]> = g
-            .session
-            .markers()
-            .iter()
-            .map(|m| {
-                let r = coef.layer.markers.resolve(m);
-                [r.p[0], r.p[1], r.p[2], r.radius]
-            })
-            .collect();
+        let markers = g.session.markers().to_vec();
         let renderer = g.renderer.take();
         let (img, renderer) = py
             .detach(move || -> anyhow::Result<(image::RgbaImage, VolumeRenderer)> {
@@ -280,7 +272,7 @@ impl NativeVolume {
                         VolumeRenderer::new(gpu, &coef, [size.0, size.1])
                     }
                 };
-                r.set_markers(&marks);
+                r.set_markers_of(&markers, &coef);
                 let img = r.render_state(&state, &look);
                 Ok((img, r))
             })

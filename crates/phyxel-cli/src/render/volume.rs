@@ -3,7 +3,6 @@
 //! place, or from the CPU kernel's state in one upload.
 
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 
 use phyxel::output::{VideoSink, VolumeView};
 use phyxel_gpu::render::volume::{VolumeLook, VolumeRenderer};
@@ -110,12 +109,7 @@ pub(super) fn render_volume(a: RenderArgs, loaded: phyxel_session::Loaded) -> Re
         gpu.describe(),
         a.out.display()
     );
-    let bar = ProgressBar::new(frames);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40.cyan/blue} {pos}/{len} frames  {per_sec}  eta {eta}")
-            .unwrap()
-            .progress_chars("█▉▊▋▌▍▎▏ "),
-    );
+    let bar = super::frames_bar(frames);
     let tech = coef.layer.tech;
     for k in 0..frames {
         let t = if a.timelapse.is_some() { (k + 1) as f64 * frame_dt } else { k as f64 * frame_dt };
@@ -128,15 +122,7 @@ pub(super) fn render_volume(a: RenderArgs, loaded: phyxel_session::Loaded) -> Re
             bar.inc(1);
             continue;
         }
-        let marks: Vec<[f32; 4]> = session
-            .markers()
-            .iter()
-            .map(|m| {
-                let r = coef.layer.markers.resolve(m);
-                [r.p[0], r.p[1], r.p[2], r.radius]
-            })
-            .collect();
-        renderer.set_markers(&marks);
+        renderer.set_markers_of(session.markers(), &coef);
         let sim = session.simulation();
         let img = match sim.as_any().downcast_ref::<GpuVolume>() {
             Some(g) => {

@@ -211,6 +211,19 @@ impl VolumeRenderer {
         self.marks = marks.iter().take(MARKS).copied().collect();
     }
 
+    /// The markers drawn as spheres, placed as the kernel places them
+    /// (their height, or a 2D marker's; their radius, or the model's).
+    pub fn set_markers_of(&mut self, markers: &[phyxel::Marker], coef: &VolumeCoefficients) {
+        let marks: Vec<[f32; 4]> = markers
+            .iter()
+            .map(|m| {
+                let r = coef.layer.markers.resolve(m);
+                [r.p[0], r.p[1], r.p[2], r.radius]
+            })
+            .collect();
+        self.set_markers(&marks);
+    }
+
     /// The camera's basis for a look: eye, forward, right, up (z up), about the block's centre.
     fn camera(&self, look: &VolumeLook) -> [[f32; 3]; 4] {
         let g = &self.grid;
