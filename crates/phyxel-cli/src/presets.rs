@@ -51,7 +51,16 @@ fn gallery_page(dir: &str) -> Result<()> {
         println!("| ![{name}]({dir}/{name}.png) | ![{name} animated]({dir}/{name}.gif) |\n");
         println!("{}\n", m.description.split_whitespace().collect::<Vec<_>>().join(" "));
         let mut facts = vec![match m.grid.depth {
-            Some(d) => format!("a volume of {}×{}×{d} phyxels, drawn as its surface", m.grid.width(), m.grid.height()),
+            Some(d) => format!(
+                "a volume of {}×{}×{d} phyxels, drawn as {}",
+                m.grid.width(),
+                m.grid.height(),
+                match m.preview.view.unwrap_or_default() {
+                    phyxel::output::VolumeView::Surface => "its surface",
+                    phyxel::output::VolumeView::Raymarch => "a ray-marched cloud",
+                    phyxel::output::VolumeView::Slice => "a slice",
+                }
+            ),
             None => format!("{}×{} phyxels", m.grid.width(), m.grid.height()),
         }];
         if let Some(u) = &m.upstream {

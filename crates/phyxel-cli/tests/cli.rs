@@ -477,8 +477,12 @@ fn a_volume_checks_runs_on_both_backends_and_benches_and_the_coat_commands_refus
     let o = phyxel(&["bench", "--3d", "--cubes", "8", "--markers", "1,3", "--steps", "32", "--seconds", "0.2"]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("8³") && text(&o).contains("steps/s"), "{}", text(&o));
-    let o = phyxel(&["render", "--preset", clay, "--out", tmp("volume.png").to_str().unwrap()]);
-    assert!(!o.status.success() && text(&o).contains("describes a volume"), "{}", text(&o));
+    // a volume is drawn (docs/gpu.md#drawing-a-volume; its views are tested in volume_view.rs); a coat's --mode is refused
+    let png = tmp("volume.png");
+    let o = phyxel(&["render", "--preset", clay, "--frames", "2", "--size", "64x48", "--out", png.to_str().unwrap()]);
+    assert!(o.status.success() || text(&o).contains("GPU adapter"), "{}", text(&o));
+    let o = phyxel(&["render", "--preset", clay, "--mode", "bump", "--frames", "1", "--out", png.to_str().unwrap()]);
+    assert!(!o.status.success() && text(&o).contains("--view"), "{}", text(&o));
     // the same run on the GPU (Mesa's llvmpipe in CI) writes the same block, to rounding
     let on_gpu = tmp("volume-run-gpu");
     let o = phyxel(&[
