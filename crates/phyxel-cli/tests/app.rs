@@ -41,25 +41,29 @@ fn display(test: &str) -> Option<Display> {
             return Some(Display { name: d, xvfb: None });
         }
     }
-    // a free display number: no socket, no lock
-    let n = (0..200).map(|k| 120 + (std::process::id() as usize + k * 7 + test.len()) % 400).find(|n| {
-        !Path::new(&format!("/tmp/.X11-unix/X{n}")).exists() && !Path::new(&format!("/tmp/.X{n}-lock")).exists()
-    })?;
+    // Xvfb picks a free display itself and writes its number on stdout
+    // (-displayfd): two tests choosing numbers by hand could pick the same
+    // one at once, share one server, and the first to end killed it under
+    // the other's window (winit's X connection lost, a panic)
     let started = Command::new("Xvfb")
-        .args([format!(":{n}").as_str(), "-screen", "0", "1920x1200x24", "-nolisten", "tcp"])
-        .stdout(Stdio::null())
+        .args(["-displayfd", "1", "-screen", "0", "1920x1200x24", "-nolisten", "tcp"])
+        .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn();
-    let child = match started {
+    let mut child = match started {
         Ok(c) => c,
         Err(e) => {
             if std::env::var("PHYXEL_REQUIRE_GPU").is_ok_and(|v| v == "1") {
                 panic!("PHYXEL_REQUIRE_GPU=1 but Xvfb cannot start: {e} (apt-get install xvfb)");
             }
-            eprintln!("NOTICE: app screenshot tests skipped: no DISPLAY and no Xvfb ({e})");
+            eprintln!("NOTICE: app screenshot tests skipped: no DISPLAY and no Xvfb ({e}, for {test})");
             return None;
         }
     };
+    let mut line = String::new();
+    let out = child.stdout.take().expect("Xvfb's stdout");
+    std::io::BufRead::read_line(&mut std::io::BufReader::new(out), &mut line).expect("Xvfb's display number");
+    let n: u32 = line.trim().parse().unwrap_or_else(|_| panic!("Xvfb said `{line}`, not its display number"));
     let sock = PathBuf::from(format!("/tmp/.X11-unix/X{n}"));
     let t = Instant::now();
     while !sock.exists() && t.elapsed() < Duration::from_secs(10) {
